@@ -1,0 +1,240 @@
+"""Hybrid impedance control with an inverse-dynamics inner loop (§3, eq 10–15).
+
+The controller knows only its own (estimated) model; it never sees the
+environment model, only the measured end-effector wrench.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .compensators import Compensator
+from .errors import ConfigError
+from .model import KinematicState, RobotModel
+from .task import TaskSpace
+
+
+@dataclass(frozen=True)
+class ImpedanceGains:
+    """Diagonal desired impedance per task axis (eq 10, 12), each (m,).
+
+    Attributes:
+        Md: desired inertia, kg (kg·m² on rotational axes).
+        Bd: desired damping, N·s/m (N·m·s/rad).
+        Kd: desired stiffness, N/m (N·m/rad); unused on force axes.
+    """
+
+    Md: np.ndarray
+    Bd: np.ndarray
+    Kd: np.ndarray
+
+    def __post_init__(self):
+        for name in ("Md", "Bd", "Kd"):
+            v = np.atleast_1d(np.asarray(getattr(self, name), dtype=float))
+            object.__setattr__(self, name, v)
+        if not (self.Md.shape == self.Bd.shape == self.Kd.shape):
+            raise ConfigError("gains", f"Md, Bd, Kd have different lengths "
+                              f"{self.Md.size}, {self.Bd.size}, {self.Kd.size}")
+        if np.any(self.Md <= 0) or np.any(self.Bd < 0) or np.any(self.Kd < 0):
+            raise ConfigError("gains", "Md must be positive and Bd, Kd non-negative")
+
+    @classmethod
+    def critically_damped(cls, Md, Kd) -> ImpedanceGains:
+        """Bd = 2 √(Md Kd) per axis (the paper's choice)."""
+        Md, Kd = np.asarray(Md, float), np.asarray(Kd, float)
+        return cls(Md, 2.0 * np.sqrt(Md * Kd), Kd)
+
+
+@dataclass(frozen=True)
+class NullspaceGains:
+    """Joint-space posture impedance acting in the task's null space (redundant arms).
+
+    Attributes:
+        q_posture: (n,) posture to hold, rad.
+        K: (n,) stiffness, N·m/rad.
+        B: (n,) damping, N·m·s/rad.
+    """
+
+    q_posture: np.ndarray
+    K: np.ndarray
+    B: np.ndarray
+
+
+@dataclass(frozen=True)
+class SingularityDamping:
+    """Damped least squares near singularities.
+
+    When the smallest singular value σ of the task Jacobian falls below
+    ``sigma_threshold``, λ² = ``max_damping`` · (1 − (σ/threshold)²) is added
+    to the task-space mobility J M̂⁻¹ Jᵀ before it is inverted, which bounds
+    the torques at the price of a task error along the singular direction.
+
+    Attributes:
+        sigma_threshold: σ below which damping starts (m, the Jacobian's unit).
+        max_damping: λ² at σ = 0, in the mobility's units (1/kg).
+    """
+
+    sigma_threshold: float = 0.02
+    max_damping: float = 0.05
+
+
+@dataclass
+class ControlOutput:
+    """What one control step computed (all in task-vector order, (m,) unless noted).
+
+    Attributes:
+        tau: (n,) commanded joint torques, N·m (eq 15 in joint space).
+        x: task coordinates of the tool.
+        dx: task velocity J_task q̇.
+        e: x_d − x (eq 12; on force axes, informational).
+        de: ẋ_d − ẋ.
+        xdd_t: target acceleration of eq 14 (before Φ).
+        phi: compensator output Φ.
+        x_t: target position, the double integral of ẍ_t.
+        f_e: measured force of the end-effector on the environment, task axes.
+        sigma_min: smallest singular value of the task Jacobian.
+        damping: λ² used (0 away from singularities).
+    """
+
+    tau: np.ndarray
+    x: np.ndarray
+    dx: np.ndarray
+    e: np.ndarray
+    de: np.ndarray
+    xdd_t: np.ndarray
+    phi: np.ndarray
+    x_t: np.ndarray
+    f_e: np.ndarray
+    sigma_min: float
+    damping: float
+
+
+class HybridImpedanceController:
+    """Outer hybrid impedance law (eq 11, 13, 14) and inner inverse dynamics (eq 15).
+
+    Joint torques (eq 15 mapped to joint space, with the dynamically
+    consistent inverse so that redundant arms are covered too):
+
+        τ = J_tᵀ Λ̂ (ẍ_t + Φ − J̇_t q̇) + ĥ + Jᵀ w_e + N̂ᵀ τ_0,
+        Λ̂ = (J_t M̂⁻¹ J_tᵀ + λ² I)⁻¹,  N̂ᵀ = I − J_tᵀ Λ̂ J_t M̂⁻¹.
+
+    For a square, non-singular J_t this is exactly M̂ J_t⁻¹(ẍ* − J̇q̇) + ĥ + Jᵀf_e.
+
+    Args:
+        model: the controller's estimate of the arm (M̂, ĥ, J).
+        task: task frame and axis selection.
+        gains: impedance parameters, one per task axis.
+        compensator: Φ; learns from ε after every interval.
+        dt: control period, s (for the measured acceleration and x_t).
+        nullspace: posture impedance for redundant arms (None: τ_0 = 0).
+        damping: singularity handling.
+    """
+
+    def __init__(self, model: RobotModel, task: TaskSpace, gains: ImpedanceGains,
+                 compensator: Compensator, dt: float, *,
+                 nullspace: NullspaceGains | None = None,
+                 damping: SingularityDamping | None = None):
+        m = task.m
+        if gains.Md.shape != (m,):
+            raise ConfigError("gains", f"{gains.Md.size} gains for {m} task axes {list(task.axes)}")
+        if compensator.m != m:
+            raise ConfigError("compensator", f"compensator has {compensator.m} outputs, "
+                              f"the task has {m} axes")
+        if m > model.n:
+            raise ConfigError("task", f"{m} task axes {list(task.axes)} but the arm has only "
+                              f"{model.n} joints")
+        self.model = model
+        self.task = task
+        self.gains = gains
+        self.compensator = compensator
+        self.dt = float(dt)
+        self.nullspace = nullspace
+        self.damping = damping or SingularityDamping()
+        self._force = task.force_mask
+        self._imp = ~self._force
+        self._Md_inv = 1.0 / gains.Md
+        self._started = False
+
+    def reset(self, state: KinematicState) -> None:
+        """Start a run at the given state: x_t = x, ẋ_t = ẋ, compensator reset."""
+        task = self.task
+        self._x_t = task.coordinates(state.p_world_tool, state.R_world_tool)
+        self._dx_t = task.project(state.v_world_tool)
+        self._dx_prev = self._dx_t.copy()
+        self._xdd_prev = np.zeros(task.m)
+        self.compensator.reset(self._x_t)
+        self._started = False
+        self.last_eps = np.zeros(task.m)
+
+    def measured_eps(self, dx: np.ndarray) -> np.ndarray:
+        """ε of the interval that ends now (eq 18, 20): ẍ_t − ẍ, with ẍ measured as
+        the finite difference of task velocity over the interval (its exact mean)."""
+        return self._xdd_prev - (dx - self._dx_prev) / self.dt
+
+    def step(self, state: KinematicState, p_ref: np.ndarray, R_ref: np.ndarray,
+             v_ref: np.ndarray, a_ref: np.ndarray, f_d: np.ndarray,
+             w_e: np.ndarray) -> ControlOutput:
+        """One control step.
+
+        Args:
+            state: measured state, computed with the controller's model.
+            p_ref, R_ref: reference tool pose in world.
+            v_ref, a_ref: (6,) reference twist and its derivative, world axes.
+            f_d: (m,) desired end-effector force in task axes (force rows used).
+            w_e: (6,) measured wrench of the end-effector on the environment,
+                world axes at the tool (an ideal wrist sensor).
+        """
+        task, g, F, I = self.task, self.gains, self._force, self._imp
+        J_t = task.project(state.J)
+        dx = J_t @ state.dq
+        x = task.coordinates(state.p_world_tool, state.R_world_tool)
+        e = task.error(state.p_world_tool, state.R_world_tool, p_ref, R_ref)
+        de = task.project(v_ref) - dx
+        f_e = task.project(w_e)
+
+        xdd_t = np.empty(task.m)
+        # eq 11: force subspace, M_d ẍ + B_d ẋ = f_d − f_e
+        xdd_t[F] = self._Md_inv[F] * (-g.Bd[F] * dx[F] + f_d[F] - f_e[F])
+        # eq 13: impedance subspace, ẍ_d + M_d⁻¹ (B_d ė + K_d e)
+        xdd_t[I] = task.project(a_ref)[I] + self._Md_inv[I] * (g.Bd[I] * de[I] + g.Kd[I] * e[I])
+
+        comp = self.compensator
+        if self._started:
+            eps = self.measured_eps(dx)   # eq 21, for the interval just ended
+            comp.update(eps)              # eq 22–26
+            self.last_eps = eps
+            # x_t: double integral of ẍ_t over the interval just ended
+            self._x_t = self._x_t + self.dt * self._dx_t + 0.5 * self.dt**2 * self._xdd_prev
+            self._dx_t = self._dx_t + self.dt * self._xdd_prev
+        self._started = True
+        phi = comp.output(self._x_t)
+
+        tau, sigma, lam2 = self._inverse_dynamics(state, J_t, xdd_t + phi, w_e)
+        self._dx_prev = dx
+        self._xdd_prev = xdd_t
+        return ControlOutput(tau=tau, x=x, dx=dx, e=e, de=de, xdd_t=xdd_t, phi=phi.copy(),
+                             x_t=self._x_t.copy(), f_e=f_e, sigma_min=sigma, damping=lam2)
+
+    def _inverse_dynamics(self, state: KinematicState, J_t: np.ndarray,
+                          xdd_star: np.ndarray, w_e: np.ndarray):
+        """eq 15 in joint space with a damped, dynamically consistent inverse."""
+        M_inv = np.linalg.inv(state.M)
+        sigma = float(np.linalg.svd(J_t, compute_uv=False)[-1])
+        d = self.damping
+        lam2 = d.max_damping * (1.0 - (sigma / d.sigma_threshold) ** 2) \
+            if sigma < d.sigma_threshold else 0.0
+        MJt = M_inv @ J_t.T
+        A = J_t @ MJt
+        if lam2:
+            A = A + lam2 * np.eye(len(A))
+        Lam = np.linalg.inv(A)
+        F_task = Lam @ (xdd_star - self.task.project(state.Jdot_dq))
+        tau = J_t.T @ F_task + state.h + state.J.T @ w_e
+        ns = self.nullspace
+        if ns is not None:
+            tau0 = ns.K * (ns.q_posture - state.q) - ns.B * state.dq
+            # N̂ᵀ τ_0 = τ_0 − J_tᵀ Λ̂ J_t M̂⁻¹ τ_0: no effect on the task acceleration
+            tau += tau0 - J_t.T @ (Lam @ (MJt.T @ tau0))
+        return tau, sigma, lam2

@@ -1,0 +1,101 @@
+"""Environments: what the tool touches. Only the simulation couples them to a robot."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import ConfigError
+
+
+class Environment(ABC):
+    """A contact model with an internal state integrated together with the plant.
+
+    Attributes:
+        n_states: size of the internal state s.
+    """
+
+    n_states: int = 0
+
+    def initial_state(self) -> np.ndarray:
+        """Internal state at the start of a run, (n_states,)."""
+        return np.zeros(self.n_states)
+
+    @abstractmethod
+    def force_and_rate(self, p_world: np.ndarray, v_world: np.ndarray,
+                       s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Force on the tool and the internal state's rate.
+
+        Args:
+            p_world: (3,) tool position, m.
+            v_world: (3,) tool linear velocity, m/s.
+            s: (n_states,) internal state.
+
+        Returns:
+            (F_world (3,) force the environment exerts on the tool, N;
+             ds/dt (n_states,)).
+        """
+
+
+class FreeSpace(Environment):
+    """Nothing to touch."""
+
+    def force_and_rate(self, p_world, v_world, s):
+        return np.zeros(3), np.zeros(0)
+
+
+@dataclass
+class MillsLockhorstWall(Environment):
+    """A frictionless plane with the Mills–Lockhorst contact model (eq 8–9, Fig. 1).
+
+    A spring K_e1 in parallel with a spring K_e2 in series with a damper B_e.
+    With δ ≥ 0 the penetration behind the plane and x_i the internal state:
+
+        f = (K_e1 + K_e2) δ − K_e2 x_i          (eq 8)
+        ẋ_i = (K_e2 / B_e) (δ − x_i)            (eq 9)
+
+    At rest x_i = δ, so f = K_e1 δ. The contact is unilateral: the wall only
+    pushes (f is clipped at zero) and, out of contact (δ = 0), x_i relaxes
+    back to zero. Frictionless: the force is along the outward normal.
+
+    Attributes:
+        point: (3,) a point of the plane in world, m.
+        normal: (3,) outward normal (towards free space), normalized on init.
+        Ke1, Ke2: stiffnesses, N/m.
+        Be: damping, N·s/m.
+    """
+
+    point: np.ndarray
+    normal: np.ndarray
+    Ke1: float
+    Ke2: float
+    Be: float
+    n_states: int = field(default=1, init=False)
+
+    def __post_init__(self):
+        self.point = np.asarray(self.point, dtype=float)
+        n = np.asarray(self.normal, dtype=float)
+        if n.shape != (3,) or not np.linalg.norm(n) > 0:
+            raise ConfigError("wall.normal", "must be a non-zero 3-vector")
+        self.normal = n / np.linalg.norm(n)
+        for name in ("Ke1", "Ke2", "Be"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"wall.{name}", f"must be positive, got {getattr(self, name)}")
+        self._rate = self.Ke2 / self.Be
+        self._Ksum = self.Ke1 + self.Ke2
+
+    def penetration(self, p_world: np.ndarray) -> float:
+        """Signed depth of p behind the plane, m (negative in free space)."""
+        return float((self.point - p_world) @ self.normal)
+
+    def normal_force(self, p_world: np.ndarray, s: np.ndarray) -> float:
+        """Magnitude of the contact force, N (≥ 0)."""
+        delta = max(self.penetration(p_world), 0.0)
+        return max(self._Ksum * delta - self.Ke2 * s[0], 0.0)
+
+    def force_and_rate(self, p_world, v_world, s):
+        delta = max(self.penetration(p_world), 0.0)
+        f = max(self._Ksum * delta - self.Ke2 * s[0], 0.0)
+        return f * self.normal, np.array([self._rate * (delta - s[0])])

@@ -1,0 +1,94 @@
+"""Exceptions of hybrid-impedance: one root, subclasses that carry context.
+
+Every error a user can cause derives from :class:`HybridImpedanceError`. The CLI
+turns them into one line on stderr (exit code 2 for bad input, 3 for a fault
+during a run); anything else is an internal bug (exit code 1).
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable
+
+
+class HybridImpedanceError(Exception):
+    """Root of every error raised on purpose by this package."""
+
+    exit_code = 2
+
+
+class ConfigError(HybridImpedanceError):
+    """A configuration value is missing, of the wrong type or out of range.
+
+    Attributes:
+        key: Dotted path of the offending key (``"wall.Ke1"``), or ``""`` for
+            the whole file.
+    """
+
+    def __init__(self, key: str, message: str):
+        self.key = key
+        super().__init__(f"{key}: {message}" if key else message)
+
+
+class URDFError(HybridImpedanceError):
+    """A URDF file is missing, does not parse or describes an invalid robot."""
+
+
+class InertiaError(URDFError):
+    """A link's inertia is not physically valid (negative mass, not PSD, ...)."""
+
+    def __init__(self, link: str, reason: str):
+        self.link = link
+        super().__init__(f"link '{link}' has a physically invalid inertia: {reason}")
+
+
+class UnknownNameError(HybridImpedanceError):
+    """A frame, joint or axis name that does not exist; lists the valid names."""
+
+    kind = "name"
+
+    def __init__(self, name: str, valid: Iterable[str]):
+        self.name = name
+        self.valid = list(valid)
+        close = difflib.get_close_matches(name, self.valid, n=1)
+        hint = f" (did you mean '{close[0]}'?)" if close else ""
+        shown = ", ".join(self.valid[:40]) + (", ..." if len(self.valid) > 40 else "")
+        super().__init__(f"unknown {self.kind} '{name}'{hint}; valid: {shown}")
+
+
+class FrameNotFoundError(UnknownNameError):
+    """A frame name that the model does not have."""
+
+    kind = "frame"
+
+
+class JointNotFoundError(UnknownNameError):
+    """A joint name that the model does not have."""
+
+    kind = "joint"
+
+
+class TaskError(HybridImpedanceError):
+    """A task that cannot be carried out: unreachable pose, start off the wall, ..."""
+
+
+class ReachabilityError(TaskError):
+    """Inverse kinematics found no configuration for a requested pose."""
+
+
+class SimulationFault(HybridImpedanceError):
+    """A run stopped because a limit was violated; the samples so far are kept.
+
+    Attributes:
+        time: Simulation time of the violation, s.
+        kind: Short event kind (``"non_finite"``, ``"divergence"``, ...).
+        values: Offending values, for the events record.
+    """
+
+    exit_code = 3
+
+    def __init__(self, kind: str, time: float, message: str, values: dict | None = None):
+        self.kind = kind
+        self.time = time
+        self.values = values or {}
+        super().__init__(f"t = {time:.4f} s: {kind}: {message}")
