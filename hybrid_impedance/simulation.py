@@ -191,8 +191,8 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
         q=zeros(n), dq=zeros(n), ddq=zeros(n), tau=zeros(n), tau_friction=zeros(n),
         tau_contact=zeros(n), p_world=zeros(3), x=zeros(m), x_ref=zeros(m), dx=zeros(m),
         dx_ref=zeros(m), e=zeros(m), de=zeros(m), xdd_t=zeros(m), phi=zeros(m), eps=zeros(m),
-        x_t=zeros(m), f_e=zeros(m), f_contact=zeros(N), penetration=zeros(N),
-        env_state=zeros(env.n_states), sigma_min=zeros(N), damping=zeros(N))
+        x_t=zeros(m), f_e=zeros(m), f_contact=zeros(), penetration=zeros(),
+        env_state=zeros(env.n_states), sigma_min=zeros(), damping=zeros())
     events: list[Event] = []
     fault = None
     in_contact = None

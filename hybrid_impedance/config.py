@@ -1,0 +1,389 @@
+"""YAML configuration: schema, validation and loading (the only YAML-aware layer).
+
+A config describes one experiment: an arm, its estimate, a wall, a task, the
+simulation settings, and named cases. Each case is a set of overrides merged
+into the base before validation, so any value can differ between cases.
+Relative paths are relative to the config file.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import hashlib
+import json
+import math
+import os
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from .errors import ConfigError
+from .task import AXIS_NAMES
+
+Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
+PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Scale = PosFloat | Annotated[list[PosFloat], Field(min_length=1)]
+
+ERD_PREFIX = "example-robot-data://"
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=False)
+
+
+class FrictionConfig(_Strict):
+    """Joint friction of the plant only (the controller does not know it)."""
+
+    viscous: NonNegFloat | list[NonNegFloat] = 0.0
+    coulomb: NonNegFloat | list[NonNegFloat] = 0.0
+    smoothing_velocity: PosFloat = 0.01
+
+
+class RobotConfig(_Strict):
+    urdf: str
+    tool_frame: str
+    package_dirs: list[str] = []
+    locked_joints: list[str] = []
+    q_lock: list[Finite] | None = None
+    friction: FrictionConfig = FrictionConfig()
+
+
+class EstimateConfig(_Strict):
+    """The controller's model: the plant's inertial parameters scaled per body."""
+
+    mass_scale: Scale = 1.0
+    com_scale: Scale = 1.0
+    inertia_scale: Scale = 1.0
+
+
+class WallConfig(_Strict):
+    type: Literal["mills_lockhorst"] = "mills_lockhorst"
+    point: Vec3
+    normal: Vec3
+    tangent: Vec3 | None = None
+    Ke1: PosFloat
+    Ke2: PosFloat
+    Be: PosFloat
+
+
+class PoseConfig(_Strict):
+    position: Vec3
+    rpy: Vec3 | None = None
+
+
+class MotionConfig(_Strict):
+    end: PoseConfig
+    duration: PosFloat
+    profile: Literal["cycloidal", "quintic"] = "cycloidal"
+    start_time: NonNegFloat = 0.0
+
+
+class ForceConfig(_Strict):
+    """Desired force on each force axis, N (N·m on rotational axes)."""
+
+    start: Finite | list[Finite] = 0.0
+    end: Finite | list[Finite]
+    duration: PosFloat
+    profile: Literal["cycloidal", "quintic"] = "cycloidal"
+    start_time: NonNegFloat = 0.0
+
+
+class NullspaceConfig(_Strict):
+    stiffness: NonNegFloat | list[NonNegFloat] = 10.0
+    damping: NonNegFloat | list[NonNegFloat] = 2.0
+    posture: list[Finite] | None = None
+
+
+class SingularityConfig(_Strict):
+    sigma_threshold: PosFloat = 0.02
+    max_damping: NonNegFloat = 0.05
+
+
+class TaskConfig(_Strict):
+    force_axes: list[str]
+    impedance_axes: list[str]
+    Md: list[PosFloat]
+    Kd: list[NonNegFloat]
+    Bd: Literal["critical"] | list[NonNegFloat] = "critical"
+    start: PoseConfig
+    seed_posture: list[Finite]
+    motion: MotionConfig
+    force: ForceConfig
+    nullspace: NullspaceConfig | None = None
+    singularity: SingularityConfig = SingularityConfig()
+
+    @field_validator("force_axes", "impedance_axes")
+    @classmethod
+    def _axes(cls, v: list[str]) -> list[str]:
+        for a in v:
+            if a not in AXIS_NAMES:
+                close = difflib.get_close_matches(a, AXIS_NAMES, n=1)
+                hint = f" (did you mean '{close[0]}'?)" if close else ""
+                raise ValueError(f"unknown axis '{a}'{hint}; valid: {', '.join(AXIS_NAMES)}")
+        return v
+
+    @model_validator(mode="after")
+    def _sizes(self) -> TaskConfig:
+        axes = self.force_axes + self.impedance_axes
+        if not axes:
+            raise ValueError("force_axes and impedance_axes are both empty")
+        if len(set(axes)) != len(axes):
+            raise ValueError(f"an axis is both force- and impedance-controlled: {axes}")
+        m = len(axes)
+        for name in ("Md", "Kd") + (() if self.Bd == "critical" else ("Bd",)):
+            if len(getattr(self, name)) != m:
+                raise ValueError(f"{name} has {len(getattr(self, name))} values for {m} "
+                                 f"task axes {axes}")
+        nf = len(self.force_axes)
+        for name in ("start", "end"):
+            v = getattr(self.force, name)
+            if isinstance(v, list) and len(v) != nf:
+                raise ValueError(f"force.{name} has {len(v)} values for {nf} force axes")
+        return self
+
+
+class NNInitConfig(_Strict):
+    """Initial weights: ``offline`` (trained on a run without compensation),
+    ``random`` (seeded), or ``file`` (an .npz written by an earlier run)."""
+
+    method: Literal["offline", "random", "file"] = "offline"
+    epochs: Annotated[int, Field(ge=1)] = 20
+    seed: int = 0
+    scale: PosFloat = 0.1
+    file: str | None = None
+
+    @model_validator(mode="after")
+    def _file(self) -> NNInitConfig:
+        if self.method == "file" and not self.file:
+            raise ValueError("method 'file' needs 'file: path/to/weights.npz'")
+        return self
+
+
+class CompensatorConfig(_Strict):
+    type: Literal["none", "nn"] = "none"
+    hidden: Annotated[int, Field(ge=1)] = 10
+    eta: PosFloat = 0.08
+    alpha: Annotated[float, Field(ge=0, lt=1)] = 0.8
+    init: NNInitConfig = NNInitConfig()
+
+
+class SimulationConfig(_Strict):
+    duration: PosFloat
+    control_period: PosFloat = 0.001
+    integration_step: PosFloat | None = None
+    integrator: Literal["rk4", "euler"] = "rk4"
+    torque_limit: Literal["none", "saturate"] = "none"
+    eps_tolerance: PosFloat = 0.1
+
+    @model_validator(mode="after")
+    def _steps(self) -> SimulationConfig:
+        h = self.integration_step or self.control_period
+        ratio = self.control_period / h
+        if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+            raise ValueError(f"control_period {self.control_period} is not a whole multiple "
+                             f"of integration_step {h}")
+        if self.duration < self.control_period:
+            raise ValueError("duration is shorter than one control period")
+        return self
+
+    @property
+    def substeps(self) -> int:
+        return max(1, round(self.control_period / (self.integration_step or self.control_period)))
+
+    @property
+    def n_samples(self) -> int:
+        return int(math.floor(self.duration / self.control_period + 1e-9))
+
+
+class CaseConfig(_Strict):
+    """Everything one simulation needs (the base merged with a case's overrides)."""
+
+    name: str = "case"
+    robot: RobotConfig
+    estimate: EstimateConfig = EstimateConfig()
+    wall: WallConfig
+    task: TaskConfig
+    simulation: SimulationConfig
+    compensator: CompensatorConfig = CompensatorConfig()
+    seed: int = 0
+
+
+class ExperimentConfig(_Strict):
+    """A config file: a base case, named overrides, and reference numbers to compare with."""
+
+    name: str
+    base: CaseConfig
+    cases: dict[str, CaseConfig]
+    compare: dict[str, dict[str, float]] = {}
+    source: Path | None = None
+    raw: dict = {}
+
+    def hash(self) -> str:
+        """SHA-256 of the resolved config (stable key order)."""
+        return hashlib.sha256(json.dumps(self.raw, sort_keys=True).encode()).hexdigest()
+
+
+_CASE_KEYS = set(CaseConfig.model_fields)
+
+
+def _format_error(err: dict, prefix: str) -> str:
+    loc = [str(p) for p in err["loc"] if not str(p).startswith(("function-after", "union["))]
+    # pydantic puts the union member names in loc; drop type tags like 'float' / 'list[...]'
+    loc = [p for p in loc if p not in ("float", "int", "str", "bool") and "[" not in p]
+    key = ".".join(([prefix] if prefix else []) + loc)
+    if err["type"] == "extra_forbidden":
+        parent = CaseConfig
+        valid: list[str] = []
+        node: Any = parent
+        for part in loc[:-1]:
+            field = getattr(node, "model_fields", {}).get(part)
+            node = _model_of(field.annotation) if field is not None else None
+            if node is None:
+                break
+        if node is not None and hasattr(node, "model_fields"):
+            valid = list(node.model_fields)
+        close = difflib.get_close_matches(loc[-1], valid, n=1) if valid else []
+        hint = f" (did you mean '{close[0]}'?)" if close else ""
+        return f"{key}: unknown key{hint}" + (f"; valid: {', '.join(valid)}" if valid else "")
+    msg = err["msg"]
+    if err["type"] == "missing":
+        return f"{key}: required key is missing"
+    got = err.get("input")
+    shown = repr(got) if not isinstance(got, dict) else "a mapping"
+    if len(shown) > 60:
+        shown = shown[:57] + "..."
+    return f"{key}: {msg} (got {shown})"
+
+
+def _model_of(annotation):
+    import typing
+
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    for arg in typing.get_args(annotation):
+        found = _model_of(arg)
+        if found is not None:
+            return found
+    return None
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = copy.deepcopy(base)
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = _merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def _resolve_paths(case: dict, base_dir: Path) -> dict:
+    robot = case.get("robot")
+    if not isinstance(robot, dict):
+        return case
+
+    def res(p):
+        if not isinstance(p, str):
+            return p
+        if p.startswith(ERD_PREFIX):
+            from .model import example_robot_data_dir
+
+            return str(example_robot_data_dir() / "example-robot-data" / "robots"
+                       / p[len(ERD_PREFIX):])
+        if p == "example-robot-data":
+            from .model import example_robot_data_dir
+
+            return str(example_robot_data_dir())
+        return str((base_dir / os.path.expanduser(p)).resolve()) if not os.path.isabs(p) else p
+
+    if "urdf" in robot:
+        robot["urdf"] = res(robot["urdf"])
+    if isinstance(robot.get("package_dirs"), list):
+        robot["package_dirs"] = [res(p) for p in robot["package_dirs"]]
+    comp = case.get("compensator")
+    if isinstance(comp, dict) and isinstance(comp.get("init"), dict) \
+            and isinstance(comp["init"].get("file"), str):
+        comp["init"]["file"] = res(comp["init"]["file"])
+    return case
+
+
+def parse_config(data: Any, base_dir: str | os.PathLike = ".", source: Path | None = None,
+                 name: str | None = None) -> ExperimentConfig:
+    """Validate a config mapping (as loaded from YAML).
+
+    Raises:
+        ConfigError: one line naming the first offending key.
+    """
+    if not isinstance(data, dict):
+        raise ConfigError("", "the config must be a mapping of keys to values")
+    data = copy.deepcopy(data)
+    cases_raw = data.pop("cases", None)
+    compare = data.pop("compare", {})
+    cfg_name = data.pop("name", name or "experiment")
+    unknown = [k for k in data if k not in _CASE_KEYS]
+    if unknown:
+        close = difflib.get_close_matches(unknown[0], sorted(_CASE_KEYS | {"cases", "compare"}), 1)
+        hint = f" (did you mean '{close[0]}'?)" if close else ""
+        raise ConfigError(unknown[0], f"unknown key{hint}; valid: "
+                          f"{', '.join(sorted(_CASE_KEYS | {'cases', 'compare'}))}")
+    if cases_raw is None:
+        cases_raw = {"default": {}}
+    if not isinstance(cases_raw, dict) or not cases_raw:
+        raise ConfigError("cases", "must be a non-empty mapping of case names to overrides")
+    base_dir = Path(base_dir)
+    try:
+        base = CaseConfig.model_validate(_resolve_paths(dict(data, name=cfg_name), base_dir))
+    except ValidationError as exc:
+        raise ConfigError("", _format_error(exc.errors()[0], "")) from None
+    cases: dict[str, CaseConfig] = {}
+    resolved_cases: dict[str, dict] = {}
+    for cname, over in cases_raw.items():
+        if over is None:
+            over = {}
+        if not isinstance(over, dict):
+            raise ConfigError(f"cases.{cname}", "must be a mapping of overrides")
+        merged = _resolve_paths(_merge(data, over), base_dir)
+        merged["name"] = str(cname)
+        try:
+            cases[str(cname)] = CaseConfig.model_validate(merged)
+        except ValidationError as exc:
+            raise ConfigError("", _format_error(exc.errors()[0], f"cases.{cname}")) from None
+        resolved_cases[str(cname)] = over
+    if not isinstance(compare, dict):
+        raise ConfigError("compare", "must map case names to {metric: value}")
+    raw = dict(base.model_dump(mode="json"), cases=resolved_cases, compare=compare)
+    raw["name"] = cfg_name
+    try:
+        return ExperimentConfig(name=cfg_name, base=base, cases=cases, compare=compare,
+                                source=source, raw=raw)
+    except ValidationError as exc:
+        raise ConfigError("", _format_error(exc.errors()[0], "")) from None
+
+
+def load_config(path: str | os.PathLike) -> ExperimentConfig:
+    """Read and validate a YAML config file.
+
+    Raises:
+        ConfigError: missing file, YAML syntax error (with its line), invalid values.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError("", f"config file not found: {path}")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ConfigError("", f"YAML syntax error in {path}{where}: {problem}") from None
+    return parse_config(data, path.parent, source=path.resolve(), name=path.stem)
+
+
+def dump_resolved(cfg: ExperimentConfig) -> str:
+    """The resolved config as YAML (absolute paths), to repeat a run exactly."""
+    return yaml.safe_dump(cfg.raw, sort_keys=False)

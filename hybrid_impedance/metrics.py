@@ -1,0 +1,52 @@
+"""Scalar figures of merit of a run (Table 1 of the paper, and more)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .simulation import SimulationResult
+
+
+def compute_metrics(r: SimulationResult, eps_tolerance: float = 0.1) -> dict:
+    """Metrics of one run, summed over every control sample.
+
+    Keys:
+        sse_pos: Σ (x_d − x)² over impedance-controlled translational axes, m².
+        sse_vel: Σ (ẋ_d − ẋ)² over the same axes, (m/s)².
+        sse_rot: Σ ‖log(R_d Rᵀ)‖² over impedance-controlled rotational axes
+            (present only when such axes exist), rad².
+        sse_fe: Σ (f_e − f_d)² over force axes, N².
+        max_abs_fe_error, rms_fe_error: N. max_abs_pos_error: m.
+        eps_settle_time: first time after which ‖ε‖∞ stays below
+            ``eps_tolerance`` (None if it never does).
+        eps_final_rms: RMS of ε over the last 10 % of the run.
+        samples, completed, events, torque_saturated_samples.
+    """
+    force = r.force_mask
+    linear = np.array([not a.startswith("r") for a in r.axes])
+    imp_lin, imp_rot = ~force & linear, ~force & ~linear
+    fe_err = r.f_e[:, force] - r.f_d[:, force]
+    out: dict = {
+        "sse_pos": float(np.sum(r.e[:, imp_lin] ** 2)),
+        "sse_vel": float(np.sum(r.de[:, imp_lin] ** 2)),
+        "sse_fe": float(np.sum(fe_err**2)),
+    }
+    if imp_rot.any():
+        out["sse_rot"] = float(np.sum(r.e[:, imp_rot] ** 2))
+    n = len(r)
+    out["max_abs_fe_error"] = float(np.max(np.abs(fe_err))) if fe_err.size else 0.0
+    out["rms_fe_error"] = float(np.sqrt(np.mean(fe_err**2))) if fe_err.size else 0.0
+    out["max_abs_pos_error"] = float(np.max(np.abs(r.e[:, imp_lin]))) if imp_lin.any() else 0.0
+    eps_inf = np.max(np.abs(r.eps), axis=1) if n else np.zeros(0)
+    above = np.flatnonzero(~(eps_inf < eps_tolerance))
+    if n == 0 or (above.size and above[-1] == n - 1):
+        out["eps_settle_time"] = None
+    else:
+        out["eps_settle_time"] = float(r.t[above[-1] + 1]) if above.size else float(r.t[0])
+    tail = r.eps[int(0.9 * n):]
+    out["eps_final_rms"] = float(np.sqrt(np.nanmean(tail**2))) if tail.size else None
+    out["samples"] = n
+    out["completed"] = bool(r.completed)
+    out["events"] = len(r.events)
+    out["torque_saturated_samples"] = sum(e.kind == "torque_saturated" for e in r.events)
+    return out
