@@ -26,10 +26,11 @@ def _table(metrics: dict, compare: dict) -> str:
                                           else f"{'-':>11}")
         lines.append(row)
     if len(metrics) == 2:
-        a, b = list(metrics.values())
+        (na, a), (nb, b) = metrics.items()
         ratio = "".join(f"{a[k] / b[k] if b[k] else float('inf'):>12.3g}{'':>11}"
                         for k, _ in cols)
-        lines.append(f"{'ratio':<14}" + ratio)
+        lines.append(f"ratio {na} / {nb}")
+        lines.append(f"{'':<14}" + ratio)
     return "\n".join(lines)
 
 
