@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import io
 import os
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -324,7 +325,9 @@ def _validate_urdf_links(path: Path, text: str) -> None:
         # yourdfpy prints a notice on some inputs; keep the user's terminal clean.
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
             urdf = yourdfpy.URDF.load(
-                io.StringIO(text), build_scene_graph=False, load_meshes=False,
+                # lxml refuses a str that declares its encoding (example-robot-data's do).
+                io.StringIO(re.sub(r"^\s*<\?xml[^>]*\?>", "", text)),
+                build_scene_graph=False, load_meshes=False,
                 filename_handler=lambda fname: fname)
     except Exception as exc:
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__

@@ -119,3 +119,14 @@ def test_unparsable_urdf(tmp_path):
     path.write_text("<robot name='x'><link name='a'>")
     with pytest.raises(URDFError, match="cannot parse"):
         load_urdf(path, "tool")
+
+
+def test_urdf_with_xml_encoding_declaration_loads():
+    # example-robot-data's URDFs start with <?xml version="1.0" encoding="utf-8"?>
+    from hybrid_impedance.model import example_robot_data_dir
+
+    share = example_robot_data_dir()
+    ur5 = share / "example-robot-data" / "robots" / "ur_description" / "urdf" / "ur5_robot.urdf"
+    assert ur5.read_text().lstrip().startswith("<?xml")
+    robot = load_urdf(ur5, "tool0")
+    assert robot.n == 6 and robot.joint_names[0] == "shoulder_pan_joint"
