@@ -34,6 +34,32 @@ def _table(metrics: dict, compare: dict) -> str:
     return "\n".join(lines)
 
 
+def _add_viz_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--viz", action="store_true",
+                        help="play the cases in a meshcat live view (prints its URL)")
+    parser.add_argument("--speed", type=float, metavar="X",
+                        help="live view playback speed (default 1 = real time)")
+    parser.add_argument("--viz-port", type=int, metavar="PORT",
+                        help="live view web port (default: first free from 7000)")
+    parser.add_argument("--html", action="store_true",
+                        help="write <case>.html, a standalone replay, per case")
+
+
+def _start_viz(args, cfg):
+    """Check the visualization options and the arms' meshes before running;
+    start the live view (so its URL is printed early) if asked."""
+    if not args.viz and (args.speed is not None or args.viz_port is not None):
+        raise ConfigError("--speed/--viz-port", "only apply with --viz")
+    if args.speed is not None and not args.speed > 0:
+        raise ConfigError("--speed", f"must be positive, got {args.speed}")
+    if not (args.viz or args.html):
+        return None
+    from .viz import check_visuals, start_live_view
+
+    check_visuals(cfg, args.cases)
+    return start_live_view(args.viz_port) if args.viz else None
+
+
 def run(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="hic-run", description="Run a hybrid impedance control experiment from a YAML config.")
@@ -44,6 +70,7 @@ def run(argv: list[str] | None = None) -> int:
     parser.add_argument("--force", action="store_true",
                         help="replace an existing run folder")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    _add_viz_arguments(parser)
     args = parser.parse_args(argv)
 
     from .config import dump_resolved, load_config
@@ -54,6 +81,7 @@ def run(argv: list[str] | None = None) -> int:
     out = Path(args.out) if args.out else Path("runs") / cfg.name
     if out.exists() and not args.force:
         raise ConfigError("--out", f"run folder {out} exists; pass --force to replace it")
+    live = _start_viz(args, cfg)
     # Everything goes to a partial folder first, renamed into place when complete.
     partial = out.with_name(f"{out.name}.partial")
     if partial.exists():
@@ -77,6 +105,10 @@ def run(argv: list[str] | None = None) -> int:
             atomic_write(partial / f"{name}_events.json", json.dumps(
                 [{"t": e.t, "kind": e.kind, "values": e.values} for e in r.result.events],
                 indent=1) + "\n")
+    if args.html:
+        from .viz import write_case_html
+
+        write_case_html(runs.values(), partial)
     base_seed = cfg.base.seed
     write_metrics(partial / "metrics.json", metrics,
                   {"config": cfg.name, **provenance(cfg.hash(), base_seed),
@@ -101,6 +133,10 @@ def run(argv: list[str] | None = None) -> int:
 
     print(_table(metrics, cfg.compare))
     print(f"\n{len(runs)} case(s) in {elapsed:.1f} s; results in {out}/")
+    if live is not None:
+        from .viz import play_cases
+
+        play_cases(live, runs.values(), args.speed or 1.0)
     faults = [r.result.fault for r in runs.values() if r.result.fault is not None]
     if faults:
         print(f"hic-run: error: {faults[0]}", file=sys.stderr)
