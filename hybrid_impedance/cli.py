@@ -115,10 +115,12 @@ def run(argv: list[str] | None = None) -> int:
                    "compare": cfg.compare})
     atomic_write(partial / "config.resolved.yaml", dump_resolved(cfg))
     if not args.no_figures:
-        from .figures import case_figures, summary_figure
+        from .figures import case_figures, comparison_figures, summary_figure
 
         for name, r in runs.items():
             case_figures(r.result, name, partial / "figures")
+        if len(runs) > 1:
+            comparison_figures({n: r.result for n, r in runs.items()}, partial / "figures")
         summary_figure(metrics, partial / "figures", cfg.compare)
     (partial / "PARTIAL").unlink()
     if out.exists():

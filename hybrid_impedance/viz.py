@@ -16,6 +16,9 @@ A scene (:class:`CaseView`) is drawn under the meshcat path ``/meshcat/hic``:
 * ``reference`` — the reference tool path (the whole plan, from the start);
 * ``tool_path`` — the tool's actual path, drawn up to the current time.
 
+Both paths are drawn on top of everything (no depth test): on a planar arm
+the path lies in the arm's plane and would otherwise hide behind its links.
+
 :class:`LiveView` plays scenes in a meshcat server (started on a free local
 port, or the port asked for) at real time or a chosen speed.
 :func:`write_html` writes a scene as one self-contained HTML page that replays
@@ -53,7 +56,7 @@ from meshcat.servers.zmqserver import ZMQWebSocketBridge
 from pinocchio.visualize import MeshcatVisualizer
 
 from .errors import HybridImpedanceError, URDFError
-from .model import RobotModel
+from .model import RobotModel, example_robot_data_dir
 
 ROOT = "hic"
 """Top meshcat path of everything this module draws (under ``/meshcat``)."""
@@ -160,6 +163,9 @@ def load_visual_model(robot: RobotModel) -> tuple[pin.Model, pin.GeometryModel]:
     (e.g. a gripper's fingers) are locked the same way, so the returned model
     has the same joints, in the same order, as ``robot.model``.
 
+    ``package://`` URIs resolve against the source's package dirs; a URDF
+    inside example-robot-data also resolves against that package's folder.
+
     Raises:
         URDFError: the model has no URDF source, a mesh file is missing
             (named, with the folders searched), or the models disagree.
@@ -169,6 +175,11 @@ def load_visual_model(robot: RobotModel) -> tuple[pin.Model, pin.GeometryModel]:
         raise URDFError(f"model '{robot.model.name}' has no URDF source to draw it from")
     path = str(src.path)
     dirs = [str(p) for p in src.package_dirs]
+    # A URDF of example-robot-data finds its package:// meshes without being told.
+    with contextlib.suppress(URDFError):
+        share = example_robot_data_dir()
+        if src.path.is_relative_to(share) and str(share) not in dirs:
+            dirs.append(str(share))
     try:
         full = pin.buildModelFromUrdf(path)
         geom = pin.buildGeomFromUrdf(full, path, pin.GeometryType.VISUAL, package_dirs=dirs)
@@ -433,10 +444,21 @@ def _patch_grid(lay: _Layout, step: float = 0.1) -> np.ndarray:
     return np.array(segs) + T[:3, 2] * 1e-4
 
 
+class _OnTopPointsMaterial(mg.PointsMaterial):
+    """Points drawn over everything: a path stays visible behind the arm."""
+
+    def lower(self, object_data):
+        data = super().lower(object_data)
+        # Transparent objects are drawn after opaque ones; without a depth test
+        # they then land on top.
+        data.update({"depthTest": False, "transparent": True, "opacity": 1.0})
+        return data
+
+
 def _points(P: np.ndarray, rgb: Sequence[float], size: float) -> mg.Points:
     pos = np.asarray(P, np.float32).T
     col = np.tile(np.asarray(rgb, np.float32)[:, None], (1, pos.shape[1]))
-    return mg.Points(mg.PointsGeometry(pos, col), mg.PointsMaterial(size=size))
+    return mg.Points(mg.PointsGeometry(pos, col), _OnTopPointsMaterial(size=size))
 
 
 def _decimate(P: np.ndarray, n: int) -> np.ndarray:

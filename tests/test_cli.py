@@ -44,6 +44,7 @@ def test_run_folder_contents(paper_run):
     for case in ("without_nn", "with_nn"):
         for kind in ("positions", "eps_phi", "force_torque", "errors"):
             assert f"{case}_{kind}.png" in figs
+    assert {"compare_cases.png", "compare_errors_log.png", "sse_summary.png"} <= figs
     meta = json.loads((paper_run / "metrics.json").read_text())
     assert len(meta["config_sha256"]) == 64 and "pinocchio" in meta["versions"]
 

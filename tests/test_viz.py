@@ -178,6 +178,27 @@ def test_live_view_serves_scene_with_arm_objects(with_nn_view):
         _http_status(live.url)
 
 
+def test_offline_page_is_what_the_meshcat_server_builds(with_nn_view):
+    """The --html page is built without a server; it must equal meshcat's own
+    static page for the same commands."""
+    import meshcat
+
+    recorder = viz._SceneRecorder()
+    with viz.LiveView() as live:
+        class Both:
+            def send(self, command):
+                recorder.send(command)
+                live.vis.window.send(command)
+
+        vis = meshcat.Visualizer(window=Both())
+        scene = viz._Scene(vis, with_nn_view)
+        scene.set_camera()
+        vis.set_animation(scene.animate(), play=True, repetitions=3)
+        served = live.vis.static_html()
+    offline = recorder.get_scene()
+    assert len(offline) > 10**6 and offline == served
+
+
 def test_live_view_port_in_use():
     with socket.socket() as busy:
         busy.bind(("127.0.0.1", 0))
@@ -261,8 +282,9 @@ def test_missing_mesh_is_a_clear_urdf_error(tmp_path, capsys):
 ])
 def test_example_robot_data_arms_drawn_with_meshes(urdf, tool, locked, nmesh):
     share = example_robot_data_dir()
+    # No package dir given: a URDF of example-robot-data finds its meshes anyway.
     robot = load_urdf(share / "example-robot-data" / "robots" / urdf, tool,
-                      package_dirs=[share], locked_joints=locked)
+                      locked_joints=locked)
     model, geom = viz.load_visual_model(robot)
     assert model.nq == robot.n and geom.ngeoms == nmesh
     N = 40
