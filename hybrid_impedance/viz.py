@@ -35,6 +35,7 @@ import io
 import math
 import os
 import re
+import select
 import subprocess
 import sys
 import tempfile
@@ -398,6 +399,7 @@ class _Scene:
             p = f"tool_path/{j:03d}"
             self.root[p].set_object(_points(pts, s.tool_path_rgb, s.point_size))
             seg_paths.append((p, view.t[k1]))
+        t_prev = -np.inf
         for k in frames:
             tau = float(view.t[k] - view.t[0]) / speed
             poses = self._robot_poses(k)
@@ -410,9 +412,13 @@ class _Scene:
                 fr[f"{ROOT}/force/shaft"].set_property("scale", "vector3", [1.0, shaft, 1.0])
                 fr[f"{ROOT}/force/head"].set_transform(Th)
                 fr[f"{ROOT}/force/head"].set_property("scale", "vector3", [head_s] * 3)
+                # A segment appears once the tool has drawn it (keys only where
+                # visibility changes: boolean tracks hold their value).
                 for p, t_on in seg_paths:
-                    fr[f"{ROOT}/{p}"].set_property("visible", "boolean",
-                                                   bool(view.t[k] >= t_on - 1e-12))
+                    on_now = bool(view.t[k] >= t_on - 1e-12)
+                    if k == frames[0] or (on_now and t_prev < t_on - 1e-12):
+                        fr[f"{ROOT}/{p}"].set_property("visible", "boolean", on_now)
+            t_prev = float(view.t[k])
         return anim
 
     def set_camera(self) -> None:
@@ -472,7 +478,7 @@ def _frame_samples(t: np.ndarray, fps: float) -> np.ndarray:
     """Sample indices nearest to a frame grid of `fps` over t, last sample included."""
     grid = np.arange(t[0], t[-1], 1.0 / fps)
     k = np.unique(np.clip(np.searchsorted(t, grid), 0, len(t) - 1))
-    return np.append(k, len(t) - 1) if k[-1] != len(t) - 1 else k
+    return k if k.size and k[-1] == len(t) - 1 else np.append(k, len(t) - 1).astype(int)
 
 
 # --- standalone HTML ---------------------------------------------------------------------
@@ -601,16 +607,20 @@ class LiveView:
         env = dict(os.environ)
         here = str(Path(__file__).resolve().parents[1])
         env["PYTHONPATH"] = here + os.pathsep + env.get("PYTHONPATH", "")
+        # Unbuffered: select() below must see every line that is not yet read.
         self.proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=self._log, env=env,
-                                     start_new_session=True)
+                                     start_new_session=True, bufsize=0)
         atexit.register(self.close)
         urls = {}
         deadline = time.monotonic() + timeout
         while len(urls) < 2:
-            line = self.proc.stdout.readline().decode("utf-8", "replace").strip()
+            wait = deadline - time.monotonic()
+            ready = select.select([self.proc.stdout], [], [], max(wait, 0))[0] if wait > 0 else []
+            line = self.proc.stdout.readline().decode("utf-8", "replace").strip() \
+                if ready else ""
             if not line:
-                if self.proc.poll() is not None or time.monotonic() > deadline:
-                    self._fail(port)
+                if self.proc.poll() is not None or not ready:
+                    self._fail(port, timed_out=not ready)
                 continue
             key, _, val = line.partition("=")
             if key in ("zmq_url", "web_url"):
@@ -627,11 +637,13 @@ class LiveView:
         self.vis = meshcat.Visualizer(window=window)
         self._timeout = timeout
 
-    def _fail(self, port):
+    def _fail(self, port, timed_out: bool = False):
         self.close()
         self._log.seek(0)
         err = self._log.read().decode("utf-8", "replace").strip().splitlines()
         last = err[-1] if err else "no output"
+        if timed_out:
+            last = f"no answer within the timeout ({last})"
         if "port_in_use" in last:
             raise VizError(f"port {port} is in use; pass another --viz-port, or none to "
                            "use the first free port from 7000")

@@ -323,3 +323,12 @@ def test_caseview_rejects_bad_shapes(with_nn_view):
         viz.CaseView("x", with_nn_view.robot, with_nn_view.t, with_nn_view.q,
                      with_nn_view.p_tool[:, :2], with_nn_view.p_ref, with_nn_view.f_tool,
                      with_nn_view.wall_point, with_nn_view.wall_normal)
+
+
+def test_frame_samples():
+    t = np.arange(3000) * 1e-3
+    k = viz._frame_samples(t, 30.0)
+    assert k[0] == 0 and k[-1] == 2999 and len(k) == 91
+    assert np.allclose(np.diff(t[k])[:-1], 1 / 30, atol=1e-3)
+    assert viz._frame_samples(t[:1], 30.0).tolist() == [0]  # a run that stopped at once
+    assert viz._frame_samples(t, 1.0 / 0.5).tolist() == [0, 500, 1000, 1500, 2000, 2500, 2999]
