@@ -324,7 +324,7 @@ def _validate_urdf_links(path: Path, text: str) -> None:
         # yourdfpy prints a notice on some inputs; keep the user's terminal clean.
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
             urdf = yourdfpy.URDF.load(
-                io.StringIO(text), build_scene_graph=False, load_meshes=False,
+                io.BytesIO(text.encode()), build_scene_graph=False, load_meshes=False,
                 filename_handler=lambda fname: fname)
     except Exception as exc:
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
