@@ -64,20 +64,90 @@ class NullspaceGains:
 
 @dataclass(frozen=True)
 class SingularityDamping:
-    """Damped least squares near singularities.
+    """Damped least squares on the task-space mobility near singularities.
 
-    When the smallest singular value σ of the task Jacobian falls below
-    ``sigma_threshold``, λ² = ``max_damping`` · (1 − (σ/threshold)²) is added
-    to the task-space mobility J M̂⁻¹ Jᵀ before it is inverted, which bounds
-    the torques at the price of a task error along the singular direction.
+    σ is the smallest singular value of the task Jacobian J_t (rows in task
+    axes: m/rad on translational rows, rad/rad = 1 on rotational rows, so a
+    mixed task weighs 1 m like 1 rad). When σ < ``sigma_threshold``,
+
+        λ² = max_damping · (1 − (σ / sigma_threshold)²)
+
+    is added to the mobility A = J_t M̂⁻¹ J_tᵀ before it is inverted:
+    Λ̂ = (A + λ² I)⁻¹. λ² is continuous in σ (zero at the threshold) and the
+    apparent inertia along any direction is capped at 1/λ², so the torques
+    stay bounded through a singularity, at the price of a task error along
+    the singular direction only.
 
     Attributes:
-        sigma_threshold: σ below which damping starts (m, the Jacobian's unit).
-        max_damping: λ² at σ = 0, in the mobility's units (1/kg).
+        sigma_threshold: σ below which damping starts (the Jacobian's unit).
+        max_damping: λ² at σ = 0, in the mobility's units (1/kg on
+            translational, 1/(kg·m²) on rotational directions): 0.05 caps
+            the apparent mass along a singular direction at 20 kg.
     """
 
     sigma_threshold: float = 0.02
     max_damping: float = 0.05
+
+    def __post_init__(self):
+        if not self.sigma_threshold > 0 or not self.max_damping >= 0:
+            raise ConfigError("singularity", "sigma_threshold must be positive and "
+                              f"max_damping non-negative, got {self.sigma_threshold}, "
+                              f"{self.max_damping}")
+
+    def lambda2(self, sigma: float) -> float:
+        """λ² for a smallest singular value σ (0 at and above the threshold)."""
+        if sigma >= self.sigma_threshold:
+            return 0.0
+        return self.max_damping * (1.0 - (sigma / self.sigma_threshold) ** 2)
+
+
+@dataclass(frozen=True)
+class TaskInverse:
+    """The dynamically consistent task-space inverse of one state (eq 15's ingredients).
+
+    With A = J_t M̂⁻¹ J_tᵀ (m × m) and λ² from :class:`SingularityDamping`:
+
+        Λ̂ = (A + λ² I)⁻¹,   J̄ = M̂⁻¹ J_tᵀ Λ̂,   N̂ = I − J̄ J_t.
+
+    Undamped (λ² = 0), J_t J̄ = I, N̂ is idempotent, J_t N̂ = 0 and
+    J_t M̂⁻¹ N̂ᵀ = 0: torques N̂ᵀ τ_0 cause no task acceleration.
+
+    Attributes:
+        Lambda: (m, m) task-space inertia Λ̂ (kg, kg·m² on rotational rows).
+        M_inv_Jt: (n, m) M̂⁻¹ J_tᵀ.
+        sigma_min: smallest singular value of J_t.
+        damping: λ² used (0 away from singularities).
+    """
+
+    Lambda: np.ndarray
+    M_inv_Jt: np.ndarray
+    sigma_min: float
+    damping: float
+
+    @property
+    def J_bar(self) -> np.ndarray:
+        """(n, m) dynamically consistent generalized inverse M̂⁻¹ J_tᵀ Λ̂."""
+        return self.M_inv_Jt @ self.Lambda
+
+    def nullspace_projector(self, J_t: np.ndarray) -> np.ndarray:
+        """(n, n) N̂ = I − J̄ J_t (N̂ᵀ maps joint torques into the null space)."""
+        return np.eye(len(self.M_inv_Jt)) - self.J_bar @ J_t
+
+    def nullspace_torque(self, J_t: np.ndarray, tau0: np.ndarray) -> np.ndarray:
+        """N̂ᵀ τ_0 = τ_0 − J_tᵀ Λ̂ J_t M̂⁻¹ τ_0, without forming N̂."""
+        return tau0 - J_t.T @ (self.Lambda @ (self.M_inv_Jt.T @ tau0))
+
+
+def task_inverse(J_t: np.ndarray, M: np.ndarray, damping: SingularityDamping) -> TaskInverse:
+    """The damped, dynamically consistent inverse of J_t (m × n) under inertia M (n × n)."""
+    M_inv = np.linalg.inv(M)
+    sigma = float(np.linalg.svd(J_t, compute_uv=False)[-1])
+    lam2 = damping.lambda2(sigma)
+    MJt = M_inv @ J_t.T
+    A = J_t @ MJt
+    if lam2:
+        A = A + lam2 * np.eye(len(A))
+    return TaskInverse(np.linalg.inv(A), MJt, sigma, lam2)
 
 
 @dataclass
@@ -220,21 +290,12 @@ class HybridImpedanceController:
     def _inverse_dynamics(self, state: KinematicState, J_t: np.ndarray,
                           xdd_star: np.ndarray, w_e: np.ndarray):
         """eq 15 in joint space with a damped, dynamically consistent inverse."""
-        M_inv = np.linalg.inv(state.M)
-        sigma = float(np.linalg.svd(J_t, compute_uv=False)[-1])
-        d = self.damping
-        lam2 = d.max_damping * (1.0 - (sigma / d.sigma_threshold) ** 2) \
-            if sigma < d.sigma_threshold else 0.0
-        MJt = M_inv @ J_t.T
-        A = J_t @ MJt
-        if lam2:
-            A = A + lam2 * np.eye(len(A))
-        Lam = np.linalg.inv(A)
-        F_task = Lam @ (xdd_star - self.task.project(state.Jdot_dq))
+        inv = task_inverse(J_t, state.M, self.damping)
+        F_task = inv.Lambda @ (xdd_star - self.task.project(state.Jdot_dq))
         tau = J_t.T @ F_task + state.h + state.J.T @ w_e
         ns = self.nullspace
         if ns is not None:
             tau0 = ns.K * (ns.q_posture - state.q) - ns.B * state.dq
-            # N̂ᵀ τ_0 = τ_0 − J_tᵀ Λ̂ J_t M̂⁻¹ τ_0: no effect on the task acceleration
-            tau += tau0 - J_t.T @ (Lam @ (MJt.T @ tau0))
-        return tau, sigma, lam2
+            # N̂ᵀ τ_0: no effect on the task acceleration
+            tau += inv.nullspace_torque(J_t, tau0)
+        return tau, inv.sigma_min, inv.damping
