@@ -203,6 +203,12 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
     k = 0
     for k in range(N):
         t = reference.t[k]
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq))):
+            # diverged during the last interval: stop before the controller sees NaN
+            fault = SimulationFault("non_finite", float(t), "non-finite joint state",
+                                    {"q": q.tolist(), "dq": dq.tolist()})
+            events.append(Event(float(t), fault.kind, fault.values))
+            break
         # The wrist sensor: the environment's force on the tool at this instant.
         F, ds, Jl = plant.contact(q, dq, s)
         w_e[:3] = -F  # f_e: force of the end-effector on the environment
@@ -229,9 +235,13 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
         in_contact = contact
         if (out.damping > 0) != damped:
             damped = out.damping > 0
+            # where: the tool position and the task direction that lost mobility
+            U = np.linalg.svd(task.project(state.J))[0]
             events.append(Event(float(t), "singularity_damping_on" if damped
                                 else "singularity_damping_off",
-                                {"sigma_min": out.sigma_min, "q": q.tolist()}))
+                                {"sigma_min": out.sigma_min, "q": q.tolist(),
+                                 "p_world": state.p_world_tool.tolist(),
+                                 "direction": dict(zip(task.axes, U[:, -1].tolist()))}))
 
         # Row k: state at t_k, and exact q̈(t_k) under the torque actually applied.
         ddq, d = plant.accel(q, dq, tau, F, Jl)
