@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from .model import RobotModel
 from .simulation import SimulationResult
+from .task import TaskSpace
 
 
 def compute_metrics(r: SimulationResult, eps_tolerance: float = 0.1) -> dict:
@@ -20,6 +22,8 @@ def compute_metrics(r: SimulationResult, eps_tolerance: float = 0.1) -> dict:
         eps_settle_time: first time after which ‖ε‖∞ stays below
             ``eps_tolerance`` (None if it never does).
         eps_final_rms: RMS of ε over the last 10 % of the run.
+        damped_samples: samples at which the singularity damping was active.
+        min_sigma: smallest singular value of the task Jacobian over the run.
         samples, completed, events, torque_saturated_samples.
     """
     force = r.force_mask
@@ -45,8 +49,43 @@ def compute_metrics(r: SimulationResult, eps_tolerance: float = 0.1) -> dict:
         out["eps_settle_time"] = float(r.t[above[-1] + 1]) if above.size else float(r.t[0])
     tail = r.eps[int(0.9 * n):]
     out["eps_final_rms"] = float(np.sqrt(np.nanmean(tail**2))) if tail.size else None
+    out["damped_samples"] = int(np.count_nonzero(r.damping > 0))
+    out["min_sigma"] = float(np.min(r.sigma_min)) if n else None
     out["samples"] = n
     out["completed"] = bool(r.completed)
     out["events"] = len(r.events)
     out["torque_saturated_samples"] = sum(e.kind == "torque_saturated" for e in r.events)
     return out
+
+
+def posture_metrics(r: SimulationResult, robot: RobotModel, task: TaskSpace,
+                    q_posture: np.ndarray) -> dict:
+    """How far a redundant arm drifts from a posture in its task's null space.
+
+    The task fixes m of the n joint-space directions; the other n − m (the
+    self-motion, e.g. a 7-DOF arm's elbow swivel) are free. This measures the
+    posture error in them: e_null = (I − J_t⁺ J_t)(q − q_posture), with J_t
+    the task Jacobian at q and J_t⁺ its Moore–Penrose inverse. A joint-space
+    posture impedance with uniform stiffness is at rest exactly when
+    e_null = 0 (its torque, projected by N̂ᵀ, vanishes when K e ⊥ null(J_t)).
+
+    Keys (rad):
+        max_posture_error: max over samples of ‖q − q_posture‖∞ (plain; it
+            includes what the task itself requires).
+        max_nullspace_posture_error: max over samples of ‖e_null‖₂.
+        final_nullspace_posture_error: ‖e_null‖₂ at the last sample.
+    """
+    q_posture = np.asarray(q_posture, dtype=float)
+    n = len(r)
+    if n == 0:
+        return {}
+    err = r.q - q_posture
+    e_null = np.empty(n)
+    for k in range(n):
+        J_t = task.project(robot.tool_jacobian(r.q[k]))
+        e_null[k] = np.linalg.norm(err[k] - np.linalg.pinv(J_t) @ (J_t @ err[k]))
+    return {
+        "max_posture_error": float(np.max(np.abs(err))),
+        "max_nullspace_posture_error": float(np.max(e_null)),
+        "final_nullspace_posture_error": float(e_null[-1]),
+    }
