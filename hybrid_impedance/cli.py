@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import shutil
 import sys
 import time
 from pathlib import Path
@@ -11,27 +10,6 @@ from pathlib import Path
 from .errors import ConfigError, HybridImpedanceError
 
 REPORT = "please report it with your config at the project's issue tracker"
-
-
-def _table(metrics: dict, compare: dict) -> str:
-    cols = [("sse_pos", "SSE(pos)"), ("sse_vel", "SSE(vel)"), ("sse_fe", "SSE(f_e)")]
-    head = f"{'case':<14}" + "".join(f"{label:>12}{'paper':>11}" for _, label in cols)
-    lines = [head, "-" * len(head)]
-    for case, m in metrics.items():
-        ref = compare.get(case, {})
-        row = f"{case:<14}"
-        for key, _ in cols:
-            ref_val = ref.get(key)
-            row += f"{m[key]:>12.4g}" + (f"{ref_val:>11.4g}" if ref_val is not None
-                                          else f"{'-':>11}")
-        lines.append(row)
-    if len(metrics) == 2:
-        (na, a), (nb, b) = metrics.items()
-        ratio = "".join(f"{a[k] / b[k] if b[k] else float('inf'):>12.3g}{'':>11}"
-                        for k, _ in cols)
-        lines.append(f"ratio {na} / {nb}")
-        lines.append(f"{'':<14}" + ratio)
-    return "\n".join(lines)
 
 
 def run(argv: list[str] | None = None) -> int:
@@ -48,58 +26,25 @@ def run(argv: list[str] | None = None) -> int:
 
     from .config import dump_resolved, load_config
     from .experiment import run_experiment
-    from .results import atomic_write, provenance, write_case_csv, write_metrics
+    from .results import RunFolder, sse_table
 
     cfg = load_config(args.config)
     out = Path(args.out) if args.out else Path("runs") / cfg.name
     if out.exists() and not args.force:
         raise ConfigError("--out", f"run folder {out} exists; pass --force to replace it")
     # Everything goes to a partial folder first, renamed into place when complete.
-    partial = out.with_name(f"{out.name}.partial")
-    if partial.exists():
-        shutil.rmtree(partial)
-    partial.mkdir(parents=True)
-    atomic_write(partial / "PARTIAL", "this run folder is incomplete (interrupted or failed)\n")
+    folder = RunFolder(out, force=True)
 
     t0 = time.perf_counter()
     runs = run_experiment(cfg, args.cases,
                           progress=lambda name: print(f"running case {name} ...", flush=True))
     elapsed = time.perf_counter() - t0
     metrics = {name: r.metrics for name, r in runs.items()}
-    for name, r in runs.items():
-        write_case_csv(partial / f"{name}.csv", r.result)
-        for tag, w in (("initial", r.weights_initial), ("final", r.weights_final)):
-            if w is not None:
-                w.save(partial / f"{name}_weights_{tag}.npz")
-        if r.result.events:
-            import json
+    folder.write(runs, name=cfg.name, config_yaml=dump_resolved(cfg),
+                 config_sha256=cfg.hash(), seed=cfg.base.seed, compare=cfg.compare,
+                 figures=not args.no_figures)
 
-            atomic_write(partial / f"{name}_events.json", json.dumps(
-                [{"t": e.t, "kind": e.kind, "values": e.values} for e in r.result.events],
-                indent=1) + "\n")
-    base_seed = cfg.base.seed
-    write_metrics(partial / "metrics.json", metrics,
-                  {"config": cfg.name, **provenance(cfg.hash(), base_seed),
-                   "compare": cfg.compare})
-    atomic_write(partial / "config.resolved.yaml", dump_resolved(cfg))
-    if not args.no_figures:
-        from .figures import case_figures, summary_figure
-
-        for name, r in runs.items():
-            case_figures(r.result, name, partial / "figures")
-        summary_figure(metrics, partial / "figures", cfg.compare)
-    (partial / "PARTIAL").unlink()
-    if out.exists():
-        old = out.with_name(f"{out.name}.old")
-        if old.exists():
-            shutil.rmtree(old)
-        out.rename(old)
-        partial.rename(out)
-        shutil.rmtree(old)
-    else:
-        partial.rename(out)
-
-    print(_table(metrics, cfg.compare))
+    print(sse_table(metrics, cfg.compare))
     print(f"\n{len(runs)} case(s) in {elapsed:.1f} s; results in {out}/")
     faults = [r.result.fault for r in runs.values() if r.result.fault is not None]
     if faults:

@@ -291,10 +291,9 @@ def _resolve_paths(case: dict, base_dir: Path) -> dict:
         if not isinstance(p, str):
             return p
         if p.startswith(ERD_PREFIX):
-            from .model import example_robot_data_dir
+            from .model import example_robot_data_path
 
-            return str(example_robot_data_dir() / "example-robot-data" / "robots"
-                       / p[len(ERD_PREFIX):])
+            return str(example_robot_data_path(p[len(ERD_PREFIX):]))
         if p == "example-robot-data":
             from .model import example_robot_data_dir
 

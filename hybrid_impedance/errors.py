@@ -76,6 +76,19 @@ class ReachabilityError(TaskError):
     """Inverse kinematics found no configuration for a requested pose."""
 
 
+class RunFolderExistsError(HybridImpedanceError):
+    """A run folder that would be overwritten.
+
+    Attributes:
+        path: the existing folder.
+    """
+
+    def __init__(self, path):
+        self.path = path
+        super().__init__(f"run folder {path} exists; pass force=True (hic-run --force) "
+                         "to replace it")
+
+
 class SimulationFault(HybridImpedanceError):
     """A run stopped because a limit was violated; the samples so far are kept.
 

@@ -9,68 +9,74 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
-from dataclasses import dataclass, field
 
 import numpy as np
-import pinocchio as pin
 
-from .compensators import Compensator, NetworkWeights, NeuralCompensator, NoCompensator
-from .config import CaseConfig, ExperimentConfig
-from .controller import (
-    HybridImpedanceController,
-    ImpedanceGains,
-    NullspaceGains,
-    SingularityDamping,
+from .api import (
+    CaseRun,
+    CompensatorSpec,
+    ContactExperiment,
+    HybridTask,
+    Line,
+    NeuralNetwork,
+    NoCompensation,
+    Nullspace,
+    Perturbation,
+    Pose,
+    Ramp,
+    Scenario,
+    network_inputs,
 )
+from .config import CaseConfig, CompensatorConfig, ExperimentConfig
+from .controller import SingularityDamping
 from .environment import MillsLockhorstWall
-from .errors import ConfigError, TaskError
-from .ik import solve_ik
-from .metrics import compute_metrics
+from .errors import ConfigError
 from .model import Friction, RobotModel, load_urdf
-from .simulation import Plant, SimulationResult, simulate
-from .task import SampledReference, TaskSpace, frame_from_normal, pose_trajectory, ramp
+from .simulation import SimulationResult
+
+__all__ = ["CaseRun", "Scenario", "build_scenario", "compensator_spec", "experiment_from_config",
+           "network_inputs", "run_case", "run_experiment"]
 
 
-@dataclass
-class Scenario:
-    """Everything one closed-loop run needs, built and checked."""
+def experiment_from_config(cfg: CaseConfig, robot: RobotModel | None = None) -> ContactExperiment:
+    """The :class:`~hybrid_impedance.api.ContactExperiment` a case config describes.
 
-    robot: RobotModel
-    estimate: RobotModel
-    plant: Plant
-    wall: MillsLockhorstWall
-    task: TaskSpace
-    gains: ImpedanceGains
-    reference: SampledReference
-    q0: np.ndarray
-    dt: float
-    nullspace: NullspaceGains | None
-    damping: SingularityDamping
-    substeps: int
-    integrator: str
-    torque_limit: np.ndarray | None
-
-    def controller(self, compensator: Compensator) -> HybridImpedanceController:
-        return HybridImpedanceController(self.estimate, self.task, self.gains, compensator,
-                                         self.dt, nullspace=self.nullspace, damping=self.damping)
-
-    def run(self, compensator: Compensator) -> SimulationResult:
-        return simulate(self.plant, self.controller(compensator), self.reference, self.q0,
-                        substeps=self.substeps, integrator=self.integrator,
-                        torque_limit=self.torque_limit)
-
-
-def _vec(v, n: int, key: str) -> np.ndarray:
-    a = np.atleast_1d(np.asarray(v, dtype=float))
-    if a.size == 1:
-        return np.full(n, float(a[0]))
-    if a.size != n:
-        raise ConfigError(key, f"needs 1 or {n} values, got {a.size}")
-    return a
-
-
-def _rotation(rpy) -> np.ndarray:
-    return pin.rpy.rpyToMatrix(*rpy)
+    Args:
+        cfg: a validated case.
+        robot: the arm, when already loaded from ``cfg.robot`` (shared between cases).
+    """
+    rc = cfg.robot
+    if robot is None:
+        robot = load_urdf(rc.urdf, rc.tool_frame, package_dirs=rc.package_dirs,
+                          locked_joints=rc.locked_joints, q_lock=rc.q_lock)
+    wc, tc, sc, ec = cfg.wall, cfg.task, cfg.simulation, cfg.estimate
+    ns = tc.nullspace
+    task = HybridTask(
+        force_axes=tuple(tc.force_axes), impedance_axes=tuple(tc.impedance_axes),
+        Md=tc.Md, Kd=tc.Kd, Bd=tc.Bd, tangent=wc.tangent,
+        nullspace=None if ns is None else Nullspace(ns.stiffness, ns.damping, ns.posture),
+        singularity=SingularityDamping(tc.singularity.sigma_threshold,
+                                       tc.singularity.max_damping))
+    mc, fc = tc.motion, tc.force
+    return ContactExperiment(
+        robot=robot,
+        wall=MillsLockhorstWall(np.array(wc.point), np.array(wc.normal), wc.Ke1, wc.Ke2, wc.Be),
+        task=task,
+        start=Pose(tc.start.position, tc.start.rpy),
+        seed_posture=tc.seed_posture,
+        duration=sc.duration,
+        motion=Line(Pose(mc.end.position, mc.end.rpy), mc.duration, mc.profile, mc.start_time),
+        force=Ramp(fc.end, fc.duration, fc.start, fc.profile, fc.start_time),
+        estimate=Perturbation(ec.mass_scale, ec.com_scale, ec.inertia_scale),
+        friction=Friction(rc.friction.viscous, rc.friction.coulomb,
+                          rc.friction.smoothing_velocity),
+        control_period=sc.control_period,
+        integration_step=sc.integration_step,
+        integrator=sc.integrator,
+        torque_limit=sc.torque_limit,
+        eps_tolerance=sc.eps_tolerance,
+        name=cfg.name,
+    )
 
 
 def build_scenario(cfg: CaseConfig, robot: RobotModel | None = None) -> Scenario:
@@ -79,95 +85,16 @@ def build_scenario(cfg: CaseConfig, robot: RobotModel | None = None) -> Scenario
     Raises:
         ConfigError, URDFError, TaskError: with the offending key or name.
     """
-    rc = cfg.robot
-    if robot is None:
-        robot = load_urdf(rc.urdf, rc.tool_frame, package_dirs=rc.package_dirs,
-                          locked_joints=rc.locked_joints, q_lock=rc.q_lock)
-    n = robot.n
-    friction = Friction(_vec(rc.friction.viscous, n, "robot.friction.viscous"),
-                        _vec(rc.friction.coulomb, n, "robot.friction.coulomb"),
-                        rc.friction.smoothing_velocity)
-    ec = cfg.estimate
-    try:
-        estimate = robot.perturbed(_vec(ec.mass_scale, n, "estimate.mass_scale"),
-                                   _vec(ec.com_scale, n, "estimate.com_scale"),
-                                   _vec(ec.inertia_scale, n, "estimate.inertia_scale"))
-    except ValueError as exc:
-        raise ConfigError("estimate", str(exc)) from None
-    wc = cfg.wall
-    wall = MillsLockhorstWall(np.array(wc.point), np.array(wc.normal), wc.Ke1, wc.Ke2, wc.Be)
-    tc = cfg.task
-    task = TaskSpace(frame_from_normal(wc.normal, wc.tangent), wall.point,
-                     tuple(tc.force_axes), tuple(tc.impedance_axes))
-    if task.m > n:
-        raise ConfigError("task", f"{task.m} task axes {list(task.axes)} but the arm "
-                          f"'{robot.model.name}' has only {n} joints")
-    Bd = 2.0 * np.sqrt(np.array(tc.Md) * np.array(tc.Kd)) if tc.Bd == "critical" else tc.Bd
-    gains = ImpedanceGains(np.array(tc.Md), np.array(Bd, float), np.array(tc.Kd))
-
-    seed = np.asarray(tc.seed_posture, dtype=float)
-    if seed.shape != (n,):
-        raise ConfigError("task.seed_posture", f"needs {n} joint values, got {seed.size}")
-    R_seed = robot.tool_pose(seed).rotation
-    p_start = np.array(tc.start.position)
-    R_start = R_seed if tc.start.rpy is None else _rotation(tc.start.rpy)
-    q0 = solve_ik(robot, task, p_start, R_start, seed)
-    T0 = robot.tool_pose(q0)
-    R_start = T0.rotation if tc.start.rpy is None else R_start
-    depth = wall.penetration(T0.translation)
-    if abs(depth) > 1e-6:
-        raise TaskError(f"the start pose is {abs(depth) * 1e3:.3f} mm "
-                        f"{'behind' if depth > 0 else 'in front of'} the wall; "
-                        "task.start must lie on the wall surface")
-
-    sc = cfg.simulation
-    dt = sc.control_period
-    t = np.arange(sc.n_samples) * dt
-    mc = tc.motion
-    R_end = R_start if mc.end.rpy is None else _rotation(mc.end.rpy)
-    p, R, v, a = pose_trajectory(t, p_start, np.array(mc.end.position), R_start, R_end,
-                                 mc.duration, mc.profile, mc.start_time)
-    fc = tc.force
-    nf = len(task.force_axes)
-    f_d = np.zeros((len(t), task.m))
-    if nf:
-        f_d[:, :nf] = ramp(t, _vec(fc.start, nf, "task.force.start"),
-                           _vec(fc.end, nf, "task.force.end"), fc.duration, fc.profile,
-                           fc.start_time)
-    reference = SampledReference(t, p, R, v, a, f_d)
-
-    nullspace = None
-    if tc.nullspace is not None:
-        ns = tc.nullspace
-        posture = q0 if ns.posture is None else _vec(ns.posture, n, "task.nullspace.posture")
-        nullspace = NullspaceGains(posture, _vec(ns.stiffness, n, "task.nullspace.stiffness"),
-                                   _vec(ns.damping, n, "task.nullspace.damping"))
-    damping = SingularityDamping(tc.singularity.sigma_threshold, tc.singularity.max_damping)
-    plant = Plant(robot, friction, wall)
-    return Scenario(robot, estimate, plant, wall, task, gains, reference, q0, dt, nullspace,
-                    damping, sc.substeps, sc.integrator,
-                    robot.effort_limit if sc.torque_limit == "saturate" else None)
+    return experiment_from_config(cfg, robot).scenario()
 
 
-def network_inputs(x_t: np.ndarray) -> np.ndarray:
-    """(N, 3m) inputs [x_t(t), x_t(t−1), x_t(t−2)] from a logged (N, m) x_t, held at the start."""
-    prev1 = np.vstack([x_t[:1], x_t[:-1]])
-    prev2 = np.vstack([x_t[:1], prev1[:-1]])
-    return np.hstack([x_t, prev1, prev2])
-
-
-@dataclass
-class CaseRun:
-    """One case's outcome: logs, metrics and, for the network, its weights."""
-
-    name: str
-    config: CaseConfig
-    scenario: Scenario
-    result: SimulationResult
-    metrics: dict
-    weights_initial: NetworkWeights | None = None
-    weights_final: NetworkWeights | None = None
-    training_losses: list[float] = field(default_factory=list)
+def compensator_spec(cc: CompensatorConfig) -> CompensatorSpec:
+    """The compensator a config section describes."""
+    if cc.type == "none":
+        return NoCompensation()
+    return NeuralNetwork(hidden=cc.hidden, eta=cc.eta, alpha=cc.alpha, init=cc.init.method,
+                         epochs=cc.init.epochs, seed=cc.init.seed, scale=cc.init.scale,
+                         file=cc.init.file)
 
 
 def _uncompensated_key(cfg: CaseConfig) -> str:
@@ -177,48 +104,22 @@ def _uncompensated_key(cfg: CaseConfig) -> str:
     return json.dumps(d, sort_keys=True)
 
 
-def make_compensator(cfg: CaseConfig, scenario: Scenario,
-                     training_run: Callable[[], SimulationResult]):
-    """The compensator of a case, its initial weights and off-line training losses."""
-    cc, m = cfg.compensator, scenario.task.m
-    if cc.type == "none":
-        return NoCompensator(m), None, []
-    rng = np.random.default_rng(cc.init.seed)
-    if cc.init.method == "file":
-        weights = NetworkWeights.load(cc.init.file, m=m, hidden=cc.hidden)
-        return NeuralCompensator(weights, cc.eta, cc.alpha), weights, []
-    nn = NeuralCompensator(NetworkWeights.random(m, cc.hidden, rng, cc.init.scale),
-                           cc.eta, cc.alpha)
-    losses: list[float] = []
-    if cc.init.method == "offline":
-        # Pattern learning on a run without compensation: there Φ = 0, so ε = Ψ.
-        base = training_run()
-        ok = np.all(np.isfinite(base.eps), axis=1)
-        losses = nn.fit(network_inputs(base.x_t)[ok], base.eps[ok], cc.init.epochs, rng).tolist()
-    return nn, nn.initial_weights.copy(), losses
-
-
 def run_case(cfg: CaseConfig, *, cache: dict | None = None,
              robot: RobotModel | None = None) -> CaseRun:
     """Build and run one case. ``cache`` shares uncompensated runs between cases
     (the without-NN case doubles as the with-NN case's off-line training data)."""
     cache = {} if cache is None else cache
-    scenario = build_scenario(cfg, robot)
+    exp = experiment_from_config(cfg, robot)
+    key = _uncompensated_key(cfg)
 
-    def training_run() -> SimulationResult:
-        key = _uncompensated_key(cfg)
+    def baseline() -> SimulationResult:
         if key not in cache:
-            cache[key] = scenario.run(NoCompensator(scenario.task.m))
+            cache[key] = exp.baseline()
         return cache[key]
 
-    comp, w0, losses = make_compensator(cfg, scenario, training_run)
-    if cfg.compensator.type == "none":
-        result = training_run()
-    else:
-        result = scenario.run(comp)
-    metrics = compute_metrics(result, cfg.simulation.eps_tolerance)
-    w1 = comp.w.copy() if isinstance(comp, NeuralCompensator) else None
-    return CaseRun(cfg.name, cfg, scenario, result, metrics, w0, w1, losses)
+    run = exp.run(compensator_spec(cfg.compensator), name=cfg.name, baseline=baseline)
+    run.config = cfg
+    return run
 
 
 def run_experiment(cfg: ExperimentConfig, cases: list[str] | None = None,

@@ -261,6 +261,19 @@ def example_robot_data_dir() -> Path:
     raise URDFError("example-robot-data is not installed (pip install example-robot-data)")
 
 
+def example_robot_data_path(relative: str | os.PathLike) -> Path:
+    """A file of example-robot-data's robots folder, e.g.
+    ``example_robot_data_path("ur_description/urdf/ur5_robot.urdf")``.
+
+    Raises:
+        URDFError: the package is not installed or has no such file.
+    """
+    path = example_robot_data_dir() / "example-robot-data" / "robots" / relative
+    if not path.exists():
+        raise URDFError(f"example-robot-data has no file {relative} (looked in {path.parent})")
+    return path
+
+
 def load_urdf(
     path: str | os.PathLike,
     tool_frame: str,
@@ -318,13 +331,21 @@ def load_urdf(
 
 
 def _validate_urdf_links(path: Path, text: str) -> None:
+    import xml.etree.ElementTree as ET
+
     import yourdfpy
 
+    data = text.encode()  # bytes: lxml refuses str input with an encoding declaration
+    try:
+        # strict XML first: yourdfpy falls back to a lenient parser that hides syntax errors
+        ET.fromstring(data)
+    except ET.ParseError as exc:
+        raise URDFError(f"cannot parse URDF {path}: {exc}") from exc
     try:
         # yourdfpy prints a notice on some inputs; keep the user's terminal clean.
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
             urdf = yourdfpy.URDF.load(
-                io.BytesIO(text.encode()), build_scene_graph=False, load_meshes=False,
+                io.BytesIO(data), build_scene_graph=False, load_meshes=False,
                 filename_handler=lambda fname: fname)
     except Exception as exc:
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__

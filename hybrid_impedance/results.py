@@ -111,3 +111,130 @@ def write_metrics(path: str | os.PathLike, cases: Mapping[str, dict], extra: dic
     """``metrics.json``: ``{"cases": {name: metrics}, ...extra}``."""
     atomic_write(path, json.dumps({"cases": dict(cases), **extra}, indent=2, sort_keys=False)
                  + "\n")
+
+
+def sse_table(metrics: Mapping[str, dict], compare: Mapping[str, dict] | None = None) -> str:
+    """The table ``hic-run`` prints: SSE per case beside reference values, and the ratio
+    of the first case to the second when there are two."""
+    compare = compare or {}
+    cols = [("sse_pos", "SSE(pos)"), ("sse_vel", "SSE(vel)"), ("sse_fe", "SSE(f_e)")]
+    if any("sse_rot" in m for m in metrics.values()):
+        cols.append(("sse_rot", "SSE(rot)"))
+    head = f"{'case':<14}" + "".join(f"{label:>12}{'paper':>11}" for _, label in cols)
+    lines = [head, "-" * len(head)]
+    for case, m in metrics.items():
+        ref = compare.get(case, {})
+        row = f"{case:<14}"
+        for key, _ in cols:
+            ref_val = ref.get(key)
+            row += f"{m.get(key, float('nan')):>12.4g}" + (
+                f"{ref_val:>11.4g}" if ref_val is not None else f"{'-':>11}")
+        lines.append(row)
+    if len(metrics) == 2:
+        (na, a), (nb, b) = metrics.items()
+        ratio = "".join(f"{_ratio(a.get(k), b.get(k)):>12.3g}{'':>11}" for k, _ in cols)
+        lines.append(f"ratio {na} / {nb}")
+        lines.append(f"{'':<14}" + ratio)
+    return "\n".join(lines)
+
+
+def _ratio(a, b) -> float:
+    if a is None or b is None:
+        return float("nan")
+    return a / b if b else float("inf")
+
+
+class RunFolder:
+    """A run folder written so that an interrupted run never looks complete.
+
+    On creation, ``<out>.partial/`` is made and marked with a ``PARTIAL`` file;
+    :meth:`write` fills it and renames it to ``<out>`` (replacing an older
+    folder only then, so a failed run loses nothing already written).
+
+    Raises:
+        RunFolderExistsError: ``out`` exists and ``force`` is False.
+    """
+
+    def __init__(self, out: str | os.PathLike, *, force: bool = False):
+        import shutil
+
+        from .errors import RunFolderExistsError
+
+        self.out = Path(out)
+        if self.out.exists() and not force:
+            raise RunFolderExistsError(self.out)
+        self.partial = self.out.with_name(f"{self.out.name}.partial")
+        if self.partial.exists():
+            shutil.rmtree(self.partial)
+        self.partial.mkdir(parents=True)
+        atomic_write(self.partial / "PARTIAL",
+                     "this run folder is incomplete (interrupted or failed)\n")
+
+    def write(self, runs: Mapping, *, name: str, config_yaml: str | None = None,
+              config_sha256: str | None = None, seed: int | None = None,
+              compare: Mapping | None = None, figures: bool = True) -> Path:
+        """Write every file of the runs and move the folder into place; returns ``out``.
+
+        Files: ``<case>.csv`` (one row per control sample), ``<case>_weights_
+        {initial,final}.npz`` (network cases), ``<case>_events.json`` (when
+        something happened), ``metrics.json``, ``config.resolved.yaml`` (when
+        given) and ``figures/``.
+
+        Args:
+            runs: case name → a case run (``result``, ``metrics``,
+                ``weights_initial``, ``weights_final``).
+            name: experiment name, recorded in metrics.json.
+            config_yaml: the resolved config that repeats the run.
+            config_sha256, seed: provenance recorded in metrics.json.
+            compare: reference numbers per case, recorded and drawn.
+            figures: write the PNG figures.
+        """
+        import shutil
+
+        partial, out = self.partial, self.out
+        metrics = {case: r.metrics for case, r in runs.items()}
+        for case, r in runs.items():
+            write_case_csv(partial / f"{case}.csv", r.result)
+            for tag, w in (("initial", r.weights_initial), ("final", r.weights_final)):
+                if w is not None:
+                    w.save(partial / f"{case}_weights_{tag}.npz")
+            if r.result.events:
+                atomic_write(partial / f"{case}_events.json", json.dumps(
+                    [{"t": float(e.t), "kind": e.kind, "values": e.values}
+                     for e in r.result.events], indent=1) + "\n")
+        write_metrics(partial / "metrics.json", metrics,
+                      {"config": name, **provenance(config_sha256, seed),
+                       "compare": dict(compare or {})})
+        if config_yaml is not None:
+            atomic_write(partial / "config.resolved.yaml", config_yaml)
+        if figures:
+            from .figures import case_figures, summary_figure
+
+            for case, r in runs.items():
+                case_figures(r.result, case, partial / "figures")
+            summary_figure(metrics, partial / "figures", compare or {})
+        (partial / "PARTIAL").unlink()
+        if out.exists():
+            old = out.with_name(f"{out.name}.old")
+            if old.exists():
+                shutil.rmtree(old)
+            out.rename(old)
+            partial.rename(out)
+            shutil.rmtree(old)
+        else:
+            partial.rename(out)
+        return out
+
+
+def write_run_folder(out: str | os.PathLike, runs: Mapping, *, name: str,
+                     config_yaml: str | None = None, config_sha256: str | None = None,
+                     seed: int | None = None, compare: Mapping | None = None,
+                     figures: bool = True, force: bool = False) -> Path:
+    """Write a run folder exactly as ``hic-run`` does (see :meth:`RunFolder.write`).
+
+    Raises:
+        RunFolderExistsError: ``out`` exists and ``force`` is False.
+    """
+    return RunFolder(out, force=force).write(
+        runs, name=name, config_yaml=config_yaml, config_sha256=config_sha256, seed=seed,
+        compare=compare, figures=figures)
