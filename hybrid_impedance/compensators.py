@@ -106,7 +106,8 @@ class NetworkWeights:
 
 
 def _logsig(z: np.ndarray) -> np.ndarray:
-    return 1.0 / (1.0 + np.exp(-z))
+    # clipped: exp overflows (with a warning) below z = -709; the value is 0 to double precision
+    return 1.0 / (1.0 + np.exp(-np.clip(z, -500.0, 500.0)))
 
 
 class NeuralCompensator(Compensator):
