@@ -120,19 +120,22 @@ def sse_table(metrics: Mapping[str, dict], compare: Mapping[str, dict] | None = 
     cols = [("sse_pos", "SSE(pos)"), ("sse_vel", "SSE(vel)"), ("sse_fe", "SSE(f_e)")]
     if any("sse_rot" in m for m in metrics.values()):
         cols.append(("sse_rot", "SSE(rot)"))
-    head = f"{'case':<14}" + "".join(f"{label:>12}{'paper':>11}" for _, label in cols)
+    ref_w = 11 if compare else 0  # the reference column only when there are references
+    head = f"{'case':<14}" + "".join(f"{label:>12}{'paper':>{ref_w}}" if compare
+                                     else f"{label:>12}" for _, label in cols)
     lines = [head, "-" * len(head)]
     for case, m in metrics.items():
         ref = compare.get(case, {})
         row = f"{case:<14}"
         for key, _ in cols:
             ref_val = ref.get(key)
-            row += f"{m.get(key, float('nan')):>12.4g}" + (
-                f"{ref_val:>11.4g}" if ref_val is not None else f"{'-':>11}")
+            row += f"{m.get(key, float('nan')):>12.4g}"
+            if compare:
+                row += f"{ref_val:>11.4g}" if ref_val is not None else f"{'-':>11}"
         lines.append(row)
     if len(metrics) == 2:
         (na, a), (nb, b) = metrics.items()
-        ratio = "".join(f"{_ratio(a.get(k), b.get(k)):>12.3g}{'':>11}" for k, _ in cols)
+        ratio = "".join(f"{_ratio(a.get(k), b.get(k)):>12.3g}{'':>{ref_w}}" for k, _ in cols)
         lines.append(f"ratio {na} / {nb}")
         lines.append(f"{'':<14}" + ratio)
     return "\n".join(lines)

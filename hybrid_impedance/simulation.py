@@ -199,6 +199,9 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
     damped = False
     w_e = np.zeros(6)
 
+    # The reference's own task coordinates (x + e only on translational axes: the
+    # rotational error is a log map, not a difference of coordinates).
+    log["x_ref"][:] = [task.coordinates(p, R) for p, R in zip(reference.p, reference.R)]
     controller.reset(est.state(q, dq))
     k = 0
     for k in range(N):
@@ -250,7 +253,6 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
         log["tau_contact"][k] = Jl.T @ F
         log["p_world"][k] = state.p_world_tool
         log["x"][k], log["dx"][k], log["e"][k], log["de"][k] = out.x, out.dx, out.e, out.de
-        log["x_ref"][k] = out.x + out.e
         log["dx_ref"][k] = out.dx + out.de
         log["xdd_t"][k], log["phi"][k], log["x_t"][k], log["f_e"][k] = \
             out.xdd_t, out.phi, out.x_t, out.f_e
