@@ -110,7 +110,7 @@ class RobotModel:
         self.model = model
         self.data = model.createData()
         self.tool_frame = tool_frame
-        self.tool_id = model.getFrameId(tool_frame)
+        self.tool_id = _frame_id(model, tool_frame)
         self.source = source
 
     @property
@@ -206,6 +206,16 @@ class RobotModel:
             _check_inertia(new, f"{est.names[i]} body (scaled)")
             est.inertias[i] = new
         return RobotModel(est, self.tool_frame, source=self.source)
+
+
+def _frame_id(model: pin.Model, name: str) -> int:
+    """Index of a named frame; a link's frame wins when a joint has the same name."""
+    ids = [i for i, f in enumerate(model.frames) if f.name == name]
+    for kind in (pin.FrameType.BODY, pin.FrameType.OP_FRAME, pin.FrameType.FIXED_JOINT):
+        for i in ids:
+            if model.frames[i].type == kind:
+                return i
+    return ids[0]
 
 
 def _per_body(scale, nb: int, name: str) -> np.ndarray:
