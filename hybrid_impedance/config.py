@@ -100,7 +100,7 @@ class NullspaceConfig(_Strict):
 
 
 class SingularityConfig(_Strict):
-    sigma_threshold: PosFloat = 0.02
+    sigma_threshold: PosFloat = 0.05
     max_damping: NonNegFloat = 0.05
 
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .compensators import Compensator
-from .errors import ConfigError
+from .errors import ConfigError, TaskError
 from .model import KinematicState, RobotModel
 from .task import TaskSpace
 
@@ -64,28 +64,32 @@ class NullspaceGains:
 
 @dataclass(frozen=True)
 class SingularityDamping:
-    """Damped least squares on the task-space mobility near singularities.
+    """Damped least squares on the task-space inverse near singularities.
 
-    σ is the smallest singular value of the task Jacobian J_t (rows in task
-    axes: m/rad on translational rows, rad/rad = 1 on rotational rows, so a
-    mixed task weighs 1 m like 1 rad). When σ < ``sigma_threshold``,
+    J_t = U S Vᵀ (task axes: m/rad on translational rows, rad/rad = 1 on
+    rotational rows, so a mixed task weighs 1 m like 1 rad). Each singular
+    direction i with s_i < ``sigma_threshold`` gets the damping factor
 
-        λ² = max_damping · (1 − (σ / sigma_threshold)²)
+        λ_i² = max_damping² · (1 − (s_i / sigma_threshold)²),
 
-    is added to the mobility A = J_t M̂⁻¹ J_tᵀ before it is inverted:
-    Λ̂ = (A + λ² I)⁻¹. λ² is continuous in σ (zero at the threshold) and the
-    apparent inertia along any direction is capped at 1/λ², so the torques
-    stay bounded through a singularity, at the price of a task error along
-    the singular direction only.
+    applied through the mobility A = J_t M̂⁻¹ J_tᵀ, weighted by the inverse
+    inertia c_i = v_iᵀ M̂⁻¹ v_i along its joint direction:
+
+        Λ̂ = (A + Σ_i λ_i² c_i u_i u_iᵀ)⁻¹.
+
+    With M̂ = I this is classical damped least squares on J_t (the gain along
+    u_i, s_i / (s_i² + λ_i²), peaks at 1/(2 λ) instead of growing like
+    1/s_i); the weight c_i keeps λ in the Jacobian's units whatever the
+    arm's masses. λ is continuous in s (zero at the threshold), and at an
+    exact singularity Λ̂ u_i = u_i / (λ² c_i): bounded torques, at the price of
+    a task error along the singular directions only.
 
     Attributes:
-        sigma_threshold: σ below which damping starts (the Jacobian's unit).
-        max_damping: λ² at σ = 0, in the mobility's units (1/kg on
-            translational, 1/(kg·m²) on rotational directions): 0.05 caps
-            the apparent mass along a singular direction at 20 kg.
+        sigma_threshold: s below which a direction is damped (the Jacobian's unit).
+        max_damping: λ at s = 0, in the Jacobian's unit (m/rad, or 1).
     """
 
-    sigma_threshold: float = 0.02
+    sigma_threshold: float = 0.05
     max_damping: float = 0.05
 
     def __post_init__(self):
@@ -95,19 +99,20 @@ class SingularityDamping:
                               f"{self.max_damping}")
 
     def lambda2(self, sigma: float) -> float:
-        """λ² for a smallest singular value σ (0 at and above the threshold)."""
+        """λ² for a singular value σ (0 at and above the threshold)."""
         if sigma >= self.sigma_threshold:
             return 0.0
-        return self.max_damping * (1.0 - (sigma / self.sigma_threshold) ** 2)
+        return self.max_damping**2 * (1.0 - (sigma / self.sigma_threshold) ** 2)
 
 
 @dataclass(frozen=True)
 class TaskInverse:
     """The dynamically consistent task-space inverse of one state (eq 15's ingredients).
 
-    With A = J_t M̂⁻¹ J_tᵀ (m × m) and λ² from :class:`SingularityDamping`:
+    With A = J_t M̂⁻¹ J_tᵀ (m × m) and the damping D of :class:`SingularityDamping`
+    (zero away from singularities):
 
-        Λ̂ = (A + λ² I)⁻¹,   J̄ = M̂⁻¹ J_tᵀ Λ̂,   N̂ = I − J̄ J_t.
+        Λ̂ = (A + D)⁻¹,   J̄ = M̂⁻¹ J_tᵀ Λ̂,   N̂ = I − J̄ J_t.
 
     Undamped (λ² = 0), J_t J̄ = I, N̂ is idempotent, J_t N̂ = 0 and
     J_t M̂⁻¹ N̂ᵀ = 0: torques N̂ᵀ τ_0 cause no task acceleration.
@@ -116,7 +121,7 @@ class TaskInverse:
         Lambda: (m, m) task-space inertia Λ̂ (kg, kg·m² on rotational rows).
         M_inv_Jt: (n, m) M̂⁻¹ J_tᵀ.
         sigma_min: smallest singular value of J_t.
-        damping: λ² used (0 away from singularities).
+        damping: λ² of the smallest singular direction (0 away from singularities).
     """
 
     Lambda: np.ndarray
@@ -139,15 +144,30 @@ class TaskInverse:
 
 
 def task_inverse(J_t: np.ndarray, M: np.ndarray, damping: SingularityDamping) -> TaskInverse:
-    """The damped, dynamically consistent inverse of J_t (m × n) under inertia M (n × n)."""
+    """The damped, dynamically consistent inverse of J_t (m × n) under inertia M (n × n).
+
+    Raises:
+        TaskError: J_t is exactly singular and the damping is off.
+    """
     M_inv = np.linalg.inv(M)
     sigma = float(np.linalg.svd(J_t, compute_uv=False)[-1])
-    lam2 = damping.lambda2(sigma)
     MJt = M_inv @ J_t.T
     A = J_t @ MJt
+    lam2 = damping.lambda2(sigma)
     if lam2:
-        A = A + lam2 * np.eye(len(A))
-    return TaskInverse(np.linalg.inv(A), MJt, sigma, lam2)
+        # the directions to damp (rare: only below the threshold is the full SVD needed)
+        U, s, Vt = np.linalg.svd(J_t, full_matrices=False)
+        A = A.copy()
+        for i in np.flatnonzero(s < damping.sigma_threshold):
+            c = Vt[i] @ M_inv @ Vt[i]
+            A += damping.lambda2(s[i]) * c * np.outer(U[:, i], U[:, i])
+    try:
+        Lam = np.linalg.inv(A)
+    except np.linalg.LinAlgError:
+        raise TaskError(f"the task Jacobian is singular (smallest singular value {sigma:.3g}) "
+                        "and the singularity damping is off; set task.singularity."
+                        "max_damping > 0") from None
+    return TaskInverse(Lam, MJt, sigma, lam2)
 
 
 @dataclass
@@ -165,7 +185,7 @@ class ControlOutput:
         x_t: target position, the double integral of ẍ_t.
         f_e: measured force of the end-effector on the environment, task axes.
         sigma_min: smallest singular value of the task Jacobian.
-        damping: λ² used (0 away from singularities).
+        damping: λ² of the smallest singular direction (0 away from singularities).
     """
 
     tau: np.ndarray
@@ -188,7 +208,9 @@ class HybridImpedanceController:
     consistent inverse so that redundant arms are covered too):
 
         τ = J_tᵀ Λ̂ (ẍ_t + Φ − J̇_t q̇) + ĥ + Jᵀ w_e + N̂ᵀ τ_0,
-        Λ̂ = (J_t M̂⁻¹ J_tᵀ + λ² I)⁻¹,  N̂ᵀ = I − J_tᵀ Λ̂ J_t M̂⁻¹.
+        Λ̂ = (J_t M̂⁻¹ J_tᵀ + D)⁻¹,  N̂ᵀ = I − J_tᵀ Λ̂ J_t M̂⁻¹,
+
+    D the damping near singularities (:class:`SingularityDamping`, zero elsewhere).
 
     For a square, non-singular J_t this is exactly M̂ J_t⁻¹(ẍ* − J̇q̇) + ĥ + Jᵀf_e.
 
