@@ -63,8 +63,9 @@ def case_figures(r: SimulationResult, name: str, outdir: str | os.PathLike) -> l
     for j, a in enumerate(axes):
         axs[0].plot(t, r.eps[:, j], "-" if j == 0 else "-.", label=f"ε {a}")
         axs[1].plot(t, r.phi[:, j], "-" if j == 0 else "-.", label=f"Φ {a}")
-    axs[0].set_ylabel("ε [m/s²]")
-    axs[1].set_ylabel("Φ [m/s²]")
+    acc = "m/s² | rad/s²" if any(a.startswith("r") for a in axes) else "m/s²"
+    axs[0].set_ylabel(f"ε [{acc}]")
+    axs[1].set_ylabel(f"Φ [{acc}]")
     axs[1].set_xlabel("t [s]")
     for ax in axs:
         ax.legend(fontsize=8)
