@@ -9,7 +9,7 @@ figures and visualization (opt-in, never imported by the simulation).
 names are re-exported here::
 
     import hybrid_impedance as hi
-    arm = hi.load_urdf(hi.example_robot_data_path("ur_description/urdf/ur5_robot.urdf"), "tool0")
+    arm = hi.load_urdf("my_arm.urdf", "tool")
 """
 
 __version__ = "0.1.0"
