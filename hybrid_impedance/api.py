@@ -147,6 +147,9 @@ class Line:
     profile: Literal["cycloidal", "quintic"] = "cycloidal"
     start_time: float = 0.0
 
+    def __post_init__(self):
+        _check_profile("motion", self.duration, self.profile, self.start_time)
+
     def sample(self, t, p_start, R_start):
         return pose_trajectory(t, p_start, np.asarray(self.end.position, float), R_start,
                                self.end.R(R_start), self.duration, self.profile, self.start_time)
@@ -167,6 +170,9 @@ class Ramp:
     start: float | Vector = 0.0
     profile: Literal["cycloidal", "quintic"] = "cycloidal"
     start_time: float = 0.0
+
+    def __post_init__(self):
+        _check_profile("force", self.duration, self.profile, self.start_time)
 
     def sample(self, t, n_axes):
         return ramp(t, _vec(self.start, n_axes, "force.start"),
@@ -281,6 +287,17 @@ class NeuralNetwork:
     scale: float = 0.1
     file: str | None = None
 
+    def __post_init__(self):
+        if self.init not in ("offline", "random", "file"):
+            raise ConfigError("compensator.init.method", f"must be offline, random or file, "
+                              f"got '{self.init}'")
+        if self.init == "file" and not self.file:
+            raise ConfigError("compensator.init.file", "init 'file' needs a weights file")
+        if not (self.hidden >= 1 and self.epochs >= 1 and self.eta > 0 and self.scale > 0
+                and 0 <= self.alpha < 1):
+            raise ConfigError("compensator", "need hidden >= 1, epochs >= 1, eta > 0, "
+                              f"scale > 0 and 0 <= alpha < 1, got {self}")
+
 
 CompensatorSpec = NoCompensation | NeuralNetwork | Compensator
 
@@ -359,7 +376,7 @@ class CaseRun:
 # --------------------------------------------------------------------------- the experiment
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ContactExperiment:
     """An arm pressing on a surface under hybrid impedance control, as plain values.
 
@@ -603,8 +620,6 @@ def make_compensator(spec: CompensatorSpec, m: int,
         raise ConfigError("compensator", f"unknown compensator {spec!r}")
     rng = np.random.default_rng(spec.seed)
     if spec.init == "file":
-        if not spec.file:
-            raise ConfigError("compensator.init.file", "init 'file' needs a weights file")
         weights = NetworkWeights.load(spec.file, m=m, hidden=spec.hidden)
         return NeuralCompensator(weights, spec.eta, spec.alpha), weights, []
     nn = NeuralCompensator(NetworkWeights.random(m, spec.hidden, rng, spec.scale),
@@ -686,6 +701,9 @@ def _build(exp: ContactExperiment) -> Scenario:
         raise ConfigError("task", f"{task.m} task axes {list(task.axes)} but the arm "
                           f"'{robot.model.name}' has only {n} joints")
     gains = tk.gains()
+    if gains.Md.shape != (task.m,):
+        raise ConfigError("task.Md", f"{gains.Md.size} gains for {task.m} task axes "
+                          f"{list(task.axes)}")
 
     seed = np.asarray(exp.seed_posture, dtype=float)
     if seed.shape != (n,):
@@ -738,6 +756,14 @@ def _build(exp: ContactExperiment) -> Scenario:
                     tk.singularity, substeps, exp.integrator,
                     robot.effort_limit if exp.torque_limit == "saturate" else None,
                     float(exp.eps_tolerance))
+
+
+def _check_profile(key: str, duration, profile: str, start_time) -> None:
+    if not duration > 0 or not start_time >= 0:
+        raise ConfigError(f"{key}.duration", f"needs duration > 0 and start_time >= 0, got "
+                          f"{duration}, {start_time}")
+    if profile not in ("cycloidal", "quintic"):
+        raise ConfigError(f"{key}.profile", f"must be cycloidal or quintic, got '{profile}'")
 
 
 def _vec(v, n: int, key: str) -> np.ndarray:
