@@ -55,3 +55,25 @@ def test_six_d_csv_has_rotational_columns(ur5_run):
         for col in ("x", "x_ref", "e", "eps", "phi", "f_e"):
             assert f"{col}_{axis}" in header
     assert sum(h.startswith("q_") for h in header) == 6
+
+
+@pytest.mark.parametrize("path,mutate,expect", [
+    (UR5_WALL, lambda c: c["task"]["start"].update(position=[1.5, 0.1, 0.45]),
+     "cannot reach the pose p = [1.5, 0.1, 0.45] on axes ['z', 'x', 'y', 'rx', 'ry', 'rz']"),
+    (PANDA_WALL, lambda c: c["robot"]["friction"].update(smoothing_velocity=0.01),
+     "simulation.integration_step: 0.001 s is too long for explicit rk4"),
+    (PANDA_WALL, lambda c: c["task"].update(seed_posture=[0.0] * 9),
+     "task.seed_posture: needs 7 joint values, got 9"),
+    (PANDA_WALL, lambda c: c["robot"].update(locked_joints=["panda_finger_joint3"]),
+     "unknown joint 'panda_finger_joint3' (did you mean 'panda_finger_joint2'?)"),
+])
+def test_six_d_config_errors_one_line(tmp_path, capsys, path, mutate, expect):
+    import yaml
+
+    cfg = yaml.safe_load(path.read_text())
+    mutate(cfg)
+    bad = tmp_path / "cfg.yaml"
+    bad.write_text(yaml.safe_dump(cfg))
+    assert main([str(bad), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert expect in err and err.count("\n") == 1 and "Traceback" not in err
