@@ -11,7 +11,6 @@ from __future__ import annotations
 import contextlib
 import io
 import os
-import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -111,7 +110,7 @@ class RobotModel:
         self.model = model
         self.data = model.createData()
         self.tool_frame = tool_frame
-        self.tool_id = model.getFrameId(tool_frame)
+        self.tool_id = _frame_id(model, tool_frame)
         self.source = source
 
     @property
@@ -209,6 +208,16 @@ class RobotModel:
         return RobotModel(est, self.tool_frame, source=self.source)
 
 
+def _frame_id(model: pin.Model, name: str) -> int:
+    """Index of a named frame; a link's frame wins when a joint has the same name."""
+    ids = [i for i, f in enumerate(model.frames) if f.name == name]
+    for kind in (pin.FrameType.BODY, pin.FrameType.OP_FRAME, pin.FrameType.FIXED_JOINT):
+        for i in ids:
+            if model.frames[i].type == kind:
+                return i
+    return ids[0]
+
+
 def _per_body(scale, nb: int, name: str) -> np.ndarray:
     arr = np.broadcast_to(np.asarray(scale, dtype=float), (nb,)) if np.ndim(scale) == 0 \
         else np.asarray(scale, dtype=float)
@@ -260,6 +269,19 @@ def example_robot_data_dir() -> Path:
         if (share / "example-robot-data").is_dir():
             return share
     raise URDFError("example-robot-data is not installed (pip install example-robot-data)")
+
+
+def example_robot_data_path(relative: str | os.PathLike) -> Path:
+    """A file of example-robot-data's robots folder, e.g.
+    ``example_robot_data_path("<name>_description/urdf/<name>.urdf")``.
+
+    Raises:
+        URDFError: the package is not installed or has no such file.
+    """
+    path = example_robot_data_dir() / "example-robot-data" / "robots" / relative
+    if not path.exists():
+        raise URDFError(f"example-robot-data has no file {relative} (looked in {path.parent})")
+    return path
 
 
 def load_urdf(
@@ -319,15 +341,21 @@ def load_urdf(
 
 
 def _validate_urdf_links(path: Path, text: str) -> None:
+    import xml.etree.ElementTree as ET
+
     import yourdfpy
 
+    data = text.encode()  # bytes: lxml refuses str input with an encoding declaration
+    try:
+        # strict XML first: yourdfpy falls back to a lenient parser that hides syntax errors
+        ET.fromstring(data)
+    except ET.ParseError as exc:
+        raise URDFError(f"cannot parse URDF {path}: {exc}") from exc
     try:
         # yourdfpy prints a notice on some inputs; keep the user's terminal clean.
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
             urdf = yourdfpy.URDF.load(
-                # lxml refuses a str that declares its encoding (example-robot-data's do).
-                io.StringIO(re.sub(r"^\s*<\?xml[^>]*\?>", "", text)),
-                build_scene_graph=False, load_meshes=False,
+                io.BytesIO(data), build_scene_graph=False, load_meshes=False,
                 filename_handler=lambda fname: fname)
     except Exception as exc:
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__

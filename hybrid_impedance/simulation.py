@@ -199,10 +199,19 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
     damped = False
     w_e = np.zeros(6)
 
+    # The reference's own task coordinates (x + e only on translational axes: the
+    # rotational error is a log map, not a difference of coordinates).
+    log["x_ref"][:] = [task.coordinates(p, R) for p, R in zip(reference.p, reference.R)]
     controller.reset(est.state(q, dq))
     k = 0
     for k in range(N):
         t = reference.t[k]
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq))):
+            # diverged during the last interval: stop before the controller sees NaN
+            fault = SimulationFault("non_finite", float(t), "non-finite joint state",
+                                    {"q": q.tolist(), "dq": dq.tolist()})
+            events.append(Event(float(t), fault.kind, fault.values))
+            break
         # The wrist sensor: the environment's force on the tool at this instant.
         F, ds, Jl = plant.contact(q, dq, s)
         w_e[:3] = -F  # f_e: force of the end-effector on the environment
@@ -229,9 +238,13 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
         in_contact = contact
         if (out.damping > 0) != damped:
             damped = out.damping > 0
+            # where: the tool position and the task direction that lost mobility
+            U = np.linalg.svd(task.project(state.J))[0]
             events.append(Event(float(t), "singularity_damping_on" if damped
                                 else "singularity_damping_off",
-                                {"sigma_min": out.sigma_min, "q": q.tolist()}))
+                                {"sigma_min": out.sigma_min, "q": q.tolist(),
+                                 "p_world": state.p_world_tool.tolist(),
+                                 "direction": dict(zip(task.axes, U[:, -1].tolist()))}))
 
         # Row k: state at t_k, and exact q̈(t_k) under the torque actually applied.
         ddq, d = plant.accel(q, dq, tau, F, Jl)
@@ -240,7 +253,6 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
         log["tau_contact"][k] = Jl.T @ F
         log["p_world"][k] = state.p_world_tool
         log["x"][k], log["dx"][k], log["e"][k], log["de"][k] = out.x, out.dx, out.e, out.de
-        log["x_ref"][k] = out.x + out.e
         log["dx_ref"][k] = out.dx + out.de
         log["xdd_t"][k], log["phi"][k], log["x_t"][k], log["f_e"][k] = \
             out.xdd_t, out.phi, out.x_t, out.f_e
