@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import matplotlib
@@ -125,3 +125,53 @@ def summary_figure(metrics: Mapping[str, dict], outdir: str | os.PathLike,
     ax.legend(fontsize=8)
     ax.set_title("Sum squared errors (Table 1)", fontsize=10)
     return _save(fig, Path(outdir) / "sse_summary.png")
+
+
+def sweep_figure(rows: Sequence[Mapping], x: str | None, metrics: Sequence[str],
+                 cases: Sequence[str], path: str | os.PathLike, *, log_y: bool = True,
+                 title: str = "") -> Path:
+    """Metrics of a sweep against one parameter: a panel per metric, a colour per case.
+
+    Every completed row is a marker; where several rows share an x value (a
+    grid over more than one parameter, or repeated seeds) a line joins the
+    medians. Rows that failed are counted in the title, not drawn. With
+    ``x=None`` the point index is the abscissa.
+
+    Args:
+        rows: table rows ({column: value}) with ``point``, ``case``, ``status``.
+        x: parameter column for the abscissa (numeric), or None.
+        metrics: metric columns, one panel each.
+        cases: cases to draw, in order.
+        path: PNG to write.
+    """
+    ok = [r for r in rows if r.get("status") in ("ok", "fault")]
+    n_failed = sum(r.get("status") not in ("ok", "fault") for r in rows)
+    fig, axs = plt.subplots(len(metrics), 1, figsize=(7, 2.4 * len(metrics) + 0.6),
+                            sharex=True, squeeze=False)
+    for j, metric in enumerate(metrics):
+        ax = axs[j, 0]
+        for k, case in enumerate(cases):
+            pts = [(float(r[x] if x else r["point"]), r.get(metric)) for r in ok
+                   if r["case"] == case]
+            pts = [(a, float(b)) for a, b in pts if isinstance(b, int | float)
+                   and np.isfinite(b) and (b > 0 or not log_y)]
+            if not pts:
+                continue
+            xs, ys = np.array(pts).T
+            color = f"C{k}"
+            ax.plot(xs, ys, "o", ms=3.5, color=color, alpha=0.6,
+                    label=case if len(set(xs)) == len(xs) else None)
+            ux = np.unique(xs)
+            if len(ux) > 1:
+                med = [np.median(ys[xs == u]) for u in ux]
+                ax.plot(ux, med, "-", color=color,
+                        label=None if len(set(xs)) == len(xs) else f"{case} (median)")
+        if log_y:
+            ax.set_yscale("log")
+        ax.set_ylabel(metric)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    axs[-1, 0].set_xlabel(x or "point")
+    note = f" ({n_failed} failed row(s) not shown)" if n_failed else ""
+    fig.suptitle(f"{title}{note}", fontsize=10)
+    return _save(fig, Path(path))

@@ -1,0 +1,170 @@
+"""``hic-sweep SWEEP.yaml``: run a parameter sweep and write a sweep folder.
+
+The folder (``runs/<sweep name>/`` unless ``--out``) is built under
+``<out>.partial/`` and renamed into place when complete, like ``hic-run``'s;
+while it runs, every finished point is appended to ``rows.jsonl`` there, so
+an interrupted sweep keeps what it had computed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import time
+from pathlib import Path
+
+from .errors import ConfigError, HybridImpedanceError
+
+REPORT = "please report it with your sweep file at the project's issue tracker"
+
+
+def _replace_folder(partial: Path, out: Path) -> None:
+    if out.exists():
+        old = out.with_name(f"{out.name}.old")
+        if old.exists():
+            shutil.rmtree(old)
+        out.rename(old)
+        partial.rename(out)
+        shutil.rmtree(old)
+    else:
+        partial.rename(out)
+
+
+def run(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="hic-sweep",
+        description="Run every case of an experiment at each point of a grid or Monte Carlo "
+                    "sweep over config values, in parallel.")
+    parser.add_argument("sweep", help="sweep file (YAML)")
+    parser.add_argument("--out", help="sweep folder (default: runs/<sweep name>)")
+    parser.add_argument("--force", action="store_true", help="replace an existing folder")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="local worker processes (default: all cores)")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="run on a Dask distributed cluster (e.g. tcp://host:8786)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--no-figure", action="store_true", help="skip the summary figure")
+    parser.add_argument("--dry-run", action="store_true",
+                        help="validate the sweep, print its points and exit")
+    args = parser.parse_args(argv)
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError("--workers", f"must be at least 1, got {args.workers}")
+
+    from .config import dump_resolved, parse_config
+    from .results import atomic_write, provenance
+    from .sweep import (
+        connect,
+        default_workers,
+        failure_summary,
+        load_sweep,
+        run_sweep,
+        table,
+        write_csv,
+        write_parquet,
+    )
+
+    sweep = load_sweep(args.sweep)
+    n_rows = len(sweep.points) * len(sweep.cases)
+    if args.dry_run:
+        from .sweep import point_table
+
+        print(point_table(sweep))
+        print(f"\n{len(sweep.points)} point(s) × {len(sweep.cases)} case(s) "
+              f"({', '.join(sweep.cases)}) = {n_rows} run(s)")
+        return 0
+    out = Path(args.out) if args.out else Path("runs") / sweep.name
+    if out.exists() and not args.force:
+        raise ConfigError("--out", f"sweep folder {out} exists; pass --force to replace it")
+    client = connect(args.scheduler) if args.scheduler else None  # fail before writing
+    partial = out.with_name(f"{out.name}.partial")
+    if partial.exists():
+        shutil.rmtree(partial)
+    partial.mkdir(parents=True)
+    atomic_write(partial / "PARTIAL", "this sweep folder is incomplete (interrupted or "
+                 "failed); rows.jsonl holds the points that finished\n")
+    log = open(partial / "rows.jsonl", "a")  # noqa: SIM115 (closed below)
+
+    def on_point(i: int, rows: list[dict]) -> None:
+        log.write("".join(json.dumps(r) + "\n" for r in rows))
+        log.flush()
+
+    workers = None if args.scheduler else (args.workers or default_workers())
+    where = f"Dask scheduler {args.scheduler}" if args.scheduler else \
+        f"{workers} local process(es)"
+    print(f"hic-sweep: {len(sweep.points)} point(s) × {len(sweep.cases)} case(s) on {where}",
+          file=sys.stderr, flush=True)
+    if sweep.invalid:
+        print(f"hic-sweep: warning: {len(sweep.invalid)} point(s) have an invalid config and "
+              f"are recorded as failed; first: point {min(sweep.invalid)}: "
+              f"{sweep.invalid[min(sweep.invalid)][1]}", file=sys.stderr, flush=True)
+    t0 = time.perf_counter()
+    try:
+        rows = run_sweep(sweep, workers=workers, scheduler=client,
+                         progress=not args.no_progress, on_point=on_point)
+    finally:
+        log.close()
+        if client is not None:
+            client.close()
+    elapsed = time.perf_counter() - t0
+
+    cols, data = table(sweep, rows)
+    write_csv(partial / "results.csv", cols, data)
+    parquet = write_parquet(partial / "results.parquet", cols, data)
+    base = parse_config(sweep.config_data, sweep.config_path.parent, name=sweep.config_path.stem)
+    atomic_write(partial / "base_config.yaml", dump_resolved(base))
+    spec = sweep.spec.model_dump(mode="json", exclude_none=True)
+    spec.update(name=sweep.name, config="base_config.yaml")
+    import yaml
+
+    atomic_write(partial / "sweep.yaml", yaml.safe_dump(spec, sort_keys=False))
+    n_ok = sum(r["status"] == "ok" for r in rows)
+    meta = {"sweep": sweep.name, "source": str(sweep.source) if sweep.source else None,
+            "base_config": str(sweep.config_path), "sweep_sha256": sweep.hash(),
+            "points": len(sweep.points), "cases": sweep.cases, "rows": len(rows),
+            "rows_ok": n_ok, "executor": {"scheduler": args.scheduler, "workers": workers},
+            "wall_s": elapsed, **provenance(base.hash(), sweep.spec.seed)}
+    atomic_write(partial / "meta.json", json.dumps(meta, indent=2) + "\n")
+    if not args.no_figure:
+        from .figures import sweep_figure
+
+        s = sweep.spec.summary
+        x = s.x
+        if x is None:  # the first parameter whose values are all numbers
+            x = next((c for c in sweep.columns if all(
+                isinstance(p[c], int | float) and not isinstance(p[c], bool)
+                for p in sweep.points)), None)
+        sweep_figure(rows, x, s.metrics, sweep.cases, partial / "summary.png", log_y=s.log_y,
+                     title=f"sweep {sweep.name}")
+    (partial / "rows.jsonl").unlink()
+    (partial / "PARTIAL").unlink()
+    _replace_folder(partial, out)
+
+    files = "results.csv" + (", results.parquet" if parquet else "")
+    print(f"{len(rows)} row(s), {n_ok} ok, in {elapsed:.1f} s; {files} in {out}/")
+    problems = failure_summary(rows)
+    for line in problems:
+        print(f"hic-sweep: failed: {line}", file=sys.stderr)
+    return 3 if problems else 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        code = run(argv)
+    except HybridImpedanceError as exc:
+        print(f"hic-sweep: error: {exc}", file=sys.stderr)
+        code = exc.exit_code
+    except KeyboardInterrupt:
+        print("hic-sweep: interrupted; finished points are in <out>.partial/rows.jsonl",
+              file=sys.stderr)
+        code = 130
+    except Exception as exc:  # an internal bug, not the user's mistake
+        print(f"hic-sweep: internal error: {type(exc).__name__}: {exc}; {REPORT}",
+              file=sys.stderr)
+        code = 1
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
