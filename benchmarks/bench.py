@@ -1,0 +1,380 @@
+"""Speed of hybrid-impedance, measured against the floor of its Pinocchio calls.
+
+    python benchmarks/bench.py [--json FILE] [--quick] [--profile FILE]
+
+In one process, side by side:
+
+* the controller step: the controller's model terms (M̂, ĥ, J, J̇q̇ from
+  ``RobotModel.state``), the outer hybrid impedance law, inverse dynamics and
+  the network's forward pass and update, for the 2-DOF paper arm and the
+  7-DOF Panda (fingers locked, fingertip frame ``panda_hand_tcp``; the task
+  built directly with the library): median and 99th percentile, µs;
+* the paper's experiment per case (``configs/paper.yaml``): simulated seconds
+  per wall second of the closed loop (``simulate``, with its logs, no
+  figures); the set-up (scenario, and for the network its off-line training
+  on an uncompensated run) is timed apart;
+* the floor: only the Pinocchio calls one control period needs (the
+  controller's ``computeAllTerms`` + frame placement, Jacobian and J̇q̇; the
+  plant's four RK4 right-hand sides, each a frame Jacobian and ``aba``),
+  timed in a loop with nothing else, and the ratio of a full step to it.
+
+``--json FILE`` writes ``paper_realtime_factor`` {case: ×},
+``controller_step_us`` {arm: {median, p99}}, ``floor_ratio`` {case: ×} and the
+other figures. ``--quick`` runs a few iterations only (a smoke test, not a
+measurement). ``--profile FILE`` profiles one with-NN run with pyinstrument
+and writes the functions with the most own time. Targets are printed beside
+the figures; nothing here asserts them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # benchmark this checkout, not an installed copy
+
+from hybrid_impedance.compensators import (  # noqa: E402
+    NetworkWeights,
+    NeuralCompensator,
+    NoCompensator,
+)
+from hybrid_impedance.config import parse_config  # noqa: E402
+from hybrid_impedance.controller import (  # noqa: E402
+    HybridImpedanceController,
+    ImpedanceGains,
+    NullspaceGains,
+)
+from hybrid_impedance.environment import MillsLockhorstWall  # noqa: E402
+from hybrid_impedance.experiment import build_scenario, make_compensator  # noqa: E402
+from hybrid_impedance.model import Friction, example_robot_data_dir, load_urdf  # noqa: E402
+from hybrid_impedance.simulation import Plant, simulate  # noqa: E402
+from hybrid_impedance.task import (  # noqa: E402
+    SampledReference,
+    TaskSpace,
+    frame_from_normal,
+    pose_trajectory,
+    ramp,
+)
+
+PAPER = ROOT / "configs" / "paper.yaml"
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+TARGETS = {"realtime_with_nn": 30.0, "step_us": {"paper_2dof": 15.0, "panda": 30.0},
+           "floor_ratio": 2.5}
+
+
+def percentiles(samples_ns: np.ndarray) -> dict:
+    us = np.asarray(samples_ns, float) / 1e3
+    return {"median": float(np.median(us)), "p99": float(np.percentile(us, 99)),
+            "min": float(us.min()), "n": int(us.size)}
+
+
+# --- the arms and their controllers ------------------------------------------
+
+
+class Bench:
+    """A controller with a network, replaying the states of a real closed-loop run.
+
+    The states are those of a closed-loop run of this very controller (its
+    network starting from the same weights): the controller is deterministic,
+    so the replay repeats the run's computations exactly, with a physically
+    consistent ε (random states would make ε huge and the weights blow up).
+    Everything else is precomputed; the timed region is only
+    ``est.state(q, q̇)`` and ``controller.step(...)``.
+    """
+
+    def __init__(self, name: str, plant: Plant, controller: HybridImpedanceController,
+                 reference: SampledReference, q0: np.ndarray):
+        self.name, self.plant, self.controller = name, plant, controller
+        self.robot = plant.robot
+        log = simulate(plant, controller, reference, q0)
+        if not log.completed:
+            raise RuntimeError(f"{name}: the closed-loop run for the benchmark failed: "
+                               f"{log.fault}")
+        self.q, self.dq = log.q, log.dq
+        self.refs = []
+        for k in range(len(log)):
+            F, _, _ = plant.contact(log.q[k], log.dq[k], log.env_state[k])
+            w_e = np.zeros(6)
+            w_e[:3] = -F
+            self.refs.append((reference.p[k], reference.R[k], reference.v[k], reference.a[k],
+                              reference.f_d[k], w_e))
+        self.tau = log.tau
+        self.contact_fraction = float(np.mean(log.f_contact > 0))
+
+    def controller_step(self, iters: int) -> np.ndarray:
+        """ns per step: state (controller's model) + controller.step, NN learning."""
+        c, est = self.controller, self.controller.model
+        qs, dqs, refs, k = self.q, self.dq, self.refs, len(self.q)
+        out = np.empty(iters, dtype=np.int64)
+        clock = time.perf_counter_ns
+        for i in range(iters):
+            j = i % k
+            if j == 0:  # replay from the start (not timed)
+                c.reset(est.state(qs[0], dqs[0]))
+            q, dq = qs[j], dqs[j]
+            p, R, v, a, f_d, w_e = refs[j]
+            t0 = clock()
+            c.step(est.state(q, dq), p, R, v, a, f_d, w_e)
+            out[i] = clock() - t0
+        return out
+
+    def floor(self, iters: int) -> dict:
+        """ns per loop of the bare Pinocchio calls of one control step and one RK4 step."""
+        model, fid = self.robot.model, self.robot.tool_id
+        d_est, d_plant = model.createData(), model.createData()
+        qs, dqs, taus, k = self.q, self.dq, self.tau, len(self.q)
+        clock = time.perf_counter_ns
+        ctrl = np.empty(iters, dtype=np.int64)
+        rk4 = np.empty(iters, dtype=np.int64)
+        both = np.empty(iters, dtype=np.int64)
+        for i in range(iters):
+            q, dq, tau = qs[i % k], dqs[i % k], taus[i % k]
+            t0 = clock()
+            pin.computeAllTerms(model, d_est, q, dq)
+            pin.updateFramePlacement(model, d_est, fid)
+            pin.getFrameJacobian(model, d_est, fid, LWA)
+            pin.getFrameClassicalAcceleration(model, d_est, fid, LWA)
+            t1 = clock()
+            for _ in range(4):  # k1 (the sensor's instant) .. k4
+                pin.computeFrameJacobian(model, d_plant, q, fid, LWA)
+                pin.aba(model, d_plant, q, dq, tau)
+            t2 = clock()
+            ctrl[i], rk4[i], both[i] = t1 - t0, t2 - t1, t2 - t0
+        return {"control": ctrl, "rk4": rk4, "step": both}
+
+
+def paper_bench(duration: float | None) -> Bench:
+    """The paper's 2-DOF arm, task and with-NN controller (configs/paper.yaml: the
+    network trained off-line on the uncompensated run, then learning on line)."""
+    data = yaml.safe_load(PAPER.read_text())
+    if duration is not None:
+        data["simulation"]["duration"] = duration
+    cfg = parse_config(data, PAPER.parent)
+    cc = cfg.cases["with_nn"]
+    sc = build_scenario(cc)
+    nn, _, _ = make_compensator(cc, sc, lambda: sc.run(NoCompensator(sc.task.m)))
+    return Bench("paper_2dof", sc.plant, sc.controller(nn), sc.reference, sc.q0)
+
+
+def panda_bench(rng: np.random.Generator, duration: float) -> Bench:
+    """The 7-DOF Panda pressing 5 N down on a table while sliding 5 cm along it:
+    force on task z, impedance on the other five axes (m = 6 < n = 7, so the
+    null-space posture term is active); the controller's model 20 % off."""
+    urdf = (example_robot_data_dir() / "example-robot-data" / "robots" / "panda_description"
+            / "urdf" / "panda.urdf")
+    robot = load_urdf(urdf, "panda_hand_tcp",
+                      locked_joints=["panda_finger_joint1", "panda_finger_joint2"])
+    est = robot.perturbed(1.2, 1.2, 1.2)
+    q0 = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+    T0 = robot.tool_pose(q0)
+    table = MillsLockhorstWall(T0.translation.copy(), np.array([0.0, 0.0, 1.0]),
+                               1.0e4, 1.0e4, 100.0)
+    task = TaskSpace(frame_from_normal(table.normal, [1.0, 0.0, 0.0]), table.point,
+                     ("z",), ("x", "y", "rx", "ry", "rz"))
+    Md = np.array([2.0, 2.0, 2.0, 0.2, 0.2, 0.2])
+    Kd = np.array([0.0, 400.0, 400.0, 40.0, 40.0, 40.0])
+    Bd = np.where(Kd > 0, 2.0 * np.sqrt(Md * Kd), 40.0)
+    gains = ImpedanceGains(Md, Bd, Kd)
+    nn = NeuralCompensator(NetworkWeights.random(task.m, 10, rng), 0.08, 0.8)
+    ns = NullspaceGains(q0.copy(), np.full(7, 10.0), np.full(7, 2.0))
+    ctrl = HybridImpedanceController(est, task, gains, nn, 0.001, nullspace=ns)
+    t = np.arange(int(round(duration / 0.001))) * 0.001
+    p, R, v, a = pose_trajectory(t, T0.translation, T0.translation + [0.05, 0.0, 0.0],
+                                 T0.rotation, T0.rotation, duration)
+    f_d = np.zeros((len(t), task.m))
+    f_d[:, 0] = ramp(t, [0.0], [5.0], duration)[:, 0]
+    plant = Plant(robot, Friction(np.full(7, 0.5), np.full(7, 0.2)), table)
+    return Bench("panda", plant, ctrl, SampledReference(t, p, R, v, a, f_d), q0)
+
+
+# --- the paper's experiment ----------------------------------------------------
+
+
+def paper_cases(duration: float | None, repeats: int) -> dict:
+    """Wall times of each case of configs/paper.yaml: set-up apart, the closed loop
+    (simulate with logging) as the best of `repeats` runs."""
+    data = yaml.safe_load(PAPER.read_text())
+    if duration is not None:
+        data["simulation"]["duration"] = duration
+    cfg = parse_config(data, PAPER.parent)
+    out = {}
+    for name, cc in cfg.cases.items():
+        t0 = time.perf_counter()
+        sc = build_scenario(cc)
+        t1 = time.perf_counter()
+        comp, _, _ = make_compensator(cc, sc, lambda sc=sc: sc.run(NoCompensator(sc.task.m)))
+        t2 = time.perf_counter()
+        runs, cpu = [], []
+        for _ in range(repeats):
+            ta, ca = time.perf_counter(), time.process_time()
+            res = sc.run(comp)
+            runs.append(time.perf_counter() - ta)
+            cpu.append(time.process_time() - ca)
+        sim_s = len(res.t) * sc.dt
+        best = min(runs)
+        out[name] = {"simulated_s": sim_s, "steps": len(res.t), "build_s": t1 - t0,
+                     "prepare_s": t2 - t1, "run_s": best, "runs_s": runs,
+                     "cpu_share": cpu[runs.index(best)] / best,
+                     "realtime_factor": sim_s / best, "step_us": best / len(res.t) * 1e6,
+                     "completed": bool(res.completed)}
+    return out
+
+
+def profile_with_nn(path: Path, duration: float | None, top: int = 15) -> list[dict]:
+    """Profile one with-NN closed-loop run (pyinstrument); the functions with the
+    most own time, written to path as text."""
+    from pyinstrument import Profiler
+
+    data = yaml.safe_load(PAPER.read_text())
+    if duration is not None:
+        data["simulation"]["duration"] = duration
+    cfg = parse_config(data, PAPER.parent)
+    cc = cfg.cases["with_nn"]
+    sc = build_scenario(cc)
+    comp, _, _ = make_compensator(cc, sc, lambda: sc.run(NoCompensator(sc.task.m)))
+    # This machine's clock is slow to read (~0.2 ms): a timing thread keeps the overhead low.
+    prof = Profiler(interval=0.001, use_timing_thread=True)
+    prof.start()
+    sc.run(comp)
+    session = prof.stop()
+    own: dict[tuple, float] = {}
+    root = session.root_frame()
+
+    def walk(frame):
+        if frame.is_synthetic:  # '[self]' and the like: already in total_self_time
+            return
+        key = (frame.function, Path(frame.file_path or "?").name, frame.line_no)
+        own[key] = own.get(key, 0.0) + frame.total_self_time
+        for ch in frame.children:
+            walk(ch)
+
+    walk(root)
+    total = root.time
+    rows = sorted(own.items(), key=lambda kv: -kv[1])[:top]
+    table = [{"function": f, "file": file, "line": line, "own_s": t, "share": t / total}
+             for (f, file, line), t in rows]
+    lines = [f"with_nn closed loop, {total:.3f} s profiled (pyinstrument, own time per function)",
+             f"{'share':>7} {'own s':>8}  function (file:line)"]
+    lines += [f"{r['share'] * 100:6.1f}% {r['own_s']:8.3f}  {r['function']} "
+              f"({r['file']}:{r['line']})" for r in table]
+    lines += ["", prof.output_text(unicode=False, color=False, show_all=False)]
+    path.write_text("\n".join(lines) + "\n")
+    return table
+
+
+# --- main ---------------------------------------------------------------------------
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="bench.py", description=__doc__.splitlines()[0])
+    ap.add_argument("--json", type=Path, help="write the figures to this JSON file")
+    ap.add_argument("--quick", action="store_true", help="a few iterations (smoke test)")
+    ap.add_argument("--profile", type=Path, help="profile a with-NN run into this text file")
+    args = ap.parse_args(argv)
+
+    iters = 300 if args.quick else 20000
+    duration = 0.2 if args.quick else None
+    repeats = 1 if args.quick else 3
+    rng = np.random.default_rng(0)
+    load0 = os.getloadavg()
+
+    benches = [paper_bench(duration), panda_bench(rng, 0.3 if args.quick else 1.0)]
+    step, floor = {}, {}
+    gc.collect()
+    for b in benches:
+        b.controller_step(min(iters, 500))  # warm up
+        ta, ca = time.perf_counter(), time.process_time()
+        step[b.name] = percentiles(b.controller_step(iters))
+        step[b.name]["cpu_share"] = (time.process_time() - ca) / (time.perf_counter() - ta)
+        f = b.floor(iters)
+        floor[b.name] = {k: percentiles(v) for k, v in f.items()}
+    cases = paper_cases(duration, repeats)
+    paper_floor = floor["paper_2dof"]["step"]["median"]
+    load1 = os.getloadavg()
+
+    print(f"hybrid-impedance benchmark ({'quick, not a measurement' if args.quick else 'full'})"
+          f"; python {platform.python_version()}, pinocchio {pin.__version__}, numpy "
+          f"{np.__version__}, {os.cpu_count()} cores, load average {load0[0]:.2f} -> "
+          f"{load1[0]:.2f}\n")
+    print("controller step: model terms + outer law + inverse dynamics + NN forward and "
+          "update, µs")
+    print(f"{'arm':<12}{'n':>3}{'m':>3}{'median':>9}{'p99':>9}{'floor':>9}{'ratio':>8}"
+          f"{'target':>9}  met{'cpu/wall':>10}")
+    for b in benches:
+        s, fl = step[b.name], floor[b.name]["control"]["median"]
+        tgt = TARGETS["step_us"][b.name]
+        print(f"{b.name:<12}{b.robot.n:>3}{b.controller.task.m:>3}{s['median']:>9.1f}"
+              f"{s['p99']:>9.1f}{fl:>9.1f}{s['median'] / fl:>8.1f}{'≤' + str(tgt):>9}  "
+              f"{'yes' if s['median'] <= tgt else 'no ':<3}{s['cpu_share']:>10.2f}")
+    print("  floor: computeAllTerms + updateFramePlacement + getFrameJacobian + "
+          "getFrameClassicalAcceleration only\n")
+
+    print("the floor of one control period: those calls + 4 × (computeFrameJacobian + aba), µs")
+    print(f"{'arm':<12}{'control':>9}{'rk4':>9}{'step':>9}")
+    for b in benches:
+        f = floor[b.name]
+        print(f"{b.name:<12}{f['control']['median']:>9.1f}{f['rk4']['median']:>9.1f}"
+              f"{f['step']['median']:>9.1f}")
+    print()
+    sim = next(iter(cases.values()))["simulated_s"]
+    print(f"paper experiment (configs/paper.yaml, {sim:g} s simulated, best of {repeats}; "
+          "closed loop with logging, no figures)")
+    print(f"{'case':<12}{'loop s':>8}{'cpu/wall':>9}{'realtime':>10}{'step µs':>9}"
+          f"{'floor µs':>9}{'ratio':>7}{'set-up s':>10}  targets (≥30× with NN, ratio ≤2.5)")
+    for name, c in cases.items():
+        ratio = c["step_us"] / paper_floor
+        met = []
+        if name == "with_nn":
+            met.append(f"realtime {'met' if c['realtime_factor'] >= 30 else 'not met'}")
+        met.append(f"ratio {'met' if ratio <= 2.5 else 'not met'}")
+        print(f"{name:<12}{c['run_s']:>8.3f}{c['cpu_share']:>9.2f}"
+              f"{c['realtime_factor']:>9.1f}×{c['step_us']:>9.1f}"
+              f"{paper_floor:>9.1f}{ratio:>7.1f}{c['build_s'] + c['prepare_s']:>10.3f}  "
+              f"{', '.join(met)}")
+    print("  set-up: scenario (IK, references) and, for with_nn, the off-line training "
+          "(an uncompensated run + 20 epochs)\n  cpu/wall: CPU time of this process over "
+          "wall time; well below 1 means other processes took the cores")
+
+    if args.profile:
+        top = profile_with_nn(args.profile, duration)
+        print(f"\nprofile of a with_nn run written to {args.profile}; top 5 by own time:")
+        for r in top[:5]:
+            print(f"  {r['share'] * 100:5.1f}%  {r['function']} ({r['file']}:{r['line']})")
+
+    if args.json:
+        out = {
+            "paper_realtime_factor": {n: c["realtime_factor"] for n, c in cases.items()},
+            "controller_step_us": {n: {"median": s["median"], "p99": s["p99"]}
+                                   for n, s in step.items()},
+            "floor_ratio": {n: c["step_us"] / paper_floor for n, c in cases.items()},
+            "full_step_us": {n: c["step_us"] for n, c in cases.items()},
+            "floor_us": {n: {k: v["median"] for k, v in f.items()} for n, f in floor.items()},
+            "controller_step_cpu_share": {n: s["cpu_share"] for n, s in step.items()},
+            "controller_floor_ratio": {n: step[n]["median"] / floor[n]["control"]["median"]
+                                       for n in step},
+            "paper_cases": cases,
+            "targets": TARGETS,
+            "quick": args.quick,
+            "machine": {"python": platform.python_version(), "pinocchio": pin.__version__,
+                        "numpy": np.__version__, "cores": os.cpu_count(),
+                        "loadavg_before": load0, "loadavg_after": load1},
+        }
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(out, indent=2) + "\n")
+        print(f"\nwrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
