@@ -100,9 +100,15 @@ def run(argv: list[str] | None = None) -> int:
               f"are recorded as failed; first: point {min(sweep.invalid)}: "
               f"{sweep.invalid[min(sweep.invalid)][1]}", file=sys.stderr, flush=True)
     t0 = time.perf_counter()
+    finished = []
     try:
         rows = run_sweep(sweep, workers=workers, scheduler=client,
-                         progress=not args.no_progress, on_point=on_point)
+                         progress=not args.no_progress,
+                         on_point=lambda i, r: (on_point(i, r), finished.append(i)))
+    except KeyboardInterrupt:
+        print(f"hic-sweep: interrupted; the {len(finished)} finished point(s) are in "
+              f"{partial / 'rows.jsonl'}", file=sys.stderr)
+        return 130
     finally:
         log.close()
         if client is not None:
@@ -156,8 +162,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"hic-sweep: error: {exc}", file=sys.stderr)
         code = exc.exit_code
     except KeyboardInterrupt:
-        print("hic-sweep: interrupted; finished points are in <out>.partial/rows.jsonl",
-              file=sys.stderr)
+        print("hic-sweep: interrupted", file=sys.stderr)
         code = 130
     except Exception as exc:  # an internal bug, not the user's mistake
         print(f"hic-sweep: internal error: {type(exc).__name__}: {exc}; {REPORT}",
