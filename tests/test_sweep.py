@@ -258,3 +258,19 @@ def test_shipped_sweep_and_dry_run(capsys):
         assert e.mass_scale == e.com_scale == e.inertia_scale == 1.5
     assert main([str(ROOT / "configs" / "sweep_uncertainty.yaml"), "--dry-run"]) == 0
     assert "6 point(s) × 2 case(s)" in capsys.readouterr().out
+
+
+def test_point_with_the_base_values_equals_hic_runs_experiment(local_run):
+    """Point 0 sets the base config's own values: its rows must be the plain
+    experiment's metrics, exactly (the sweep adds nothing to a run)."""
+    from hybrid_impedance.experiment import run_experiment
+
+    raw = yaml.safe_load(PAPER.read_text())
+    raw["simulation"]["duration"] = 0.3
+    runs = run_experiment(parse_config(raw, PAPER.parent))
+    rows = [r for r in _read_csv(local_run / "results.csv") if r["point"] == "0"]
+    for r in rows:
+        m = runs[r["case"]].metrics
+        for key in ("sse_pos", "sse_vel", "sse_fe", "max_abs_fe_error", "eps_final_rms"):
+            assert float(r[key]) == m[key]
+        assert int(r["samples"]) == m["samples"] and r["completed"] == str(m["completed"])
