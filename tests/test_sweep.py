@@ -274,3 +274,21 @@ def test_point_with_the_base_values_equals_hic_runs_experiment(local_run):
         for key in ("sse_pos", "sse_vel", "sse_fe", "max_abs_fe_error", "eps_final_rms"):
             assert float(r[key]) == m[key]
         assert int(r["samples"]) == m["samples"] and r["completed"] == str(m["completed"])
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_a_diverging_run_is_a_fault_row_with_its_samples():
+    """A learning rate far too high blows the network up: the run stops on a
+    non-finite torque, and the row keeps the metrics of the samples it has."""
+    from hybrid_impedance.sweep import run_point
+
+    s = parse_sweep(_spec(cases=["without_nn", "with_nn"],
+                          overrides={"simulation.duration": 0.05,
+                                     "compensator.init.method": "random"},
+                          parameters=[{"key": "cases.with_nn.compensator.eta",
+                                       "values": [1.0e5]}]))
+    ok, bad = run_point(s.payload(0))
+    assert ok["status"] == "ok" and ok["samples"] == 50 and ok["completed"] is True
+    assert bad["status"] == "fault" and bad["error_type"] == "SimulationFault"
+    assert "non_finite" in bad["error"] and bad["completed"] is False
+    assert 0 < bad["samples"] < 50
