@@ -170,7 +170,8 @@ def sweep_figure(rows: Sequence[Mapping], x: str | None, metrics: Sequence[str],
             ax.set_yscale("log")
         ax.set_ylabel(metric)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
     axs[-1, 0].set_xlabel(x or "point")
     note = f" ({n_failed} failed row(s) not shown)" if n_failed else ""
     fig.suptitle(f"{title}{note}", fontsize=10)

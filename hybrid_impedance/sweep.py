@@ -556,9 +556,12 @@ def load_sweep(path: str | os.PathLike) -> Sweep:
 
 
 def _error_fields(exc: BaseException) -> dict:
-    msg = str(exc).strip().splitlines()
+    # One line for the table: a multi-line message (Dask's, for one) is joined, not cut.
+    msg = " ".join(line.strip() for line in str(exc).splitlines() if line.strip())
+    if len(msg) > 500:
+        msg = msg[:497] + "..."
     return {"status": "error", "error_type": type(exc).__name__,
-            "error": msg[0] if msg else type(exc).__name__}
+            "error": msg or type(exc).__name__}
 
 
 def failed_rows(payload: dict, exc: BaseException, wall_s: float | None = None) -> list[dict]:
@@ -572,7 +575,7 @@ def run_point(payload: dict) -> list[dict]:
 
     Runs in a worker: parses the config itself and builds every object
     afresh, so points share no state. A case that raises is recorded with
-    the error's type and first line, and the other cases still run; a case
+    the error's type and message, and the other cases still run; a case
     whose simulation stopped on a fault keeps the metrics of the samples it
     has, with status ``fault``.
     """
@@ -700,8 +703,9 @@ def run_sweep(sweep: Sweep, *, workers: int | None = None, scheduler=None,
             Ignored with ``scheduler``.
         scheduler: address of a Dask scheduler (``tcp://host:8786``) or a
             connected ``distributed.Client`` (see :func:`connect`): the points
-            run there as independent tasks. The workers need this package and
-            the base config's files (URDF) at the same paths.
+            run there as independent tasks. The scheduler (it unpickles the
+            tasks) and the workers need this package, and the workers the
+            base config's files (URDF) at the same paths.
         progress: show a progress bar with a time estimate (tqdm, on stderr).
         on_point: called in this process with (point, rows) as each point
             completes (e.g. to append to a log).

@@ -292,3 +292,14 @@ def test_a_diverging_run_is_a_fault_row_with_its_samples():
     assert bad["status"] == "fault" and bad["error_type"] == "SimulationFault"
     assert "non_finite" in bad["error"] and bad["completed"] is False
     assert 0 < bad["samples"] < 50
+
+
+def test_error_rows_keep_a_multiline_message_on_one_line():
+    from hybrid_impedance.sweep import failed_rows
+
+    (row,) = failed_rows({"point": 3, "cases": ["c"]},
+                         RuntimeError("Error during deserialization.\n\n  This frequently "
+                                      "occurs if the environments differ."))
+    assert row["error"] == ("Error during deserialization. This frequently occurs if the "
+                            "environments differ.")
+    assert row["error_type"] == "RuntimeError" and row["point"] == 3 and row["case"] == "c"
