@@ -132,22 +132,38 @@ class NeuralCompensator(Compensator):
         self.eta = float(eta)
         self.alpha = float(alpha)
         self.initial_weights = weights.copy()
-        self.w = weights.copy()
-        self._zero_momentum()
+        self._load(weights)
         self._X = np.zeros(n_in)
         self._A1 = np.zeros(H)
         self._phi = np.zeros(self.m)
 
+    def _load(self, weights: NetworkWeights) -> None:
+        """Copy weights into one flat parameter vector θ with its momentum Δθ.
+
+        ``self.w`` and ``dW1 … dB2`` are views into θ and Δθ, so eq 22–25 is one
+        vector update per step instead of twelve array operations.
+        """
+        parts = (weights.W1, weights.B1, weights.W2, weights.B2)
+        self._theta = np.concatenate([np.ravel(a) for a in parts]).astype(float)
+        self._dtheta = np.zeros_like(self._theta)
+        self._grad = np.zeros_like(self._theta)
+
+        def views(flat):
+            out, i = [], 0
+            for a in parts:
+                out.append(flat[i:i + a.size].reshape(a.shape))
+                i += a.size
+            return out
+
+        self.w = NetworkWeights(*views(self._theta))
+        self.dW1, self.dB1, self.dW2, self.dB2 = views(self._dtheta)
+        self._gW1, self._gB1, self._gW2, self._gB2 = views(self._grad)
+
     def _zero_momentum(self) -> None:
-        w = self.w
-        self.dW1 = np.zeros_like(w.W1)
-        self.dB1 = np.zeros_like(w.B1)
-        self.dW2 = np.zeros_like(w.W2)
-        self.dB2 = np.zeros_like(w.B2)
+        self._dtheta[:] = 0.0
 
     def reset(self, x_t0: np.ndarray) -> None:
-        self.w = self.initial_weights.copy()
-        self._zero_momentum()
+        self._load(self.initial_weights)
         self._X = np.tile(np.asarray(x_t0, float), 3)
 
     def forward(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -169,16 +185,17 @@ class NeuralCompensator(Compensator):
         self._backprop(self._X, self._A1, np.asarray(eps, float))
 
     def _backprop(self, X: np.ndarray, A1: np.ndarray, eps: np.ndarray) -> None:
-        w, a, g = self.w, self.alpha, (1.0 - self.alpha) * self.eta
-        D1 = A1 * (1.0 - A1) * (w.W2.T @ eps)              # eq 26
-        self.dW1 = a * self.dW1 + g * np.outer(D1, X)       # eq 22
-        self.dB1 = a * self.dB1 + g * D1                    # eq 23
-        self.dW2 = a * self.dW2 + g * np.outer(eps, A1)     # eq 24
-        self.dB2 = a * self.dB2 + g * eps                   # eq 25
-        w.W1 += self.dW1
-        w.B1 += self.dB1
-        w.W2 += self.dW2
-        w.B2 += self.dB2
+        # The error gradients −∂L/∂w of L = ½‖ε‖², written into the flat buffer
+        # (D1 with W2 before this step's update):
+        D1 = A1 * (1.0 - A1) * (self.w.W2.T @ eps)      # eq 26
+        np.outer(D1, X, out=self._gW1)                   # D1 Xᵀ (eq 22)
+        self._gB1[:] = D1                                # eq 23
+        np.outer(eps, A1, out=self._gW2)                 # ε A1ᵀ (eq 24)
+        self._gB2[:] = eps                               # eq 25
+        # eq 22–25 at once: Δθ = α Δθ + (1 − α) η g;  θ += Δθ
+        self._dtheta *= self.alpha
+        self._dtheta += ((1.0 - self.alpha) * self.eta) * self._grad
+        self._theta += self._dtheta
 
     def fit(self, X: np.ndarray, target: np.ndarray, epochs: int,
             rng: np.random.Generator) -> np.ndarray:

@@ -9,6 +9,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg.lapack import dgesdd as _dgesdd
+from scipy.linalg.lapack import dpotrf as _dpotrf
+from scipy.linalg.lapack import dpotrs as _dpotrs
 
 from .compensators import Compensator
 from .errors import ConfigError, TaskError
@@ -117,17 +120,29 @@ class TaskInverse:
     Undamped (λ² = 0), J_t J̄ = I, N̂ is idempotent, J_t N̂ = 0 and
     J_t M̂⁻¹ N̂ᵀ = 0: torques N̂ᵀ τ_0 cause no task acceleration.
 
+    Λ̂ is kept as the Cholesky factor of A + D (LAPACK ``dpotrf``): a control
+    step solves with it instead of forming the inverse.
+
     Attributes:
-        Lambda: (m, m) task-space inertia Λ̂ (kg, kg·m² on rotational rows).
+        chol: (m, m) upper Cholesky factor of A + D.
         M_inv_Jt: (n, m) M̂⁻¹ J_tᵀ.
         sigma_min: smallest singular value of J_t.
         damping: λ² of the smallest singular direction (0 away from singularities).
     """
 
-    Lambda: np.ndarray
+    chol: np.ndarray
     M_inv_Jt: np.ndarray
     sigma_min: float
     damping: float
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        """Λ̂ b for b (m,) or (m, k)."""
+        return _dpotrs(self.chol, b)[0]
+
+    @property
+    def Lambda(self) -> np.ndarray:
+        """(m, m) task-space inertia Λ̂ (kg, kg·m² on rotational rows)."""
+        return self.solve(np.eye(len(self.chol)))
 
     @property
     def J_bar(self) -> np.ndarray:
@@ -140,34 +155,38 @@ class TaskInverse:
 
     def nullspace_torque(self, J_t: np.ndarray, tau0: np.ndarray) -> np.ndarray:
         """N̂ᵀ τ_0 = τ_0 − J_tᵀ Λ̂ J_t M̂⁻¹ τ_0, without forming N̂."""
-        return tau0 - J_t.T @ (self.Lambda @ (self.M_inv_Jt.T @ tau0))
+        return tau0 - J_t.T @ self.solve(self.M_inv_Jt.T @ tau0)
 
 
-def task_inverse(J_t: np.ndarray, M: np.ndarray, damping: SingularityDamping) -> TaskInverse:
+def task_inverse(J_t: np.ndarray, M: np.ndarray, damping: SingularityDamping,
+                 M_inv: np.ndarray | None = None) -> TaskInverse:
     """The damped, dynamically consistent inverse of J_t (m × n) under inertia M (n × n).
 
+    Args:
+        M_inv: M⁻¹ when already known (:attr:`KinematicState.M_inv`).
+
     Raises:
-        TaskError: J_t is exactly singular and the damping is off.
+        TaskError: J_t is singular and the damping is off.
     """
-    M_inv = np.linalg.inv(M)
-    sigma = float(np.linalg.svd(J_t, compute_uv=False)[-1])
+    if M_inv is None:
+        M_inv = np.linalg.inv(M)
+    # LAPACK directly: numpy's wrappers cost several µs a call on these tiny matrices
+    sigma = float(_dgesdd(J_t, compute_uv=0)[1][-1])
     MJt = M_inv @ J_t.T
     A = J_t @ MJt
     lam2 = damping.lambda2(sigma)
     if lam2:
         # the directions to damp (rare: only below the threshold is the full SVD needed)
         U, s, Vt = np.linalg.svd(J_t, full_matrices=False)
-        A = A.copy()
         for i in np.flatnonzero(s < damping.sigma_threshold):
             c = Vt[i] @ M_inv @ Vt[i]
             A += damping.lambda2(s[i]) * c * np.outer(U[:, i], U[:, i])
-    try:
-        Lam = np.linalg.inv(A)
-    except np.linalg.LinAlgError:
+    chol, info = _dpotrf(A)
+    if info != 0:
         raise TaskError(f"the task Jacobian is singular (smallest singular value {sigma:.3g}) "
                         "and the singularity damping is off; set task.singularity."
-                        "max_damping > 0") from None
-    return TaskInverse(Lam, MJt, sigma, lam2)
+                        "max_damping > 0")
+    return TaskInverse(chol, MJt, sigma, lam2)
 
 
 @dataclass
@@ -247,6 +266,10 @@ class HybridImpedanceController:
         self._force = task.force_mask
         self._imp = ~self._force
         self._Md_inv = 1.0 / gains.Md
+        self._Fm = self._force.astype(float)
+        self._MdI = gains.Md * self._imp
+        self._BdI = gains.Bd * self._imp
+        self._KdI = gains.Kd * self._imp
         self._started = False
 
     def reset(self, state: KinematicState) -> None:
@@ -278,20 +301,21 @@ class HybridImpedanceController:
             w_e: (6,) measured wrench of the end-effector on the environment,
                 world axes at the tool (an ideal wrist sensor).
         """
-        task, g, F, I = self.task, self.gains, self._force, self._imp
+        task, g = self.task, self.gains
         J_t = task.project(state.J)
         dx = J_t @ state.dq
         x = task.coordinates(state.p_world_tool, state.R_world_tool)
         e = task.error(state.p_world_tool, state.R_world_tool, p_ref, R_ref)
-        de = task.project(v_ref) - dx
+        v_t = task.project(v_ref)
+        de = v_t - dx
         f_e = task.project(w_e)
 
-        xdd_t = np.empty(task.m)
-        # eq 11: force subspace, M_d ẍ + B_d ẋ = f_d − f_e
-        xdd_t[F] = self._Md_inv[F] * (-g.Bd[F] * dx[F] + f_d[F] - f_e[F])
-        # eq 13: impedance subspace, ẍ_d + M_d⁻¹ (B_d ė + K_d e)
-        xdd_t[I] = task.project(a_ref)[I] + self._Md_inv[I] * (g.Bd[I] * de[I] + g.Kd[I] * e[I])
-
+        # eq 11 on force rows, M_d ẍ + B_d ẋ = f_d − f_e, and eq 13 on impedance
+        # rows, ẍ_d + M_d⁻¹ (B_d ė + K_d e), as one masked expression (no fancy
+        # indexing in the hot path): M_d ẍ_t = −B_d ẋ + F (f_d − f_e) + I (M_d ẍ_d
+        # + B_d ẋ_d + K_d e), with F, I the 0/1 masks of the two subspaces.
+        xdd_t = self._Md_inv * (self._Fm * (f_d - f_e) + self._MdI * task.project(a_ref)
+                                + self._BdI * v_t + self._KdI * e - g.Bd * dx)
         comp = self.compensator
         if self._started:
             eps = self.measured_eps(dx)   # eq 21, for the interval just ended
@@ -312,8 +336,8 @@ class HybridImpedanceController:
     def _inverse_dynamics(self, state: KinematicState, J_t: np.ndarray,
                           xdd_star: np.ndarray, w_e: np.ndarray):
         """eq 15 in joint space with a damped, dynamically consistent inverse."""
-        inv = task_inverse(J_t, state.M, self.damping)
-        F_task = inv.Lambda @ (xdd_star - self.task.project(state.Jdot_dq))
+        inv = task_inverse(J_t, state.M, self.damping, state.M_inv)
+        F_task = inv.solve(xdd_star - self.task.project(state.Jdot_dq))
         tau = J_t.T @ F_task + state.h + state.J.T @ w_e
         ns = self.nullspace
         if ns is not None:

@@ -59,6 +59,7 @@ class KinematicState:
         q: (n,) joint positions, rad.
         dq: (n,) joint velocities, rad/s.
         M: (n, n) joint-space inertia matrix.
+        M_inv: (n, n) its inverse (Pinocchio's ``computeMinverse``).
         h: (n,) C(q, q̇) q̇ + g(q), N·m.
         J: (6, n) tool Jacobian, world axes at the tool origin.
         Jdot_dq: (6,) J̇ q̇, the tool's classical acceleration at q̈ = 0.
@@ -69,6 +70,7 @@ class KinematicState:
     q: np.ndarray
     dq: np.ndarray
     M: np.ndarray
+    M_inv: np.ndarray
     h: np.ndarray
     J: np.ndarray
     Jdot_dq: np.ndarray
@@ -154,6 +156,7 @@ class RobotModel:
             q=q.copy(),
             dq=dq.copy(),
             M=data.M.copy(),
+            M_inv=pin.computeMinverse(model, data, q).copy(),
             h=data.nle.copy(),
             J=J.copy(),
             Jdot_dq=a.copy(),

@@ -94,7 +94,12 @@ class TaskSpace:
         E[:3, :3] = R.T
         E[3:, 3:] = R.T
         idx = [AXIS_NAMES.index(a) for a in axes]
-        object.__setattr__(self, "P", E[idx])
+        P = E[idx]
+        object.__setattr__(self, "P", P)
+        # the two halves, so a step skips the SO(3) log when no rotational axis is used
+        object.__setattr__(self, "_P_lin", np.ascontiguousarray(P[:, :3]))
+        object.__setattr__(self, "_P_rot", np.ascontiguousarray(P[:, 3:]))
+        object.__setattr__(self, "_has_rot", any(a.startswith("r") for a in axes))
 
     @property
     def axes(self) -> tuple[str, ...]:
@@ -128,18 +133,18 @@ class TaskSpace:
         axes; rotational rows are the rotation vector log(R_ref Rᵀ), taken on
         SO(3) (no Euler angles), in task axes.
         """
-        err6 = np.empty(6)
-        err6[:3] = p_ref - p_world
-        err6[3:] = pin.log3(R_ref @ R_world.T)
-        return self.P @ err6
+        e = self._P_lin @ (p_ref - p_world)
+        if self._has_rot:
+            e += self._P_rot @ pin.log3(R_ref @ R_world.T)
+        return e
 
     def coordinates(self, p_world: np.ndarray, R_world: np.ndarray) -> np.ndarray:
         """Task coordinates x (m,): position relative to the task origin in task
         axes; orientation as the rotation vector log(R_world_taskᵀ R) in task axes."""
-        x6 = np.empty(6)
-        x6[:3] = p_world - self.p_world_task
-        x6[3:] = self.R_world_task @ pin.log3(self.R_world_task.T @ R_world)
-        return self.P @ x6
+        x = self._P_lin @ (p_world - self.p_world_task)
+        if self._has_rot:
+            x += self._P_rot @ (self.R_world_task @ pin.log3(self.R_world_task.T @ R_world))
+        return x
 
 
 def profile(kind: str, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
