@@ -18,18 +18,46 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from .errors import ConfigError
 from .task import AXIS_NAMES
 
-Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
-PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-Finite = Annotated[float, Field(allow_inf_nan=False)]
+
+def _no_bool(v: Any) -> Any:
+    # YAML's yes/no/true/false would otherwise pass as 1.0/0.0 without a word.
+    if isinstance(v, bool):
+        raise ValueError(f"expected a number, got the boolean {v}")
+    return v
+
+
+_Num = Annotated[float, BeforeValidator(_no_bool)]
+Vec3 = Annotated[list[Annotated[_Num, Field(allow_inf_nan=False)]],
+                 Field(min_length=3, max_length=3)]
+PosFloat = Annotated[_Num, Field(gt=0, allow_inf_nan=False)]
+NonNegFloat = Annotated[_Num, Field(ge=0, allow_inf_nan=False)]
+Finite = Annotated[_Num, Field(allow_inf_nan=False)]
+Int = Annotated[int, BeforeValidator(_no_bool)]
 Scale = PosFloat | Annotated[list[PosFloat], Field(min_length=1)]
 
 ERD_PREFIX = "example-robot-data://"
+MAX_SUBSTEPS = 1000
+
+
+class KeyedValueError(ValueError):
+    """A validator's error about a sub-key (``Kd[1]``) of the model being validated."""
+
+    def __init__(self, key: str, message: str):
+        self.key = key
+        super().__init__(message)
 
 
 class _Strict(BaseModel):
@@ -76,6 +104,13 @@ class PoseConfig(_Strict):
     rpy: Vec3 | None = None
 
 
+class StartConfig(PoseConfig):
+    """The start pose; ``position`` lies on the wall, the tool starts ``standoff``
+    metres in front of it along the wall's outward normal."""
+
+    standoff: NonNegFloat = 0.0
+
+
 class MotionConfig(_Strict):
     end: PoseConfig
     duration: PosFloat
@@ -107,10 +142,10 @@ class SingularityConfig(_Strict):
 class TaskConfig(_Strict):
     force_axes: list[str]
     impedance_axes: list[str]
-    Md: list[PosFloat]
-    Kd: list[NonNegFloat]
-    Bd: Literal["critical"] | list[NonNegFloat] = "critical"
-    start: PoseConfig
+    Md: list[Finite]
+    Kd: list[Finite]
+    Bd: Literal["critical"] | list[Finite] = "critical"
+    start: StartConfig
     seed_posture: list[Finite]
     motion: MotionConfig
     force: ForceConfig
@@ -144,7 +179,34 @@ class TaskConfig(_Strict):
             v = getattr(self.force, name)
             if isinstance(v, list) and len(v) != nf:
                 raise ValueError(f"force.{name} has {len(v)} values for {nf} force axes")
+        self._positive_definite(axes, nf)
         return self
+
+    def _positive_definite(self, axes: list[str], nf: int) -> None:
+        """The target impedance (eq 10, 12) must be positive definite: Md > 0 and
+        Bd > 0 on every axis, Kd > 0 on impedance axes (Kd ≥ 0 on force axes,
+        where it only enters ``Bd: critical``)."""
+        why = "the target impedance must be positive definite"
+        for i, ax in enumerate(axes):
+            md, kd = self.Md[i], self.Kd[i]
+            if md <= 0:
+                raise KeyedValueError(f"Md[{i}]", f"desired inertia {md:g} on axis '{ax}' is "
+                                      f"not positive; {why}")
+            if kd < 0:
+                raise KeyedValueError(f"Kd[{i}]", f"negative stiffness {kd:g} on axis '{ax}'; "
+                                      f"{why}")
+            if kd == 0 and i >= nf:
+                raise KeyedValueError(f"Kd[{i}]", f"zero stiffness on impedance axis '{ax}' "
+                                      f"leaves its position error unrestored; {why}")
+            if self.Bd == "critical":
+                if kd == 0:
+                    raise KeyedValueError("Bd", f"'critical' gives zero damping on force axis "
+                                          f"'{ax}' because its Kd is 0; give Bd explicitly "
+                                          "or a positive Kd (eq 10's damping bounds the "
+                                          "approach speed)")
+            elif self.Bd[i] <= 0:
+                raise KeyedValueError(f"Bd[{i}]", f"damping {self.Bd[i]:g} on axis '{ax}' is "
+                                      f"not positive; {why}")
 
 
 class NNInitConfig(_Strict):
@@ -152,8 +214,8 @@ class NNInitConfig(_Strict):
     ``random`` (seeded), or ``file`` (an .npz written by an earlier run)."""
 
     method: Literal["offline", "random", "file"] = "offline"
-    epochs: Annotated[int, Field(ge=1)] = 20
-    seed: int = 0
+    epochs: Annotated[Int, Field(ge=1)] = 20
+    seed: Int | None = None  # None: the case's top-level ``seed``
     scale: PosFloat = 0.1
     file: str | None = None
 
@@ -166,10 +228,22 @@ class NNInitConfig(_Strict):
 
 class CompensatorConfig(_Strict):
     type: Literal["none", "nn"] = "none"
-    hidden: Annotated[int, Field(ge=1)] = 10
+    hidden: Annotated[Int, Field(ge=1)] = 10
     eta: PosFloat = 0.08
-    alpha: Annotated[float, Field(ge=0, lt=1)] = 0.8
+    alpha: Annotated[_Num, Field(ge=0, lt=1)] = 0.8
     init: NNInitConfig = NNInitConfig()
+
+
+class LimitsConfig(_Strict):
+    """Bounds checked every control cycle; crossing one stops the run (exit code 3).
+
+    Defaults come from the URDF's ``<limit>`` tags; ``null`` turns a check off.
+    """
+
+    torque: PosFloat | list[PosFloat] | None = None       # N·m; None: the URDF's efforts
+    velocity_factor: PosFloat | None = 1.0                # × the URDF's velocity limits
+    position_margin: NonNegFloat | None = 0.0             # rad (m) beyond the URDF's limits
+    torque_divergence_factor: PosFloat | None = 10.0      # × torque limit, on the command
 
 
 class SimulationConfig(_Strict):
@@ -177,7 +251,9 @@ class SimulationConfig(_Strict):
     control_period: PosFloat = 0.001
     integration_step: PosFloat | None = None
     integrator: Literal["rk4", "euler"] = "rk4"
-    torque_limit: Literal["none", "saturate"] = "none"
+    torque_limit: Literal["none", "saturate", "stop"] = "none"
+    limits: LimitsConfig = LimitsConfig()
+    max_samples: Annotated[Int, Field(ge=1)] = 1_000_000
     eps_tolerance: PosFloat = 0.1
 
     @model_validator(mode="after")
@@ -185,10 +261,21 @@ class SimulationConfig(_Strict):
         h = self.integration_step or self.control_period
         ratio = self.control_period / h
         if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
-            raise ValueError(f"control_period {self.control_period} is not a whole multiple "
-                             f"of integration_step {h}")
+            raise KeyedValueError("integration_step", f"control_period {self.control_period:g} "
+                                  f"s is not a whole multiple of integration_step {h:g} s")
+        if ratio > MAX_SUBSTEPS + 0.5:
+            raise KeyedValueError("integration_step", f"{h:g} s gives {ratio:.0f} integration "
+                                  f"steps per control period (at most {MAX_SUBSTEPS})")
         if self.duration < self.control_period:
-            raise ValueError("duration is shorter than one control period")
+            raise KeyedValueError("duration", f"{self.duration:g} s is shorter than one "
+                                  f"control period ({self.control_period:g} s)")
+        n = self.duration / self.control_period
+        if n > self.max_samples:
+            raise KeyedValueError("duration", f"{self.duration:g} s at a control period of "
+                                  f"{self.control_period:g} s is {n:.3g} samples, more than "
+                                  f"max_samples = {self.max_samples}; raise "
+                                  "simulation.max_samples if you mean it (each sample keeps "
+                                  "about 0.5 kB of log in memory)")
         return self
 
     @property
@@ -210,7 +297,7 @@ class CaseConfig(_Strict):
     task: TaskConfig
     simulation: SimulationConfig
     compensator: CompensatorConfig = CompensatorConfig()
-    seed: int = 0
+    seed: Int = 0
 
 
 class ExperimentConfig(_Strict):
@@ -231,23 +318,59 @@ class ExperimentConfig(_Strict):
 _CASE_KEYS = set(CaseConfig.model_fields)
 
 
+def _clean_loc(loc: tuple) -> list:
+    """A pydantic error location without its union-member tags (``float``, ``list[...]``)."""
+    out = []
+    for p in loc:
+        if isinstance(p, int):
+            out.append(p)
+        elif not (p.startswith(("function-", "union[")) or p in ("float", "int", "str", "bool")
+                  or "[" in p):
+            out.append(p)
+    return out
+
+
+def _key(parts: list) -> str:
+    key = ""
+    for p in parts:
+        key += f"[{p}]" if isinstance(p, int) else (f".{p}" if key else str(p))
+    return key
+
+
+def _pick_error(errors: list[dict]) -> dict:
+    """The most specific error about the first offending key.
+
+    A value like ``mass_scale: [1, -1]`` fails both members of ``float | list``;
+    the list member's error (``mass_scale[1]``) says what is wrong, the float
+    member's ("not a number") does not.
+    """
+    first = _clean_loc(errors[0]["loc"])
+    same = [e for e in errors if _clean_loc(e["loc"])[:len(first)] == first]
+    return max(same, key=lambda e: len(_clean_loc(e["loc"])))
+
+
 def _format_error(err: dict, prefix: str) -> str:
-    loc = [str(p) for p in err["loc"] if not str(p).startswith(("function-after", "union["))]
-    # pydantic puts the union member names in loc; drop type tags like 'float' / 'list[...]'
-    loc = [p for p in loc if p not in ("float", "int", "str", "bool") and "[" not in p]
-    key = ".".join(([prefix] if prefix else []) + loc)
+    loc = _clean_loc(err["loc"])
+    names = [p for p in loc if isinstance(p, str)]
+    if err["type"] == "value_error":
+        exc = (err.get("ctx") or {}).get("error")
+        sub = getattr(exc, "key", None)
+        key = _key(([prefix] if prefix else []) + loc)
+        if sub:
+            key = f"{key}.{sub}" if key else sub
+        return f"{key}: {exc if exc is not None else err['msg']}"
+    key = _key(([prefix] if prefix else []) + loc)
     if err["type"] == "extra_forbidden":
-        parent = CaseConfig
         valid: list[str] = []
-        node: Any = parent
-        for part in loc[:-1]:
+        node: Any = CaseConfig
+        for part in names[:-1]:
             field = getattr(node, "model_fields", {}).get(part)
             node = _model_of(field.annotation) if field is not None else None
             if node is None:
                 break
         if node is not None and hasattr(node, "model_fields"):
             valid = list(node.model_fields)
-        close = difflib.get_close_matches(loc[-1], valid, n=1) if valid else []
+        close = difflib.get_close_matches(names[-1], valid, n=1) if valid else []
         hint = f" (did you mean '{close[0]}'?)" if close else ""
         return f"{key}: unknown key{hint}" + (f"; valid: {', '.join(valid)}" if valid else "")
     msg = err["msg"]
@@ -339,7 +462,7 @@ def parse_config(data: Any, base_dir: str | os.PathLike = ".", source: Path | No
     try:
         base = CaseConfig.model_validate(_resolve_paths(dict(data, name=cfg_name), base_dir))
     except ValidationError as exc:
-        raise ConfigError("", _format_error(exc.errors()[0], "")) from None
+        raise ConfigError("", _format_error(_pick_error(exc.errors()), "")) from None
     cases: dict[str, CaseConfig] = {}
     resolved_cases: dict[str, dict] = {}
     for cname, over in cases_raw.items():
@@ -352,7 +475,8 @@ def parse_config(data: Any, base_dir: str | os.PathLike = ".", source: Path | No
         try:
             cases[str(cname)] = CaseConfig.model_validate(merged)
         except ValidationError as exc:
-            raise ConfigError("", _format_error(exc.errors()[0], f"cases.{cname}")) from None
+            raise ConfigError("", _format_error(_pick_error(exc.errors()),
+                                                f"cases.{cname}")) from None
         resolved_cases[str(cname)] = over
     if not isinstance(compare, dict):
         raise ConfigError("compare", "must map case names to {metric: value}")
@@ -362,7 +486,26 @@ def parse_config(data: Any, base_dir: str | os.PathLike = ".", source: Path | No
         return ExperimentConfig(name=cfg_name, base=base, cases=cases, compare=compare,
                                 source=source, raw=raw)
     except ValidationError as exc:
-        raise ConfigError("", _format_error(exc.errors()[0], "")) from None
+        raise ConfigError("", _format_error(_pick_error(exc.errors()), "")) from None
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """SafeLoader that refuses a key given twice in one mapping (PyYAML keeps the last)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen: dict = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            try:
+                first = seen.get(key)
+            except TypeError:  # an unhashable key; SafeLoader reports it
+                break
+            if first is not None and key != "<<":
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key '{key}' (first given at line {first + 1})",
+                    key_node.start_mark)
+            seen[key] = key_node.start_mark.line
+        return super().construct_mapping(node, deep=deep)
 
 
 def load_config(path: str | os.PathLike) -> ExperimentConfig:
@@ -373,9 +516,14 @@ def load_config(path: str | os.PathLike) -> ExperimentConfig:
     """
     path = Path(path)
     if not path.is_file():
-        raise ConfigError("", f"config file not found: {path}")
+        what = "is a folder, not a config file" if path.is_dir() else "not found"
+        raise ConfigError("", f"config file {what}: {path}")
     try:
-        data = yaml.safe_load(path.read_text())
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError("", f"cannot read config file {path}: {exc}") from None
+    try:
+        data = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 (a SafeLoader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""

@@ -76,12 +76,19 @@ class ReachabilityError(TaskError):
     """Inverse kinematics found no configuration for a requested pose."""
 
 
+class RunFolderError(HybridImpedanceError):
+    """The run folder cannot be written: it exists (no ``--force``), is not a run
+    folder, or the file system refused (permissions, disk full)."""
+
+
 class SimulationFault(HybridImpedanceError):
     """A run stopped because a limit was violated; the samples so far are kept.
 
     Attributes:
         time: Simulation time of the violation, s.
-        kind: Short event kind (``"non_finite"``, ``"divergence"``, ...).
+        kind: Short event kind: ``non_finite``, ``position_limit``,
+            ``velocity_limit``, ``torque_limit``, ``torque_divergence``,
+            ``numerical_failure`` (see docs/errors.md).
         values: Offending values, for the events record.
     """
 

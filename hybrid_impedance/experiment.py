@@ -24,7 +24,8 @@ from .controller import (
 )
 from .environment import MillsLockhorstWall
 from .errors import ConfigError, TaskError
-from .ik import solve_ik
+from .ik import check_path_reachable, solve_ik
+from .limits import JointLimits
 from .metrics import compute_metrics
 from .model import Friction, RobotModel, load_urdf
 from .simulation import Plant, SimulationResult, simulate
@@ -48,7 +49,7 @@ class Scenario:
     damping: SingularityDamping
     substeps: int
     integrator: str
-    torque_limit: np.ndarray | None
+    limits: JointLimits
 
     def controller(self, compensator: Compensator) -> HybridImpedanceController:
         return HybridImpedanceController(self.estimate, self.task, self.gains, compensator,
@@ -57,7 +58,7 @@ class Scenario:
     def run(self, compensator: Compensator) -> SimulationResult:
         return simulate(self.plant, self.controller(compensator), self.reference, self.q0,
                         substeps=self.substeps, integrator=self.integrator,
-                        torque_limit=self.torque_limit)
+                        limits=self.limits)
 
 
 def _vec(v, n: int, key: str) -> np.ndarray:
@@ -109,16 +110,22 @@ def build_scenario(cfg: CaseConfig, robot: RobotModel | None = None) -> Scenario
     if seed.shape != (n,):
         raise ConfigError("task.seed_posture", f"needs {n} joint values, got {seed.size}")
     R_seed = robot.tool_pose(seed).rotation
-    p_start = np.array(tc.start.position)
+    # The tool starts `standoff` in front of the wall point task.start.position.
+    standoff = tc.start.standoff
+    p_start = np.array(tc.start.position) + standoff * wall.normal
     R_start = R_seed if tc.start.rpy is None else _rotation(tc.start.rpy)
-    q0 = solve_ik(robot, task, p_start, R_start, seed)
+    q0 = solve_ik(robot, task, p_start, R_start, seed, what="the start pose (task.start)")
     T0 = robot.tool_pose(q0)
     R_start = T0.rotation if tc.start.rpy is None else R_start
     depth = wall.penetration(T0.translation)
-    if abs(depth) > 1e-6:
-        raise TaskError(f"the start pose is {abs(depth) * 1e3:.3f} mm "
-                        f"{'behind' if depth > 0 else 'in front of'} the wall; "
-                        "task.start must lie on the wall surface")
+    if abs(depth + standoff) > 1e-6:
+        where = f"{abs(depth) * 1e3:.3f} mm {'behind' if depth > 0 else 'in front of'} the wall"
+        if standoff:
+            raise TaskError(f"task.start: the tool starts {where}, not {standoff * 1e3:.3f} mm "
+                            "in front of it (task.start.standoff); task.start.position must "
+                            "lie on the wall surface")
+        raise TaskError(f"task.start: the tool starts {where}; task.start.position must lie on "
+                        "the wall surface (task.start.standoff starts it off the wall)")
 
     sc = cfg.simulation
     dt = sc.control_period
@@ -135,6 +142,8 @@ def build_scenario(cfg: CaseConfig, robot: RobotModel | None = None) -> Scenario
                            _vec(fc.end, nf, "task.force.end"), fc.duration, fc.profile,
                            fc.start_time)
     reference = SampledReference(t, p, R, v, a, f_d)
+    # The whole reference path, not only its start, must be reachable.
+    check_path_reachable(robot, task, p, R, q0, key="task.motion", t=t)
 
     nullspace = None
     if tc.nullspace is not None:
@@ -144,9 +153,14 @@ def build_scenario(cfg: CaseConfig, robot: RobotModel | None = None) -> Scenario
                                    _vec(ns.damping, n, "task.nullspace.damping"))
     damping = SingularityDamping(tc.singularity.sigma_threshold, tc.singularity.max_damping)
     plant = Plant(robot, friction, wall)
+    lc = sc.limits
+    limits = JointLimits.from_robot(
+        robot, torque_mode=sc.torque_limit,
+        torque=None if lc.torque is None else _vec(lc.torque, n, "simulation.limits.torque"),
+        velocity_factor=lc.velocity_factor, position_margin=lc.position_margin,
+        torque_divergence_factor=lc.torque_divergence_factor)
     return Scenario(robot, estimate, plant, wall, task, gains, reference, q0, dt, nullspace,
-                    damping, sc.substeps, sc.integrator,
-                    robot.effort_limit if sc.torque_limit == "saturate" else None)
+                    damping, sc.substeps, sc.integrator, limits)
 
 
 def network_inputs(x_t: np.ndarray) -> np.ndarray:
@@ -168,6 +182,13 @@ class CaseRun:
     weights_initial: NetworkWeights | None = None
     weights_final: NetworkWeights | None = None
     training_losses: list[float] = field(default_factory=list)
+    seed: int = 0
+
+
+def case_seed(cfg: CaseConfig) -> int:
+    """The seed of a case's random numbers: ``compensator.init.seed``, else ``seed``."""
+    s = cfg.compensator.init.seed
+    return cfg.seed if s is None else s
 
 
 def _uncompensated_key(cfg: CaseConfig) -> str:
@@ -183,7 +204,7 @@ def make_compensator(cfg: CaseConfig, scenario: Scenario,
     cc, m = cfg.compensator, scenario.task.m
     if cc.type == "none":
         return NoCompensator(m), None, []
-    rng = np.random.default_rng(cc.init.seed)
+    rng = np.random.default_rng(case_seed(cfg))
     if cc.init.method == "file":
         weights = NetworkWeights.load(cc.init.file, m=m, hidden=cc.hidden)
         return NeuralCompensator(weights, cc.eta, cc.alpha), weights, []
@@ -193,8 +214,10 @@ def make_compensator(cfg: CaseConfig, scenario: Scenario,
     if cc.init.method == "offline":
         # Pattern learning on a run without compensation: there Φ = 0, so ε = Ψ.
         base = training_run()
-        ok = np.all(np.isfinite(base.eps), axis=1)
-        losses = nn.fit(network_inputs(base.x_t)[ok], base.eps[ok], cc.init.epochs, rng).tolist()
+        ok = np.all(np.isfinite(base.eps), axis=1) & np.all(np.isfinite(base.x_t), axis=1)
+        if ok.any():  # a training run stopped by a fault at its start leaves nothing to fit
+            losses = nn.fit(network_inputs(base.x_t)[ok], base.eps[ok], cc.init.epochs,
+                            rng).tolist()
     return nn, nn.initial_weights.copy(), losses
 
 
@@ -218,7 +241,7 @@ def run_case(cfg: CaseConfig, *, cache: dict | None = None,
         result = scenario.run(comp)
     metrics = compute_metrics(result, cfg.simulation.eps_tolerance)
     w1 = comp.w.copy() if isinstance(comp, NeuralCompensator) else None
-    return CaseRun(cfg.name, cfg, scenario, result, metrics, w0, w1, losses)
+    return CaseRun(cfg.name, cfg, scenario, result, metrics, w0, w1, losses, case_seed(cfg))
 
 
 def run_experiment(cfg: ExperimentConfig, cases: list[str] | None = None,

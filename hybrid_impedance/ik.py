@@ -11,7 +11,7 @@ from .task import TaskSpace
 
 def solve_ik(robot: RobotModel, task: TaskSpace, p_target: np.ndarray, R_target: np.ndarray,
              q_seed: np.ndarray, *, tol: float = 1e-9, max_iter: int = 200,
-             damping: float = 1e-6) -> np.ndarray:
+             damping: float = 1e-6, what: str = "the pose") -> np.ndarray:
     """Joint positions that put the tool at the target on every task axis.
 
     Only the task's axes are matched (a planar arm controlled on two axes is
@@ -24,6 +24,7 @@ def solve_ik(robot: RobotModel, task: TaskSpace, p_target: np.ndarray, R_target:
         p_target: (3,) tool position in world, m.
         R_target: (3, 3) tool orientation in world (used on rotational axes).
         q_seed: (n,) initial guess, which picks the IK branch (elbow up/down).
+        what: names the pose in the error message.
 
     Raises:
         ReachabilityError: no solution within tolerance or within the limits.
@@ -44,7 +45,46 @@ def solve_ik(robot: RobotModel, task: TaskSpace, p_target: np.ndarray, R_target:
         q = np.clip(q + dq, lo, hi)
     if err > max(tol, 1e-6):
         raise ReachabilityError(
-            f"cannot reach the pose p = {np.round(p_target, 4).tolist()} on axes "
+            f"cannot reach {what} p = {np.round(p_target, 4).tolist()} on axes "
             f"{list(task.axes)} from the seed posture {np.round(q_seed, 3).tolist()} "
             f"(residual {err:.3g}); check that it lies in the workspace")
+    return q
+
+
+def check_path_reachable(robot: RobotModel, task: TaskSpace, p: np.ndarray, R: np.ndarray,
+                         q_start: np.ndarray, *, samples: int = 20, key: str = "the path",
+                         t: np.ndarray | None = None) -> np.ndarray:
+    """Check that a reference path stays in the workspace, by IK along it.
+
+    IK is solved at ``samples`` evenly spaced points of the path and at its
+    last point, each seeded with the previous solution (continuation from the
+    start configuration), so the whole path is reachable on the start's IK
+    branch and within the joint limits, not only its end points.
+
+    Args:
+        p: (N, 3) reference positions in world, m.
+        R: (N, 3, 3) reference orientations in world.
+        q_start: (n,) configuration at p[0], R[0].
+        key: the config key to name in the error.
+        t: (N,) sample times, s (for the message).
+
+    Returns:
+        (n,) configuration at the last point.
+
+    Raises:
+        ReachabilityError: a point of the path cannot be reached.
+    """
+    N = len(p)
+    q = np.asarray(q_start, float)
+    for k in np.unique(np.linspace(0, N - 1, min(N, samples + 1)).round().astype(int))[1:]:
+        try:
+            q = solve_ik(robot, task, p[k], R[k], q)
+        except ReachabilityError:
+            when = f"t = {t[k]:.3f} s" if t is not None else f"sample {k}"
+            where = "its end" if k == N - 1 else f"{when}, {100 * k / (N - 1):.0f} % of the way"
+            raise ReachabilityError(
+                f"{key}: the reference path leaves the reachable workspace at {where}: "
+                f"p = {np.round(p[k], 4).tolist()} cannot be reached on axes "
+                f"{list(task.axes)} (continuing the start's IK branch within the joint "
+                "limits); move the end pose or the wall") from None
     return q

@@ -20,7 +20,15 @@ def compute_metrics(r: SimulationResult, eps_tolerance: float = 0.1) -> dict:
         eps_settle_time: first time after which ‖ε‖∞ stays below
             ``eps_tolerance`` (None if it never does).
         eps_final_rms: RMS of ε over the last 10 % of the run.
-        samples, completed, events, torque_saturated_samples.
+        samples, completed: how many rows were logged, and whether the run
+            reached its end (False after a fault).
+        fault: ``{"kind", "t", "message"}`` of the fault that stopped the
+            run, or None.
+        events: number of events; event_counts: ``{kind: count}``.
+        torque_saturated_samples: samples on which a torque limit bound
+            (the applied torque differs from the command) on any joint;
+            torque_saturated_fraction: the same over ``samples``;
+            torque_saturated_per_joint: (n,) counts per joint.
     """
     force = r.force_mask
     linear = np.array([not a.startswith("r") for a in r.axes])
@@ -36,7 +44,8 @@ def compute_metrics(r: SimulationResult, eps_tolerance: float = 0.1) -> dict:
     n = len(r)
     out["max_abs_fe_error"] = float(np.max(np.abs(fe_err))) if fe_err.size else 0.0
     out["rms_fe_error"] = float(np.sqrt(np.mean(fe_err**2))) if fe_err.size else 0.0
-    out["max_abs_pos_error"] = float(np.max(np.abs(r.e[:, imp_lin]))) if imp_lin.any() else 0.0
+    out["max_abs_pos_error"] = float(np.max(np.abs(r.e[:, imp_lin]))) \
+        if imp_lin.any() and len(r) else 0.0
     eps_inf = np.max(np.abs(r.eps), axis=1) if n else np.zeros(0)
     above = np.flatnonzero(~(eps_inf < eps_tolerance))
     if n == 0 or (above.size and above[-1] == n - 1):
@@ -44,9 +53,19 @@ def compute_metrics(r: SimulationResult, eps_tolerance: float = 0.1) -> dict:
     else:
         out["eps_settle_time"] = float(r.t[above[-1] + 1]) if above.size else float(r.t[0])
     tail = r.eps[int(0.9 * n):]
-    out["eps_final_rms"] = float(np.sqrt(np.nanmean(tail**2))) if tail.size else None
+    tail = tail[np.isfinite(tail)]  # a run stopped by a fault lacks its last ε
+    out["eps_final_rms"] = float(np.sqrt(np.mean(tail**2))) if tail.size else None
     out["samples"] = n
     out["completed"] = bool(r.completed)
+    f = r.fault
+    out["fault"] = None if f is None else {"kind": f.kind, "t": f.time, "message": str(f)}
     out["events"] = len(r.events)
-    out["torque_saturated_samples"] = sum(e.kind == "torque_saturated" for e in r.events)
+    counts: dict[str, int] = {}
+    for e in r.events:
+        counts[e.kind] = counts.get(e.kind, 0) + 1
+    out["event_counts"] = counts
+    clipped = (r.tau_cmd != r.tau) if r.tau_cmd is not None else np.zeros_like(r.tau, bool)
+    out["torque_saturated_samples"] = int(np.any(clipped, axis=1).sum())
+    out["torque_saturated_fraction"] = out["torque_saturated_samples"] / n if n else 0.0
+    out["torque_saturated_per_joint"] = clipped.sum(axis=0).astype(int).tolist()
     return out

@@ -308,6 +308,7 @@ def load_urdf(
         if q_ref.shape != (model.nq,):
             raise URDFError(f"q_lock needs {model.nq} values, got {q_ref.size}")
         model = pin.buildReducedModel(model, ids, q_ref)
+    _check_mass_matrix(model, path)
     source = UrdfSource(
         path.resolve(),
         tuple(Path(p) for p in package_dirs),
@@ -317,18 +318,145 @@ def load_urdf(
     return RobotModel(model, tool_frame, source=source)
 
 
-def _validate_urdf_links(path: Path, text: str) -> None:
+def _check_mass_matrix(model: pin.Model, path: Path) -> None:
+    """Raise InertiaError if M(q) is singular: a joint that moves no mass or inertia.
+
+    Each link may be valid on its own and the arm still not be simulable (a
+    massless last link makes its joint's row of M zero, so forward dynamics
+    divides by zero). Checked at the neutral posture: M must be positive definite.
+    """
+    if model.nv == 0:
+        raise URDFError(f"URDF {path} has no moving joint (after locking)")
+    data = model.createData()
+    M = pin.crba(model, data, pin.neutral(model))
+    M = np.triu(M) + np.triu(M, 1).T
+    scale = max(1.0, float(np.max(np.abs(np.diag(M)))))
+    finite = bool(np.all(np.isfinite(M)))
+    if not finite or float(np.min(np.linalg.eigvalsh(M))) <= 1e-12 * scale:
+        names = list(model.names)[1:]
+        i = int(np.argmin(np.diag(M)))
+        joint = names[i] if len(names) == model.nv else f"dof {i}"
+        raise InertiaError(
+            joint, f"the mass matrix of {path.name} is singular (smallest diagonal entry "
+            f"{np.diag(M)[i]:.3g}): joint '{joint}' moves no mass or inertia; give the links "
+            "after it an <inertial> with positive mass and inertia")
+
+
+@dataclass(frozen=True)
+class MeshRef:
+    """A mesh file referenced by a URDF link.
+
+    Attributes:
+        link: the link's name.
+        kind: ``"visual"`` or ``"collision"``.
+        uri: the filename as written in the URDF (``package://...``, ``file://...``,
+            relative or absolute).
+        path: where it resolves to, or None if no candidate exists.
+    """
+
+    link: str
+    kind: str
+    uri: str
+    path: Path | None
+
+
+def resolve_mesh_uri(uri: str, urdf_dir: Path,
+                     package_dirs: Sequence[str | os.PathLike] = ()) -> Path | None:
+    """The file a URDF mesh URI names, as Pinocchio resolves it, or None if missing.
+
+    ``package://pkg/rest`` is looked up as ``<dir>/pkg/rest`` in each of
+    ``package_dirs`` and of ``ROS_PACKAGE_PATH``; ``file://`` and absolute
+    paths are taken as they are; other relative paths are relative to the URDF.
+    """
+    if uri.startswith("package://"):
+        rest = uri[len("package://"):]
+        dirs = [Path(d) for d in package_dirs]
+        dirs += [Path(d) for d in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if d]
+        for d in dirs:
+            for cand in (d / rest, d.parent / rest):
+                if cand.is_file():
+                    return cand
+        return None
+    p = Path(uri[len("file://"):]) if uri.startswith("file://") else Path(uri)
+    if not p.is_absolute():
+        p = urdf_dir / p
+    return p if p.is_file() else None
+
+
+def mesh_files(path: str | os.PathLike, package_dirs: Sequence[str | os.PathLike] = (),
+               kinds: Sequence[str] = ("visual", "collision")) -> list[MeshRef]:
+    """Every mesh a URDF references, resolved against its folder and ``package_dirs``.
+
+    Raises:
+        URDFError: the URDF is missing or does not parse.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise URDFError(f"URDF file not found: {path}")
+    urdf = _parse_urdf(path, path.read_text())
+    refs = []
+    for link in urdf.robot.links:
+        for kind in kinds:
+            for geom in getattr(link, f"{kind}s", None) or []:
+                mesh = geom.geometry.mesh if geom.geometry is not None else None
+                if mesh is not None and mesh.filename:
+                    refs.append(MeshRef(link.name, kind, mesh.filename,
+                                        resolve_mesh_uri(mesh.filename, path.parent,
+                                                         package_dirs)))
+    return refs
+
+
+def check_meshes(path: str | os.PathLike, package_dirs: Sequence[str | os.PathLike] = (),
+                 kinds: Sequence[str] = ("visual",)) -> list[Path]:
+    """The mesh files a URDF needs to be drawn, checked to exist.
+
+    Call this before building a visualization, so a missing mesh is one clear
+    line instead of a Pinocchio or meshcat exception.
+
+    Returns:
+        The resolved mesh paths, in URDF order.
+
+    Raises:
+        URDFError: a mesh is missing; names the link, the URI and the folders searched.
+    """
+    refs = mesh_files(path, package_dirs, kinds)
+    missing = [r for r in refs if r.path is None]
+    if missing:
+        r = missing[0]
+        where = (f"package_dirs {[str(d) for d in package_dirs]}"
+                 if r.uri.startswith("package://") else f"{Path(path).parent}")
+        more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""
+        raise URDFError(f"mesh '{r.uri}' of link '{r.link}' ({r.kind}) not found{more}; "
+                        f"searched {where}; set robot.package_dirs to the folder that holds "
+                        "the package")
+    return [r.path for r in refs]
+
+
+def _parse_urdf(path: Path, text: str):
+    import xml.etree.ElementTree as ET
+
     import yourdfpy
 
+    # Well-formed XML first: yourdfpy would fall back to a forgiving parser and
+    # quietly drop whatever follows a syntax error.
+    try:
+        ET.fromstring(text.encode("utf-8"))
+    except ET.ParseError as exc:
+        raise URDFError(f"cannot parse URDF {path}: XML syntax error: {exc}") from None
     try:
         # yourdfpy prints a notice on some inputs; keep the user's terminal clean.
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
-            urdf = yourdfpy.URDF.load(
-                io.StringIO(text), build_scene_graph=False, load_meshes=False,
+            # bytes, not str: lxml refuses a str that carries an encoding declaration
+            return yourdfpy.URDF.load(
+                io.BytesIO(text.encode("utf-8")), build_scene_graph=False, load_meshes=False,
                 filename_handler=lambda fname: fname)
     except Exception as exc:
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise URDFError(f"cannot parse URDF {path}: {msg}") from exc
+
+
+def _validate_urdf_links(path: Path, text: str) -> None:
+    urdf = _parse_urdf(path, text)
     if urdf.robot is None or not urdf.robot.joints:
         raise URDFError(f"URDF {path} has no joints")
     for link in urdf.robot.links:

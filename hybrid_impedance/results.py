@@ -57,8 +57,11 @@ def result_columns(r: SimulationResult, joint_names: list[str] | None = None
     """
     n = r.q.shape[1]
     cols: list[tuple[str, np.ndarray]] = [("t", r.t)]
-    for name, arr in (("q", r.q), ("dq", r.dq), ("ddq", r.ddq), ("tau", r.tau),
-                      ("tau_friction", r.tau_friction), ("tau_contact", r.tau_contact)):
+    joint = [("q", r.q), ("dq", r.dq), ("ddq", r.ddq), ("tau", r.tau),
+             ("tau_friction", r.tau_friction), ("tau_contact", r.tau_contact)]
+    if r.tau_cmd is not None:  # the command before a torque limit saturated it
+        joint.append(("tau_cmd", r.tau_cmd))
+    for name, arr in joint:
         cols += [(f"{name}_{i + 1}", arr[:, i]) for i in range(n)]
     for i, ax in enumerate("xyz"):
         cols.append((f"p_world_{ax}", r.p_world[:, i]))
@@ -89,25 +92,132 @@ def write_case_csv(path: str | os.PathLike, r: SimulationResult) -> None:
     atomic_write(path, buf.getvalue())
 
 
-def provenance(config_hash: str, seed: int | None = None) -> dict:
-    """Versions and hashes that identify how a result was produced."""
+def file_sha256(path: str | os.PathLike) -> str:
+    """SHA-256 of a file's bytes."""
+    import hashlib
+
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def provenance(config_hash: str, seed: int | None = None, *,
+               inputs: Mapping[str, str | os.PathLike] | None = None,
+               seeds: Mapping[str, int] | None = None) -> dict:
+    """Versions and hashes that identify how a result was produced.
+
+    Args:
+        config_hash: SHA-256 of the resolved config.
+        seed: the config's top-level seed.
+        inputs: files the result depends on besides the config (URDFs), by
+            name; their SHA-256 is recorded, since the config names them only
+            by path.
+        seeds: the seed each case's random numbers were drawn from.
+    """
     import pinocchio
 
     from . import __version__
 
-    return {
+    out = {
         "config_sha256": config_hash,
         "seed": seed,
-        "versions": {
+    }
+    if seeds is not None:
+        out["seeds"] = dict(seeds)
+    if inputs:
+        out["inputs_sha256"] = {name: file_sha256(p) for name, p in inputs.items()}
+    out["versions"] = {
             "hybrid_impedance": __version__,
             "pinocchio": pinocchio.__version__,
             "numpy": np.__version__,
             "python": platform.python_version(),
-        },
     }
+    return out
+
+
+def _json_safe(obj):
+    """NaN and ±inf as null: metrics.json stays strict JSON after a fault."""
+    if isinstance(obj, float):
+        return obj if np.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    return obj
 
 
 def write_metrics(path: str | os.PathLike, cases: Mapping[str, dict], extra: dict) -> None:
-    """``metrics.json``: ``{"cases": {name: metrics}, ...extra}``."""
-    atomic_write(path, json.dumps({"cases": dict(cases), **extra}, indent=2, sort_keys=False)
-                 + "\n")
+    """``metrics.json``: ``{"cases": {name: metrics}, ...extra}`` (strict JSON)."""
+    atomic_write(path, json.dumps(_json_safe({"cases": dict(cases), **extra}), indent=2,
+                                  sort_keys=False, allow_nan=False) + "\n")
+
+
+def write_events(path: str | os.PathLike, events) -> None:
+    """``<case>_events.json``: the run's events, ``[{"t", "kind", "values"}]``."""
+    atomic_write(path, json.dumps(_json_safe([{"t": e.t, "kind": e.kind, "values": e.values}
+                                              for e in events]),
+                                  indent=1, allow_nan=False) + "\n")
+
+
+def write_npz(path: str | os.PathLike, **arrays) -> None:
+    """An ``.npz`` archive, written atomically."""
+    import io
+
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    atomic_write(path, buf.getvalue())
+
+
+def replace_dir(new: str | os.PathLike, target: str | os.PathLike) -> None:
+    """Put folder ``new`` at ``target``, replacing a folder there, never leaving neither.
+
+    On Linux the two folders are swapped by one atomic ``renameat2(RENAME_EXCHANGE)``
+    and the old one is deleted after; elsewhere (or on file systems without
+    it) ``target`` is first renamed to ``<target>.old``, which
+    :func:`recover_dir` puts back if the process dies before the second rename.
+    """
+    import shutil
+
+    new, target = Path(new), Path(target)
+    if not target.exists():
+        os.rename(new, target)
+        return
+    if _exchange(new, target):
+        # `new` now holds the previous result: mark it before deleting it, so an
+        # interruption here leaves nothing that reads as complete.
+        (new / "PARTIAL").write_text("previous run folder, being deleted\n")
+        shutil.rmtree(new)
+        return
+    old = target.with_name(f"{target.name}.old")
+    if old.exists():
+        shutil.rmtree(old)
+    os.rename(target, old)
+    os.rename(new, target)
+    shutil.rmtree(old)
+
+
+def recover_dir(target: str | os.PathLike) -> bool:
+    """Restore ``<target>.old`` to ``target`` if a replacement died between its renames."""
+    target = Path(target)
+    old = target.with_name(f"{target.name}.old")
+    if old.is_dir() and not target.exists():
+        os.rename(old, target)
+        return True
+    return False
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Atomically swap two paths (Linux renameat2 RENAME_EXCHANGE); False if unsupported."""
+    import ctypes
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    renameat2.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p,
+                          ctypes.c_uint]
+    rc = renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange)
+    return rc == 0

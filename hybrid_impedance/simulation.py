@@ -16,6 +16,7 @@ import pinocchio as pin
 from .controller import HybridImpedanceController
 from .environment import Environment
 from .errors import SimulationFault
+from .limits import JointLimits
 from .model import Friction, RobotModel
 from .task import SampledReference
 
@@ -29,7 +30,10 @@ class Event:
     Attributes:
         t: time, s.
         kind: ``contact_lost``, ``contact_made``, ``singularity_damping_on``,
-            ``singularity_damping_off``, ``torque_saturated``, a fault kind, ...
+            ``singularity_damping_off``, ``torque_saturated`` (a saturation
+            episode starts), ``torque_saturation_ended``, or a fault kind
+            (``non_finite``, ``position_limit``, ``velocity_limit``,
+            ``torque_limit``, ``torque_divergence``, ``numerical_failure``).
         values: context (numbers, names).
     """
 
@@ -44,7 +48,9 @@ class SimulationResult:
 
     Per-sample arrays hold the state at t_k and what the controller did with
     it; ``eps`` on row k is ε of the interval [t_k, t_k+1]. Task-space arrays
-    are (N, m) in task-vector order, joint arrays (N, n).
+    are (N, m) in task-vector order, joint arrays (N, n). ``tau`` is the
+    torque applied, ``tau_cmd`` the controller's command (they differ where a
+    torque limit saturated it).
     """
 
     axes: tuple[str, ...]
@@ -78,6 +84,7 @@ class SimulationResult:
     events: list[Event]
     completed: bool = True
     fault: SimulationFault | None = None
+    tau_cmd: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.t)
@@ -158,9 +165,13 @@ def integrate(plant: Plant, q, dq, s, tau, dt: float, substeps: int = 1,
     return q, dq, s
 
 
+# Non-finite values are checked for explicitly, every cycle; numpy's overflow
+# warnings would only add noise on stderr.
+@np.errstate(all="ignore")
 def simulate(plant: Plant, controller: HybridImpedanceController, reference: SampledReference,
              q0: np.ndarray, dq0: np.ndarray | None = None, *, substeps: int = 1,
-             integrator: str = "rk4", torque_limit: np.ndarray | None = None) -> SimulationResult:
+             integrator: str = "rk4", torque_limit: np.ndarray | None = None,
+             limits: JointLimits | None = None) -> SimulationResult:
     """Run the closed loop over the reference's time grid.
 
     Args:
@@ -171,11 +182,16 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
         q0, dq0: initial joint state (dq0 defaults to zero).
         substeps: integration steps per control period.
         integrator: ``"rk4"`` or ``"euler"``.
-        torque_limit: (n,) symmetric torque saturation, N·m (None: no limit).
+        torque_limit: (n,) symmetric torque saturation, N·m (None: no limit);
+            shorthand for ``limits=JointLimits.unbounded(n, tau_limit=...,
+            torque_mode="saturate")``.
+        limits: bounds checked every control cycle (default: only
+            non-finite values are faults).
 
     Returns:
-        The logs. If a non-finite value appears the run stops there:
-        ``completed`` is False and ``fault`` says why; the rows so far are kept.
+        The logs. When a state or torque crosses its bound, or a value is not
+        finite, the run stops there: ``completed`` is False, ``fault`` says
+        why (and is the last event); the rows before it are kept.
     """
     task, dt = controller.task, controller.dt
     est, env = controller.model, plant.environment
@@ -183,43 +199,68 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
     q = np.array(q0, dtype=float)
     dq = np.zeros(n) if dq0 is None else np.array(dq0, dtype=float)
     s = env.initial_state()
+    if limits is None:
+        limits = JointLimits.unbounded(n, tuple(plant.robot.joint_names)
+                                       if len(plant.robot.joint_names) == n else None,
+                                       torque_limit, "none" if torque_limit is None
+                                       else "saturate")
 
     def zeros(*shape):
         return np.full((N, *shape), np.nan)
 
     log = dict(
         q=zeros(n), dq=zeros(n), ddq=zeros(n), tau=zeros(n), tau_friction=zeros(n),
-        tau_contact=zeros(n), p_world=zeros(3), x=zeros(m), x_ref=zeros(m), dx=zeros(m),
-        dx_ref=zeros(m), e=zeros(m), de=zeros(m), xdd_t=zeros(m), phi=zeros(m), eps=zeros(m),
-        x_t=zeros(m), f_e=zeros(m), f_contact=zeros(), penetration=zeros(),
+        tau_contact=zeros(n), tau_cmd=zeros(n), p_world=zeros(3), x=zeros(m), x_ref=zeros(m),
+        dx=zeros(m), dx_ref=zeros(m), e=zeros(m), de=zeros(m), xdd_t=zeros(m), phi=zeros(m),
+        eps=zeros(m), x_t=zeros(m), f_e=zeros(m), f_contact=zeros(), penetration=zeros(),
         env_state=zeros(env.n_states), sigma_min=zeros(), damping=zeros())
     events: list[Event] = []
     fault = None
     in_contact = None
     damped = False
+    saturated = 0  # samples in the current saturation episode
     w_e = np.zeros(6)
 
     controller.reset(est.state(q, dq))
     k = 0
     for k in range(N):
         t = reference.t[k]
+        # Every cycle, like a real robot's controller: the measured state
+        # within its bounds (and finite) before it is used ...
+        fault = limits.check_state(t, q, dq, s)
+        if fault is not None:
+            events.append(Event(float(t), fault.kind, fault.values))
+            break
         # The wrist sensor: the environment's force on the tool at this instant.
         F, ds, Jl = plant.contact(q, dq, s)
         w_e[:3] = -F  # f_e: force of the end-effector on the environment
         state = est.state(q, dq)
-        out = controller.step(state, reference.p[k], reference.R[k], reference.v[k],
-                              reference.a[k], reference.f_d[k], w_e)
-        tau = out.tau
-        if torque_limit is not None:
-            sat = np.clip(tau, -torque_limit, torque_limit)
-            if np.any(sat != tau):
-                events.append(Event(t, "torque_saturated", {"tau": tau.tolist()}))
-            tau = sat
-        if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(q)) and np.all(np.isfinite(dq))):
-            fault = SimulationFault("non_finite", float(t), "non-finite state or torque",
-                                    {"q": q.tolist(), "dq": dq.tolist(), "tau": tau.tolist()})
+        try:
+            out = controller.step(state, reference.p[k], reference.R[k], reference.v[k],
+                                  reference.a[k], reference.f_d[k], w_e)
+        except np.linalg.LinAlgError as exc:  # a singular matrix the damping did not cover
+            fault = SimulationFault("numerical_failure", float(t), f"the controller's linear "
+                                    f"algebra failed ({exc}); the arm is at a singularity "
+                                    "(raise task.singularity.max_damping) or the state blew up",
+                                    {"q": q.tolist(), "dq": dq.tolist()})
             events.append(Event(float(t), fault.kind, fault.values))
             break
+        # ... and the torque command within its bounds (saturated if so configured).
+        tau, sat, fault = limits.command(t, out.tau)
+        if fault is not None:
+            events.append(Event(float(t), fault.kind, dict(fault.values, q=q.tolist(),
+                                                           dq=dq.tolist())))
+            break
+        if sat:
+            if not saturated:
+                over = np.flatnonzero(tau != out.tau)
+                events.append(Event(float(t), "torque_saturated", {
+                    "joints": [limits.joint_names[i] for i in over],
+                    "tau_command": out.tau.tolist(), "limit": limits.tau_limit.tolist()}))
+            saturated += 1
+        elif saturated:
+            events.append(Event(float(t), "torque_saturation_ended", {"samples": saturated}))
+            saturated = 0
 
         f_n = float(np.linalg.norm(F))
         contact = f_n > 0.0
@@ -236,7 +277,7 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
         # Row k: state at t_k, and exact q̈(t_k) under the torque actually applied.
         ddq, d = plant.accel(q, dq, tau, F, Jl)
         log["q"][k], log["dq"][k], log["ddq"][k] = q, dq, ddq
-        log["tau"][k], log["tau_friction"][k] = tau, d
+        log["tau"][k], log["tau_friction"][k], log["tau_cmd"][k] = tau, d, out.tau
         log["tau_contact"][k] = Jl.T @ F
         log["p_world"][k] = state.p_world_tool
         log["x"][k], log["dx"][k], log["e"][k], log["de"][k] = out.x, out.dx, out.e, out.de
