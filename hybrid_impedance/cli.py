@@ -52,6 +52,12 @@ def run(argv: list[str] | None = None) -> int:
 
     cfg = load_config(args.config)
     out = Path(args.out) if args.out else Path("runs") / cfg.name
+    if out.exists() and not args.force:  # before the (slower) checks below
+        raise RunFolderError(f"--out: run folder {out} exists; pass --force to replace it")
+    # Every case is built (URDF, names, reachability) before anything is written.
+    from .experiment import check_experiment
+
+    check_experiment(cfg, args.cases)
     partial = prepare_run_folder(out, args.force)
     try:
         return _run_into(cfg, args, out, partial)

@@ -33,9 +33,12 @@ from .task import AXIS_NAMES
 
 
 def _no_bool(v: Any) -> Any:
-    # YAML's yes/no/true/false would otherwise pass as 1.0/0.0 without a word.
+    # YAML's yes/no/true/false would otherwise pass as 1.0/0.0 without a word,
+    # and .nan would be reported as "not greater than 0".
     if isinstance(v, bool):
         raise ValueError(f"expected a number, got the boolean {v}")
+    if isinstance(v, float) and not math.isfinite(v):
+        raise ValueError(f"expected a finite number, got {v}")
     return v
 
 

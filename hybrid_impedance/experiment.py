@@ -23,7 +23,7 @@ from .controller import (
     SingularityDamping,
 )
 from .environment import MillsLockhorstWall
-from .errors import ConfigError, TaskError
+from .errors import ConfigError, HybridImpedanceError, TaskError
 from .ik import check_path_reachable, solve_ik
 from .limits import JointLimits
 from .metrics import compute_metrics
@@ -198,6 +198,14 @@ def _uncompensated_key(cfg: CaseConfig) -> str:
     return json.dumps(d, sort_keys=True)
 
 
+def _load_weights(cfg: CaseConfig, m: int) -> NetworkWeights:
+    cc = cfg.compensator
+    try:
+        return NetworkWeights.load(cc.init.file, m=m, hidden=cc.hidden)
+    except ConfigError as exc:
+        raise ConfigError("compensator.init.file", str(exc).removeprefix("weights: ")) from None
+
+
 def make_compensator(cfg: CaseConfig, scenario: Scenario,
                      training_run: Callable[[], SimulationResult]):
     """The compensator of a case, its initial weights and off-line training losses."""
@@ -206,7 +214,7 @@ def make_compensator(cfg: CaseConfig, scenario: Scenario,
         return NoCompensator(m), None, []
     rng = np.random.default_rng(case_seed(cfg))
     if cc.init.method == "file":
-        weights = NetworkWeights.load(cc.init.file, m=m, hidden=cc.hidden)
+        weights = _load_weights(cfg, m)
         return NeuralCompensator(weights, cc.eta, cc.alpha), weights, []
     nn = NeuralCompensator(NetworkWeights.random(m, cc.hidden, rng, cc.init.scale),
                            cc.eta, cc.alpha)
@@ -244,23 +252,63 @@ def run_case(cfg: CaseConfig, *, cache: dict | None = None,
     return CaseRun(cfg.name, cfg, scenario, result, metrics, w0, w1, losses, case_seed(cfg))
 
 
-def run_experiment(cfg: ExperimentConfig, cases: list[str] | None = None,
-                   progress: Callable[[str], None] | None = None) -> dict[str, CaseRun]:
-    """Run the named cases (default: all) of an experiment, in order."""
+def _case_names(cfg: ExperimentConfig, cases: list[str] | None) -> list[str]:
     names = list(cfg.cases) if cases is None else cases
     for c in names:
         if c not in cfg.cases:
             raise ConfigError("cases", f"no case '{c}'; cases: {', '.join(cfg.cases)}")
+    return names
+
+
+def _robot(robots: dict, cfg: CaseConfig) -> RobotModel:
+    rc = cfg.robot
+    key = json.dumps(rc.model_dump(mode="json", exclude={"friction"}), sort_keys=True)
+    if key not in robots:
+        robots[key] = load_urdf(rc.urdf, rc.tool_frame, package_dirs=rc.package_dirs,
+                                locked_joints=rc.locked_joints, q_lock=rc.q_lock)
+    return robots[key]
+
+
+def check_experiment(cfg: ExperimentConfig, cases: list[str] | None = None) -> None:
+    """Build every named case's scenario without running it: all bad input
+    (URDF, names, reachability, limits) is reported before the first case runs,
+    not hours into a sweep.
+
+    Raises:
+        ConfigError, URDFError, TaskError: the first problem found.
+    """
+    robots: dict = {}
+    for name in _case_names(cfg, cases):
+        case = cfg.cases[name]
+        try:
+            scenario = build_scenario(case, _robot(robots, case))
+            cc = case.compensator
+            if cc.type == "nn" and cc.init.method == "file":
+                _load_weights(case, scenario.task.m)
+        except HybridImpedanceError as exc:
+            # Say which case, unless the base config (shared by all) fails alike.
+            if len(cfg.cases) > 1 and _error_of(cfg.base, robots) != str(exc):
+                exc.args = (f"case {name}: {exc}",)
+            raise
+
+
+def _error_of(case: CaseConfig, robots: dict) -> str | None:
+    try:
+        build_scenario(case, _robot(robots, case))
+    except HybridImpedanceError as exc:
+        return str(exc)
+    return None
+
+
+def run_experiment(cfg: ExperimentConfig, cases: list[str] | None = None,
+                   progress: Callable[[str], None] | None = None) -> dict[str, CaseRun]:
+    """Run the named cases (default: all) of an experiment, in order."""
+    names = _case_names(cfg, cases)
     cache: dict = {}
     robots: dict = {}
     out = {}
     for name in names:
         if progress:
             progress(name)
-        rc = cfg.cases[name].robot
-        key = json.dumps(rc.model_dump(mode="json", exclude={"friction"}), sort_keys=True)
-        if key not in robots:
-            robots[key] = load_urdf(rc.urdf, rc.tool_frame, package_dirs=rc.package_dirs,
-                                    locked_joints=rc.locked_joints, q_lock=rc.q_lock)
-        out[name] = run_case(cfg.cases[name], cache=cache, robot=robots[key])
+        out[name] = run_case(cfg.cases[name], cache=cache, robot=_robot(robots, cfg.cases[name]))
     return out

@@ -83,7 +83,7 @@ def check_path_reachable(robot: RobotModel, task: TaskSpace, p: np.ndarray, R: n
             when = f"t = {t[k]:.3f} s" if t is not None else f"sample {k}"
             where = "its end" if k == N - 1 else f"{when}, {100 * k / (N - 1):.0f} % of the way"
             raise ReachabilityError(
-                f"{key}: the reference path leaves the reachable workspace at {where}: "
+                f"{key}: the reference path leaves the reachable workspace by {where}: "
                 f"p = {np.round(p[k], 4).tolist()} cannot be reached on axes "
                 f"{list(task.axes)} (continuing the start's IK branch within the joint "
                 "limits); move the end pose or the wall") from None

@@ -319,7 +319,7 @@ def load_urdf(
 
 
 def _check_mass_matrix(model: pin.Model, path: Path) -> None:
-    """Raise InertiaError if M(q) is singular: a joint that moves no mass or inertia.
+    """Raise URDFError if M(q) is singular: a joint that moves no mass or inertia.
 
     Each link may be valid on its own and the arm still not be simulable (a
     massless last link makes its joint's row of M zero, so forward dynamics
@@ -336,10 +336,10 @@ def _check_mass_matrix(model: pin.Model, path: Path) -> None:
         names = list(model.names)[1:]
         i = int(np.argmin(np.diag(M)))
         joint = names[i] if len(names) == model.nv else f"dof {i}"
-        raise InertiaError(
-            joint, f"the mass matrix of {path.name} is singular (smallest diagonal entry "
-            f"{np.diag(M)[i]:.3g}): joint '{joint}' moves no mass or inertia; give the links "
-            "after it an <inertial> with positive mass and inertia")
+        raise URDFError(
+            f"URDF {path}: joint '{joint}' moves no mass or inertia (the mass matrix is "
+            f"singular, smallest diagonal entry {np.diag(M)[i]:.3g}); give the links after it "
+            "an <inertial> with positive mass and inertia")
 
 
 @dataclass(frozen=True)

@@ -43,14 +43,15 @@ def frame_from_normal(normal: Sequence[float],
     """
     n = np.asarray(normal, dtype=float)
     if n.shape != (3,) or np.linalg.norm(n) < 1e-12:
-        raise TaskError(f"surface normal must be a non-zero 3-vector, got {list(np.ravel(n))}")
+        raise TaskError(f"surface normal must be a non-zero 3-vector, got {np.ravel(n).tolist()}")
     z = -n / np.linalg.norm(n)
     if tangent is None:
         tangent = np.eye(3)[int(np.argmin(np.abs(z)))]
     t = np.asarray(tangent, dtype=float)
     x = t - z * (t @ z)
     if t.shape != (3,) or np.linalg.norm(x) < 1e-9:
-        raise TaskError(f"tangent {list(np.ravel(t))} is parallel to the normal {list(n)}")
+        raise TaskError(f"wall.tangent {np.ravel(t).tolist()} is parallel to the normal "
+                        f"{n.tolist()}")
     x /= np.linalg.norm(x)
     y = np.cross(z, x)
     return np.column_stack([x, y, z])
