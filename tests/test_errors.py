@@ -177,7 +177,7 @@ BAD_INPUTS = [
     ("start unreachable", config(task__start__position=[2.0, 0.0, 0.0]),
      "cannot reach the start pose (task.start)"),
     ("end unreachable", config(task__motion__end__position=[0.432, 0.0, 1.2]),
-     "task.motion: the reference path leaves the reachable workspace at t = "),
+     "task.motion: the reference path leaves the reachable workspace by t = "),
     ("start off the wall", config(task__start__position=[0.40, 0.0, 0.1]),
      "task.start: the tool starts 32.000 mm in front of the wall"),
     ("start behind the wall", config(task__start__position=[0.45, 0.0, 0.1]),
