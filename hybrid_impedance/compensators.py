@@ -179,6 +179,9 @@ class NeuralCompensator(Compensator):
         w.W2 += self.dW2
         w.B2 += self.dB2
 
+    # logsig's exp overflows harmlessly to 1/(1 + inf) = 0 for large negative
+    # inputs; a diverging fit shows as non-finite weights, which callers check.
+    @np.errstate(all="ignore")
     def fit(self, X: np.ndarray, target: np.ndarray, epochs: int,
             rng: np.random.Generator) -> np.ndarray:
         """Off-line pattern learning: the same rule, eq 22–26, over recorded samples.

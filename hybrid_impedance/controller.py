@@ -206,7 +206,9 @@ class HybridImpedanceController:
             comp.update(eps)              # eq 22–26
             self.last_eps = eps
             # x_t: double integral of ẍ_t over the interval just ended
-            self._x_t = self._x_t + self.dt * self._dx_t + 0.5 * self.dt**2 * self._xdd_prev
+            # (dt * dt, not dt**2: a float's ** raises OverflowError for a huge dt)
+            self._x_t = self._x_t + self.dt * self._dx_t \
+                + 0.5 * (self.dt * self.dt) * self._xdd_prev
             self._dx_t = self._dx_t + self.dt * self._xdd_prev
         self._started = True
         phi = comp.output(self._x_t)

@@ -77,8 +77,9 @@ class MillsLockhorstWall(Environment):
     def __post_init__(self):
         self.point = np.asarray(self.point, dtype=float)
         n = np.asarray(self.normal, dtype=float)
-        if n.shape != (3,) or not np.linalg.norm(n) > 0:
+        if n.shape != (3,) or not np.all(np.isfinite(n)) or not np.any(n != 0):
             raise ConfigError("wall.normal", "must be a non-zero 3-vector")
+        n = n / np.max(np.abs(n))  # no overflow in the norm for huge components
         self.normal = n / np.linalg.norm(n)
         for name in ("Ke1", "Ke2", "Be"):
             if not getattr(self, name) > 0:

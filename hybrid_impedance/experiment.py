@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pinocchio as pin
@@ -23,12 +23,12 @@ from .controller import (
     SingularityDamping,
 )
 from .environment import MillsLockhorstWall
-from .errors import ConfigError, HybridImpedanceError, TaskError
+from .errors import ConfigError, HybridImpedanceError, SimulationFault, TaskError
 from .ik import check_path_reachable, solve_ik
 from .limits import JointLimits
 from .metrics import compute_metrics
 from .model import Friction, RobotModel, load_urdf
-from .simulation import Plant, SimulationResult, simulate
+from .simulation import Event, Plant, SimulationResult, simulate
 from .task import SampledReference, TaskSpace, frame_from_normal, pose_trajectory, ramp
 
 
@@ -229,6 +229,13 @@ def make_compensator(cfg: CaseConfig, scenario: Scenario,
     return nn, nn.initial_weights.copy(), losses
 
 
+def _finite_weights(comp: Compensator) -> bool:
+    if not isinstance(comp, NeuralCompensator):
+        return True
+    w = comp.initial_weights
+    return all(np.all(np.isfinite(a)) for a in (w.W1, w.B1, w.W2, w.B2))
+
+
 def run_case(cfg: CaseConfig, *, cache: dict | None = None,
              robot: RobotModel | None = None) -> CaseRun:
     """Build and run one case. ``cache`` shares uncompensated runs between cases
@@ -245,6 +252,14 @@ def run_case(cfg: CaseConfig, *, cache: dict | None = None,
     comp, w0, losses = make_compensator(cfg, scenario, training_run)
     if cfg.compensator.type == "none":
         result = training_run()
+    elif not _finite_weights(comp):
+        # The off-line stage diverged: a fault of this case, with no samples.
+        fault = SimulationFault(
+            "training_diverged", 0.0, "the network's off-line training diverged (loss "
+            f"{losses[0]:.4g} in the first epoch, {losses[-1]:.4g} in the last); lower "
+            "compensator.eta or compensator.init.scale", {"losses": losses})
+        result = replace(training_run().truncated(0), completed=False, fault=fault,
+                         events=[Event(0.0, fault.kind, fault.values)])
     else:
         result = scenario.run(comp)
     metrics = compute_metrics(result, cfg.simulation.eps_tolerance)

@@ -9,6 +9,9 @@ from .model import RobotModel
 from .task import TaskSpace
 
 
+# A target far outside the workspace may overflow; the residual check below
+# (written so that NaN fails it) reports it.
+@np.errstate(all="ignore")
 def solve_ik(robot: RobotModel, task: TaskSpace, p_target: np.ndarray, R_target: np.ndarray,
              q_seed: np.ndarray, *, tol: float = 1e-9, max_iter: int = 200,
              damping: float = 1e-6, what: str = "the pose") -> np.ndarray:
@@ -40,10 +43,10 @@ def solve_ik(robot: RobotModel, task: TaskSpace, p_target: np.ndarray, R_target:
             break
         J = task.project(robot.tool_jacobian(q))
         # Levenberg–Marquardt step; the damping grows with the error far from a solution.
-        lam = damping + 1e-3 * err**2
+        lam = damping + 1e-3 * (err * err)  # not err**2: OverflowError on a float
         dq = J.T @ np.linalg.solve(J @ J.T + lam * np.eye(len(J)), e)
         q = np.clip(q + dq, lo, hi)
-    if err > max(tol, 1e-6):
+    if not err <= max(tol, 1e-6):
         raise ReachabilityError(
             f"cannot reach {what} p = {np.round(p_target, 4).tolist()} on axes "
             f"{list(task.axes)} from the seed posture {np.round(q_seed, 3).tolist()} "

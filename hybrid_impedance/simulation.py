@@ -238,7 +238,7 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
         try:
             out = controller.step(state, reference.p[k], reference.R[k], reference.v[k],
                                   reference.a[k], reference.f_d[k], w_e)
-        except np.linalg.LinAlgError as exc:  # a singular matrix the damping did not cover
+        except (np.linalg.LinAlgError, ArithmeticError) as exc:  # singular, or overflowed
             fault = SimulationFault("numerical_failure", float(t), f"the controller's linear "
                                     f"algebra failed ({exc}); the arm is at a singularity "
                                     "(raise task.singularity.max_damping) or the state blew up",

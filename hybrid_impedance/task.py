@@ -25,6 +25,16 @@ class AxisNameError(UnknownNameError):
     kind = "task axis"
 
 
+def unit(v: np.ndarray) -> np.ndarray:
+    """v / ‖v‖ without overflow for huge components (zero stays zero)."""
+    v = np.asarray(v, dtype=float)
+    scale = np.max(np.abs(v)) if v.size else 0.0
+    if scale == 0 or not np.isfinite(scale):
+        return v * 0.0 if scale == 0 else v
+    v = v / scale
+    return v / np.linalg.norm(v)
+
+
 def frame_from_normal(normal: Sequence[float],
                       tangent: Sequence[float] | None = None) -> np.ndarray:
     """Rotation R_world_task of a task frame aligned with a surface.
@@ -42,14 +52,16 @@ def frame_from_normal(normal: Sequence[float],
         TaskError: zero normal, or a tangent parallel to the normal.
     """
     n = np.asarray(normal, dtype=float)
-    if n.shape != (3,) or np.linalg.norm(n) < 1e-12:
+    if n.shape != (3,) or not np.all(np.isfinite(n)) or np.linalg.norm(unit(n)) < 1e-12:
         raise TaskError(f"surface normal must be a non-zero 3-vector, got {np.ravel(n).tolist()}")
-    z = -n / np.linalg.norm(n)
+    z = -unit(n)
     if tangent is None:
         tangent = np.eye(3)[int(np.argmin(np.abs(z)))]
     t = np.asarray(tangent, dtype=float)
+    if t.shape == (3,) and np.all(np.isfinite(t)):
+        t = unit(t)
     x = t - z * (t @ z)
-    if t.shape != (3,) or np.linalg.norm(x) < 1e-9:
+    if t.shape != (3,) or not np.linalg.norm(x) >= 1e-9:
         raise TaskError(f"wall.tangent {np.ravel(t).tolist()} is parallel to the normal "
                         f"{n.tolist()}")
     x /= np.linalg.norm(x)
@@ -210,7 +222,9 @@ def pose_trajectory(t: np.ndarray, p_start, p_end, R_start, R_end, duration: flo
     R = np.stack([pin.exp3(R_start.T @ w * si) for si in s])
     R = R_start @ R
     v = np.hstack([ds[:, None] * dp, ds[:, None] * w]) / duration
-    a = np.hstack([dds[:, None] * dp, dds[:, None] * w]) / duration**2
+    # duration * duration: the same bits as duration**2, but inf rather than an
+    # OverflowError for an absurdly long motion
+    a = np.hstack([dds[:, None] * dp, dds[:, None] * w]) / (duration * duration)
     return p, R, v, a
 
 
