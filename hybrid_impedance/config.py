@@ -49,6 +49,7 @@ PosFloat = Annotated[_Num, Field(gt=0, allow_inf_nan=False)]
 NonNegFloat = Annotated[_Num, Field(ge=0, allow_inf_nan=False)]
 Finite = Annotated[_Num, Field(allow_inf_nan=False)]
 Int = Annotated[int, BeforeValidator(_no_bool)]
+Seed = Annotated[Int, Field(ge=0)]  # numpy's generators take non-negative seeds
 Scale = PosFloat | Annotated[list[PosFloat], Field(min_length=1)]
 
 ERD_PREFIX = "example-robot-data://"
@@ -218,7 +219,7 @@ class NNInitConfig(_Strict):
 
     method: Literal["offline", "random", "file"] = "offline"
     epochs: Annotated[Int, Field(ge=1)] = 20
-    seed: Int | None = None  # None: the case's top-level ``seed``
+    seed: Seed | None = None  # None: the case's top-level ``seed``
     scale: PosFloat = 0.1
     file: str | None = None
 
@@ -300,7 +301,7 @@ class CaseConfig(_Strict):
     task: TaskConfig
     simulation: SimulationConfig
     compensator: CompensatorConfig = CompensatorConfig()
-    seed: Int = 0
+    seed: Seed = 0
 
 
 class ExperimentConfig(_Strict):

@@ -156,6 +156,7 @@ BAD_INPUTS = [
                                                             "joint values, got 1"),
     ("friction size", config(robot__friction__viscous=[1.0, 2.0, 3.0]),
      "robot.friction.viscous: needs 1 or 2 values, got 3"),
+    ("negative seed", config(seed=-1), "seed: Input should be greater than or equal to 0"),
     ("unknown case", lambda p: config()(p) + ["--case", "with_n"], "no case 'with_n'"),
     # -- URDF ----------------------------------------------------------------
     ("missing urdf", config(robot__urdf="/nonexistent/arm.urdf"), "URDF file not found"),

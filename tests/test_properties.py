@@ -21,7 +21,7 @@ from contextlib import redirect_stderr, redirect_stdout
 from pathlib import Path
 
 import yaml
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from hybrid_impedance.cli import main
@@ -147,9 +147,10 @@ def test_mutated_paper_config_is_a_run_or_a_typed_error(mutations):
     for m in mutations:
         try:
             apply(cfg, *m)
-        except (KeyError, IndexError, TypeError):
+        except (KeyError, IndexError, TypeError, AttributeError):
             pass  # an earlier mutation removed or retyped this key's parent
     code, err, out = run_cli(cfg)
+    event(f"exit {code}")  # pytest --hypothesis-show-statistics shows the mix
     try:
         check_outcome(code, err, out)
     finally:
@@ -161,3 +162,32 @@ def test_the_unmutated_base_runs():
     assert code == 0, err
     check_outcome(code, err, out)
     shutil.rmtree(out.parent)
+
+
+# Physical parameters over many orders of magnitude: these configs mostly pass
+# validation, so the simulation itself is exercised (stable runs and faults).
+PHYSICAL = [("task", "Md", 0), ("task", "Md", 1), ("task", "Kd", 0), ("task", "Kd", 1),
+            ("wall", "Ke1"), ("wall", "Ke2"), ("wall", "Be"), ("estimate", "mass_scale"),
+            ("estimate", "inertia_scale"), ("robot", "friction", "viscous", 0),
+            ("robot", "friction", "coulomb", 1), ("task", "force", "end"),
+            ("task", "force", "duration"), ("task", "motion", "duration"),
+            ("task", "start", "standoff"), ("cases", "with_nn", "compensator", "eta"),
+            ("cases", "with_nn", "compensator", "init", "scale")]
+
+
+@settings(settings.get_profile(PROFILE))
+@given(st.lists(st.tuples(st.sampled_from(PHYSICAL), st.floats(-6, 7)), min_size=1,
+                max_size=4))
+def test_physical_parameters_give_a_run_or_a_fault(changes):
+    cfg = base_config()
+    for path, log10 in changes:
+        node = cfg
+        for k in path[:-1]:
+            node = node.setdefault(k, {})
+        node[path[-1]] = 10.0 ** log10 if path[-1] != "standoff" else 10.0 ** (log10 - 5)
+    code, err, out = run_cli(cfg)
+    event(f"exit {code}")
+    try:
+        check_outcome(code, err, out)
+    finally:
+        shutil.rmtree(out.parent, ignore_errors=True)
