@@ -169,6 +169,20 @@ def _run_into(cfg, args, out: Path, partial: Path) -> int:
     return 0
 
 
+def _save_traceback() -> str:
+    """Write the current exception's traceback to a file; '' if that fails."""
+    import tempfile
+    import traceback
+
+    try:
+        fd, path = tempfile.mkstemp(prefix="hic-run-traceback-", suffix=".txt")
+        with open(fd, "w") as f:
+            f.write(f"hic-run {' '.join(sys.argv[1:])}\n\n{traceback.format_exc()}")
+    except OSError:
+        return ""
+    return f" (attach the traceback in {path})"
+
+
 def _sigterm(signum, frame):
     raise KeyboardInterrupt
 
@@ -188,8 +202,8 @@ def main(argv: list[str] | None = None) -> int:
         print("hic-run: interrupted; no run folder was changed", file=sys.stderr)
         code = 130
     except Exception as exc:  # an internal bug, not the user's mistake
-        print(f"hic-run: internal error: {type(exc).__name__}: {exc}; {REPORT}",
-              file=sys.stderr)
+        msg = " ".join(f"{type(exc).__name__}: {exc}".split())  # one line
+        print(f"hic-run: internal error: {msg}; {REPORT}{_save_traceback()}", file=sys.stderr)
         code = 1
     finally:
         if previous is not None:

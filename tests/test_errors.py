@@ -6,6 +6,7 @@ line holding the expected words, and that no traceback was printed.
 """
 
 import re
+from pathlib import Path
 
 import pytest
 import yaml
@@ -268,3 +269,21 @@ def test_mesh_check_on_example_robot_data_ur5():
     assert len(check_meshes(ur5, [share])) == 7
     with pytest.raises(URDFError, match="set robot.package_dirs"):
         check_meshes(ur5, [])
+
+
+def test_internal_error_is_exit_1_with_a_report_hint(tmp_path, capsys, monkeypatch):
+    def bug(*args, **kwargs):
+        raise RuntimeError("an index went\nwrong")
+
+    monkeypatch.setattr("hybrid_impedance.experiment.run_experiment", bug)
+    argv = config()(tmp_path) + ["--out", str(tmp_path / "run"), "--no-figures"]
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert "internal error: RuntimeError: an index went wrong; please report it" in err
+    saved = re.search(r"attach the traceback in (\S+)\)", err).group(1)
+    text = Path(saved).read_text()
+    Path(saved).unlink()
+    assert "Traceback" in text and "RuntimeError" in text
+    # the partial output stays, marked as such
+    assert (tmp_path / "run.partial" / "PARTIAL").exists() and not (tmp_path / "run").exists()
