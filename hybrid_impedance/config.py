@@ -120,6 +120,7 @@ class MotionConfig(_Strict):
     duration: PosFloat
     profile: Literal["cycloidal", "quintic"] = "cycloidal"
     start_time: NonNegFloat = 0.0
+    check_reachable: bool = True  # IK along the simulated path; off to study reach limits
 
 
 class ForceConfig(_Strict):
@@ -139,7 +140,7 @@ class NullspaceConfig(_Strict):
 
 
 class SingularityConfig(_Strict):
-    sigma_threshold: PosFloat = 0.02
+    sigma_threshold: PosFloat = 0.05
     max_damping: NonNegFloat = 0.05
 
 
@@ -418,10 +419,9 @@ def _resolve_paths(case: dict, base_dir: Path) -> dict:
         if not isinstance(p, str):
             return p
         if p.startswith(ERD_PREFIX):
-            from .model import example_robot_data_dir
+            from .model import example_robot_data_path
 
-            return str(example_robot_data_dir() / "example-robot-data" / "robots"
-                       / p[len(ERD_PREFIX):])
+            return str(example_robot_data_path(p[len(ERD_PREFIX):]))
         if p == "example-robot-data":
             from .model import example_robot_data_dir
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .compensators import Compensator
-from .errors import ConfigError
+from .errors import ConfigError, TaskError
 from .model import KinematicState, RobotModel
 from .task import TaskSpace
 
@@ -64,20 +64,110 @@ class NullspaceGains:
 
 @dataclass(frozen=True)
 class SingularityDamping:
-    """Damped least squares near singularities.
+    """Damped least squares on the task-space inverse near singularities.
 
-    When the smallest singular value σ of the task Jacobian falls below
-    ``sigma_threshold``, λ² = ``max_damping`` · (1 − (σ/threshold)²) is added
-    to the task-space mobility J M̂⁻¹ Jᵀ before it is inverted, which bounds
-    the torques at the price of a task error along the singular direction.
+    J_t = U S Vᵀ (task axes: m/rad on translational rows, rad/rad = 1 on
+    rotational rows, so a mixed task weighs 1 m like 1 rad). Each singular
+    direction i with s_i < ``sigma_threshold`` gets the damping factor
+
+        λ_i² = max_damping² · (1 − (s_i / sigma_threshold)²),
+
+    applied through the mobility A = J_t M̂⁻¹ J_tᵀ, weighted by the inverse
+    inertia c_i = v_iᵀ M̂⁻¹ v_i along its joint direction:
+
+        Λ̂ = (A + Σ_i λ_i² c_i u_i u_iᵀ)⁻¹.
+
+    With M̂ = I this is classical damped least squares on J_t (the gain along
+    u_i, s_i / (s_i² + λ_i²), peaks at 1/(2 λ) instead of growing like
+    1/s_i); the weight c_i keeps λ in the Jacobian's units whatever the
+    arm's masses. λ is continuous in s (zero at the threshold), and at an
+    exact singularity Λ̂ u_i = u_i / (λ² c_i): bounded torques, at the price of
+    a task error along the singular directions only.
 
     Attributes:
-        sigma_threshold: σ below which damping starts (m, the Jacobian's unit).
-        max_damping: λ² at σ = 0, in the mobility's units (1/kg).
+        sigma_threshold: s below which a direction is damped (the Jacobian's unit).
+        max_damping: λ at s = 0, in the Jacobian's unit (m/rad, or 1).
     """
 
-    sigma_threshold: float = 0.02
+    sigma_threshold: float = 0.05
     max_damping: float = 0.05
+
+    def __post_init__(self):
+        if not self.sigma_threshold > 0 or not self.max_damping >= 0:
+            raise ConfigError("singularity", "sigma_threshold must be positive and "
+                              f"max_damping non-negative, got {self.sigma_threshold}, "
+                              f"{self.max_damping}")
+
+    def lambda2(self, sigma: float) -> float:
+        """λ² for a singular value σ (0 at and above the threshold)."""
+        if sigma >= self.sigma_threshold:
+            return 0.0
+        return self.max_damping**2 * (1.0 - (sigma / self.sigma_threshold) ** 2)
+
+
+@dataclass(frozen=True)
+class TaskInverse:
+    """The dynamically consistent task-space inverse of one state (eq 15's ingredients).
+
+    With A = J_t M̂⁻¹ J_tᵀ (m × m) and the damping D of :class:`SingularityDamping`
+    (zero away from singularities):
+
+        Λ̂ = (A + D)⁻¹,   J̄ = M̂⁻¹ J_tᵀ Λ̂,   N̂ = I − J̄ J_t.
+
+    Undamped (λ² = 0), J_t J̄ = I, N̂ is idempotent, J_t N̂ = 0 and
+    J_t M̂⁻¹ N̂ᵀ = 0: torques N̂ᵀ τ_0 cause no task acceleration.
+
+    Attributes:
+        Lambda: (m, m) task-space inertia Λ̂ (kg, kg·m² on rotational rows).
+        M_inv_Jt: (n, m) M̂⁻¹ J_tᵀ.
+        sigma_min: smallest singular value of J_t.
+        damping: λ² of the smallest singular direction (0 away from singularities).
+    """
+
+    Lambda: np.ndarray
+    M_inv_Jt: np.ndarray
+    sigma_min: float
+    damping: float
+
+    @property
+    def J_bar(self) -> np.ndarray:
+        """(n, m) dynamically consistent generalized inverse M̂⁻¹ J_tᵀ Λ̂."""
+        return self.M_inv_Jt @ self.Lambda
+
+    def nullspace_projector(self, J_t: np.ndarray) -> np.ndarray:
+        """(n, n) N̂ = I − J̄ J_t (N̂ᵀ maps joint torques into the null space)."""
+        return np.eye(len(self.M_inv_Jt)) - self.J_bar @ J_t
+
+    def nullspace_torque(self, J_t: np.ndarray, tau0: np.ndarray) -> np.ndarray:
+        """N̂ᵀ τ_0 = τ_0 − J_tᵀ Λ̂ J_t M̂⁻¹ τ_0, without forming N̂."""
+        return tau0 - J_t.T @ (self.Lambda @ (self.M_inv_Jt.T @ tau0))
+
+
+def task_inverse(J_t: np.ndarray, M: np.ndarray, damping: SingularityDamping) -> TaskInverse:
+    """The damped, dynamically consistent inverse of J_t (m × n) under inertia M (n × n).
+
+    Raises:
+        TaskError: J_t is exactly singular and the damping is off.
+    """
+    M_inv = np.linalg.inv(M)
+    sigma = float(np.linalg.svd(J_t, compute_uv=False)[-1])
+    MJt = M_inv @ J_t.T
+    A = J_t @ MJt
+    lam2 = damping.lambda2(sigma)
+    if lam2:
+        # the directions to damp (rare: only below the threshold is the full SVD needed)
+        U, s, Vt = np.linalg.svd(J_t, full_matrices=False)
+        A = A.copy()
+        for i in np.flatnonzero(s < damping.sigma_threshold):
+            c = Vt[i] @ M_inv @ Vt[i]
+            A += damping.lambda2(s[i]) * c * np.outer(U[:, i], U[:, i])
+    try:
+        Lam = np.linalg.inv(A)
+    except np.linalg.LinAlgError:
+        raise TaskError(f"the task Jacobian is singular (smallest singular value {sigma:.3g}) "
+                        "and the singularity damping is off; set task.singularity."
+                        "max_damping > 0") from None
+    return TaskInverse(Lam, MJt, sigma, lam2)
 
 
 @dataclass
@@ -95,7 +185,7 @@ class ControlOutput:
         x_t: target position, the double integral of ẍ_t.
         f_e: measured force of the end-effector on the environment, task axes.
         sigma_min: smallest singular value of the task Jacobian.
-        damping: λ² used (0 away from singularities).
+        damping: λ² of the smallest singular direction (0 away from singularities).
     """
 
     tau: np.ndarray
@@ -118,7 +208,9 @@ class HybridImpedanceController:
     consistent inverse so that redundant arms are covered too):
 
         τ = J_tᵀ Λ̂ (ẍ_t + Φ − J̇_t q̇) + ĥ + Jᵀ w_e + N̂ᵀ τ_0,
-        Λ̂ = (J_t M̂⁻¹ J_tᵀ + λ² I)⁻¹,  N̂ᵀ = I − J_tᵀ Λ̂ J_t M̂⁻¹.
+        Λ̂ = (J_t M̂⁻¹ J_tᵀ + D)⁻¹,  N̂ᵀ = I − J_tᵀ Λ̂ J_t M̂⁻¹,
+
+    D the damping near singularities (:class:`SingularityDamping`, zero elsewhere).
 
     For a square, non-singular J_t this is exactly M̂ J_t⁻¹(ẍ* − J̇q̇) + ĥ + Jᵀf_e.
 
@@ -222,21 +314,12 @@ class HybridImpedanceController:
     def _inverse_dynamics(self, state: KinematicState, J_t: np.ndarray,
                           xdd_star: np.ndarray, w_e: np.ndarray):
         """eq 15 in joint space with a damped, dynamically consistent inverse."""
-        M_inv = np.linalg.inv(state.M)
-        sigma = float(np.linalg.svd(J_t, compute_uv=False)[-1])
-        d = self.damping
-        lam2 = d.max_damping * (1.0 - (sigma / d.sigma_threshold) ** 2) \
-            if sigma < d.sigma_threshold else 0.0
-        MJt = M_inv @ J_t.T
-        A = J_t @ MJt
-        if lam2:
-            A = A + lam2 * np.eye(len(A))
-        Lam = np.linalg.inv(A)
-        F_task = Lam @ (xdd_star - self.task.project(state.Jdot_dq))
+        inv = task_inverse(J_t, state.M, self.damping)
+        F_task = inv.Lambda @ (xdd_star - self.task.project(state.Jdot_dq))
         tau = J_t.T @ F_task + state.h + state.J.T @ w_e
         ns = self.nullspace
         if ns is not None:
             tau0 = ns.K * (ns.q_posture - state.q) - ns.B * state.dq
-            # N̂ᵀ τ_0 = τ_0 − J_tᵀ Λ̂ J_t M̂⁻¹ τ_0: no effect on the task acceleration
-            tau += tau0 - J_t.T @ (Lam @ (MJt.T @ tau0))
-        return tau, sigma, lam2
+            # N̂ᵀ τ_0: no effect on the task acceleration
+            tau += inv.nullspace_torque(J_t, tau0)
+        return tau, inv.sigma_min, inv.damping

@@ -259,6 +259,45 @@ class JointLimits:
             dict(extra, joint=names[i], value=float(tau[i]), bound=float(self._tau_sat[i])))
 
 
+@dataclass(frozen=True)
+class Limits:
+    """Which bounds a run checks every cycle, as plain values (the config's
+    ``simulation.limits``); :meth:`joint_limits` turns them into the arrays of
+    one arm. ``None`` turns a check off.
+
+    Attributes:
+        torque: torque limit per joint (scalar or n values), N·m; None: the
+            URDF's efforts.
+        velocity_factor: speed bound = factor × URDF velocity limit.
+        position_margin: allowed excursion beyond the URDF position limits, rad (m).
+        torque_divergence_factor: |command| > factor × torque limit is a divergence.
+    """
+
+    torque: float | tuple[float, ...] | None = None
+    velocity_factor: float | None = 1.0
+    position_margin: float | None = 0.0
+    torque_divergence_factor: float | None = 10.0
+
+    def __post_init__(self):
+        for name in ("velocity_factor", "torque_divergence_factor"):
+            v = getattr(self, name)
+            if v is not None and not v > 0:
+                raise ConfigError(f"simulation.limits.{name}", f"must be positive or null, "
+                                  f"got {v}")
+        if self.position_margin is not None and not self.position_margin >= 0:
+            raise ConfigError("simulation.limits.position_margin",
+                              f"must be non-negative or null, got {self.position_margin}")
+        if self.torque is not None and not np.all(np.asarray(self.torque, float) > 0):
+            raise ConfigError("simulation.limits.torque", f"must be positive, got {self.torque}")
+
+    def joint_limits(self, robot, torque_mode: TorqueMode = "none") -> JointLimits:
+        """The bounds of ``robot`` (a RobotModel) under these settings."""
+        return JointLimits.from_robot(
+            robot, torque_mode=torque_mode, torque=self.torque,
+            velocity_factor=self.velocity_factor, position_margin=self.position_margin,
+            torque_divergence_factor=self.torque_divergence_factor)
+
+
 def dof_names(robot) -> tuple[tuple[str, ...], tuple[str, ...]]:
     """(name, unit) of each degree of freedom of a RobotModel, in q order."""
     model = robot.model

@@ -110,7 +110,7 @@ class RobotModel:
         self.model = model
         self.data = model.createData()
         self.tool_frame = tool_frame
-        self.tool_id = model.getFrameId(tool_frame)
+        self.tool_id = _frame_id(model, tool_frame)
         self.source = source
 
     @property
@@ -208,6 +208,16 @@ class RobotModel:
         return RobotModel(est, self.tool_frame, source=self.source)
 
 
+def _frame_id(model: pin.Model, name: str) -> int:
+    """Index of a named frame; a link's frame wins when a joint has the same name."""
+    ids = [i for i, f in enumerate(model.frames) if f.name == name]
+    for kind in (pin.FrameType.BODY, pin.FrameType.OP_FRAME, pin.FrameType.FIXED_JOINT):
+        for i in ids:
+            if model.frames[i].type == kind:
+                return i
+    return ids[0]
+
+
 def _per_body(scale, nb: int, name: str) -> np.ndarray:
     arr = np.broadcast_to(np.asarray(scale, dtype=float), (nb,)) if np.ndim(scale) == 0 \
         else np.asarray(scale, dtype=float)
@@ -259,6 +269,19 @@ def example_robot_data_dir() -> Path:
         if (share / "example-robot-data").is_dir():
             return share
     raise URDFError("example-robot-data is not installed (pip install example-robot-data)")
+
+
+def example_robot_data_path(relative: str | os.PathLike) -> Path:
+    """A file of example-robot-data's robots folder, e.g.
+    ``example_robot_data_path("<name>_description/urdf/<name>.urdf")``.
+
+    Raises:
+        URDFError: the package is not installed or has no such file.
+    """
+    path = example_robot_data_dir() / "example-robot-data" / "robots" / relative
+    if not path.exists():
+        raise URDFError(f"example-robot-data has no file {relative} (looked in {path.parent})")
+    return path
 
 
 def load_urdf(

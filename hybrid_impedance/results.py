@@ -99,9 +99,9 @@ def file_sha256(path: str | os.PathLike) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def provenance(config_hash: str, seed: int | None = None, *,
+def provenance(config_hash: str | None, seed: int | None = None, *,
                inputs: Mapping[str, str | os.PathLike] | None = None,
-               seeds: Mapping[str, int] | None = None) -> dict:
+               seeds: Mapping[str, int | None] | None = None) -> dict:
     """Versions and hashes that identify how a result was produced.
 
     Args:
@@ -116,19 +116,16 @@ def provenance(config_hash: str, seed: int | None = None, *,
 
     from . import __version__
 
-    out = {
-        "config_sha256": config_hash,
-        "seed": seed,
-    }
+    out = {"config_sha256": config_hash, "seed": seed}
     if seeds is not None:
         out["seeds"] = dict(seeds)
     if inputs:
         out["inputs_sha256"] = {name: file_sha256(p) for name, p in inputs.items()}
     out["versions"] = {
-            "hybrid_impedance": __version__,
-            "pinocchio": pinocchio.__version__,
-            "numpy": np.__version__,
-            "python": platform.python_version(),
+        "hybrid_impedance": __version__,
+        "pinocchio": pinocchio.__version__,
+        "numpy": np.__version__,
+        "python": platform.python_version(),
     }
     return out
 
@@ -152,8 +149,8 @@ def write_metrics(path: str | os.PathLike, cases: Mapping[str, dict], extra: dic
 
 def write_events(path: str | os.PathLike, events) -> None:
     """``<case>_events.json``: the run's events, ``[{"t", "kind", "values"}]``."""
-    atomic_write(path, json.dumps(_json_safe([{"t": e.t, "kind": e.kind, "values": e.values}
-                                              for e in events]),
+    atomic_write(path, json.dumps(_json_safe([{"t": float(e.t), "kind": e.kind,
+                                               "values": e.values} for e in events]),
                                   indent=1, allow_nan=False) + "\n")
 
 
@@ -221,3 +218,177 @@ def _exchange(a: Path, b: Path) -> bool:
                           ctypes.c_uint]
     rc = renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange)
     return rc == 0
+
+
+#: Files by which a folder is recognised as a run folder (``--force`` replaces only those).
+RUN_FOLDER_FILES = ("metrics.json", "PARTIAL", "config.resolved.yaml")
+
+
+def is_run_folder(path: str | os.PathLike) -> bool:
+    """A folder this toolkit wrote (or an empty one)."""
+    path = Path(path)
+    return path.is_dir() and (not any(path.iterdir())
+                              or any((path / f).exists() for f in RUN_FOLDER_FILES))
+
+
+def sse_table(metrics: Mapping[str, dict], compare: Mapping[str, dict] | None = None) -> str:
+    """The table ``hic-run`` prints: SSE per case beside reference values, and the ratio
+    of the first case to the second when there are two."""
+    compare = compare or {}
+    cols = [("sse_pos", "SSE(pos)"), ("sse_vel", "SSE(vel)"), ("sse_fe", "SSE(f_e)")]
+    if any("sse_rot" in m for m in metrics.values()):
+        cols.append(("sse_rot", "SSE(rot)"))
+    ref_w = 11 if compare else 0  # the reference column only when there are references
+    head = f"{'case':<14}" + "".join(f"{label:>12}{'paper':>{ref_w}}" if compare
+                                     else f"{label:>12}" for _, label in cols)
+    lines = [head, "-" * len(head)]
+    for case, m in metrics.items():
+        ref = compare.get(case, {})
+        row = f"{case:<14}"
+        for key, _ in cols:
+            ref_val = ref.get(key)
+            row += f"{m.get(key, float('nan')):>12.4g}"
+            if compare:
+                row += f"{ref_val:>11.4g}" if ref_val is not None else f"{'-':>11}"
+        lines.append(row)
+    if len(metrics) == 2:
+        (na, a), (nb, b) = metrics.items()
+        ratio = "".join(f"{_ratio(a.get(k), b.get(k)):>12.3g}{'':>{ref_w}}" for k, _ in cols)
+        lines.append(f"ratio {na} / {nb}")
+        lines.append(f"{'':<14}" + ratio)
+    return "\n".join(lines)
+
+
+def _ratio(a, b) -> float:
+    if a is None or b is None:
+        return float("nan")
+    return a / b if b else float("inf")
+
+
+class RunFolder:
+    """A run folder written so that an interrupted run never looks complete.
+
+    On creation, ``<out>.partial/`` is made and marked with a ``PARTIAL`` file;
+    :meth:`write` fills it, removes the marker and swaps it with ``<out>``
+    (:func:`replace_dir`), so a failed or interrupted run loses nothing
+    already written. ``force`` replaces only a folder this toolkit wrote.
+
+    Raises:
+        RunFolderExistsError: ``out`` exists and ``force`` is False.
+        RunFolderError: ``out`` is not a run folder, or cannot be created.
+    """
+
+    def __init__(self, out: str | os.PathLike, *, force: bool = False):
+        import shutil
+        import sys
+
+        from .errors import RunFolderError, RunFolderExistsError
+
+        self.out = Path(out)
+        if recover_dir(self.out):
+            print(f"hic-run: restored {self.out} from {self.out.name}.old (a replacement "
+                  "was interrupted)", file=sys.stderr)
+        if self.out.exists():
+            if not force:
+                raise RunFolderExistsError(self.out)
+            if not is_run_folder(self.out):
+                raise RunFolderError(f"{self.out} exists and is not a hic-run folder (no "
+                                     "metrics.json); force replaces only run folders")
+        self.partial = self.out.with_name(f"{self.out.name}.partial")
+        try:
+            if self.partial.exists():
+                if not is_run_folder(self.partial):
+                    raise RunFolderError(f"{self.partial} exists and is not a partial hic-run "
+                                         "folder; move it away")
+                shutil.rmtree(self.partial)
+            self.partial.mkdir(parents=True)
+            atomic_write(self.partial / "PARTIAL",
+                         "this run folder is incomplete (interrupted or failed)\n")
+        except OSError as exc:
+            raise RunFolderError(f"cannot create the run folder {self.partial}: {exc}") from exc
+
+    def write(self, runs: Mapping, *, name: str, config_yaml: str | None = None,
+              config_sha256: str | None = None, seed: int | None = None,
+              compare: Mapping | None = None, figures: bool = True,
+              html: bool = False) -> Path:
+        """Write every file of the runs and move the folder into place; returns ``out``.
+
+        Files: ``<case>.csv`` (one row per control sample), ``<case>_weights_
+        {initial,final}.npz`` (network cases), ``<case>_events.json`` (when
+        something happened), ``metrics.json``, ``config.resolved.yaml`` (when
+        given) and ``figures/``.
+
+        Args:
+            runs: case name → a case run (``result``, ``metrics``,
+                ``weights_initial``, ``weights_final``).
+            name: experiment name, recorded in metrics.json.
+            config_yaml: the resolved config that repeats the run.
+            config_sha256, seed: provenance recorded in metrics.json.
+            compare: reference numbers per case, recorded and drawn.
+            figures: write the PNG figures.
+            html: write ``<case>.html``, a standalone replay per case (meshcat).
+        """
+        from .errors import RunFolderError
+
+        try:
+            return self._write(runs, name=name, config_yaml=config_yaml,
+                               config_sha256=config_sha256, seed=seed, compare=compare,
+                               figures=figures, html=html)
+        except OSError as exc:  # disk full, permissions: one line; the old result stays
+            raise RunFolderError(f"cannot write the run folder {self.partial}: {exc}") from exc
+
+    def _write(self, runs: Mapping, *, name, config_yaml, config_sha256, seed, compare,
+               figures, html) -> Path:
+        partial, out = self.partial, self.out
+        metrics = {case: r.metrics for case, r in runs.items()}
+        for case, r in runs.items():
+            write_case_csv(partial / f"{case}.csv", r.result)
+            for tag, w in (("initial", r.weights_initial), ("final", r.weights_final)):
+                if w is not None:
+                    write_npz(partial / f"{case}_weights_{tag}.npz", W1=w.W1, B1=w.B1,
+                              W2=w.W2, B2=w.B2)
+            if r.result.events:
+                write_events(partial / f"{case}_events.json", r.result.events)
+        urdfs = {}
+        for r in runs.values():
+            src = getattr(r.scenario.robot, "source", None)
+            if src is not None and Path(src.path).is_file():
+                urdfs[Path(src.path).name] = src.path
+        seeds = {case: getattr(r, "seed", None) for case, r in runs.items()}
+        write_metrics(partial / "metrics.json", metrics,
+                      {"config": name, "completed": all(m.get("completed", True)
+                                                        for m in metrics.values()),
+                       **provenance(config_sha256, seed, inputs=urdfs, seeds=seeds),
+                       "compare": dict(compare or {})})
+        if config_yaml is not None:
+            atomic_write(partial / "config.resolved.yaml", config_yaml)
+        if html:
+            from .viz import write_case_html
+
+            write_case_html(runs.values(), partial)
+        if figures:
+            from .figures import case_figures, comparison_figures, summary_figure
+
+            for case, r in runs.items():
+                case_figures(r.result, case, partial / "figures")
+            if len(runs) > 1:
+                comparison_figures({c: r.result for c, r in runs.items()}, partial / "figures")
+            summary_figure(metrics, partial / "figures", compare or {})
+        (partial / "PARTIAL").unlink()
+        replace_dir(partial, out)
+        return out
+
+
+def write_run_folder(out: str | os.PathLike, runs: Mapping, *, name: str,
+                     config_yaml: str | None = None, config_sha256: str | None = None,
+                     seed: int | None = None, compare: Mapping | None = None,
+                     figures: bool = True, html: bool = False,
+                     force: bool = False) -> Path:
+    """Write a run folder exactly as ``hic-run`` does (see :meth:`RunFolder.write`).
+
+    Raises:
+        RunFolderExistsError: ``out`` exists and ``force`` is False.
+    """
+    return RunFolder(out, force=force).write(
+        runs, name=name, config_yaml=config_yaml, config_sha256=config_sha256, seed=seed,
+        compare=compare, figures=figures, html=html)

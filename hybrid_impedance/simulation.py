@@ -15,7 +15,7 @@ import pinocchio as pin
 
 from .controller import HybridImpedanceController
 from .environment import Environment
-from .errors import SimulationFault
+from .errors import SimulationFault, TaskError
 from .limits import JointLimits
 from .model import Friction, RobotModel
 from .task import SampledReference
@@ -221,6 +221,9 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
     saturated = 0  # samples in the current saturation episode
     w_e = np.zeros(6)
 
+    # The reference's own task coordinates (x + e only on translational axes: the
+    # rotational error is a log map, not a difference of coordinates).
+    log["x_ref"][:] = [task.coordinates(p, R) for p, R in zip(reference.p, reference.R)]
     controller.reset(est.state(q, dq))
     k = 0
     for k in range(N):
@@ -238,10 +241,11 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
         try:
             out = controller.step(state, reference.p[k], reference.R[k], reference.v[k],
                                   reference.a[k], reference.f_d[k], w_e)
-        except (np.linalg.LinAlgError, ArithmeticError) as exc:  # singular, or overflowed
-            fault = SimulationFault("numerical_failure", float(t), f"the controller's linear "
-                                    f"algebra failed ({exc}); the arm is at a singularity "
-                                    "(raise task.singularity.max_damping) or the state blew up",
+        except (np.linalg.LinAlgError, ArithmeticError, TaskError) as exc:
+            # singular (undamped) or overflowed: a fault of this run, its samples kept
+            fault = SimulationFault("numerical_failure", float(t), f"the controller failed "
+                                    f"({exc}); the arm is at a singularity (raise "
+                                    "task.singularity.max_damping) or the state blew up",
                                     {"q": q.tolist(), "dq": dq.tolist()})
             events.append(Event(float(t), fault.kind, fault.values))
             break
@@ -270,9 +274,13 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
         in_contact = contact
         if (out.damping > 0) != damped:
             damped = out.damping > 0
+            # where: the tool position and the task direction that lost mobility
+            U = np.linalg.svd(task.project(state.J))[0]
             events.append(Event(float(t), "singularity_damping_on" if damped
                                 else "singularity_damping_off",
-                                {"sigma_min": out.sigma_min, "q": q.tolist()}))
+                                {"sigma_min": out.sigma_min, "q": q.tolist(),
+                                 "p_world": state.p_world_tool.tolist(),
+                                 "direction": dict(zip(task.axes, U[:, -1].tolist()))}))
 
         # Row k: state at t_k, and exact q̈(t_k) under the torque actually applied.
         ddq, d = plant.accel(q, dq, tau, F, Jl)
@@ -281,7 +289,6 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
         log["tau_contact"][k] = Jl.T @ F
         log["p_world"][k] = state.p_world_tool
         log["x"][k], log["dx"][k], log["e"][k], log["de"][k] = out.x, out.dx, out.e, out.de
-        log["x_ref"][k] = out.x + out.e
         log["dx_ref"][k] = out.dx + out.de
         log["xdd_t"][k], log["phi"][k], log["x_t"][k], log["f_e"][k] = \
             out.xdd_t, out.phi, out.x_t, out.f_e

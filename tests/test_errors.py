@@ -177,7 +177,7 @@ BAD_INPUTS = [
      "continuous joints or floating bases are not supported"),
     # -- task ----------------------------------------------------------------
     ("start unreachable", config(task__start__position=[2.0, 0.0, 0.0]),
-     "cannot reach the start pose (task.start)"),
+     "cannot reach the pose p = [2.0, 0.0, 0.0]"),
     ("end unreachable", config(task__motion__end__position=[0.432, 0.0, 1.2]),
      "task.motion: the reference path leaves the reachable workspace by t = "),
     ("start off the wall", config(task__start__position=[0.40, 0.0, 0.1]),

@@ -165,7 +165,7 @@ def test_a_crash_between_renames_is_restored_by_the_next_run(previous, capsys):
     out.rename(out.with_name("run.old"))  # what a crash mid-replacement leaves
     assert main([str(new), "--out", str(out), "--no-figures"]) == 2  # still needs --force
     err = capsys.readouterr().err
-    assert "restored" in err and "pass --force" in err
+    assert "restored" in err and "--force" in err
     assert_untouched(out, before)
 
 
@@ -234,7 +234,8 @@ def test_metrics_record_hash_seed_and_versions(previous):
     meta = json.loads((out / "metrics.json").read_text())
     cfg = load_config(out / "config.resolved.yaml")
     assert meta["config_sha256"] == cfg.hash() and len(meta["config_sha256"]) == 64
-    assert meta["seed"] == 0 and meta["seeds"] == {"without_nn": 0, "with_nn": 0}
+    # the seed each case drew its random numbers from (none without the network)
+    assert meta["seed"] == 0 and meta["seeds"] == {"without_nn": None, "with_nn": 0}
     assert meta["versions"]["hybrid_impedance"] == hybrid_impedance.__version__
     assert meta["versions"]["pinocchio"] == pinocchio.__version__
     assert meta["versions"]["numpy"] == np.__version__
