@@ -79,7 +79,8 @@ class MillsLockhorstWall(Environment):
         n = np.asarray(self.normal, dtype=float)
         if n.shape != (3,) or not np.all(np.isfinite(n)) or not np.any(n != 0):
             raise ConfigError("wall.normal", "must be a non-zero 3-vector")
-        n = n / np.max(np.abs(n))  # no overflow in the norm for huge components
+        if not 1e-150 < np.linalg.norm(n) < 1e150:
+            n = n / np.max(np.abs(n))  # no overflow or underflow in the norm
         self.normal = n / np.linalg.norm(n)
         for name in ("Ke1", "Ke2", "Be"):
             if not getattr(self, name) > 0:

@@ -28,6 +28,9 @@ class AxisNameError(UnknownNameError):
 def unit(v: np.ndarray) -> np.ndarray:
     """v / ‖v‖ without overflow for huge components (zero stays zero)."""
     v = np.asarray(v, dtype=float)
+    norm = np.linalg.norm(v)
+    if 1e-150 < norm < 1e150:  # the plain formula, bit for bit, where it is safe
+        return v / norm
     scale = np.max(np.abs(v)) if v.size else 0.0
     if scale == 0 or not np.isfinite(scale):
         return v * 0.0 if scale == 0 else v
@@ -58,8 +61,8 @@ def frame_from_normal(normal: Sequence[float],
     if tangent is None:
         tangent = np.eye(3)[int(np.argmin(np.abs(z)))]
     t = np.asarray(tangent, dtype=float)
-    if t.shape == (3,) and np.all(np.isfinite(t)):
-        t = unit(t)
+    if t.shape == (3,) and np.all(np.isfinite(t)) and not 1e-150 < np.linalg.norm(t) < 1e150:
+        t = unit(t)  # only where the projection below would overflow or underflow
     x = t - z * (t @ z)
     if t.shape != (3,) or not np.linalg.norm(x) >= 1e-9:
         raise TaskError(f"wall.tangent {np.ravel(t).tolist()} is parallel to the normal "
