@@ -35,15 +35,18 @@ from .api import (  # noqa: E402
 from .compensators import Compensator, NetworkWeights, NeuralCompensator, NoCompensator  # noqa: E402
 from .controller import SingularityDamping  # noqa: E402
 from .environment import Environment, FreeSpace, MillsLockhorstWall  # noqa: E402
-from .errors import HybridImpedanceError  # noqa: E402
+from .errors import HybridImpedanceError, SimulationFault  # noqa: E402
+from .limits import JointLimits, Limits  # noqa: E402
 from .model import Friction, RobotModel, example_robot_data_dir, example_robot_data_path, load_urdf  # noqa: E402
 from .results import write_run_folder  # noqa: E402
 
 __all__ = [
     "CaseRun", "Compensator", "ContactExperiment", "Environment", "ExperimentRun",
     "ForceReference", "FreeSpace", "Friction", "Hold", "HybridImpedanceError", "HybridTask",
-    "Line", "MillsLockhorstWall", "NetworkWeights", "NeuralCompensator", "NeuralNetwork",
+    "JointLimits", "Limits", "Line", "MillsLockhorstWall", "NetworkWeights", "NeuralCompensator",
+    "NeuralNetwork",
     "NoCompensation", "NoCompensator", "Nullspace", "Perturbation", "Pose", "PoseReference",
-    "Ramp", "RobotModel", "Scenario", "SingularityDamping", "check_integration_step",
+    "Ramp", "RobotModel", "Scenario", "SimulationFault", "SingularityDamping",
+    "check_integration_step",
     "example_robot_data_dir", "example_robot_data_path", "load_urdf", "write_run_folder",
 ]
