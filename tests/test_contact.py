@@ -91,3 +91,27 @@ def test_with_model_error_the_network_makes_contact_and_tracks():
     err = r.f_contact - r.f_d[:, 0]
     assert np.sqrt(np.mean(err[-1000:] ** 2)) < 0.05
     assert np.max(r.f_contact) < 1.5 * F_MAX
+
+
+def test_standoff_and_limits_survive_the_api_round_trip():
+    # ContactExperiment -> its hic-run config -> ContactExperiment: the same settings
+    from hybrid_impedance import NoCompensation
+    from hybrid_impedance.experiment import experiment_from_config
+    from hybrid_impedance.limits import Limits
+
+    cfg = standoff_case(True, "without_nn")
+    exp = experiment_from_config(cfg)
+    exp = type(exp)(**{**{f: getattr(exp, f) for f in exp.__dataclass_fields__},
+                       "limits": Limits(torque=[150.0, 80.0], velocity_factor=1.5,
+                                        position_margin=None),
+                       "torque_limit": "saturate", "check_reachable": False})
+    back = parse_config(exp.to_config({"c": NoCompensation()}), PAPER.parent).cases["c"]
+    again = experiment_from_config(back)
+    assert again.standoff == STANDOFF and again.torque_limit == "saturate"
+    assert again.limits == Limits(torque=[150.0, 80.0], velocity_factor=1.5,
+                                  position_margin=None)
+    assert again.check_reachable is False
+    a, b = exp.scenario(), again.scenario()
+    np.testing.assert_array_equal(a.q0, b.q0)
+    np.testing.assert_array_equal(a.limits.tau_limit, [150.0, 80.0])
+    np.testing.assert_array_equal(a.limits.dq_max, b.limits.dq_max)
