@@ -35,7 +35,7 @@ compensator any :class:`~hybrid_impedance.compensators.Compensator`.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
@@ -50,11 +50,12 @@ from .controller import (
     SingularityDamping,
 )
 from .environment import Environment, MillsLockhorstWall
-from .errors import ConfigError, TaskError
-from .ik import solve_ik
+from .errors import ConfigError, SimulationFault, TaskError
+from .ik import check_path_reachable, solve_ik
+from .limits import JointLimits, Limits
 from .metrics import compute_metrics, posture_metrics
 from .model import Friction, RobotModel
-from .simulation import INTEGRATORS, Plant, SimulationResult, simulate
+from .simulation import INTEGRATORS, Event, Plant, SimulationResult, simulate
 from .task import SampledReference, TaskSpace, frame_from_normal, pose_trajectory, ramp
 
 Vector = Sequence[float] | np.ndarray
@@ -294,9 +295,9 @@ class NeuralNetwork:
         if self.init == "file" and not self.file:
             raise ConfigError("compensator.init.file", "init 'file' needs a weights file")
         if not (self.hidden >= 1 and self.epochs >= 1 and self.eta > 0 and self.scale > 0
-                and 0 <= self.alpha < 1):
+                and 0 <= self.alpha < 1 and self.seed >= 0):
             raise ConfigError("compensator", "need hidden >= 1, epochs >= 1, eta > 0, "
-                              f"scale > 0 and 0 <= alpha < 1, got {self}")
+                              f"scale > 0, 0 <= alpha < 1 and seed >= 0, got {self}")
 
 
 CompensatorSpec = NoCompensation | NeuralNetwork | Compensator
@@ -322,7 +323,7 @@ class Scenario:
     damping: SingularityDamping
     substeps: int
     integrator: str
-    torque_limit: np.ndarray | None
+    limits: JointLimits
     eps_tolerance: float = 0.1
 
     def controller(self, compensator: Compensator) -> HybridImpedanceController:
@@ -332,7 +333,7 @@ class Scenario:
     def run(self, compensator: Compensator) -> SimulationResult:
         return simulate(self.plant, self.controller(compensator), self.reference, self.q0,
                         substeps=self.substeps, integrator=self.integrator,
-                        torque_limit=self.torque_limit)
+                        limits=self.limits)
 
     def metrics(self, result: SimulationResult) -> dict:
         """The metrics of a run of this scenario (``metrics.json``'s per-case record).
@@ -361,6 +362,7 @@ class CaseRun:
         weights_initial, weights_final: the network's weights (None otherwise).
         training_losses: off-line training loss per epoch.
         config: the validated YAML case, when the run came from a config.
+        seed: the seed of the case's random numbers (None when none were drawn).
     """
 
     name: str
@@ -371,6 +373,7 @@ class CaseRun:
     weights_final: NetworkWeights | None = None
     training_losses: list[float] = field(default_factory=list)
     config: object | None = None
+    seed: int | None = None
 
 
 # --------------------------------------------------------------------------- the experiment
@@ -396,9 +399,17 @@ class ContactExperiment:
         control_period: s.
         integration_step: s, a whole fraction of the period (default: the period).
         integrator: ``rk4`` or ``euler``.
-        torque_limit: ``none`` or ``saturate`` (at the URDF's efforts).
+        torque_limit: ``none``, ``saturate`` (clip the command at the torque
+            limit and count) or ``stop`` (a ``torque_limit`` fault).
+        limits: the bounds checked every control cycle (:class:`Limits`:
+            torque limit, velocity factor, position margin, divergence factor,
+            defaulting from the URDF).
         eps_tolerance: threshold of the ε settling-time metric, m/s².
         start_on_wall: require the start pose to lie on the surface (within 1 µm).
+        standoff: start the tool this far (m) in front of ``start`` along the
+            wall's outward normal (``start`` itself lies on the wall).
+        check_reachable: refuse a pose reference that leaves the workspace (IK
+            at 20 points of it); off to study what happens beyond reach.
         name: run-folder name.
     """
 
@@ -415,9 +426,12 @@ class ContactExperiment:
     control_period: float = 1e-3
     integration_step: float | None = None
     integrator: Literal["rk4", "euler"] = "rk4"
-    torque_limit: Literal["none", "saturate"] = "none"
+    torque_limit: Literal["none", "saturate", "stop"] = "none"
+    limits: Limits = field(default_factory=Limits)
     eps_tolerance: float = 0.1
     start_on_wall: bool = True
+    standoff: float = 0.0
+    check_reachable: bool = True
     name: str = "experiment"
 
     # ---- building
@@ -461,9 +475,23 @@ class ContactExperiment:
         sc = self.scenario()
         baseline = baseline or self.baseline
         comp, w0, losses = make_compensator(spec, sc.task.m, baseline)
-        result = baseline() if isinstance(spec, NoCompensation) else sc.run(comp)
+        if isinstance(spec, NoCompensation):
+            result = baseline()
+        elif w0 is not None and not all(np.all(np.isfinite(a)) for a in (w0.W1, w0.B1, w0.W2,
+                                                                           w0.B2)):
+            # The off-line stage diverged: a fault of this case, with no samples.
+            first = f"{losses[0]:.4g}" if losses else "?"
+            fault = SimulationFault(
+                "training_diverged", 0.0, f"the network's off-line training diverged (loss "
+                f"{first} in the first epoch, {losses[-1] if losses else '?'} in the last); "
+                "lower compensator.eta or compensator.init.scale", {"losses": losses})
+            result = replace(baseline().truncated(0), completed=False, fault=fault,
+                             events=[Event(0.0, fault.kind, fault.values)])
+        else:
+            result = sc.run(comp)
         w1 = comp.w.copy() if isinstance(comp, NeuralCompensator) else None
-        return CaseRun(name, sc, result, sc.metrics(result), w0, w1, losses)
+        seed = spec.seed if isinstance(spec, NeuralNetwork) and spec.init != "file" else None
+        return CaseRun(name, sc, result, sc.metrics(result), w0, w1, losses, seed=seed)
 
     def run_cases(self, cases: Mapping[str, CompensatorSpec], *,
                   compare: Mapping[str, Mapping[str, float]] | None = None) -> ExperimentRun:
@@ -512,12 +540,16 @@ class ContactExperiment:
                  "friction": {"viscous": _plain(fr.viscous), "coulomb": _plain(fr.coulomb),
                               "smoothing_velocity": float(fr.smoothing_velocity)}}
         est = self.estimate
-        start = _pose_config(self.start)
-        if isinstance(self.motion, Hold):
-            motion = {"end": dict(start), "duration": float(self.duration)}
+        start = dict(_pose_config(self.start), standoff=float(self.standoff))
+        if isinstance(self.motion, Hold):  # hold where the tool starts, standoff included
+            held = Pose(np.asarray(self.start.position, float)
+                        + float(self.standoff) * np.asarray(w.normal, float),
+                        self.start.rpy, self.start.rotation)
+            motion = {"end": _pose_config(held), "duration": float(self.duration)}
         else:
             motion = {"end": _pose_config(self.motion.end), "duration": float(self.motion.duration),
                       "profile": self.motion.profile, "start_time": float(self.motion.start_time)}
+        motion["check_reachable"] = bool(self.check_reachable)
         f = self.force or Ramp(0.0, self.duration)
         task = {"force_axes": list(tk.force_axes), "impedance_axes": list(tk.impedance_axes),
                 "Md": _plain(tk.Md), "Kd": _plain(tk.Kd),
@@ -546,6 +578,13 @@ class ContactExperiment:
                            "integration_step": None if self.integration_step is None
                            else float(self.integration_step),
                            "integrator": self.integrator, "torque_limit": self.torque_limit,
+                           "limits": {
+                               "torque": None if self.limits.torque is None
+                               else _plain(self.limits.torque),
+                               "velocity_factor": self.limits.velocity_factor,
+                               "position_margin": self.limits.position_margin,
+                               "torque_divergence_factor":
+                                   self.limits.torque_divergence_factor},
                            "eps_tolerance": float(self.eps_tolerance)},
             "compensator": {"type": "none"},
             "cases": comp,
@@ -620,16 +659,31 @@ def make_compensator(spec: CompensatorSpec, m: int,
         raise ConfigError("compensator", f"unknown compensator {spec!r}")
     rng = np.random.default_rng(spec.seed)
     if spec.init == "file":
-        weights = NetworkWeights.load(spec.file, m=m, hidden=spec.hidden)
+        weights = load_weights(spec, m)
         return NeuralCompensator(weights, spec.eta, spec.alpha), weights, []
     nn = NeuralCompensator(NetworkWeights.random(m, spec.hidden, rng, spec.scale),
                            spec.eta, spec.alpha)
     losses: list[float] = []
     if spec.init == "offline":
         base = baseline()
-        ok = np.all(np.isfinite(base.eps), axis=1)
-        losses = nn.fit(network_inputs(base.x_t)[ok], base.eps[ok], spec.epochs, rng).tolist()
+        ok = np.all(np.isfinite(base.eps), axis=1) & np.all(np.isfinite(base.x_t), axis=1)
+        if ok.any():  # a baseline stopped by a fault at its start leaves nothing to fit
+            losses = nn.fit(network_inputs(base.x_t)[ok], base.eps[ok], spec.epochs,
+                            rng).tolist()
     return nn, nn.initial_weights.copy(), losses
+
+
+def load_weights(spec: NeuralNetwork, m: int) -> NetworkWeights:
+    """The weights file of a ``NeuralNetwork(init="file")``, checked against m and hidden.
+
+    Raises:
+        ConfigError: on ``compensator.init.file``: missing, unreadable, wrong shapes.
+    """
+    try:
+        return NetworkWeights.load(spec.file, m=m, hidden=spec.hidden)
+    except ConfigError as exc:
+        raise ConfigError("compensator.init.file",
+                          str(exc).removeprefix("weights: ")) from None
 
 
 def network_inputs(x_t: np.ndarray) -> np.ndarray:
@@ -710,16 +764,31 @@ def _build(exp: ContactExperiment) -> Scenario:
         raise ConfigError("task.seed_posture", f"needs {n} joint values, got {seed.size}")
     R_start = exp.start.R(robot.tool_pose(seed).rotation)
     p_start = np.asarray(exp.start.position, dtype=float)
+    standoff = float(exp.standoff)
+    if not standoff >= 0 or not np.isfinite(standoff):
+        raise ConfigError("task.start.standoff", f"must be >= 0 m, got {exp.standoff}")
+    if standoff:
+        if not hasattr(wall, "normal"):
+            raise ConfigError("task.start.standoff", f"{type(wall).__name__} has no normal "
+                              "to stand off along")
+        # The tool starts `standoff` in front of the wall point task.start.position.
+        p_start = p_start + standoff * np.asarray(wall.normal, dtype=float)
     q0 = solve_ik(robot, task, p_start, R_start, seed)
     T0 = robot.tool_pose(q0)
     if exp.start.rpy is None and exp.start.rotation is None:
         R_start = T0.rotation
     if exp.start_on_wall and hasattr(wall, "penetration"):
         depth = wall.penetration(T0.translation)
-        if abs(depth) > 1e-6:
-            raise TaskError(f"the start pose is {abs(depth) * 1e3:.3f} mm "
-                            f"{'behind' if depth > 0 else 'in front of'} the wall; "
-                            "task.start must lie on the wall surface")
+        if abs(depth + standoff) > 1e-6:
+            where = (f"{abs(depth) * 1e3:.3f} mm {'behind' if depth > 0 else 'in front of'} "
+                     "the wall")
+            if standoff:
+                raise TaskError(f"task.start: the tool starts {where}, not "
+                                f"{standoff * 1e3:.3f} mm in front of it (task.start.standoff); "
+                                "task.start.position must lie on the wall surface")
+            raise TaskError(f"task.start: the tool starts {where}; task.start.position must "
+                            "lie on the wall surface (task.start.standoff starts it off the "
+                            "wall)")
 
     dt = float(exp.control_period)
     if not dt > 0 or not exp.duration >= dt:
@@ -741,6 +810,9 @@ def _build(exp: ContactExperiment) -> Scenario:
     if nf and exp.force is not None:
         f_d[:, :nf] = exp.force.sample(t, nf)
     reference = SampledReference(t, p, R, v, a, f_d)
+    # The whole reference path, not only its start, must be reachable.
+    if exp.check_reachable:
+        check_path_reachable(robot, task, p, R, q0, key="task.motion", t=t)
 
     nullspace = None
     if tk.nullspace is not None:
@@ -748,13 +820,16 @@ def _build(exp: ContactExperiment) -> Scenario:
         posture = q0 if ns.posture is None else _vec(ns.posture, n, "task.nullspace.posture")
         nullspace = NullspaceGains(posture, _vec(ns.stiffness, n, "task.nullspace.stiffness"),
                                    _vec(ns.damping, n, "task.nullspace.damping"))
-    if exp.torque_limit not in ("none", "saturate"):
-        raise ConfigError("simulation.torque_limit", f"must be 'none' or 'saturate', got "
-                          f"'{exp.torque_limit}'")
+    if exp.torque_limit not in ("none", "saturate", "stop"):
+        raise ConfigError("simulation.torque_limit", f"must be 'none', 'saturate' or 'stop', "
+                          f"got '{exp.torque_limit}'")
+    lim = exp.limits
+    if lim.torque is not None:
+        lim = replace(lim, torque=_vec(lim.torque, n, "simulation.limits.torque"))
+    limits = lim.joint_limits(robot, exp.torque_limit)
     plant = Plant(robot, friction, wall)
     return Scenario(robot, estimate, plant, wall, task, gains, reference, q0, dt, nullspace,
-                    tk.singularity, substeps, exp.integrator,
-                    robot.effort_limit if exp.torque_limit == "saturate" else None,
+                    tk.singularity, substeps, exp.integrator, limits,
                     float(exp.eps_tolerance))
 
 

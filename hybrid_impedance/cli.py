@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -57,20 +59,31 @@ def run(argv: list[str] | None = None) -> int:
 
     cfg = load_config(args.config)
     out = Path(args.out) if args.out else Path("runs") / cfg.name
-    if out.exists() and not args.force:
+    if out.exists() and not args.force:  # before the (slower) checks below
         raise ConfigError("--out", f"run folder {out} exists; pass --force to replace it")
+    # Every case is built (URDF, names, reachability, weights) before anything runs
+    # or is written: a mistake in the last case of a sweep is reported at once.
+    from .experiment import check_experiment
+
+    check_experiment(cfg, args.cases)
     live = _start_viz(args, cfg)
-    # Everything goes to a partial folder first, renamed into place when complete.
-    folder = RunFolder(out, force=True)
+    # Everything goes to a partial folder first, swapped into place when complete.
+    folder = RunFolder(out, force=args.force)
 
     t0 = time.perf_counter()
-    runs = run_experiment(cfg, args.cases,
-                          progress=lambda name: print(f"running case {name} ...", flush=True))
-    elapsed = time.perf_counter() - t0
-    metrics = {name: r.metrics for name, r in runs.items()}
-    folder.write(runs, name=cfg.name, config_yaml=dump_resolved(cfg),
-                 config_sha256=cfg.hash(), seed=cfg.base.seed, compare=cfg.compare,
-                 figures=not args.no_figures, html=args.html)
+    try:
+        runs = run_experiment(cfg, args.cases,
+                              progress=lambda name: print(f"running case {name} ...",
+                                                          flush=True))
+        elapsed = time.perf_counter() - t0
+        metrics = {name: r.metrics for name, r in runs.items()}
+        folder.write(runs, name=cfg.name, config_yaml=dump_resolved(cfg),
+                     config_sha256=cfg.hash(), seed=cfg.base.seed, compare=cfg.compare,
+                     figures=not args.no_figures, html=args.html)
+    except KeyboardInterrupt:
+        print(f"hic-run: interrupted; {out} is unchanged, the incomplete output is in "
+              f"{folder.partial} (marked PARTIAL)", file=sys.stderr)
+        return 130
 
     print(sse_table(metrics, cfg.compare))
     print(f"\n{len(runs)} case(s) in {elapsed:.1f} s; results in {out}/")
@@ -78,26 +91,55 @@ def run(argv: list[str] | None = None) -> int:
         from .viz import play_cases
 
         play_cases(live, runs.values(), args.speed or 1.0)
-    faults = [r.result.fault for r in runs.values() if r.result.fault is not None]
+    faults = [(name, r.result.fault) for name, r in runs.items() if r.result.fault is not None]
     if faults:
-        print(f"hic-run: error: {faults[0]}", file=sys.stderr)
-        return faults[0].exit_code
+        name, fault = faults[0]
+        more = f" (and {len(faults) - 1} more faulted case(s))" if len(faults) > 1 else ""
+        print(f"hic-run: error: case {name} stopped at {fault}{more}; the samples before it "
+              f"and {name}_events.json are in {out}/", file=sys.stderr)
+        return fault.exit_code
     return 0
 
 
+def _save_traceback() -> str:
+    """Write the current exception's traceback to a file; '' if that fails."""
+    import tempfile
+    import traceback
+
+    try:
+        fd, path = tempfile.mkstemp(prefix="hic-run-traceback-", suffix=".txt")
+        with open(fd, "w") as f:
+            f.write(f"hic-run {' '.join(sys.argv[1:])}\n\n{traceback.format_exc()}")
+    except OSError:
+        return ""
+    return f" (attach the traceback in {path})"
+
+
+def _sigterm(signum, frame):
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
+    # A polite kill (SIGTERM, as sent by a batch scheduler) stops like Ctrl-C.
+    previous = None
+    if threading.current_thread() is threading.main_thread() \
+            and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+        previous = signal.signal(signal.SIGTERM, _sigterm)
     try:
         code = run(argv)
     except HybridImpedanceError as exc:
         print(f"hic-run: error: {exc}", file=sys.stderr)
         code = exc.exit_code
     except KeyboardInterrupt:
-        print("hic-run: interrupted; partial results are marked PARTIAL", file=sys.stderr)
+        print("hic-run: interrupted; no run folder was changed", file=sys.stderr)
         code = 130
     except Exception as exc:  # an internal bug, not the user's mistake
-        print(f"hic-run: internal error: {type(exc).__name__}: {exc}; {REPORT}",
-              file=sys.stderr)
+        msg = " ".join(f"{type(exc).__name__}: {exc}".split())  # one line
+        print(f"hic-run: internal error: {msg}; {REPORT}{_save_traceback()}", file=sys.stderr)
         code = 1
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     return code
 
 

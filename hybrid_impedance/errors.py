@@ -76,7 +76,12 @@ class ReachabilityError(TaskError):
     """Inverse kinematics found no configuration for a requested pose."""
 
 
-class RunFolderExistsError(HybridImpedanceError):
+class RunFolderError(HybridImpedanceError):
+    """The run folder cannot be written: it exists (no ``--force``), is not a run
+    folder, or the file system refused (permissions, disk full)."""
+
+
+class RunFolderExistsError(RunFolderError):
     """A run folder that would be overwritten.
 
     Attributes:
@@ -94,7 +99,9 @@ class SimulationFault(HybridImpedanceError):
 
     Attributes:
         time: Simulation time of the violation, s.
-        kind: Short event kind (``"non_finite"``, ``"divergence"``, ...).
+        kind: Short event kind: ``non_finite``, ``position_limit``,
+            ``velocity_limit``, ``torque_limit``, ``torque_divergence``,
+            ``numerical_failure`` (see docs/errors.md).
         values: Offending values, for the events record.
     """
 

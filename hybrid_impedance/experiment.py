@@ -25,17 +25,20 @@ from .api import (
     Pose,
     Ramp,
     Scenario,
+    load_weights,
     network_inputs,
 )
 from .config import CaseConfig, CompensatorConfig, ExperimentConfig
 from .controller import SingularityDamping
 from .environment import MillsLockhorstWall
-from .errors import ConfigError
+from .errors import ConfigError, HybridImpedanceError
+from .limits import Limits
 from .model import Friction, RobotModel, load_urdf
 from .simulation import SimulationResult
 
-__all__ = ["CaseRun", "Scenario", "build_scenario", "compensator_spec", "experiment_from_config",
-           "network_inputs", "run_case", "run_experiment"]
+__all__ = ["CaseRun", "Scenario", "build_scenario", "case_seed", "check_experiment",
+           "compensator_spec", "experiment_from_config", "network_inputs", "run_case",
+           "run_experiment"]
 
 
 def experiment_from_config(cfg: CaseConfig, robot: RobotModel | None = None) -> ContactExperiment:
@@ -57,7 +60,7 @@ def experiment_from_config(cfg: CaseConfig, robot: RobotModel | None = None) -> 
         nullspace=None if ns is None else Nullspace(ns.stiffness, ns.damping, ns.posture),
         singularity=SingularityDamping(tc.singularity.sigma_threshold,
                                        tc.singularity.max_damping))
-    mc, fc = tc.motion, tc.force
+    mc, fc, lc = tc.motion, tc.force, sc.limits
     return ContactExperiment(
         robot=robot,
         wall=MillsLockhorstWall(np.array(wc.point), np.array(wc.normal), wc.Ke1, wc.Ke2, wc.Be),
@@ -74,7 +77,11 @@ def experiment_from_config(cfg: CaseConfig, robot: RobotModel | None = None) -> 
         integration_step=sc.integration_step,
         integrator=sc.integrator,
         torque_limit=sc.torque_limit,
+        limits=Limits(lc.torque, lc.velocity_factor, lc.position_margin,
+                      lc.torque_divergence_factor),
         eps_tolerance=sc.eps_tolerance,
+        standoff=tc.start.standoff,
+        check_reachable=mc.check_reachable,
         name=cfg.name,
     )
 
@@ -88,13 +95,19 @@ def build_scenario(cfg: CaseConfig, robot: RobotModel | None = None) -> Scenario
     return experiment_from_config(cfg, robot).scenario()
 
 
-def compensator_spec(cc: CompensatorConfig) -> CompensatorSpec:
-    """The compensator a config section describes."""
+def case_seed(cfg: CaseConfig) -> int:
+    """The seed of a case's random numbers: ``compensator.init.seed``, else ``seed``."""
+    s = cfg.compensator.init.seed
+    return cfg.seed if s is None else s
+
+
+def compensator_spec(cc: CompensatorConfig, seed: int = 0) -> CompensatorSpec:
+    """The compensator a config section describes (``seed`` when it gives none)."""
     if cc.type == "none":
         return NoCompensation()
     return NeuralNetwork(hidden=cc.hidden, eta=cc.eta, alpha=cc.alpha, init=cc.init.method,
-                         epochs=cc.init.epochs, seed=cc.init.seed, scale=cc.init.scale,
-                         file=cc.init.file)
+                         epochs=cc.init.epochs, seed=seed if cc.init.seed is None
+                         else cc.init.seed, scale=cc.init.scale, file=cc.init.file)
 
 
 def _uncompensated_key(cfg: CaseConfig) -> str:
@@ -117,28 +130,72 @@ def run_case(cfg: CaseConfig, *, cache: dict | None = None,
             cache[key] = exp.baseline()
         return cache[key]
 
-    run = exp.run(compensator_spec(cfg.compensator), name=cfg.name, baseline=baseline)
+    run = exp.run(compensator_spec(cfg.compensator, cfg.seed), name=cfg.name,
+                  baseline=baseline)
     run.config = cfg
     return run
+
+
+def _case_names(cfg: ExperimentConfig, cases: list[str] | None) -> list[str]:
+    names = list(cfg.cases) if cases is None else cases
+    for c in names:
+        if c not in cfg.cases:
+            raise ConfigError("cases", f"no case '{c}'; cases: {', '.join(cfg.cases)}")
+    return names
+
+
+def _robot(robots: dict, cfg: CaseConfig) -> RobotModel:
+    rc = cfg.robot
+    key = json.dumps(rc.model_dump(mode="json", exclude={"friction"}), sort_keys=True)
+    if key not in robots:
+        robots[key] = load_urdf(rc.urdf, rc.tool_frame, package_dirs=rc.package_dirs,
+                                locked_joints=rc.locked_joints, q_lock=rc.q_lock)
+    return robots[key]
+
+
+def _check_case(case: CaseConfig, robots: dict) -> None:
+    scenario = build_scenario(case, _robot(robots, case))
+    spec = compensator_spec(case.compensator, case.seed)
+    if isinstance(spec, NeuralNetwork) and spec.init == "file":
+        load_weights(spec, scenario.task.m)
+
+
+def check_experiment(cfg: ExperimentConfig, cases: list[str] | None = None) -> None:
+    """Build every named case's scenario without running it: all bad input
+    (URDF, names, reachability, limits, weights files) is reported before the
+    first case runs, not hours into a sweep.
+
+    Raises:
+        ConfigError, URDFError, TaskError: the first problem found; prefixed
+            with ``case <name>:`` when only that case (not the base) has it.
+    """
+    robots: dict = {}
+    for name in _case_names(cfg, cases):
+        try:
+            _check_case(cfg.cases[name], robots)
+        except HybridImpedanceError as exc:
+            if len(cfg.cases) > 1 and _error_of(cfg.base, robots) != str(exc):
+                exc.args = (f"case {name}: {exc}",)  # the message stays one line
+            raise
+
+
+def _error_of(case: CaseConfig, robots: dict) -> str | None:
+    try:
+        _check_case(case, robots)
+    except HybridImpedanceError as exc:
+        return str(exc)
+    return None
 
 
 def run_experiment(cfg: ExperimentConfig, cases: list[str] | None = None,
                    progress: Callable[[str], None] | None = None) -> dict[str, CaseRun]:
     """Run the named cases (default: all) of an experiment, in order."""
-    names = list(cfg.cases) if cases is None else cases
-    for c in names:
-        if c not in cfg.cases:
-            raise ConfigError("cases", f"no case '{c}'; cases: {', '.join(cfg.cases)}")
+    names = _case_names(cfg, cases)
     cache: dict = {}
     robots: dict = {}
     out = {}
     for name in names:
         if progress:
             progress(name)
-        rc = cfg.cases[name].robot
-        key = json.dumps(rc.model_dump(mode="json", exclude={"friction"}), sort_keys=True)
-        if key not in robots:
-            robots[key] = load_urdf(rc.urdf, rc.tool_frame, package_dirs=rc.package_dirs,
-                                    locked_joints=rc.locked_joints, q_lock=rc.q_lock)
-        out[name] = run_case(cfg.cases[name], cache=cache, robot=robots[key])
+        out[name] = run_case(cfg.cases[name], cache=cache, robot=_robot(robots, cfg.cases[name]))
     return out

@@ -57,8 +57,11 @@ def result_columns(r: SimulationResult, joint_names: list[str] | None = None
     """
     n = r.q.shape[1]
     cols: list[tuple[str, np.ndarray]] = [("t", r.t)]
-    for name, arr in (("q", r.q), ("dq", r.dq), ("ddq", r.ddq), ("tau", r.tau),
-                      ("tau_friction", r.tau_friction), ("tau_contact", r.tau_contact)):
+    joint = [("q", r.q), ("dq", r.dq), ("ddq", r.ddq), ("tau", r.tau),
+             ("tau_friction", r.tau_friction), ("tau_contact", r.tau_contact)]
+    if r.tau_cmd is not None:  # the command before a torque limit saturated it
+        joint.append(("tau_cmd", r.tau_cmd))
+    for name, arr in joint:
         cols += [(f"{name}_{i + 1}", arr[:, i]) for i in range(n)]
     for i, ax in enumerate("xyz"):
         cols.append((f"p_world_{ax}", r.p_world[:, i]))
@@ -89,28 +92,143 @@ def write_case_csv(path: str | os.PathLike, r: SimulationResult) -> None:
     atomic_write(path, buf.getvalue())
 
 
-def provenance(config_hash: str, seed: int | None = None) -> dict:
-    """Versions and hashes that identify how a result was produced."""
+def file_sha256(path: str | os.PathLike) -> str:
+    """SHA-256 of a file's bytes."""
+    import hashlib
+
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def provenance(config_hash: str | None, seed: int | None = None, *,
+               inputs: Mapping[str, str | os.PathLike] | None = None,
+               seeds: Mapping[str, int | None] | None = None) -> dict:
+    """Versions and hashes that identify how a result was produced.
+
+    Args:
+        config_hash: SHA-256 of the resolved config.
+        seed: the config's top-level seed.
+        inputs: files the result depends on besides the config (URDFs), by
+            name; their SHA-256 is recorded, since the config names them only
+            by path.
+        seeds: the seed each case's random numbers were drawn from.
+    """
     import pinocchio
 
     from . import __version__
 
-    return {
-        "config_sha256": config_hash,
-        "seed": seed,
-        "versions": {
-            "hybrid_impedance": __version__,
-            "pinocchio": pinocchio.__version__,
-            "numpy": np.__version__,
-            "python": platform.python_version(),
-        },
+    out = {"config_sha256": config_hash, "seed": seed}
+    if seeds is not None:
+        out["seeds"] = dict(seeds)
+    if inputs:
+        out["inputs_sha256"] = {name: file_sha256(p) for name, p in inputs.items()}
+    out["versions"] = {
+        "hybrid_impedance": __version__,
+        "pinocchio": pinocchio.__version__,
+        "numpy": np.__version__,
+        "python": platform.python_version(),
     }
+    return out
+
+
+def _json_safe(obj):
+    """NaN and ±inf as null: metrics.json stays strict JSON after a fault."""
+    if isinstance(obj, float):
+        return obj if np.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    return obj
 
 
 def write_metrics(path: str | os.PathLike, cases: Mapping[str, dict], extra: dict) -> None:
-    """``metrics.json``: ``{"cases": {name: metrics}, ...extra}``."""
-    atomic_write(path, json.dumps({"cases": dict(cases), **extra}, indent=2, sort_keys=False)
-                 + "\n")
+    """``metrics.json``: ``{"cases": {name: metrics}, ...extra}`` (strict JSON)."""
+    atomic_write(path, json.dumps(_json_safe({"cases": dict(cases), **extra}), indent=2,
+                                  sort_keys=False, allow_nan=False) + "\n")
+
+
+def write_events(path: str | os.PathLike, events) -> None:
+    """``<case>_events.json``: the run's events, ``[{"t", "kind", "values"}]``."""
+    atomic_write(path, json.dumps(_json_safe([{"t": float(e.t), "kind": e.kind,
+                                               "values": e.values} for e in events]),
+                                  indent=1, allow_nan=False) + "\n")
+
+
+def write_npz(path: str | os.PathLike, **arrays) -> None:
+    """An ``.npz`` archive, written atomically."""
+    import io
+
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    atomic_write(path, buf.getvalue())
+
+
+def replace_dir(new: str | os.PathLike, target: str | os.PathLike) -> None:
+    """Put folder ``new`` at ``target``, replacing a folder there, never leaving neither.
+
+    On Linux the two folders are swapped by one atomic ``renameat2(RENAME_EXCHANGE)``
+    and the old one is deleted after; elsewhere (or on file systems without
+    it) ``target`` is first renamed to ``<target>.old``, which
+    :func:`recover_dir` puts back if the process dies before the second rename.
+    """
+    import shutil
+
+    new, target = Path(new), Path(target)
+    if not target.exists():
+        os.rename(new, target)
+        return
+    if _exchange(new, target):
+        # `new` now holds the previous result: mark it before deleting it, so an
+        # interruption here leaves nothing that reads as complete.
+        (new / "PARTIAL").write_text("previous run folder, being deleted\n")
+        shutil.rmtree(new)
+        return
+    old = target.with_name(f"{target.name}.old")
+    if old.exists():
+        shutil.rmtree(old)
+    os.rename(target, old)
+    os.rename(new, target)
+    shutil.rmtree(old)
+
+
+def recover_dir(target: str | os.PathLike) -> bool:
+    """Restore ``<target>.old`` to ``target`` if a replacement died between its renames."""
+    target = Path(target)
+    old = target.with_name(f"{target.name}.old")
+    if old.is_dir() and not target.exists():
+        os.rename(old, target)
+        return True
+    return False
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Atomically swap two paths (Linux renameat2 RENAME_EXCHANGE); False if unsupported."""
+    import ctypes
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    renameat2.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p,
+                          ctypes.c_uint]
+    rc = renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange)
+    return rc == 0
+
+
+#: Files by which a folder is recognised as a run folder (``--force`` replaces only those).
+RUN_FOLDER_FILES = ("metrics.json", "PARTIAL", "config.resolved.yaml")
+
+
+def is_run_folder(path: str | os.PathLike) -> bool:
+    """A folder this toolkit wrote (or an empty one)."""
+    path = Path(path)
+    return path.is_dir() and (not any(path.iterdir())
+                              or any((path / f).exists() for f in RUN_FOLDER_FILES))
 
 
 def sse_table(metrics: Mapping[str, dict], compare: Mapping[str, dict] | None = None) -> str:
@@ -151,27 +269,43 @@ class RunFolder:
     """A run folder written so that an interrupted run never looks complete.
 
     On creation, ``<out>.partial/`` is made and marked with a ``PARTIAL`` file;
-    :meth:`write` fills it and renames it to ``<out>`` (replacing an older
-    folder only then, so a failed run loses nothing already written).
+    :meth:`write` fills it, removes the marker and swaps it with ``<out>``
+    (:func:`replace_dir`), so a failed or interrupted run loses nothing
+    already written. ``force`` replaces only a folder this toolkit wrote.
 
     Raises:
         RunFolderExistsError: ``out`` exists and ``force`` is False.
+        RunFolderError: ``out`` is not a run folder, or cannot be created.
     """
 
     def __init__(self, out: str | os.PathLike, *, force: bool = False):
         import shutil
+        import sys
 
-        from .errors import RunFolderExistsError
+        from .errors import RunFolderError, RunFolderExistsError
 
         self.out = Path(out)
-        if self.out.exists() and not force:
-            raise RunFolderExistsError(self.out)
+        if recover_dir(self.out):
+            print(f"hic-run: restored {self.out} from {self.out.name}.old (a replacement "
+                  "was interrupted)", file=sys.stderr)
+        if self.out.exists():
+            if not force:
+                raise RunFolderExistsError(self.out)
+            if not is_run_folder(self.out):
+                raise RunFolderError(f"{self.out} exists and is not a hic-run folder (no "
+                                     "metrics.json); force replaces only run folders")
         self.partial = self.out.with_name(f"{self.out.name}.partial")
-        if self.partial.exists():
-            shutil.rmtree(self.partial)
-        self.partial.mkdir(parents=True)
-        atomic_write(self.partial / "PARTIAL",
-                     "this run folder is incomplete (interrupted or failed)\n")
+        try:
+            if self.partial.exists():
+                if not is_run_folder(self.partial):
+                    raise RunFolderError(f"{self.partial} exists and is not a partial hic-run "
+                                         "folder; move it away")
+                shutil.rmtree(self.partial)
+            self.partial.mkdir(parents=True)
+            atomic_write(self.partial / "PARTIAL",
+                         "this run folder is incomplete (interrupted or failed)\n")
+        except OSError as exc:
+            raise RunFolderError(f"cannot create the run folder {self.partial}: {exc}") from exc
 
     def write(self, runs: Mapping, *, name: str, config_yaml: str | None = None,
               config_sha256: str | None = None, seed: int | None = None,
@@ -194,21 +328,37 @@ class RunFolder:
             figures: write the PNG figures.
             html: write ``<case>.html``, a standalone replay per case (meshcat).
         """
-        import shutil
+        from .errors import RunFolderError
 
+        try:
+            return self._write(runs, name=name, config_yaml=config_yaml,
+                               config_sha256=config_sha256, seed=seed, compare=compare,
+                               figures=figures, html=html)
+        except OSError as exc:  # disk full, permissions: one line; the old result stays
+            raise RunFolderError(f"cannot write the run folder {self.partial}: {exc}") from exc
+
+    def _write(self, runs: Mapping, *, name, config_yaml, config_sha256, seed, compare,
+               figures, html) -> Path:
         partial, out = self.partial, self.out
         metrics = {case: r.metrics for case, r in runs.items()}
         for case, r in runs.items():
             write_case_csv(partial / f"{case}.csv", r.result)
             for tag, w in (("initial", r.weights_initial), ("final", r.weights_final)):
                 if w is not None:
-                    w.save(partial / f"{case}_weights_{tag}.npz")
+                    write_npz(partial / f"{case}_weights_{tag}.npz", W1=w.W1, B1=w.B1,
+                              W2=w.W2, B2=w.B2)
             if r.result.events:
-                atomic_write(partial / f"{case}_events.json", json.dumps(
-                    [{"t": float(e.t), "kind": e.kind, "values": e.values}
-                     for e in r.result.events], indent=1) + "\n")
+                write_events(partial / f"{case}_events.json", r.result.events)
+        urdfs = {}
+        for r in runs.values():
+            src = getattr(r.scenario.robot, "source", None)
+            if src is not None and Path(src.path).is_file():
+                urdfs[Path(src.path).name] = src.path
+        seeds = {case: getattr(r, "seed", None) for case, r in runs.items()}
         write_metrics(partial / "metrics.json", metrics,
-                      {"config": name, **provenance(config_sha256, seed),
+                      {"config": name, "completed": all(m.get("completed", True)
+                                                        for m in metrics.values()),
+                       **provenance(config_sha256, seed, inputs=urdfs, seeds=seeds),
                        "compare": dict(compare or {})})
         if config_yaml is not None:
             atomic_write(partial / "config.resolved.yaml", config_yaml)
@@ -225,15 +375,7 @@ class RunFolder:
                 comparison_figures({c: r.result for c, r in runs.items()}, partial / "figures")
             summary_figure(metrics, partial / "figures", compare or {})
         (partial / "PARTIAL").unlink()
-        if out.exists():
-            old = out.with_name(f"{out.name}.old")
-            if old.exists():
-                shutil.rmtree(old)
-            out.rename(old)
-            partial.rename(out)
-            shutil.rmtree(old)
-        else:
-            partial.rename(out)
+        replace_dir(partial, out)
         return out
 
 

@@ -10,7 +10,12 @@ import pytest
 
 import hybrid_impedance as hi
 from hybrid_impedance.cli import main
-from hybrid_impedance.errors import ConfigError, ReachabilityError, RunFolderExistsError
+from hybrid_impedance.errors import (
+    ConfigError,
+    ReachabilityError,
+    RunFolderError,
+    RunFolderExistsError,
+)
 from hybrid_impedance.experiment import run_case
 
 from .conftest import ROOT, UR5_WALL, short_case
@@ -115,6 +120,11 @@ def test_existing_run_folder_is_kept(tmp_path):
     with pytest.raises(RunFolderExistsError, match="force=True"):
         run.save(out)
     assert (out / "precious.txt").read_text() == "x"
+    # force replaces only a run folder: not one that holds something else
+    with pytest.raises(RunFolderError, match="is not a hic-run folder"):
+        run.save(out, force=True, figures=False)
+    assert (out / "precious.txt").read_text() == "x"
+    (out / "metrics.json").write_text("{}")
     run.save(out, force=True, figures=False)
     assert not (out / "precious.txt").exists() and (out / "a.csv").exists()
 

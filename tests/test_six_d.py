@@ -97,7 +97,7 @@ def _reach_beyond(ur5, damping, overshoot=0.02):
                        duration=2.0),
         estimate=hi.Perturbation.uniform(1.2),
         friction=hi.Friction([2, 2, 2, 1, 1, 1.0], [2, 2, 2, 1, 1, 1.0], 0.1),
-        duration=2.5, start_on_wall=False)
+        duration=2.5, start_on_wall=False, check_reachable=False)  # beyond reach on purpose
     return exp.run()
 
 
@@ -117,8 +117,9 @@ def test_stretching_into_the_elbow_singularity_keeps_torques_bounded(ur5):
     # without damping the same motion blows up
     raw = _reach_beyond(ur5, hi.SingularityDamping(1e-12, 0.0)).result
     assert not raw.completed or np.abs(raw.tau).max() > 10 * np.abs(r.tau).max()
-    if not raw.completed:
-        assert raw.fault.kind == "non_finite"
+    if not raw.completed:  # stopped by a per-cycle limit check, or at the first NaN
+        assert raw.fault.kind in ("velocity_limit", "position_limit", "torque_divergence",
+                                  "non_finite", "numerical_failure")
 
 
 def test_nullspace_posture_impedance_keeps_the_panda_elbow():

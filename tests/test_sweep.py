@@ -278,8 +278,9 @@ def test_point_with_the_base_values_equals_hic_runs_experiment(local_run):
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
 def test_a_diverging_run_is_a_fault_row_with_its_samples():
-    """A learning rate far too high blows the network up: the run stops on a
-    non-finite torque, and the row keeps the metrics of the samples it has."""
+    """A learning rate far too high blows the network up: the per-cycle limits
+    stop the run on a diverging torque command, and the row keeps the metrics
+    of the samples it has."""
     from hybrid_impedance.sweep import run_point
 
     s = parse_sweep(_spec(cases=["without_nn", "with_nn"],
@@ -290,7 +291,7 @@ def test_a_diverging_run_is_a_fault_row_with_its_samples():
     ok, bad = run_point(s.payload(0))
     assert ok["status"] == "ok" and ok["samples"] == 50 and ok["completed"] is True
     assert bad["status"] == "fault" and bad["error_type"] == "SimulationFault"
-    assert "non_finite" in bad["error"] and bad["completed"] is False
+    assert "torque_divergence" in bad["error"] and bad["completed"] is False
     assert 0 < bad["samples"] < 50
 
 
