@@ -4,10 +4,16 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
 from .errors import ConfigError
+
+#: The force of an environment that does not touch the tool: shared and
+#: read-only, so the integrator can skip the Jacobian-transpose product.
+_NO_FORCE = np.zeros(3)
+_NO_FORCE.flags.writeable = False
 
 
 class Environment(ABC):
@@ -15,9 +21,13 @@ class Environment(ABC):
 
     Attributes:
         n_states: size of the internal state s.
+        uses_velocity: False when the force does not depend on the tool's
+            velocity; the simulation then passes ``v_world=None`` and saves
+            computing it in every integrator stage.
     """
 
     n_states: int = 0
+    uses_velocity: ClassVar[bool] = True
 
     def initial_state(self) -> np.ndarray:
         """Internal state at the start of a run, (n_states,)."""
@@ -30,20 +40,24 @@ class Environment(ABC):
 
         Args:
             p_world: (3,) tool position, m.
-            v_world: (3,) tool linear velocity, m/s.
+            v_world: (3,) tool linear velocity, m/s (None if ``uses_velocity``
+                is False).
             s: (n_states,) internal state.
 
         Returns:
             (F_world (3,) force the environment exerts on the tool, N;
-             ds/dt (n_states,)).
+             ds/dt (n_states,)). Return the module's ``_NO_FORCE`` (not a
+             copy) when there is no contact; never modify it.
         """
 
 
 class FreeSpace(Environment):
     """Nothing to touch."""
 
+    uses_velocity: ClassVar[bool] = False
+
     def force_and_rate(self, p_world, v_world, s):
-        return np.zeros(3), np.zeros(0)
+        return _NO_FORCE, np.zeros(0)
 
 
 @dataclass
@@ -73,6 +87,7 @@ class MillsLockhorstWall(Environment):
     Ke2: float
     Be: float
     n_states: int = field(default=1, init=False)
+    uses_velocity: ClassVar[bool] = False
 
     def __post_init__(self):
         self.point = np.asarray(self.point, dtype=float)
@@ -87,10 +102,11 @@ class MillsLockhorstWall(Environment):
                 raise ConfigError(f"wall.{name}", f"must be positive, got {getattr(self, name)}")
         self._rate = self.Ke2 / self.Be
         self._Ksum = self.Ke1 + self.Ke2
+        self._n_dot_point = float(self.normal @ self.point)
 
     def penetration(self, p_world: np.ndarray) -> float:
         """Signed depth of p behind the plane, m (negative in free space)."""
-        return float((self.point - p_world) @ self.normal)
+        return self._n_dot_point - float(self.normal @ p_world)
 
     def normal_force(self, p_world: np.ndarray, s: np.ndarray) -> float:
         """Magnitude of the contact force, N (≥ 0)."""
@@ -98,6 +114,11 @@ class MillsLockhorstWall(Environment):
         return max(self._Ksum * delta - self.Ke2 * s[0], 0.0)
 
     def force_and_rate(self, p_world, v_world, s):
-        delta = max(self.penetration(p_world), 0.0)
-        f = max(self._Ksum * delta - self.Ke2 * s[0], 0.0)
-        return f * self.normal, np.array([self._rate * (delta - s[0])])
+        # plain floats: this runs in every integrator stage
+        delta = self._n_dot_point - float(self.normal @ p_world)
+        x_i = float(s[0])
+        if delta <= 0.0:
+            return _NO_FORCE, np.array([-self._rate * x_i])
+        f = self._Ksum * delta - self.Ke2 * x_i                  # eq 8
+        ds = np.array([self._rate * (delta - x_i)])              # eq 9
+        return (f * self.normal if f > 0.0 else _NO_FORCE), ds

@@ -14,7 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from .controller import HybridImpedanceController
-from .environment import Environment
+from .environment import _NO_FORCE, Environment
 from .errors import SimulationFault, TaskError
 from .limits import JointLimits
 from .model import Friction, RobotModel
@@ -128,27 +128,57 @@ class Plant:
         F, ds, Jl = self.contact(q, dq, s)
         return self.accel(q, dq, tau, F, Jl)[0], ds
 
+    def derivative(self, y: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """ẏ for the stacked state y = [q; q̇; s] (2n + n_s,) under torque tau.
 
-def _rk4(plant: Plant, q, dq, s, tau, h, k1=None):
-    k1v, k1s = plant.rhs(q, dq, s, tau) if k1 is None else k1
-    k2q = dq + 0.5 * h * k1v
-    k2v, k2s = plant.rhs(q + 0.5 * h * dq, k2q, s + 0.5 * h * k1s, tau)
-    k3q = dq + 0.5 * h * k2v
-    k3v, k3s = plant.rhs(q + 0.5 * h * k2q, k3q, s + 0.5 * h * k2s, tau)
-    k4q = dq + h * k3v
-    k4v, k4s = plant.rhs(q + h * k3q, k4q, s + h * k3s, tau)
-    q_new = q + h / 6 * (dq + 2 * k2q + 2 * k3q + k4q)
-    dq_new = dq + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
-    s_new = s + h / 6 * (k1s + 2 * k2s + 2 * k3s + k4s)
-    return q_new, dq_new, s_new
+        The same physics as :meth:`rhs`, written for the integrator's inner
+        loop: one Pinocchio Jacobian (which also places the tool), the
+        environment, the friction and ``aba``, and no other temporaries.
+        """
+        n = self.n
+        q, dq = y[:n], y[n:2 * n]
+        model, data, fid = self.robot.model, self.robot.data, self.robot.tool_id
+        Jl = pin.computeFrameJacobian(model, data, q, fid, _LWA)[:3]
+        env = self.environment
+        F, ds = env.force_and_rate(data.oMf[fid].translation,
+                                   Jl @ dq if env.uses_velocity else None, y[2 * n:])
+        tau_net = tau - self.friction.torque(dq)
+        if F is not _NO_FORCE:
+            tau_net += Jl.T @ F
+        out = np.empty_like(y)
+        out[:n] = dq
+        out[n:2 * n] = pin.aba(model, data, q, dq, tau_net)
+        out[2 * n:] = ds
+        return out
 
 
-def _euler(plant: Plant, q, dq, s, tau, h, k1=None):
-    ddq, ds = plant.rhs(q, dq, s, tau) if k1 is None else k1
-    return q + h * dq, dq + h * ddq, s + h * ds
+def _rk4(plant: Plant, y, tau, h, k1=None):
+    f = plant.derivative
+    k1 = f(y, tau) if k1 is None else k1
+    k2 = f(y + (0.5 * h) * k1, tau)
+    k3 = f(y + (0.5 * h) * k2, tau)
+    k4 = f(y + h * k3, tau)
+    return y + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+
+
+def _euler(plant: Plant, y, tau, h, k1=None):
+    return y + h * (plant.derivative(y, tau) if k1 is None else k1)
 
 
 INTEGRATORS = {"rk4": _rk4, "euler": _euler}
+
+
+def integrate_stacked(plant: Plant, y: np.ndarray, tau: np.ndarray, dt: float,
+                      substeps: int = 1, method: str = "rk4",
+                      k1: np.ndarray | None = None) -> np.ndarray:
+    """Advance the stacked state y = [q; q̇; s] over dt with tau held, in
+    ``substeps`` fixed steps; k1 is ẏ at the start when already known."""
+    step = INTEGRATORS[method]
+    h = dt / substeps
+    for _ in range(substeps):
+        y = step(plant, y, tau, h, k1)
+        k1 = None
+    return y
 
 
 def integrate(plant: Plant, q, dq, s, tau, dt: float, substeps: int = 1,
@@ -157,12 +187,12 @@ def integrate(plant: Plant, q, dq, s, tau, dt: float, substeps: int = 1,
 
     k1: the derivative (q̈, ṡ) at the initial state, when already known.
     """
-    step = INTEGRATORS[method]
-    h = dt / substeps
-    for _ in range(substeps):
-        q, dq, s = step(plant, q, dq, s, tau, h, k1)
-        k1 = None
-    return q, dq, s
+    n = plant.n
+    y = np.concatenate([q, dq, s])
+    if k1 is not None:
+        k1 = np.concatenate([dq, k1[0], k1[1]])
+    y = integrate_stacked(plant, y, tau, dt, substeps, method, k1)
+    return y[:n], y[n:2 * n], y[2 * n:]
 
 
 # Non-finite values are checked for explicitly, every cycle; numpy's overflow
@@ -205,15 +235,11 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
                                        torque_limit, "none" if torque_limit is None
                                        else "saturate")
 
-    def zeros(*shape):
-        return np.full((N, *shape), np.nan)
-
-    log = dict(
-        q=zeros(n), dq=zeros(n), ddq=zeros(n), tau=zeros(n), tau_friction=zeros(n),
-        tau_contact=zeros(n), tau_cmd=zeros(n), p_world=zeros(3), x=zeros(m), x_ref=zeros(m),
-        dx=zeros(m), dx_ref=zeros(m), e=zeros(m), de=zeros(m), xdd_t=zeros(m), phi=zeros(m),
-        eps=zeros(m), x_t=zeros(m), f_e=zeros(m), f_contact=zeros(), penetration=zeros(),
-        env_state=zeros(env.n_states), sigma_min=zeros(), damping=zeros())
+    # Per-sample records are kept as references in a list (cheaper than row
+    # writes into preallocated arrays from Python) and stacked once at the end.
+    rows: list[tuple] = []
+    eps_rows: list[np.ndarray] = []
+    penetration = getattr(env, "penetration", None)
     events: list[Event] = []
     fault = None
     in_contact = None
@@ -223,8 +249,10 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
 
     # The reference's own task coordinates (x + e only on translational axes: the
     # rotational error is a log map, not a difference of coordinates).
-    log["x_ref"][:] = [task.coordinates(p, R) for p, R in zip(reference.p, reference.R)]
+    x_ref = np.array([task.coordinates(p, R) for p, R in zip(reference.p, reference.R)])
     controller.reset(est.state(q, dq))
+    y = np.concatenate([q, dq, s])  # the integrator's stacked state
+    q, dq, s = y[:n], y[n:2 * n], y[2 * n:]
     k = 0
     for k in range(N):
         t = reference.t[k]
@@ -266,7 +294,7 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
             events.append(Event(float(t), "torque_saturation_ended", {"samples": saturated}))
             saturated = 0
 
-        f_n = float(np.linalg.norm(F))
+        f_n = 0.0 if F is _NO_FORCE else float(np.sqrt(F @ F))
         contact = f_n > 0.0
         if in_contact is not None and contact != in_contact:
             events.append(Event(float(t), "contact_made" if contact else "contact_lost",
@@ -284,30 +312,56 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
 
         # Row k: state at t_k, and exact q̈(t_k) under the torque actually applied.
         ddq, d = plant.accel(q, dq, tau, F, Jl)
-        log["q"][k], log["dq"][k], log["ddq"][k] = q, dq, ddq
-        log["tau"][k], log["tau_friction"][k], log["tau_cmd"][k] = tau, d, out.tau
-        log["tau_contact"][k] = Jl.T @ F
-        log["p_world"][k] = state.p_world_tool
-        log["x"][k], log["dx"][k], log["e"][k], log["de"][k] = out.x, out.dx, out.e, out.de
-        log["dx_ref"][k] = out.dx + out.de
-        log["xdd_t"][k], log["phi"][k], log["x_t"][k], log["f_e"][k] = \
-            out.xdd_t, out.phi, out.x_t, out.f_e
-        log["f_contact"][k] = f_n
-        log["penetration"][k] = getattr(env, "penetration", lambda p: np.nan)(state.p_world_tool)
-        log["env_state"][k] = s
-        log["sigma_min"][k], log["damping"][k] = out.sigma_min, out.damping
+        rows.append((q, dq, ddq, tau, d, out.tau, Jl.T @ F, state.p_world_tool, out, f_n,
+                     np.nan if penetration is None else penetration(state.p_world_tool), s))
         if k > 0:
-            log["eps"][k - 1] = controller.last_eps
+            eps_rows.append(controller.last_eps)
 
-        q, dq, s = integrate(plant, q, dq, s, tau, dt, substeps, integrator, k1=(ddq, ds))
+        y = integrate_stacked(plant, y, tau, dt, substeps, integrator,
+                              k1=np.concatenate([dq, ddq, ds]))
+        q, dq, s = y[:n], y[n:2 * n], y[2 * n:]
     else:
         k = N
         # ε of the last interval, from the final velocity.
         final = est.state(q, dq)
-        log["eps"][N - 1] = controller.measured_eps(task.project(final.J) @ final.dq)
+        eps_rows.append(controller.measured_eps(task.project(final.J) @ final.dq))
 
+    log = _stack_rows(rows, eps_rows, N, n, m, env.n_states)
+    log["x_ref"] = x_ref
     result = SimulationResult(axes=task.axes, force_mask=task.force_mask, t=reference.t.copy(),
                               p_ref=reference.p.copy(), f_d=reference.f_d.copy(),
                               events=events, completed=fault is None, fault=fault, **log)
     return result if fault is None else result.truncated(k)
 
+
+def _stack_rows(rows: list[tuple], eps_rows: list, N: int, n: int, m: int,
+                n_states: int) -> dict:
+    """The simulate loop's per-sample records as (N, ...) arrays; rows not
+    reached (after a fault) stay NaN."""
+    def full(*shape):
+        return np.full((N, *shape), np.nan)
+
+    k = len(rows)
+    log = dict(q=full(n), dq=full(n), ddq=full(n), tau=full(n), tau_friction=full(n),
+               tau_cmd=full(n), tau_contact=full(n), p_world=full(3), x=full(m), dx=full(m),
+               e=full(m), de=full(m), dx_ref=full(m), xdd_t=full(m), phi=full(m),
+               eps=full(m), x_t=full(m), f_e=full(m), f_contact=full(), penetration=full(),
+               env_state=full(n_states), sigma_min=full(), damping=full())
+    if k:
+        cols = list(zip(*rows))
+        for name, col in zip(("q", "dq", "ddq", "tau", "tau_friction", "tau_cmd",
+                              "tau_contact", "p_world"), cols[:8]):
+            log[name][:k] = col
+        outs = cols[8]
+        for name in ("x", "dx", "e", "de", "xdd_t", "phi", "x_t", "f_e"):
+            log[name][:k] = [getattr(o, name) for o in outs]
+        log["dx_ref"][:k] = log["dx"][:k] + log["de"][:k]
+        log["sigma_min"][:k] = [o.sigma_min for o in outs]
+        log["damping"][:k] = [o.damping for o in outs]
+        log["f_contact"][:k] = cols[9]
+        log["penetration"][:k] = cols[10]
+        if n_states:
+            log["env_state"][:k] = cols[11]
+    if eps_rows:
+        log["eps"][:len(eps_rows)] = eps_rows
+    return log
