@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy.special import expit as _expit
 
 from .errors import ConfigError
 
@@ -106,8 +107,9 @@ class NetworkWeights:
 
 
 def _logsig(z: np.ndarray) -> np.ndarray:
-    # clipped: exp overflows (with a warning) below z = -709; the value is 0 to double precision
-    return 1.0 / (1.0 + np.exp(-np.clip(z, -500.0, 500.0)))
+    """Log-sigmoid 1 / (1 + e^−z): scipy's expit, one ufunc that saturates to 0
+    and 1 without overflow warnings."""
+    return _expit(z)
 
 
 class NeuralCompensator(Compensator):
