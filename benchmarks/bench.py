@@ -245,7 +245,8 @@ def profile_with_nn(path: Path, duration: float | None, top: int = 15) -> list[d
     cfg = parse_config(data, PAPER.parent)
     cc = cfg.cases["with_nn"]
     sc = build_scenario(cc)
-    comp, _, _ = make_compensator(cc, sc, lambda: sc.run(NoCompensator(sc.task.m)))
+    comp, _, _ = make_compensator(compensator_spec(cc.compensator), sc.task.m,
+                                  lambda: sc.run(NoCompensator(sc.task.m)))
     # This machine's clock is slow to read (~0.2 ms): a timing thread keeps the overhead low.
     prof = Profiler(interval=0.001, use_timing_thread=True)
     prof.start()
