@@ -158,15 +158,21 @@ class Bench:
 def paper_bench(duration: float | None) -> Bench:
     """The paper's 2-DOF arm, task and with-NN controller (configs/paper.yaml: the
     network trained off-line on the uncompensated run, then learning on line)."""
+    sc, nn = _paper_with_nn(duration)
+    return Bench("paper_2dof", sc.plant, sc.controller(nn), sc.reference, sc.q0)
+
+
+def _paper_with_nn(duration: float | None):
+    """(scenario, compensator) of configs/paper.yaml's with_nn case, its network
+    trained off-line as hic-run does."""
     data = yaml.safe_load(PAPER.read_text())
     if duration is not None:
         data["simulation"]["duration"] = duration
-    cfg = parse_config(data, PAPER.parent)
-    cc = cfg.cases["with_nn"]
+    cc = parse_config(data, PAPER.parent).cases["with_nn"]
     sc = build_scenario(cc)
     nn, _, _ = make_compensator(compensator_spec(cc.compensator), sc.task.m,
                                 lambda: sc.run(NoCompensator(sc.task.m)))
-    return Bench("paper_2dof", sc.plant, sc.controller(nn), sc.reference, sc.q0)
+    return sc, nn
 
 
 def panda_bench(rng: np.random.Generator, duration: float) -> Bench:
@@ -239,14 +245,7 @@ def profile_with_nn(path: Path, duration: float | None, top: int = 15) -> list[d
     most own time, written to path as text."""
     from pyinstrument import Profiler
 
-    data = yaml.safe_load(PAPER.read_text())
-    if duration is not None:
-        data["simulation"]["duration"] = duration
-    cfg = parse_config(data, PAPER.parent)
-    cc = cfg.cases["with_nn"]
-    sc = build_scenario(cc)
-    comp, _, _ = make_compensator(compensator_spec(cc.compensator), sc.task.m,
-                                  lambda: sc.run(NoCompensator(sc.task.m)))
+    sc, comp = _paper_with_nn(duration)
     # This machine's clock is slow to read (~0.2 ms): a timing thread keeps the overhead low.
     prof = Profiler(interval=0.001, use_timing_thread=True)
     prof.start()

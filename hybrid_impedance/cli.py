@@ -7,6 +7,7 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from .errors import ConfigError, HybridImpedanceError
@@ -101,15 +102,15 @@ def run(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _save_traceback() -> str:
+def _save_traceback(prog: str) -> str:
     """Write the current exception's traceback to a file; '' if that fails."""
     import tempfile
     import traceback
 
     try:
-        fd, path = tempfile.mkstemp(prefix="hic-run-traceback-", suffix=".txt")
+        fd, path = tempfile.mkstemp(prefix=f"{prog}-traceback-", suffix=".txt")
         with open(fd, "w") as f:
-            f.write(f"hic-run {' '.join(sys.argv[1:])}\n\n{traceback.format_exc()}")
+            f.write(f"{prog} {' '.join(sys.argv[1:])}\n\n{traceback.format_exc()}")
     except OSError:
         return ""
     return f" (attach the traceback in {path})"
@@ -119,28 +120,38 @@ def _sigterm(signum, frame):
     raise KeyboardInterrupt
 
 
-def main(argv: list[str] | None = None) -> int:
+def guarded_main(prog: str, run_fn: Callable[[list[str] | None], int],
+                 argv: list[str] | None, interrupted: str) -> int:
+    """Run a command line and turn what it raises into one stderr line and an
+    exit code: a user's mistake (HybridImpedanceError) its own code (2 bad
+    input, 3 fault), Ctrl-C or SIGTERM 130, an internal bug 1 with its
+    traceback saved to a file named in the message."""
     # A polite kill (SIGTERM, as sent by a batch scheduler) stops like Ctrl-C.
     previous = None
     if threading.current_thread() is threading.main_thread() \
             and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
         previous = signal.signal(signal.SIGTERM, _sigterm)
     try:
-        code = run(argv)
+        code = run_fn(argv)
     except HybridImpedanceError as exc:
-        print(f"hic-run: error: {exc}", file=sys.stderr)
+        print(f"{prog}: error: {exc}", file=sys.stderr)
         code = exc.exit_code
     except KeyboardInterrupt:
-        print("hic-run: interrupted; no run folder was changed", file=sys.stderr)
+        print(f"{prog}: {interrupted}", file=sys.stderr)
         code = 130
     except Exception as exc:  # an internal bug, not the user's mistake
         msg = " ".join(f"{type(exc).__name__}: {exc}".split())  # one line
-        print(f"hic-run: internal error: {msg}; {REPORT}{_save_traceback()}", file=sys.stderr)
+        print(f"{prog}: internal error: {msg}; {REPORT}{_save_traceback(prog)}",
+              file=sys.stderr)
         code = 1
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
     return code
+
+
+def main(argv: list[str] | None = None) -> int:
+    return guarded_main("hic-run", run, argv, "interrupted; no run folder was changed")
 
 
 if __name__ == "__main__":

@@ -15,7 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-from .errors import ConfigError, HybridImpedanceError
+from .errors import ConfigError
 
 REPORT = "please report it with your sweep file at the project's issue tracker"
 
@@ -156,19 +156,9 @@ def run(argv: list[str] | None = None) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    try:
-        code = run(argv)
-    except HybridImpedanceError as exc:
-        print(f"hic-sweep: error: {exc}", file=sys.stderr)
-        code = exc.exit_code
-    except KeyboardInterrupt:
-        print("hic-sweep: interrupted", file=sys.stderr)
-        code = 130
-    except Exception as exc:  # an internal bug, not the user's mistake
-        print(f"hic-sweep: internal error: {type(exc).__name__}: {exc}; {REPORT}",
-              file=sys.stderr)
-        code = 1
-    return code
+    from .cli import guarded_main
+
+    return guarded_main("hic-sweep", run, argv, "interrupted")
 
 
 if __name__ == "__main__":
