@@ -111,43 +111,34 @@ class Plant:
         self.n = robot.n
 
     def contact(self, q, dq, s):
-        """(F_world (3,), ṡ, J_lin (3, n)): the environment's force on the tool at a state."""
+        """(F_world (3,), ṡ, J_lin (3, n)): the environment's force on the tool at a state.
+
+        F is the environment's ``_NO_FORCE`` when nothing touches the tool.
+        """
         model, data, fid = self.robot.model, self.robot.data, self.robot.tool_id
-        J = pin.computeFrameJacobian(model, data, q, fid, _LWA)  # also places the frame
-        Jl = J[:3]
-        F, ds = self.environment.force_and_rate(data.oMf[fid].translation, Jl @ dq, s)
+        Jl = pin.computeFrameJacobian(model, data, q, fid, _LWA)[:3]  # also places the frame
+        env = self.environment
+        F, ds = env.force_and_rate(data.oMf[fid].translation,
+                                   Jl @ dq if env.uses_velocity else None, s)
         return F, ds, Jl
 
     def accel(self, q, dq, tau, F, Jl):
         """q̈ (n,) and d(q̇) (n,) under torque tau and contact force F (eq 1)."""
         d = self.friction.torque(dq)
-        return pin.aba(self.robot.model, self.robot.data, q, dq, tau - d + Jl.T @ F), d
-
-    def rhs(self, q, dq, s, tau):
-        """(q̈, ṡ) at the given state under torque tau."""
-        F, ds, Jl = self.contact(q, dq, s)
-        return self.accel(q, dq, tau, F, Jl)[0], ds
-
-    def derivative(self, y: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """ẏ for the stacked state y = [q; q̇; s] (2n + n_s,) under torque tau.
-
-        The same physics as :meth:`rhs`, written for the integrator's inner
-        loop: one Pinocchio Jacobian (which also places the tool), the
-        environment, the friction and ``aba``, and no other temporaries.
-        """
-        n = self.n
-        q, dq = y[:n], y[n:2 * n]
-        model, data, fid = self.robot.model, self.robot.data, self.robot.tool_id
-        Jl = pin.computeFrameJacobian(model, data, q, fid, _LWA)[:3]
-        env = self.environment
-        F, ds = env.force_and_rate(data.oMf[fid].translation,
-                                   Jl @ dq if env.uses_velocity else None, y[2 * n:])
-        tau_net = tau - self.friction.torque(dq)
+        tau_net = tau - d
         if F is not _NO_FORCE:
             tau_net += Jl.T @ F
+        return pin.aba(self.robot.model, self.robot.data, q, dq, tau_net), d
+
+    def derivative(self, y: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """ẏ for the stacked state y = [q; q̇; s] (2n + n_s,) under torque tau:
+        :meth:`contact` then :meth:`accel`, the integrator's right-hand side."""
+        n = self.n
+        q, dq, s = y[:n], y[n:2 * n], y[2 * n:]
+        F, ds, Jl = self.contact(q, dq, s)
         out = np.empty_like(y)
         out[:n] = dq
-        out[n:2 * n] = pin.aba(model, data, q, dq, tau_net)
+        out[n:2 * n] = self.accel(q, dq, tau, F, Jl)[0]
         out[2 * n:] = ds
         return out
 
