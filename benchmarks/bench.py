@@ -44,20 +44,19 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # benchmark this checkout, not an installed copy
 
-from hybrid_impedance.api import make_compensator  # noqa: E402
 from hybrid_impedance.compensators import (  # noqa: E402
     NetworkWeights,
     NeuralCompensator,
     NoCompensator,
 )
-from hybrid_impedance.config import parse_config  # noqa: E402
 from hybrid_impedance.controller import (  # noqa: E402
     HybridImpedanceController,
     ImpedanceGains,
     NullspaceGains,
 )
 from hybrid_impedance.environment import MillsLockhorstWall  # noqa: E402
-from hybrid_impedance.experiment import build_scenario, compensator_spec  # noqa: E402
+from hybrid_impedance.experiment import build_scenario, make_compensator  # noqa: E402
+from hybrid_impedance.io.config import parse_config  # noqa: E402
 from hybrid_impedance.model import Friction, example_robot_data_dir, load_urdf  # noqa: E402
 from hybrid_impedance.simulation import Plant, simulate  # noqa: E402
 from hybrid_impedance.task import (  # noqa: E402
@@ -170,8 +169,8 @@ def _paper_with_nn(duration: float | None):
         data["simulation"]["duration"] = duration
     cc = parse_config(data, PAPER.parent).cases["with_nn"]
     sc = build_scenario(cc)
-    nn, _, _ = make_compensator(compensator_spec(cc.compensator), sc.task.m,
-                                lambda: sc.run(NoCompensator(sc.task.m)))
+    nn, _, _ = make_compensator(cc.compensator, sc.task.m,
+                                lambda: sc.run(NoCompensator(sc.task.m)), cc.seed)
     return sc, nn
 
 
@@ -221,8 +220,9 @@ def paper_cases(duration: float | None, repeats: int) -> dict:
         t0 = time.perf_counter()
         sc = build_scenario(cc)
         t1 = time.perf_counter()
-        comp, _, _ = make_compensator(compensator_spec(cc.compensator), sc.task.m,
-                                      lambda sc=sc: sc.run(NoCompensator(sc.task.m)))
+        comp, _, _ = make_compensator(cc.compensator, sc.task.m,
+                                      lambda sc=sc: sc.run(NoCompensator(sc.task.m)),
+                                      cc.seed)
         t2 = time.perf_counter()
         runs, cpu = [], []
         for _ in range(repeats):

@@ -19,10 +19,9 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from hybrid_impedance.api import make_compensator  # noqa: E402
 from hybrid_impedance.compensators import NoCompensator  # noqa: E402
-from hybrid_impedance.config import parse_config  # noqa: E402
-from hybrid_impedance.experiment import build_scenario, compensator_spec  # noqa: E402
+from hybrid_impedance.experiment import build_scenario, make_compensator  # noqa: E402
+from hybrid_impedance.io.config import parse_config  # noqa: E402
 
 
 def closed_loop(sc, nn, repeats: int) -> float:
@@ -38,8 +37,8 @@ def main() -> None:
     cfg = parse_config(yaml.safe_load(paper.read_text()), paper.parent)
     cc = cfg.cases["with_nn"]
     sc = build_scenario(cc)
-    nn, _, _ = make_compensator(compensator_spec(cc.compensator), sc.task.m,
-                                lambda: sc.run(NoCompensator(sc.task.m)))
+    nn, _, _ = make_compensator(cc.compensator, sc.task.m,
+                                lambda: sc.run(NoCompensator(sc.task.m)), cc.seed)
     wall = closed_loop(sc, nn, repeats)
     sim = repeats * len(sc.reference.t) * sc.dt
     print(f"{repeats} with_nn runs: {sim:g} s simulated in {wall:.2f} s "

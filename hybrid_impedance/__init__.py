@@ -5,8 +5,9 @@ Data flows one way: URDF → :mod:`model` → controller pieces (:mod:`task`,
 the arm to an :mod:`environment`) → results (:mod:`metrics`, :mod:`results`) →
 figures and visualization (opt-in, never imported by the simulation).
 
-:mod:`api` ties them together for use from Python (see ``docs/api.md``); its
-names are re-exported here::
+:mod:`spec` is the one schema of an experiment (YAML and Python alike),
+:mod:`experiment` builds and runs it, :mod:`contact` is its keyword form for
+Python (see ``docs/api.md``); their names are re-exported here::
 
     import hybrid_impedance as hi
     arm = hi.load_urdf("my_arm.urdf", "tool")
@@ -14,31 +15,17 @@ names are re-exported here::
 
 __version__ = "0.1.0"
 
-from .api import (  # noqa: E402
-    CaseRun,
-    ContactExperiment,
-    ExperimentRun,
-    ForceReference,
-    Hold,
-    HybridTask,
-    Line,
-    NeuralNetwork,
-    NoCompensation,
-    Nullspace,
-    Perturbation,
-    Pose,
-    PoseReference,
-    Ramp,
-    Scenario,
-    check_integration_step,
-)
 from .compensators import Compensator, NetworkWeights, NeuralCompensator, NoCompensator  # noqa: E402
+from .contact import ContactExperiment  # noqa: E402
 from .controller import SingularityDamping  # noqa: E402
 from .environment import Environment, FreeSpace, MillsLockhorstWall  # noqa: E402
 from .errors import HybridImpedanceError, SimulationFault  # noqa: E402
+from .experiment import CaseRun, ExperimentRun, Scenario, check_integration_step  # noqa: E402
+from .io.run_folder import write_run_folder  # noqa: E402
 from .limits import JointLimits, Limits  # noqa: E402
 from .model import Friction, RobotModel, example_robot_data_dir, example_robot_data_path, load_urdf  # noqa: E402
-from .results import write_run_folder  # noqa: E402
+from .references import ForceReference, Hold, Line, Pose, PoseReference, Ramp  # noqa: E402
+from .spec import HybridTask, NeuralNetwork, NoCompensation, Nullspace, Perturbation  # noqa: E402
 
 __all__ = [
     "CaseRun", "Compensator", "ContactExperiment", "Environment", "ExperimentRun",

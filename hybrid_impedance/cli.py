@@ -54,9 +54,9 @@ def run(argv: list[str] | None = None) -> int:
     _add_viz_arguments(parser)
     args = parser.parse_args(argv)
 
-    from .config import dump_resolved, load_config
-    from .experiment import run_experiment
-    from .results import RunFolder, sse_table
+    from . import experiment
+    from .io.config import load_config
+    from .io.run_folder import RunFolder, sse_table
 
     cfg = load_config(args.config)
     out = Path(args.out) if args.out else Path("runs") / cfg.name
@@ -64,22 +64,19 @@ def run(argv: list[str] | None = None) -> int:
         raise ConfigError("--out", f"run folder {out} exists; pass --force to replace it")
     # Every case is built (URDF, names, reachability, weights) before anything runs
     # or is written: a mistake in the last case of a sweep is reported at once.
-    from .experiment import check_experiment
-
-    check_experiment(cfg, args.cases)
+    scenarios = experiment.prepare_experiment(cfg, args.cases)
     live = _start_viz(args, cfg)
     # Everything goes to a partial folder first, swapped into place when complete.
     folder = RunFolder(out, force=args.force)
 
     t0 = time.perf_counter()
     try:
-        runs = run_experiment(cfg, args.cases,
-                              progress=lambda name: print(f"running case {name} ...",
-                                                          flush=True))
+        runs = experiment.run_experiment(
+            cfg, args.cases, scenarios=scenarios,
+            progress=lambda name: print(f"running case {name} ...", flush=True))
         elapsed = time.perf_counter() - t0
         metrics = {name: r.metrics for name, r in runs.items()}
-        folder.write(runs, name=cfg.name, config_yaml=dump_resolved(cfg),
-                     config_sha256=cfg.hash(), seed=cfg.base.seed, compare=cfg.compare,
+        folder.write(runs, name=cfg.name, spec=cfg, compare=cfg.compare,
                      figures=not args.no_figures, html=args.html)
     except KeyboardInterrupt:
         print(f"hic-run: interrupted; {out} is unchanged, the incomplete output is in "

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from scipy.special import expit as _expit
 
-from .errors import ConfigError
+from .errors import ParameterError
 
 
 class Compensator(ABC):
@@ -80,9 +80,17 @@ class NetworkWeights:
     def copy(self) -> NetworkWeights:
         return NetworkWeights(self.W1.copy(), self.B1.copy(), self.W2.copy(), self.B2.copy())
 
+    def to_npz(self) -> bytes:
+        """The weights as the bytes of an ``.npz`` file (arrays W1, B1, W2, B2)."""
+        import io
+
+        buf = io.BytesIO()
+        np.savez(buf, W1=self.W1, B1=self.B1, W2=self.W2, B2=self.B2)
+        return buf.getvalue()
+
     def save(self, path: str | os.PathLike) -> None:
         """Write the weights to an ``.npz`` file."""
-        np.savez(path, W1=self.W1, B1=self.B1, W2=self.W2, B2=self.B2)
+        Path(path).write_bytes(self.to_npz())
 
     @classmethod
     def load(cls, path: str | os.PathLike, m: int | None = None,
@@ -90,18 +98,18 @@ class NetworkWeights:
         """Read weights from an ``.npz`` file, checking shapes when m/hidden are given.
 
         Raises:
-            ConfigError: the file is missing, unreadable or of the wrong shape.
+            ParameterError: the file is missing, unreadable or of the wrong shape.
         """
         path = Path(path)
         try:
             with np.load(path) as f:
                 w = cls(f["W1"], f["B1"], f["W2"], f["B2"])
         except (OSError, KeyError, ValueError) as exc:
-            raise ConfigError("weights", f"cannot read network weights {path}: {exc}") from exc
+            raise ParameterError("", f"cannot read network weights {path}: {exc}") from exc
         H, n_in = w.W1.shape
         if (m is not None and (n_in != 3 * m or w.W2.shape != (m, H) or w.B2.shape != (m,))) \
                 or (hidden is not None and H != hidden) or w.B1.shape != (H,):
-            raise ConfigError("weights", f"weights in {path} have shapes W1 {w.W1.shape}, "
+            raise ParameterError("", f"weights in {path} have shapes W1 {w.W1.shape}, "
                               f"W2 {w.W2.shape}; expected hidden={hidden}, m={m}")
         return w
 
@@ -128,7 +136,7 @@ class NeuralCompensator(Compensator):
     def __init__(self, weights: NetworkWeights, eta: float = 0.08, alpha: float = 0.8):
         H, n_in = weights.W1.shape
         if n_in % 3:
-            raise ConfigError("weights", f"W1 has {n_in} inputs, not a multiple of 3")
+            raise ParameterError("", f"W1 has {n_in} inputs, not a multiple of 3")
         self.m = n_in // 3
         self.hidden = H
         self.eta = float(eta)
@@ -182,6 +190,17 @@ class NeuralCompensator(Compensator):
         X[:m] = x_t
         self._A1, self._phi = self.forward(X)
         return self._phi
+
+    @staticmethod
+    def delay_line(x_t: np.ndarray) -> np.ndarray:
+        """(N, 3m) inputs X(t) = [x_t(t), x_t(t−1), x_t(t−2)] for a logged (N, m) x_t.
+
+        The batch form of :meth:`output`'s tapped delay line after
+        :meth:`reset` with x_t(0): the first samples repeat x_t(0).
+        """
+        prev1 = np.vstack([x_t[:1], x_t[:-1]])
+        prev2 = np.vstack([x_t[:1], prev1[:-1]])
+        return np.hstack([x_t, prev1, prev2])
 
     def update(self, eps: np.ndarray) -> None:
         self._backprop(self._X, self._A1, np.asarray(eps, float))

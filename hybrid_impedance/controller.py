@@ -14,7 +14,7 @@ from scipy.linalg.lapack import dpotrf as _dpotrf
 from scipy.linalg.lapack import dpotrs as _dpotrs
 
 from .compensators import Compensator
-from .errors import ConfigError, TaskError
+from .errors import ParameterError, TaskError
 from .model import KinematicState, RobotModel
 from .task import TaskSpace
 
@@ -38,10 +38,10 @@ class ImpedanceGains:
             v = np.atleast_1d(np.asarray(getattr(self, name), dtype=float))
             object.__setattr__(self, name, v)
         if not (self.Md.shape == self.Bd.shape == self.Kd.shape):
-            raise ConfigError("gains", f"Md, Bd, Kd have different lengths "
+            raise ParameterError("gains", f"Md, Bd, Kd have different lengths "
                               f"{self.Md.size}, {self.Bd.size}, {self.Kd.size}")
         if np.any(self.Md <= 0) or np.any(self.Bd < 0) or np.any(self.Kd < 0):
-            raise ConfigError("gains", "Md must be positive and Bd, Kd non-negative")
+            raise ParameterError("gains", "Md must be positive and Bd, Kd non-negative")
 
     @classmethod
     def critically_damped(cls, Md, Kd) -> ImpedanceGains:
@@ -97,8 +97,8 @@ class SingularityDamping:
 
     def __post_init__(self):
         if not self.sigma_threshold > 0 or not self.max_damping >= 0:
-            raise ConfigError("singularity", "sigma_threshold must be positive and "
-                              f"max_damping non-negative, got {self.sigma_threshold}, "
+            raise ParameterError("", "sigma_threshold must be positive and "
+                                 f"max_damping non-negative, got {self.sigma_threshold}, "
                               f"{self.max_damping}")
 
     def lambda2(self, sigma: float) -> float:
@@ -249,12 +249,13 @@ class HybridImpedanceController:
                  damping: SingularityDamping | None = None):
         m = task.m
         if gains.Md.shape != (m,):
-            raise ConfigError("gains", f"{gains.Md.size} gains for {m} task axes {list(task.axes)}")
+            raise ParameterError("gains", f"{gains.Md.size} gains for {m} task axes "
+                                 f"{list(task.axes)}")
         if compensator.m != m:
-            raise ConfigError("compensator", f"compensator has {compensator.m} outputs, "
+            raise ParameterError("compensator", f"compensator has {compensator.m} outputs, "
                               f"the task has {m} axes")
         if m > model.n:
-            raise ConfigError("task", f"{m} task axes {list(task.axes)} but the arm has only "
+            raise ParameterError("task", f"{m} task axes {list(task.axes)} but the arm has only "
                               f"{model.n} joints")
         self.model = model
         self.task = task

@@ -8,12 +8,12 @@ from typing import ClassVar
 
 import numpy as np
 
-from .errors import ConfigError
+from .errors import ParameterError
 
 #: The force of an environment that does not touch the tool: shared and
 #: read-only, so the integrator can skip the Jacobian-transpose product.
-_NO_FORCE = np.zeros(3)
-_NO_FORCE.flags.writeable = False
+NO_FORCE = np.zeros(3)
+NO_FORCE.flags.writeable = False
 
 
 class Environment(ABC):
@@ -46,7 +46,7 @@ class Environment(ABC):
 
         Returns:
             (F_world (3,) force the environment exerts on the tool, N;
-             ds/dt (n_states,)). Return the module's ``_NO_FORCE`` (not a
+             ds/dt (n_states,)). Return the module's ``NO_FORCE`` (not a
              copy) when there is no contact; never modify it.
         """
 
@@ -57,7 +57,7 @@ class FreeSpace(Environment):
     uses_velocity: ClassVar[bool] = False
 
     def force_and_rate(self, p_world, v_world, s):
-        return _NO_FORCE, np.zeros(0)
+        return NO_FORCE, np.zeros(0)
 
 
 @dataclass
@@ -93,13 +93,13 @@ class MillsLockhorstWall(Environment):
         self.point = np.asarray(self.point, dtype=float)
         n = np.asarray(self.normal, dtype=float)
         if n.shape != (3,) or not np.all(np.isfinite(n)) or not np.any(n != 0):
-            raise ConfigError("wall.normal", "must be a non-zero 3-vector")
+            raise ParameterError("normal", "must be a non-zero 3-vector")
         if not 1e-150 < np.linalg.norm(n) < 1e150:
             n = n / np.max(np.abs(n))  # no overflow or underflow in the norm
         self.normal = n / np.linalg.norm(n)
         for name in ("Ke1", "Ke2", "Be"):
             if not getattr(self, name) > 0:
-                raise ConfigError(f"wall.{name}", f"must be positive, got {getattr(self, name)}")
+                raise ParameterError(name, f"must be positive, got {getattr(self, name)}")
         self._rate = self.Ke2 / self.Be
         self._Ksum = self.Ke1 + self.Ke2
         self._n_dot_point = float(self.normal @ self.point)
@@ -118,7 +118,7 @@ class MillsLockhorstWall(Environment):
         delta = self._n_dot_point - float(self.normal @ p_world)
         x_i = float(s[0])
         if delta <= 0.0:
-            return _NO_FORCE, np.array([-self._rate * x_i])
+            return NO_FORCE, np.array([-self._rate * x_i])
         f = self._Ksum * delta - self.Ke2 * x_i                  # eq 8
         ds = np.array([self._rate * (delta - x_i)])              # eq 9
-        return (f * self.normal if f > 0.0 else _NO_FORCE), ds
+        return (f * self.normal if f > 0.0 else NO_FORCE), ds

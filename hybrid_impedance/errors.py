@@ -30,6 +30,24 @@ class ConfigError(HybridImpedanceError):
         super().__init__(f"{key}: {message}" if key else message)
 
 
+class ParameterError(HybridImpedanceError, ValueError):
+    """A value a core object was given is out of its domain (a domain error).
+
+    The core raises it naming only the object's own parameter; the config
+    layer, which knows where the value came from, prefixes the key path
+    (``wall.`` + ``normal``). It is a :class:`ValueError` too, so a schema
+    validator that constructs the object reports it at the offending key.
+
+    Attributes:
+        key: The parameter of the object (``"normal"``, ``"Kd[1]"``), or ``""``.
+    """
+
+    def __init__(self, key: str, message: str):
+        self.key = key
+        self.message = message
+        super().__init__(f"{key}: {message}" if key else message)
+
+
 class URDFError(HybridImpedanceError):
     """A URDF file is missing, does not parse or describes an invalid robot."""
 

@@ -57,10 +57,6 @@ def _unit(axis: str, kind: str) -> str:
             "acc": "rad/s²" if rot else "m/s²"}[kind]
 
 
-def _axis_role(r: SimulationResult, j: int) -> str:
-    return "force" if r.force_mask[j] else "impedance"
-
-
 def _save(fig, path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp.png")

@@ -12,9 +12,9 @@ clip or a NaN that runs on. Torque limits can instead saturate the command
 The bounds are preallocated arrays; an unchecked bound is the largest finite
 float rather than ``inf``, so the same vectorized comparison also catches NaN
 (every comparison with NaN is False) and ±inf. The state check compares
-[q, q̇, s] with two bound vectors at once, the torque check |τ| with one: about
-3 µs per cycle in all (against ≈150 µs for a cycle of the 2-DOF paper arm).
-Only a violation is diagnosed, on the slow path.
+[q, q̇, s] with two bound vectors at once, the torque check |τ| with one
+(docs/performance.md has their cost). Only a violation is diagnosed, on the
+slow path.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from typing import Literal
 
 import numpy as np
 
-from .errors import ConfigError, SimulationFault
+from .errors import ParameterError, SimulationFault
 
 TorqueMode = Literal["none", "saturate", "stop"]
 _BIG = float(np.finfo(float).max)
@@ -72,11 +72,11 @@ class JointLimits:
         for name in ("q_lower", "q_upper", "dq_max", "tau_limit", "tau_max"):
             v = np.asarray(getattr(self, name), dtype=float)
             if v.shape != (n,):
-                raise ConfigError(f"limits.{name}", f"needs {n} values, got {v.size}")
+                raise ParameterError(name, f"needs {n} values, got {v.size}")
             object.__setattr__(self, name, v)
         if self.torque_mode not in ("none", "saturate", "stop"):
-            raise ConfigError("simulation.torque_limit",
-                              f"unknown mode '{self.torque_mode}'; valid: none, saturate, stop")
+            raise ParameterError("torque_mode", f"unknown mode '{self.torque_mode}'; valid: "
+                                 "none, saturate, stop")
         object.__setattr__(self, "q_lower", _finite(self.q_lower, -_BIG))
         object.__setattr__(self, "q_upper", _finite(self.q_upper, _BIG))
         object.__setattr__(self, "dq_max", _finite(self.dq_max, _BIG))
@@ -125,7 +125,8 @@ class JointLimits:
                 divergence (None: unchecked).
 
         Raises:
-            ConfigError: a torque mode that needs a limit the URDF does not give.
+            ParameterError: on ``torque``: a torque limit of the wrong size, or a
+                torque mode that needs a limit the URDF does not give.
         """
         n = robot.n
         names, units = dof_names(robot)
@@ -136,13 +137,11 @@ class JointLimits:
                 if np.ndim(torque) == 0 else np.asarray(torque, float)
             tau_src = "simulation.limits.torque"
             if tau_limit.shape != (n,):
-                raise ConfigError("simulation.limits.torque",
-                                  f"needs 1 or {n} values, got {tau_limit.size}")
+                raise ParameterError("torque", f"needs 1 or {n} values, got {tau_limit.size}")
         missing = [nm for nm, v in zip(names, tau_limit) if not np.isfinite(v)]
         if torque_mode != "none" and missing:
-            raise ConfigError("simulation.torque_limit",
-                              f"'{torque_mode}' needs a torque limit, and the URDF gives no "
-                              f"effort for {', '.join(missing)}; set simulation.limits.torque")
+            raise ParameterError("torque", f"'{torque_mode}' needs a torque limit, and the URDF "
+                                 f"gives no effort for {', '.join(missing)}")
         inf = np.full(n, np.inf)
         lo, hi = robot.position_limits
         if position_margin is None:
@@ -273,7 +272,7 @@ class Limits:
         torque_divergence_factor: |command| > factor × torque limit is a divergence.
     """
 
-    torque: float | tuple[float, ...] | None = None
+    torque: float | list[float] | None = None
     velocity_factor: float | None = 1.0
     position_margin: float | None = 0.0
     torque_divergence_factor: float | None = 10.0
@@ -282,13 +281,12 @@ class Limits:
         for name in ("velocity_factor", "torque_divergence_factor"):
             v = getattr(self, name)
             if v is not None and not v > 0:
-                raise ConfigError(f"simulation.limits.{name}", f"must be positive or null, "
-                                  f"got {v}")
+                raise ParameterError(name, f"must be positive or null, got {v}")
         if self.position_margin is not None and not self.position_margin >= 0:
-            raise ConfigError("simulation.limits.position_margin",
-                              f"must be non-negative or null, got {self.position_margin}")
+            raise ParameterError("position_margin",
+                                 f"must be non-negative or null, got {self.position_margin}")
         if self.torque is not None and not np.all(np.asarray(self.torque, float) > 0):
-            raise ConfigError("simulation.limits.torque", f"must be positive, got {self.torque}")
+            raise ParameterError("torque", f"must be positive, got {self.torque}")
 
     def joint_limits(self, robot, torque_mode: TorqueMode = "none") -> JointLimits:
         """The bounds of ``robot`` (a RobotModel) under these settings."""

@@ -18,7 +18,13 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .errors import FrameNotFoundError, InertiaError, JointNotFoundError, URDFError
+from .errors import (
+    FrameNotFoundError,
+    InertiaError,
+    JointNotFoundError,
+    ParameterError,
+    URDFError,
+)
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -37,9 +43,17 @@ class Friction:
             RK4 stays accurate at a fixed step).
     """
 
-    viscous: np.ndarray
-    coulomb: np.ndarray
+    viscous: float | list[float] | np.ndarray = 0.0
+    coulomb: float | list[float] | np.ndarray = 0.0
     smoothing_velocity: float = 0.01
+
+    def __post_init__(self):
+        for name in ("viscous", "coulomb"):
+            if not np.all(np.asarray(getattr(self, name), dtype=float) >= 0):
+                raise ParameterError(name, f"must be non-negative, got {getattr(self, name)}")
+        if not self.smoothing_velocity > 0:
+            raise ParameterError("smoothing_velocity",
+                                 f"must be positive, got {self.smoothing_velocity}")
 
     def torque(self, dq: np.ndarray) -> np.ndarray:
         """Friction torque d(q̇), (n,) N·m, that opposes the joint velocity dq (n,)."""
@@ -265,10 +279,13 @@ def example_robot_data_dir() -> Path:
     Raises:
         URDFError: the package is not installed.
     """
+    import site
     import sysconfig
 
-    for key in ("purelib", "platlib"):
-        share = Path(sysconfig.get_paths()[key]) / "cmeel.prefix" / "share"
+    # A virtualenv with the system's site-packages has them on site's list only.
+    roots = [sysconfig.get_paths()[k] for k in ("purelib", "platlib")] + site.getsitepackages()
+    for root in roots:
+        share = Path(root) / "cmeel.prefix" / "share"
         if (share / "example-robot-data").is_dir():
             return share
     raise URDFError("example-robot-data is not installed (pip install example-robot-data)")
@@ -366,96 +383,6 @@ def _check_mass_matrix(model: pin.Model, path: Path) -> None:
             f"URDF {path}: joint '{joint}' moves no mass or inertia (the mass matrix is "
             f"singular, smallest diagonal entry {np.diag(M)[i]:.3g}); give the links after it "
             "an <inertial> with positive mass and inertia")
-
-
-@dataclass(frozen=True)
-class MeshRef:
-    """A mesh file referenced by a URDF link.
-
-    Attributes:
-        link: the link's name.
-        kind: ``"visual"`` or ``"collision"``.
-        uri: the filename as written in the URDF (``package://...``, ``file://...``,
-            relative or absolute).
-        path: where it resolves to, or None if no candidate exists.
-    """
-
-    link: str
-    kind: str
-    uri: str
-    path: Path | None
-
-
-def resolve_mesh_uri(uri: str, urdf_dir: Path,
-                     package_dirs: Sequence[str | os.PathLike] = ()) -> Path | None:
-    """The file a URDF mesh URI names, as Pinocchio resolves it, or None if missing.
-
-    ``package://pkg/rest`` is looked up as ``<dir>/pkg/rest`` in each of
-    ``package_dirs`` and of ``ROS_PACKAGE_PATH``; ``file://`` and absolute
-    paths are taken as they are; other relative paths are relative to the URDF.
-    """
-    if uri.startswith("package://"):
-        rest = uri[len("package://"):]
-        dirs = [Path(d) for d in package_dirs]
-        dirs += [Path(d) for d in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if d]
-        for d in dirs:
-            for cand in (d / rest, d.parent / rest):
-                if cand.is_file():
-                    return cand
-        return None
-    p = Path(uri[len("file://"):]) if uri.startswith("file://") else Path(uri)
-    if not p.is_absolute():
-        p = urdf_dir / p
-    return p if p.is_file() else None
-
-
-def mesh_files(path: str | os.PathLike, package_dirs: Sequence[str | os.PathLike] = (),
-               kinds: Sequence[str] = ("visual", "collision")) -> list[MeshRef]:
-    """Every mesh a URDF references, resolved against its folder and ``package_dirs``.
-
-    Raises:
-        URDFError: the URDF is missing or does not parse.
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise URDFError(f"URDF file not found: {path}")
-    urdf = _parse_urdf(path, path.read_text())
-    refs = []
-    for link in urdf.robot.links:
-        for kind in kinds:
-            for geom in getattr(link, f"{kind}s", None) or []:
-                mesh = geom.geometry.mesh if geom.geometry is not None else None
-                if mesh is not None and mesh.filename:
-                    refs.append(MeshRef(link.name, kind, mesh.filename,
-                                        resolve_mesh_uri(mesh.filename, path.parent,
-                                                         package_dirs)))
-    return refs
-
-
-def check_meshes(path: str | os.PathLike, package_dirs: Sequence[str | os.PathLike] = (),
-                 kinds: Sequence[str] = ("visual",)) -> list[Path]:
-    """The mesh files a URDF needs to be drawn, checked to exist.
-
-    Call this before building a visualization, so a missing mesh is one clear
-    line instead of a Pinocchio or meshcat exception.
-
-    Returns:
-        The resolved mesh paths, in URDF order.
-
-    Raises:
-        URDFError: a mesh is missing; names the link, the URI and the folders searched.
-    """
-    refs = mesh_files(path, package_dirs, kinds)
-    missing = [r for r in refs if r.path is None]
-    if missing:
-        r = missing[0]
-        where = (f"package_dirs {[str(d) for d in package_dirs]}"
-                 if r.uri.startswith("package://") else f"{Path(path).parent}")
-        more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""
-        raise URDFError(f"mesh '{r.uri}' of link '{r.link}' ({r.kind}) not found{more}; "
-                        f"searched {where}; set robot.package_dirs to the folder that holds "
-                        "the package")
-    return [r.path for r in refs]
 
 
 def _parse_urdf(path: Path, text: str):

@@ -14,7 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from .controller import HybridImpedanceController
-from .environment import _NO_FORCE, Environment
+from .environment import NO_FORCE, Environment
 from .errors import SimulationFault, TaskError
 from .limits import JointLimits
 from .model import Friction, RobotModel
@@ -113,7 +113,7 @@ class Plant:
     def contact(self, q, dq, s):
         """(F_world (3,), ṡ, J_lin (3, n)): the environment's force on the tool at a state.
 
-        F is the environment's ``_NO_FORCE`` when nothing touches the tool.
+        F is the environment's ``NO_FORCE`` when nothing touches the tool.
         """
         model, data, fid = self.robot.model, self.robot.data, self.robot.tool_id
         Jl = pin.computeFrameJacobian(model, data, q, fid, _LWA)[:3]  # also places the frame
@@ -126,7 +126,7 @@ class Plant:
         """q̈ (n,) and d(q̇) (n,) under torque tau and contact force F (eq 1)."""
         d = self.friction.torque(dq)
         tau_net = tau - d
-        if F is not _NO_FORCE:
+        if F is not NO_FORCE:
             tau_net += Jl.T @ F
         return pin.aba(self.robot.model, self.robot.data, q, dq, tau_net), d
 
@@ -170,20 +170,6 @@ def integrate_stacked(plant: Plant, y: np.ndarray, tau: np.ndarray, dt: float,
         y = step(plant, y, tau, h, k1)
         k1 = None
     return y
-
-
-def integrate(plant: Plant, q, dq, s, tau, dt: float, substeps: int = 1,
-              method: str = "rk4", k1=None):
-    """Advance (q, dq, s) over dt with tau held, in `substeps` fixed steps.
-
-    k1: the derivative (q̈, ṡ) at the initial state, when already known.
-    """
-    n = plant.n
-    y = np.concatenate([q, dq, s])
-    if k1 is not None:
-        k1 = np.concatenate([dq, k1[0], k1[1]])
-    y = integrate_stacked(plant, y, tau, dt, substeps, method, k1)
-    return y[:n], y[n:2 * n], y[2 * n:]
 
 
 # Non-finite values are checked for explicitly, every cycle; numpy's overflow
@@ -285,7 +271,7 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
             events.append(Event(float(t), "torque_saturation_ended", {"samples": saturated}))
             saturated = 0
 
-        f_n = 0.0 if F is _NO_FORCE else float(np.sqrt(F @ F))
+        f_n = 0.0 if F is NO_FORCE else float(np.sqrt(F @ F))
         contact = f_n > 0.0
         if in_contact is not None and contact != in_contact:
             events.append(Event(float(t), "contact_made" if contact else "contact_lost",

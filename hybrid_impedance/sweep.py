@@ -15,13 +15,14 @@ even where a case sets that key itself. A key written ``cases.<case>.<key>``
 goes into that case only. The sweep's fixed ``overrides`` are written first,
 then the point's values. See ``docs/sweeps.md``.
 
-Like :mod:`~hybrid_impedance.config`, this module is part of the config layer:
+Like :mod:`~hybrid_impedance.io.config`, this module is part of the config layer:
 it is the only place where a sweep file becomes objects.
 """
 
 from __future__ import annotations
 
 import copy
+import dataclasses
 import difflib
 import hashlib
 import itertools
@@ -36,11 +37,14 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-import yaml
+import pydantic.fields
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from .config import CaseConfig, _merge, _model_of, parse_config
 from .errors import ConfigError
+from .io.config import merge, parse_config
+from .io.yaml import load_yaml
+from .schema import _models_of, error_message
+from .spec import Case
 
 #: Table columns before the parameters, and after them before the metrics.
 ID_COLUMNS = ("point", "case")
@@ -177,16 +181,19 @@ def config_keys() -> dict[str, bool]:
     out: dict[str, bool] = {}
 
     def walk(model, prefix: str):
-        for fname, f in model.model_fields.items():
+        fields = getattr(model, "model_fields", None) or {
+            f.name: pydantic.fields.FieldInfo(annotation=f.type) for f in dataclasses.fields(model)}
+        for fname, f in fields.items():
             if not prefix and fname == "name":
                 continue  # the case name is not a value to sweep
             key = prefix + fname
             out[key] = _is_list(f.annotation)
-            sub = _model_of(f.annotation)
-            if sub is not None:
+            subs = _models_of(f.annotation) or [a for a in typing.get_args(f.annotation) or
+                                                 (f.annotation,) if dataclasses.is_dataclass(a)]
+            for sub in subs:
                 walk(sub, key + ".")
 
-    walk(CaseConfig, "")
+    walk(Case, "")
     return out
 
 
@@ -275,7 +282,7 @@ def apply_assignments(config: dict, assignments: Sequence[tuple[str, Any]],
             over = cases[cname]
             if parts[-1].isdigit():
                 idx, lparts = int(parts[-1]), parts[:-1]
-                current = _get(_merge(base, over), lparts)
+                current = _get(merge(base, over), lparts)
                 label = where[j] if where else key
                 if not isinstance(current, list):
                     raise ConfigError(label, f"'{key}': case '{cname}' has "
@@ -431,45 +438,6 @@ class Sweep:
         return hashlib.sha256(blob.encode()).hexdigest()
 
 
-def _format_error(err: dict) -> str:
-    loc = [str(p) for p in err["loc"]]
-    key = ".".join(loc)
-    if err["type"] == "extra_forbidden":
-        node: Any = SweepSpec
-        for part in loc[:-1]:
-            if part.isdigit():
-                continue
-            f = getattr(node, "model_fields", {}).get(part)
-            node = _model_of(f.annotation) if f is not None else None
-            if node is None:
-                break
-        valid = list(getattr(node, "model_fields", {})) if node is not None else []
-        close = difflib.get_close_matches(loc[-1], valid, n=1)
-        hint = f" (did you mean '{close[0]}'?)" if close else ""
-        return f"{key}: unknown key{hint}" + (f"; valid: {', '.join(valid)}" if valid else "")
-    if err["type"] == "missing":
-        return f"{key}: required key is missing"
-    msg = err["msg"].removeprefix("Value error, ")
-    if err["type"] == "value_error":
-        return f"{key}: {msg}" if key else msg
-    got = err.get("input")
-    shown = "a mapping" if isinstance(got, dict) else repr(got)
-    shown = shown if len(shown) <= 60 else shown[:57] + "..."
-    return f"{key}: {msg} (got {shown})"
-
-
-def _read_yaml(path: Path, what: str):
-    if not path.is_file():
-        raise ConfigError("", f"{what} not found: {path}")
-    try:
-        return yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise ConfigError("", f"YAML syntax error in {path}{at}: {problem}") from None
-
-
 def parse_sweep(data: Any, base_dir: str | os.PathLike = ".", source: Path | None = None,
                 name: str | None = None) -> Sweep:
     """Validate a sweep mapping and its base config; make the points.
@@ -483,9 +451,9 @@ def parse_sweep(data: Any, base_dir: str | os.PathLike = ".", source: Path | Non
     try:
         spec = SweepSpec.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError("", _format_error(exc.errors()[0])) from None
+        raise ConfigError("", error_message(exc, "", SweepSpec)) from None
     config_path = (Path(base_dir) / os.path.expanduser(spec.config)).resolve()
-    config_data = _read_yaml(config_path, "base config")
+    config_data = load_yaml(config_path, "base config")
     try:
         base = parse_config(config_data, config_path.parent, source=config_path,
                             name=config_path.stem)
@@ -547,7 +515,7 @@ def load_sweep(path: str | os.PathLike) -> Sweep:
         ConfigError: missing file, YAML syntax error, invalid keys or values.
     """
     path = Path(path)
-    data = _read_yaml(path, "sweep file")
+    data = load_yaml(path, "sweep file")
     return parse_sweep(data, path.parent, source=path.resolve(), name=path.stem)
 
 
@@ -580,7 +548,6 @@ def run_point(payload: dict) -> list[dict]:
     has, with status ``fault``.
     """
     from .experiment import run_case
-    from .model import load_urdf
 
     t0 = time.perf_counter()
     try:
@@ -588,19 +555,12 @@ def run_point(payload: dict) -> list[dict]:
     except Exception as exc:
         return failed_rows(payload, exc, time.perf_counter() - t0)
     cache: dict = {}  # the uncompensated run doubles as the NN's off-line training data
-    robots: dict = {}
     rows = []
     for name in payload["cases"]:
         t = time.perf_counter()
         row: dict[str, Any] = {"point": payload["point"], "case": name}
         try:
-            cc = cfg.cases[name]
-            rc = cc.robot
-            key = json.dumps(rc.model_dump(mode="json", exclude={"friction"}), sort_keys=True)
-            if key not in robots:
-                robots[key] = load_urdf(rc.urdf, rc.tool_frame, package_dirs=rc.package_dirs,
-                                        locked_joints=rc.locked_joints, q_lock=rc.q_lock)
-            run = run_case(cc, cache=cache, robot=robots[key])
+            run = run_case(cfg.cases[name], cache=cache)
         except Exception as exc:
             row.update(_error_fields(exc))
         else:
@@ -795,7 +755,7 @@ def write_csv(path: str | os.PathLike, cols: list[str], data: list[list]) -> Non
     import csv
     import io
 
-    from .results import atomic_write
+    from .io.run_folder import atomic_write
 
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
@@ -814,7 +774,7 @@ def write_parquet(path: str | os.PathLike, cols: list[str], data: list[list]) ->
         return False
     import io
 
-    from .results import atomic_write
+    from .io.run_folder import atomic_write
 
     arrays = {}
     for j, c in enumerate(cols):

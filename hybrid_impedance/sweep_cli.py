@@ -20,18 +20,6 @@ from .errors import ConfigError
 REPORT = "please report it with your sweep file at the project's issue tracker"
 
 
-def _replace_folder(partial: Path, out: Path) -> None:
-    if out.exists():
-        old = out.with_name(f"{out.name}.old")
-        if old.exists():
-            shutil.rmtree(old)
-        out.rename(old)
-        partial.rename(out)
-        shutil.rmtree(old)
-    else:
-        partial.rename(out)
-
-
 def run(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="hic-sweep",
@@ -52,8 +40,9 @@ def run(argv: list[str] | None = None) -> int:
     if args.workers is not None and args.workers < 1:
         raise ConfigError("--workers", f"must be at least 1, got {args.workers}")
 
-    from .config import dump_resolved, parse_config
-    from .results import atomic_write, provenance
+    from .io.config import dump_resolved, parse_config
+    from .io.run_folder import atomic_write, provenance, replace_dir
+    from .io.yaml import dump_yaml
     from .sweep import (
         connect,
         default_workers,
@@ -122,9 +111,7 @@ def run(argv: list[str] | None = None) -> int:
     atomic_write(partial / "base_config.yaml", dump_resolved(base))
     spec = sweep.spec.model_dump(mode="json", exclude_none=True)
     spec.update(name=sweep.name, config="base_config.yaml")
-    import yaml
-
-    atomic_write(partial / "sweep.yaml", yaml.safe_dump(spec, sort_keys=False))
+    atomic_write(partial / "sweep.yaml", dump_yaml(spec))
     n_ok = sum(r["status"] == "ok" for r in rows)
     meta = {"sweep": sweep.name, "source": str(sweep.source) if sweep.source else None,
             "base_config": str(sweep.config_path), "sweep_sha256": sweep.hash(),
@@ -145,7 +132,7 @@ def run(argv: list[str] | None = None) -> int:
                      title=f"sweep {sweep.name}")
     (partial / "rows.jsonl").unlink()
     (partial / "PARTIAL").unlink()
-    _replace_folder(partial, out)
+    replace_dir(partial, out)
 
     files = "results.csv" + (", results.parquet" if parquet else "")
     print(f"{len(rows)} row(s), {n_ok} ok, in {elapsed:.1f} s; {files} in {out}/")

@@ -132,11 +132,6 @@ class TaskSpace:
         """(m,) True on force-controlled rows."""
         return np.array([a in self.force_axes for a in self.axes])
 
-    @property
-    def linear_mask(self) -> np.ndarray:
-        """(m,) True on translational rows."""
-        return np.array([not a.startswith("r") for a in self.axes])
-
     def project(self, vec6_world: np.ndarray) -> np.ndarray:
         """Task-frame components (m,) or (m, k) of a world 6-vector or 6×k matrix."""
         return self.P @ vec6_world

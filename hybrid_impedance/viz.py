@@ -131,10 +131,10 @@ class CaseView:
         ``f_contact`` along the inward normal.
         """
         sc, r = run.scenario, run.result
-        n = np.asarray(sc.wall.normal, dtype=float)
+        n = np.asarray(sc.environment.normal, dtype=float)
         return cls(name=run.name, robot=sc.robot, t=r.t, q=r.q, p_tool=r.p_world,
                    p_ref=r.p_ref, f_tool=-r.f_contact[:, None] * n[None, :],
-                   wall_point=np.asarray(sc.wall.point, dtype=float), wall_normal=n,
+                   wall_point=np.asarray(sc.environment.point, dtype=float), wall_normal=n,
                    wall_tangent=sc.task.R_world_task[:, 0].copy())
 
     def __post_init__(self):
@@ -574,7 +574,7 @@ def render_html(view: CaseView, style: Style = Style(), speed: float = 1.0,
 def write_html(view: CaseView, path: str | os.PathLike, style: Style = Style(),
                speed: float = 1.0) -> Path:
     """Write :func:`render_html` to path (atomically); returns the path."""
-    from .results import atomic_write
+    from .io.run_folder import atomic_write
 
     path = Path(path)
     atomic_write(path, render_html(view, style, speed))

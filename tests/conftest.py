@@ -3,7 +3,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hybrid_impedance.config import load_config
+from hybrid_impedance.io.config import load_config
 from hybrid_impedance.model import load_urdf
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -59,7 +59,7 @@ def short_case(path, case: str, duration: float | None = None, **overrides):
 
     import yaml
 
-    from hybrid_impedance.config import parse_config
+    from hybrid_impedance.io.config import parse_config
 
     raw = yaml.safe_load(path.read_text())
 

@@ -149,9 +149,8 @@ def test_bad_pieces_are_named():
         hi.NeuralNetwork(init="ofline")
     with pytest.raises(ConfigError, match="motion.duration"):
         hi.Line(hi.Pose([0, 0, 0]), duration=0.0)
-    with pytest.raises(ConfigError, match="task.Md: 5 gains for 6 task axes"):
-        _ur5_wall(0.02, task=hi.HybridTask(["z"], ["x", "y", "rx", "ry", "rz"], Md=[1.0] * 5,
-                                           Kd=[1.0] * 5)).run()
+    with pytest.raises(ConfigError, match="task: Md has 5 values for 6 task axes"):
+        hi.HybridTask(["z"], ["x", "y", "rx", "ry", "rz"], Md=[1.0] * 5, Kd=[1.0] * 5)
     nn = hi.NeuralCompensator(hi.NetworkWeights.random(2, 5, np.random.default_rng(0)))
     with pytest.raises(ConfigError, match="compensator has 2 outputs, the task has 6"):
         _ur5_wall(0.02).run(nn)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from hybrid_impedance.compensators import NetworkWeights, NeuralCompensator, NoCompensator
-from hybrid_impedance.errors import ConfigError
+from hybrid_impedance.errors import ParameterError
 
 
 def _loss(nn, X, target):
@@ -89,9 +89,9 @@ def test_weights_roundtrip_and_shape_check(tmp_path, rng):
     w.save(tmp_path / "w.npz")
     back = NetworkWeights.load(tmp_path / "w.npz", m=2, hidden=5)
     assert all(np.array_equal(getattr(w, k), getattr(back, k)) for k in ("W1", "B1", "W2", "B2"))
-    with pytest.raises(ConfigError, match="expected hidden=6"):
+    with pytest.raises(ParameterError, match="expected hidden=6"):
         NetworkWeights.load(tmp_path / "w.npz", m=2, hidden=6)
-    with pytest.raises(ConfigError, match="cannot read"):
+    with pytest.raises(ParameterError, match="cannot read"):
         NetworkWeights.load(tmp_path / "missing.npz")
 
 
@@ -100,3 +100,16 @@ def test_no_compensator_is_zero():
     c.reset(np.zeros(3))
     c.update(np.ones(3))
     assert np.all(c.output(np.ones(3)) == 0)
+
+
+def test_delay_line_is_the_networks_own_input():
+    """The batch inputs of the off-line fit are those output() feeds the network."""
+    rng = np.random.default_rng(4)
+    x_t = rng.normal(size=(6, 2))
+    nn = NeuralCompensator(NetworkWeights.random(2, 3, rng))
+    nn.reset(x_t[0])
+    X = NeuralCompensator.delay_line(x_t)
+    for i in range(len(x_t)):
+        phi = nn.output(x_t[i])
+        np.testing.assert_array_equal(nn._X, X[i])
+        np.testing.assert_array_equal(phi, nn.forward(X[i])[1])

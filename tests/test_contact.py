@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 import yaml
 
-from hybrid_impedance.config import parse_config
 from hybrid_impedance.experiment import run_case
+from hybrid_impedance.io.config import parse_config
 
 from .conftest import PAPER, PUMA
 
@@ -94,24 +94,34 @@ def test_with_model_error_the_network_makes_contact_and_tracks():
 
 
 def test_standoff_and_limits_survive_the_api_round_trip():
-    # ContactExperiment -> its hic-run config -> ContactExperiment: the same settings
-    from hybrid_impedance import NoCompensation
-    from hybrid_impedance.experiment import experiment_from_config
-    from hybrid_impedance.limits import Limits
+    # ContactExperiment -> its hic-run config -> the same Case: the same settings
+    import yaml
+
+    import hybrid_impedance as hi
+    from hybrid_impedance.experiment import build_scenario
+    from hybrid_impedance.io.config import dump_resolved
 
     cfg = standoff_case(True, "without_nn")
-    exp = experiment_from_config(cfg)
-    exp = type(exp)(**{**{f: getattr(exp, f) for f in exp.__dataclass_fields__},
-                       "limits": Limits(torque=[150.0, 80.0], velocity_factor=1.5,
-                                        position_margin=None),
-                       "torque_limit": "saturate", "check_reachable": False})
-    back = parse_config(exp.to_config({"c": NoCompensation()}), PAPER.parent).cases["c"]
-    again = experiment_from_config(back)
-    assert again.standoff == STANDOFF and again.torque_limit == "saturate"
-    assert again.limits == Limits(torque=[150.0, 80.0], velocity_factor=1.5,
-                                  position_margin=None)
-    assert again.check_reachable is False
-    a, b = exp.scenario(), again.scenario()
+    tk, limits = cfg.task, hi.Limits(torque=[150.0, 80.0], velocity_factor=1.5,
+                                     position_margin=None)
+    exp = hi.ContactExperiment(
+        robot=hi.load_urdf(cfg.robot.urdf, cfg.robot.tool_frame), wall=cfg.wall.build(),
+        task=hi.HybridTask(tk.force_axes, tk.impedance_axes, tk.Md, tk.Kd, tk.Bd,
+                           tangent=cfg.wall.tangent),
+        start=hi.Pose(tk.start.position), seed_posture=tk.seed_posture,
+        duration=cfg.simulation.duration, motion=hi.Line(tk.motion.end, tk.motion.duration),
+        force=tk.force, estimate=cfg.estimate, friction=cfg.robot.friction,
+        standoff=tk.start.standoff, limits=limits, torque_limit="saturate",
+        check_reachable=False)
+    spec = exp.spec({"c": hi.NoCompensation()})
+    back = parse_config(yaml.safe_load(dump_resolved(spec)), PAPER.parent).cases["c"]
+    assert back.task.start.standoff == STANDOFF and back.simulation.torque_limit == "saturate"
+    assert list(back.simulation.limits.torque) == [150.0, 80.0]
+    assert (back.simulation.limits.velocity_factor, back.simulation.limits.position_margin) \
+        == (1.5, None)
+    assert back.task.motion.check_reachable is False
+    assert back.model_dump() == exp.case().model_copy(update={"name": "c"}).model_dump()
+    a, b = exp.scenario(), build_scenario(back)
     np.testing.assert_array_equal(a.q0, b.q0)
     np.testing.assert_array_equal(a.limits.tau_limit, [150.0, 80.0])
     np.testing.assert_array_equal(a.limits.dq_max, b.limits.dq_max)

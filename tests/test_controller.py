@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from hybrid_impedance.compensators import NoCompensator
-from hybrid_impedance.config import parse_config
 from hybrid_impedance.controller import HybridImpedanceController, ImpedanceGains
 from hybrid_impedance.experiment import build_scenario, run_case
+from hybrid_impedance.io.config import parse_config
 from hybrid_impedance.task import TaskSpace, frame_from_normal
 
 

@@ -6,7 +6,14 @@ import pytest
 
 from hybrid_impedance.environment import FreeSpace, MillsLockhorstWall
 from hybrid_impedance.model import Friction
-from hybrid_impedance.simulation import Plant, integrate
+from hybrid_impedance.simulation import Plant, integrate_stacked
+
+
+def integrate(plant, q, dq, s, tau, dt, method="rk4"):
+    """One step of the plant's integrator on (q, dq, s)."""
+    n = plant.n
+    y = integrate_stacked(plant, np.concatenate([q, dq, s]), tau, dt, 1, method)
+    return y[:n], y[n:2 * n], y[2 * n:]
 
 
 def _energy(robot, q, dq):

@@ -12,8 +12,6 @@ import pytest
 import yaml
 
 from hybrid_impedance.cli import main
-from hybrid_impedance.errors import URDFError
-from hybrid_impedance.model import check_meshes, example_robot_data_dir, mesh_files
 
 from .conftest import PAPER, PUMA
 
@@ -219,56 +217,6 @@ def test_a_non_run_folder_survives_force(tmp_path):
     argv = run_folder("other")(tmp_path)
     assert main(argv) == 2
     assert (tmp_path / "out" / "thesis.tex").read_text() == "{}"
-
-
-# -- meshes (the check a visualization runs before drawing) ---------------------
-
-MESH_URDF = """<?xml version="1.0" encoding="utf-8"?>
-<robot name="m">
-  <link name="base"><visual><geometry><mesh filename="meshes/base.stl"/></geometry></visual>
-  </link>
-  <joint name="j" type="revolute"><parent link="base"/><child link="l"/>
-    <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
-  <link name="l">
-    <inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/>
-    </inertial>
-    <visual><geometry><mesh filename="package://pkg/meshes/arm.dae"/></geometry></visual>
-    <collision><geometry><mesh filename="package://pkg/meshes/arm_c.stl"/></geometry>
-    </collision>
-  </link>
-</robot>
-"""
-
-
-def test_mesh_check_names_the_missing_mesh(tmp_path):
-    path = tmp_path / "m.urdf"
-    path.write_text(MESH_URDF)
-    (tmp_path / "meshes").mkdir()
-    (tmp_path / "meshes" / "base.stl").write_text("solid x\nendsolid x\n")
-    pkg = tmp_path / "share"
-    with pytest.raises(URDFError, match=r"mesh 'package://pkg/meshes/arm\.dae' of link 'l' "
-                                        r"\(visual\) not found"):
-        check_meshes(path, [pkg])
-    (pkg / "pkg" / "meshes").mkdir(parents=True)
-    (pkg / "pkg" / "meshes" / "arm.dae").write_text("<COLLADA/>")
-    # visual meshes are all there now; the collision mesh is not asked for
-    assert check_meshes(path, [pkg]) == [tmp_path / "meshes" / "base.stl",
-                                         pkg / "pkg" / "meshes" / "arm.dae"]
-    with pytest.raises(URDFError, match="arm_c.stl' of link 'l' \\(collision\\)"):
-        check_meshes(path, [pkg], kinds=("visual", "collision"))
-    (tmp_path / "meshes" / "base.stl").unlink()
-    with pytest.raises(URDFError, match="meshes/base.stl' of link 'base'"):
-        check_meshes(path, [pkg])
-
-
-def test_mesh_check_on_example_robot_data_ur5():
-    share = example_robot_data_dir()
-    ur5 = share / "example-robot-data" / "robots" / "ur_description" / "urdf" / "ur5_robot.urdf"
-    refs = mesh_files(ur5, [share])
-    assert len(refs) == 14 and all(r.path is not None and r.path.is_file() for r in refs)
-    assert len(check_meshes(ur5, [share])) == 7
-    with pytest.raises(URDFError, match="set robot.package_dirs"):
-        check_meshes(ur5, [])
 
 
 def test_internal_error_is_exit_1_with_a_report_hint(tmp_path, capsys, monkeypatch):

@@ -10,9 +10,9 @@ import yaml
 from hybrid_impedance import compensators
 from hybrid_impedance.cli import main
 from hybrid_impedance.compensators import NoCompensator
-from hybrid_impedance.config import parse_config
 from hybrid_impedance.controller import HybridImpedanceController
 from hybrid_impedance.experiment import build_scenario, run_case
+from hybrid_impedance.io.config import parse_config
 from hybrid_impedance.limits import JointLimits
 from hybrid_impedance.metrics import compute_metrics
 
@@ -291,7 +291,7 @@ def test_unbounded_limits_catch_only_non_finite():
 
 
 def test_metrics_are_strict_json_after_a_fault(tmp_path):
-    from hybrid_impedance.results import write_metrics
+    from hybrid_impedance.io.run_folder import write_metrics
 
     r = build_scenario(case(paper())).run(NaNAfter(2, 3))
     m = compute_metrics(r)

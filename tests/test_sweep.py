@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 import yaml
 
-from hybrid_impedance.config import parse_config
 from hybrid_impedance.errors import ConfigError
+from hybrid_impedance.io.config import parse_config
 from hybrid_impedance.sweep import apply_assignments, load_sweep, make_points, parse_sweep
 from hybrid_impedance.sweep_cli import main
 
@@ -120,7 +120,7 @@ def test_value_goes_on_top_of_every_merged_case():
                                    ("cases.with_nn.wall.Ke2", 5.0e3)])
     cfg = parse_config(data, PAPER.parent)
     assert cfg.cases["with_nn"].compensator.eta == 0.3
-    assert cfg.cases["without_nn"].compensator.eta == 0.3
+    assert cfg.cases["without_nn"].compensator.type == "none"  # eta means nothing there
     assert cfg.cases["with_nn"].compensator.hidden == 10  # the rest of the case is kept
     assert cfg.cases["with_nn"].compensator.type == "nn"
     for c in cfg.cases.values():
@@ -201,7 +201,7 @@ def test_invalid_points_are_found_up_front():
      "did you mean 'simulation.duration'?"),
     (_spec(paramters=[]), "paramters: unknown key (did you mean 'parameters'?)"),
     (_spec(parameters=[{"key": "wall.Ke1", "valeus": [1.0]}]),
-     "parameters.0.valeus: unknown key (did you mean 'values'?)"),
+     "parameters[0].valeus: unknown key (did you mean 'values'?)"),
     (_spec(parameters=[{"key": "wall.Ke1", "uniform": [1.0, 2.0]}]),
      "'uniform' is not a grid generator"),
     (_spec(method="monte_carlo", parameters=[{"key": "wall.Ke1", "uniform": [1.0, 2.0]}]),

@@ -23,9 +23,9 @@ import yaml
 
 from hybrid_impedance import viz
 from hybrid_impedance.cli import main
-from hybrid_impedance.config import load_config
 from hybrid_impedance.errors import URDFError
 from hybrid_impedance.experiment import run_experiment
+from hybrid_impedance.io.config import load_config
 from hybrid_impedance.model import example_robot_data_dir, load_urdf
 
 from .conftest import PAPER, PUMA

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .simulation import SimulationResult
+from ..simulation import SimulationResult
 
 
 def _umask() -> int:
@@ -45,8 +45,7 @@ def atomic_write(path: str | os.PathLike, data: str | bytes) -> None:
         raise
 
 
-def result_columns(r: SimulationResult, joint_names: list[str] | None = None
-                   ) -> tuple[list[str], np.ndarray]:
+def result_columns(r: SimulationResult) -> tuple[list[str], np.ndarray]:
     """Column names and an (N, k) table of a run's log.
 
     Joint columns are numbered from 1 (``q_1``); task columns carry the axis
@@ -114,7 +113,7 @@ def provenance(config_hash: str | None, seed: int | None = None, *,
     """
     import pinocchio
 
-    from . import __version__
+    from .. import __version__
 
     out = {"config_sha256": config_hash, "seed": seed}
     if seeds is not None:
@@ -152,15 +151,6 @@ def write_events(path: str | os.PathLike, events) -> None:
     atomic_write(path, json.dumps(_json_safe([{"t": float(e.t), "kind": e.kind,
                                                "values": e.values} for e in events]),
                                   indent=1, allow_nan=False) + "\n")
-
-
-def write_npz(path: str | os.PathLike, **arrays) -> None:
-    """An ``.npz`` archive, written atomically."""
-    import io
-
-    buf = io.BytesIO()
-    np.savez(buf, **arrays)
-    atomic_write(path, buf.getvalue())
 
 
 def replace_dir(new: str | os.PathLike, target: str | os.PathLike) -> None:
@@ -282,7 +272,7 @@ class RunFolder:
         import shutil
         import sys
 
-        from .errors import RunFolderError, RunFolderExistsError
+        from ..errors import RunFolderError, RunFolderExistsError
 
         self.out = Path(out)
         if recover_dir(self.out):
@@ -307,8 +297,7 @@ class RunFolder:
         except OSError as exc:
             raise RunFolderError(f"cannot create the run folder {self.partial}: {exc}") from exc
 
-    def write(self, runs: Mapping, *, name: str, config_yaml: str | None = None,
-              config_sha256: str | None = None, seed: int | None = None,
+    def write(self, runs: Mapping, *, name: str, spec=None,
               compare: Mapping | None = None, figures: bool = True,
               html: bool = False) -> Path:
         """Write every file of the runs and move the folder into place; returns ``out``.
@@ -322,31 +311,29 @@ class RunFolder:
             runs: case name → a case run (``result``, ``metrics``,
                 ``weights_initial``, ``weights_final``).
             name: experiment name, recorded in metrics.json.
-            config_yaml: the resolved config that repeats the run.
-            config_sha256, seed: provenance recorded in metrics.json.
+            spec: the :class:`~hybrid_impedance.spec.Experiment` that ran, when
+                it has a YAML form: written as ``config.resolved.yaml`` (which
+                repeats the run), its hash and seed recorded in metrics.json.
             compare: reference numbers per case, recorded and drawn.
             figures: write the PNG figures.
             html: write ``<case>.html``, a standalone replay per case (meshcat).
         """
-        from .errors import RunFolderError
+        from ..errors import RunFolderError
 
         try:
-            return self._write(runs, name=name, config_yaml=config_yaml,
-                               config_sha256=config_sha256, seed=seed, compare=compare,
+            return self._write(runs, name=name, spec=spec, compare=compare,
                                figures=figures, html=html)
         except OSError as exc:  # disk full, permissions: one line; the old result stays
             raise RunFolderError(f"cannot write the run folder {self.partial}: {exc}") from exc
 
-    def _write(self, runs: Mapping, *, name, config_yaml, config_sha256, seed, compare,
-               figures, html) -> Path:
+    def _write(self, runs: Mapping, *, name, spec, compare, figures, html) -> Path:
         partial, out = self.partial, self.out
         metrics = {case: r.metrics for case, r in runs.items()}
         for case, r in runs.items():
             write_case_csv(partial / f"{case}.csv", r.result)
             for tag, w in (("initial", r.weights_initial), ("final", r.weights_final)):
                 if w is not None:
-                    write_npz(partial / f"{case}_weights_{tag}.npz", W1=w.W1, B1=w.B1,
-                              W2=w.W2, B2=w.B2)
+                    atomic_write(partial / f"{case}_weights_{tag}.npz", w.to_npz())
             if r.result.events:
                 write_events(partial / f"{case}_events.json", r.result.events)
         urdfs = {}
@@ -358,16 +345,20 @@ class RunFolder:
         write_metrics(partial / "metrics.json", metrics,
                       {"config": name, "completed": all(m.get("completed", True)
                                                         for m in metrics.values()),
-                       **provenance(config_sha256, seed, inputs=urdfs, seeds=seeds),
+                       **provenance(spec.hash() if spec is not None else None,
+                                    spec.base.seed if spec is not None else None,
+                                    inputs=urdfs, seeds=seeds),
                        "compare": dict(compare or {})})
-        if config_yaml is not None:
-            atomic_write(partial / "config.resolved.yaml", config_yaml)
+        if spec is not None:
+            from .config import dump_resolved
+
+            atomic_write(partial / "config.resolved.yaml", dump_resolved(spec))
         if html:
-            from .viz import write_case_html
+            from ..viz import write_case_html
 
             write_case_html(runs.values(), partial)
         if figures:
-            from .figures import case_figures, comparison_figures, summary_figure
+            from ..figures import case_figures, comparison_figures, summary_figure
 
             for case, r in runs.items():
                 case_figures(r.result, case, partial / "figures")
@@ -379,16 +370,13 @@ class RunFolder:
         return out
 
 
-def write_run_folder(out: str | os.PathLike, runs: Mapping, *, name: str,
-                     config_yaml: str | None = None, config_sha256: str | None = None,
-                     seed: int | None = None, compare: Mapping | None = None,
-                     figures: bool = True, html: bool = False,
+def write_run_folder(out: str | os.PathLike, runs: Mapping, *, name: str, spec=None,
+                     compare: Mapping | None = None, figures: bool = True, html: bool = False,
                      force: bool = False) -> Path:
     """Write a run folder exactly as ``hic-run`` does (see :meth:`RunFolder.write`).
 
     Raises:
         RunFolderExistsError: ``out`` exists and ``force`` is False.
     """
-    return RunFolder(out, force=force).write(
-        runs, name=name, config_yaml=config_yaml, config_sha256=config_sha256, seed=seed,
-        compare=compare, figures=figures, html=html)
+    return RunFolder(out, force=force).write(runs, name=name, spec=spec, compare=compare,
+                                             figures=figures, html=html)

@@ -1,0 +1,143 @@
+"""YAML configuration: a config file validated into the schema, and dumped back.
+
+A config describes one experiment: an arm, its estimate, a wall, a task, the
+simulation settings, and named cases. Each case is a set of overrides merged
+into the base before validation, so any value can differ between cases.
+Relative paths are relative to the config file. The types are those of
+:mod:`hybrid_impedance.spec`; this module only merges, resolves paths and
+names the offending key.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import os
+from pathlib import Path
+from typing import Any
+
+from pydantic import ValidationError
+
+from ..errors import ConfigError
+from ..schema import error_message, validating
+from ..spec import Case, Experiment
+from .yaml import dump_yaml, load_yaml
+
+ERD_PREFIX = "example-robot-data://"
+_CASE_KEYS = set(Case.model_fields)
+
+
+def merge(base: dict, over: dict) -> dict:
+    """``over`` merged into a copy of ``base``, mapping by mapping."""
+    out = copy.deepcopy(base)
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def _resolve(p: Any, base_dir: Path) -> Any:
+    if not isinstance(p, str):
+        return p
+    if p.startswith(ERD_PREFIX):
+        from ..model import example_robot_data_path
+
+        return str(example_robot_data_path(p[len(ERD_PREFIX):]))
+    if p == "example-robot-data":
+        from ..model import example_robot_data_dir
+
+        return str(example_robot_data_dir())
+    return str((base_dir / os.path.expanduser(p)).resolve()) if not os.path.isabs(p) else p
+
+
+def _resolve_paths(case: dict, base_dir: Path) -> dict:
+    robot = case.get("robot")
+    if not isinstance(robot, dict):
+        return case
+    if "urdf" in robot:
+        robot["urdf"] = _resolve(robot["urdf"], base_dir)
+    if isinstance(robot.get("package_dirs"), list):
+        robot["package_dirs"] = [_resolve(p, base_dir) for p in robot["package_dirs"]]
+    comp = case.get("compensator")
+    if isinstance(comp, dict) and isinstance(comp.get("init"), dict) \
+            and isinstance(comp["init"].get("file"), str):
+        comp["init"]["file"] = _resolve(comp["init"]["file"], base_dir)
+    return case
+
+
+def validate_case(data: dict, prefix: str = "") -> Case:
+    """A case mapping validated into a :class:`~hybrid_impedance.spec.Case`.
+
+    Raises:
+        ConfigError: one line naming the first offending key (under ``prefix``).
+    """
+    try:
+        with validating():
+            return Case.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError("", error_message(exc, prefix, Case)) from None
+
+
+def _check_top(data: dict) -> None:
+    valid = sorted(_CASE_KEYS | {"cases", "compare"})
+    unknown = [k for k in data if k not in valid]
+    if unknown:
+        close = difflib.get_close_matches(unknown[0], valid, 1)
+        hint = f" (did you mean '{close[0]}'?)" if close else ""
+        raise ConfigError(unknown[0], f"unknown key{hint}; valid: {', '.join(valid)}")
+
+
+def parse_config(data: Any, base_dir: str | os.PathLike = ".", source: Path | None = None,
+                 name: str | None = None) -> Experiment:
+    """Validate a config mapping (as loaded from YAML).
+
+    Raises:
+        ConfigError: one line naming the first offending key.
+    """
+    if not isinstance(data, dict):
+        raise ConfigError("", "the config must be a mapping of keys to values")
+    _check_top(data)
+    data = copy.deepcopy(data)
+    cases_raw = data.pop("cases", None)
+    compare = data.pop("compare", {})
+    cfg_name = data.pop("name", name or "experiment")
+    if cases_raw is None:
+        cases_raw = {"default": {}}
+    if not isinstance(cases_raw, dict) or not cases_raw:
+        raise ConfigError("cases", "must be a non-empty mapping of case names to overrides")
+    base_dir = Path(base_dir)
+    base = validate_case(_resolve_paths(dict(data, name=cfg_name), base_dir))
+    cases: dict[str, Case] = {}
+    overrides: dict[str, dict] = {}
+    for cname, over in cases_raw.items():
+        over = {} if over is None else over
+        if not isinstance(over, dict):
+            raise ConfigError(f"cases.{cname}", "must be a mapping of overrides")
+        merged = _resolve_paths(merge(data, over), base_dir)
+        merged["name"] = str(cname)
+        cases[str(cname)] = validate_case(merged, f"cases.{cname}")
+        overrides[str(cname)] = over
+    if not isinstance(compare, dict):
+        raise ConfigError("compare", "must map case names to {metric: value}")
+    try:
+        return Experiment(name=cfg_name, base=base, cases=cases, overrides=overrides,
+                          compare=compare, source=source)
+    except ConfigError as exc:
+        raise ConfigError("compare", str(exc).split(": ", 1)[-1]) from None
+
+
+def load_config(path: str | os.PathLike) -> Experiment:
+    """Read and validate a YAML config file.
+
+    Raises:
+        ConfigError: missing file, YAML syntax error (with its line), invalid values.
+    """
+    path = Path(path)
+    return parse_config(load_yaml(path), path.parent, source=path.resolve(), name=path.stem)
+
+
+def dump_resolved(cfg: Experiment) -> str:
+    """The resolved config as YAML (absolute paths), to repeat a run exactly."""
+    return dump_yaml(cfg.raw)

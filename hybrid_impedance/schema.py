@@ -1,0 +1,190 @@
+"""The base of the experiment schema: validated value types and one-line errors.
+
+Every section of an experiment (a pose, a reference, the task, the
+simulation settings, ...) is a frozen pydantic model derived from
+:class:`Spec`. The same types are built from Python (``hi.Pose([0.5, 0,
+0.3])``, positional arguments allowed) and validated from a YAML mapping
+(:meth:`pydantic.BaseModel.model_validate`); a run is saved by dumping them.
+A rule is written once, in the type that owns the value.
+
+:func:`error_message` turns a :class:`pydantic.ValidationError` into the one
+line a user sees, naming the offending key (``task.Kd[1]: negative
+stiffness ...``); the API raises it as a :class:`~hybrid_impedance.errors.ConfigError`
+at construction, the config layer with the key path from the file's root.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import contextvars
+import difflib
+import math
+import typing
+from typing import Annotated, Any, ClassVar
+
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
+
+from .errors import ConfigError
+
+
+def _no_bool(v: Any) -> Any:
+    # YAML's yes/no/true/false would otherwise pass as 1.0/0.0 without a word,
+    # and .nan would be reported as "not greater than 0".
+    if isinstance(v, bool):
+        raise ValueError(f"expected a number, got the boolean {v}")
+    if isinstance(v, float) and not math.isfinite(v):
+        raise ValueError(f"expected a finite number, got {v}")
+    return v
+
+
+Num = Annotated[float, BeforeValidator(_no_bool)]
+Finite = Annotated[Num, Field(allow_inf_nan=False)]
+PosFloat = Annotated[Num, Field(gt=0, allow_inf_nan=False)]
+NonNegFloat = Annotated[Num, Field(ge=0, allow_inf_nan=False)]
+Int = Annotated[int, BeforeValidator(_no_bool)]
+Seed = Annotated[Int, Field(ge=0)]  # numpy's generators take non-negative seeds
+Vec3 = Annotated[list[Finite], Field(min_length=3, max_length=3)]
+
+
+# How deep in Spec constructors we are (pydantic calls a custom __init__ for
+# every nested section); only the outermost one turns errors into a ConfigError.
+_DEPTH: contextvars.ContextVar[int] = contextvars.ContextVar("spec_depth", default=0)
+
+
+class KeyedValueError(ValueError):
+    """A validator's error about a sub-key (``Kd[1]``) of the model being validated."""
+
+    def __init__(self, key: str, message: str):
+        self.key = key
+        super().__init__(message)
+
+
+class Spec(BaseModel):
+    """A frozen, validated section of an experiment.
+
+    Positional arguments fill the fields in :attr:`_positional` order (the
+    field order unless a class says otherwise). Invalid values raise a
+    :class:`~hybrid_impedance.errors.ConfigError` naming the key under
+    :attr:`_key` (``pose.position: ...``).
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True, arbitrary_types_allowed=True)
+    _key: ClassVar[str] = ""
+    _positional: ClassVar[tuple[str, ...] | None] = None
+
+    def __init__(self, *args: Any, **data: Any):
+        names = self._positional or tuple(type(self).model_fields)
+        if len(args) > len(names):
+            raise TypeError(f"{type(self).__name__} takes at most {len(names)} positional "
+                            f"arguments ({len(args)} given)")
+        data.update(zip(names, args))
+        token = _DEPTH.set(_DEPTH.get() + 1)
+        try:
+            super().__init__(**data)
+        except ValidationError as exc:
+            if _DEPTH.get() > 1:  # a section of a mapping being validated: the caller names it
+                raise
+            raise ConfigError("", error_message(exc, self._key, type(self))) from None
+        finally:
+            _DEPTH.reset(token)
+
+
+@contextlib.contextmanager
+def validating():
+    """Within it, invalid sections raise :class:`pydantic.ValidationError` (for the
+    caller to name the key from its own root) instead of a ConfigError."""
+    token = _DEPTH.set(_DEPTH.get() + 1)
+    try:
+        yield
+    finally:
+        _DEPTH.reset(token)
+
+
+def _clean_loc(loc: tuple) -> list:
+    """A pydantic error location without its union-member tags (``float``, ``list[...]``)."""
+    out: list = []
+    for p in loc:
+        if isinstance(p, int):
+            out.append(p)
+        elif not (p.startswith(("function-", "union[")) or p in ("float", "int", "str", "bool")
+                  or "[" in p or p in _union_tags()):
+            out.append(p)
+    return out
+
+
+def _union_tags() -> set[str]:
+    """Names pydantic puts in a location for a union member: model classes, tags."""
+    names, todo = {"nn", "none"}, [Spec]
+    while todo:
+        cls = todo.pop()
+        names.add(cls.__name__)
+        todo += cls.__subclasses__()
+    return names
+
+
+def key_path(parts: list) -> str:
+    """``["task", "Kd", 1]`` → ``task.Kd[1]``."""
+    key = ""
+    for p in parts:
+        key += f"[{p}]" if isinstance(p, int) else (f".{p}" if key else str(p))
+    return key
+
+
+def _pick(errors: list[dict]) -> dict:
+    """The most specific error about the first offending key.
+
+    A value like ``mass_scale: [1, -1]`` fails both members of ``float | list``;
+    the list member's error (``mass_scale[1]``) says what is wrong, the float
+    member's ("not a number") does not.
+    """
+    first = _clean_loc(errors[0]["loc"])
+    same = [e for e in errors if _clean_loc(e["loc"])[:len(first)] == first]
+    return max(same, key=lambda e: len(_clean_loc(e["loc"])))
+
+
+def _models_of(annotation: Any) -> list[type[BaseModel]]:
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return [annotation]
+    return [m for arg in typing.get_args(annotation) for m in _models_of(arg)]
+
+
+def _valid_keys(root: type | None, names: list[str]) -> list[str]:
+    nodes: list = [root] if root is not None else []
+    for part in names:
+        fields = [getattr(n, "model_fields", {}).get(part) for n in nodes]
+        nodes = [m for f in fields if f is not None for m in _models_of(f.annotation)]
+    keys = [k for n in nodes for k, f in n.model_fields.items() if not f.exclude]
+    return list(dict.fromkeys(keys))
+
+
+def error_message(exc: ValidationError, prefix: str = "", root: type | None = None) -> str:
+    """One line for the first error of ``exc``: ``<prefix>.<key>: <what is wrong>``.
+
+    Args:
+        exc: the validation error.
+        prefix: key path of the validated mapping (``cases.with_nn``).
+        root: the model validated, to list the valid keys beside an unknown one.
+    """
+    err = _pick(exc.errors())
+    loc = _clean_loc(err["loc"])
+    key = key_path(([prefix] if prefix else []) + loc)
+    if err["type"] == "value_error":
+        cause = (err.get("ctx") or {}).get("error")
+        sub = getattr(cause, "key", None)
+        if sub:
+            key = f"{key}.{sub}" if key else sub
+        msg = getattr(cause, "message", None) or (cause if cause is not None else err["msg"])
+        return f"{key}: {msg}"
+    if err["type"] == "extra_forbidden":
+        names = [p for p in loc if isinstance(p, str)]
+        valid = _valid_keys(root, names[:-1])
+        close = difflib.get_close_matches(names[-1], valid, n=1) if valid else []
+        hint = f" (did you mean '{close[0]}'?)" if close else ""
+        return f"{key}: unknown key{hint}" + (f"; valid: {', '.join(valid)}" if valid else "")
+    if err["type"] == "missing":
+        return f"{key}: required key is missing"
+    got = err.get("input")
+    shown = repr(got) if not isinstance(got, dict) else "a mapping"
+    if len(shown) > 60:
+        shown = shown[:57] + "..."
+    return f"{key}: {err['msg']} (got {shown})"
