@@ -22,6 +22,10 @@ def _add_viz_arguments(parser: argparse.ArgumentParser) -> None:
                         help="live view playback speed (default 1 = real time)")
     parser.add_argument("--viz-port", type=int, metavar="PORT",
                         help="live view web port (default: first free from 7000)")
+    parser.add_argument("--viz-host", metavar="ADDR",
+                        help="serve the live view on this interface address (default: "
+                             "loopback only; another address makes it reachable from "
+                             "the network, and a warning says so)")
     parser.add_argument("--html", action="store_true",
                         help="write <case>.html, a standalone replay, per case")
 
@@ -29,8 +33,9 @@ def _add_viz_arguments(parser: argparse.ArgumentParser) -> None:
 def _start_viz(args, cfg):
     """Check the visualization options and the arms' meshes before running;
     start the live view (so its URL is printed early) if asked."""
-    if not args.viz and (args.speed is not None or args.viz_port is not None):
-        raise ConfigError("--speed/--viz-port", "only apply with --viz")
+    if not args.viz and (args.speed is not None or args.viz_port is not None
+                         or args.viz_host is not None):
+        raise ConfigError("--speed/--viz-port/--viz-host", "only apply with --viz")
     if args.speed is not None and not args.speed > 0:
         raise ConfigError("--speed", f"must be positive, got {args.speed}")
     if not (args.viz or args.html):
@@ -38,7 +43,9 @@ def _start_viz(args, cfg):
     from .viz import check_visuals, start_live_view
 
     check_visuals(cfg, args.cases)
-    return start_live_view(args.viz_port) if args.viz else None
+    if not args.viz:
+        return None
+    return start_live_view(args.viz_port, args.viz_host or "127.0.0.1")
 
 
 def run(argv: list[str] | None = None) -> int:

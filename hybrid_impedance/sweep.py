@@ -651,20 +651,72 @@ def _run_local(payloads: list[dict], workers: int, done: Done) -> None:
     ex.shutdown(wait=True)
 
 
-def connect(address: str):
-    """A ``distributed.Client`` connected to the Dask scheduler at address.
+def security_from_files(ca_file: str | None = None, cert: str | None = None,
+                        key: str | None = None):
+    """A ``distributed.Security`` for a client: TLS files given, or the Dask config's.
+
+    Args:
+        ca_file, cert, key: PEM files (the certificate authority that signed
+            the cluster's certificates, this client's certificate and its
+            private key). None of them: ``distributed.Security()``, which reads
+            ``distributed.comm.tls.*`` from the Dask config (YAML files or
+            ``DASK_DISTRIBUTED__COMM__TLS__...`` variables).
 
     Raises:
-        ConfigError: dask.distributed is not installed, or no scheduler answers
-            within 10 s.
+        ConfigError: a file is missing, or only some of the three are given.
+    """
+    try:
+        from distributed import Security
+    except ImportError:
+        raise ConfigError("--scheduler", "needs dask.distributed: "
+                          "pip install 'hybrid-impedance[dask]'") from None
+    given = {"--tls-ca-file": ca_file, "--tls-cert": cert, "--tls-key": key}
+    if not any(given.values()):
+        return Security()
+    for flag, path in given.items():
+        if not path:
+            missing = ", ".join(f for f, p in given.items() if not p)
+            raise ConfigError(missing, "TLS needs all three of --tls-ca-file, --tls-cert "
+                              "and --tls-key")
+        if not Path(path).is_file():
+            raise ConfigError(flag, f"no such file: {path}")
+    return Security(tls_ca_file=ca_file, tls_client_cert=cert, tls_client_key=key,
+                    require_encryption=True)
+
+
+def connect(address: str, security=None):
+    """A ``distributed.Client`` connected to the Dask scheduler at address.
+
+    Args:
+        address: ``tcp://host:8786`` (plain, for a trusted network or an SSH
+            tunnel) or ``tls://host:8786`` (encrypted and authenticated).
+        security: a ``distributed.Security``; None: the Dask config's
+            (:func:`security_from_files` with no files).
+
+    Raises:
+        ConfigError: dask.distributed is not installed; a ``tls://`` address
+            without a CA file and client certificate; TLS required but the
+            address is not ``tls://``; no scheduler answers within 10 s.
     """
     try:
         from distributed import Client
     except ImportError:
         raise ConfigError("--scheduler", "needs dask.distributed: "
                           "pip install 'hybrid-impedance[dask]'") from None
+    if security is None:
+        security = security_from_files()
+    tls = address.startswith("tls://")
+    if tls and not (security.tls_ca_file and security.tls_client_cert):
+        raise ConfigError("--scheduler", f"{address} is a TLS address but no TLS files are "
+                          "set: pass --tls-ca-file, --tls-cert and --tls-key, or set "
+                          "distributed.comm.tls.ca-file, .client.cert and .client.key in the "
+                          "Dask config (docs/sweeps.md)")
+    if not tls and security.require_encryption:
+        raise ConfigError("--scheduler", f"TLS is required (TLS files or "
+                          f"distributed.comm.require-encryption) but {address} is not a "
+                          "tls:// address")
     try:
-        return Client(address, timeout=10, set_as_default=False)
+        return Client(address, timeout=10, set_as_default=False, security=security)
     except (OSError, TimeoutError, ValueError) as exc:
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise ConfigError("--scheduler", f"cannot connect to a Dask scheduler at "

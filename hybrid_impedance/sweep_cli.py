@@ -43,7 +43,13 @@ def run(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=None,
                         help="local worker processes (default: all cores)")
     parser.add_argument("--scheduler", metavar="ADDRESS",
-                        help="run on a Dask distributed cluster (e.g. tcp://host:8786)")
+                        help="run on a Dask distributed cluster (tcp://host:8786, or "
+                             "tls://host:8786 with the --tls-* files or the Dask config's)")
+    parser.add_argument("--tls-ca-file", metavar="PEM",
+                        help="with a tls:// --scheduler: the CA that signed the cluster's "
+                             "certificates")
+    parser.add_argument("--tls-cert", metavar="PEM", help="this client's TLS certificate")
+    parser.add_argument("--tls-key", metavar="PEM", help="this client's TLS private key")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--no-figure", action="store_true", help="skip the summary figure")
     parser.add_argument("--dry-run", action="store_true",
@@ -60,6 +66,7 @@ def run(argv: list[str] | None = None) -> int:
         failure_summary,
         load_sweep,
         run_sweep,
+        security_from_files,
         table,
         write_csv,
         write_parquet,
@@ -77,7 +84,12 @@ def run(argv: list[str] | None = None) -> int:
     out = Path(args.out) if args.out else Path("runs") / sweep.name
     if out.exists() and not args.force:
         raise ConfigError("--out", f"sweep folder {out} exists; pass --force to replace it")
-    client = connect(args.scheduler) if args.scheduler else None  # fail before writing
+    tls_files = (args.tls_ca_file, args.tls_cert, args.tls_key)
+    if any(tls_files) and not args.scheduler:
+        raise ConfigError("--tls-ca-file/--tls-cert/--tls-key", "only apply with --scheduler")
+    # fail before writing
+    client = connect(args.scheduler, security_from_files(*tls_files)) if args.scheduler \
+        else None
     partial = out.with_name(f"{out.name}.partial")
     if partial.exists():
         shutil.rmtree(partial)
@@ -129,7 +141,8 @@ def run(argv: list[str] | None = None) -> int:
     meta = {"sweep": sweep.name, "source": str(sweep.source) if sweep.source else None,
             "base_config": str(sweep.config_path), "sweep_sha256": sweep.hash(),
             "points": len(sweep.points), "cases": sweep.cases, "rows": len(rows),
-            "rows_ok": n_ok, "executor": {"scheduler": args.scheduler, "workers": workers},
+            "rows_ok": n_ok, "executor": {"scheduler": args.scheduler, "workers": workers,
+                                         "tls": str(args.scheduler or "").startswith("tls://")},
             "wall_s": elapsed, **provenance(base.hash(), sweep.spec.seed)}
     atomic_write(partial / "meta.json", json.dumps(meta, indent=2) + "\n")
     if not args.no_figure:

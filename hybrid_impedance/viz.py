@@ -589,7 +589,11 @@ class LiveView:
 
     Args:
         port: web port to serve on (None: the first free one from 7000 up).
-        host: interface to listen on.
+        host: interface address the page and its websocket listen on. The
+            default ``127.0.0.1`` (or ``localhost``) serves IPv4 and IPv6
+            loopback only; any other address makes the scene reachable from
+            that network. The ZeroMQ socket that drives the scene listens on
+            127.0.0.1 whatever ``host`` is.
         style: colours and sizes.
         timeout: seconds to wait for the server to start or answer.
 
@@ -600,6 +604,7 @@ class LiveView:
     def __init__(self, port: int | None = None, host: str = "127.0.0.1",
                  style: Style = Style(), timeout: float = 20.0):
         self.style = style
+        self.host = host
         self._log = tempfile.TemporaryFile()
         args = [sys.executable, "-u", "-m", "hybrid_impedance._viz_server", "--host", host]
         if port is not None:
@@ -647,6 +652,9 @@ class LiveView:
         if "port_in_use" in last:
             raise VizError(f"port {port} is in use; pass another --viz-port, or none to "
                            "use the first free port from 7000")
+        if "cannot_bind" in last:
+            raise VizError(f"cannot serve the live view on {self.host!r}: it is not an "
+                           "address of this machine (--viz-host takes one, e.g. 127.0.0.1)")
         raise VizError(f"the meshcat server did not start: {last}")
 
     @property
@@ -741,9 +749,19 @@ def check_visuals(cfg, cases: Sequence[str] | None = None) -> None:
         load_visual_model(robot)
 
 
-def start_live_view(port: int | None = None) -> LiveView:
-    """Start the server and print its URL (the CLI's ``--viz``)."""
-    live = LiveView(port)
+def start_live_view(port: int | None = None, host: str = "127.0.0.1") -> LiveView:
+    """Start the server and print its URL (the CLI's ``--viz``, ``--viz-host``).
+
+    A host other than loopback gets a one-line warning on stderr: anyone who
+    can reach that address can open the page and watch the scene.
+    """
+    from ._viz_server import is_loopback
+
+    live = LiveView(port, host)
+    if not is_loopback(host):
+        print(f"hic-run: warning: the live view listens on {host}, so it is reachable from "
+              "the network (no authentication); leave out --viz-host to keep it on loopback",
+              file=sys.stderr, flush=True)
     print(f"meshcat live view: {live.url}  (open it in a browser)", flush=True)
     return live
 

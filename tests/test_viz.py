@@ -247,7 +247,7 @@ def test_cli_viz_and_html(tmp_path, capsys):
 def test_cli_rejects_viz_options_without_viz(tmp_path, capsys):
     cfg = _short_config(tmp_path)
     assert main([str(cfg), "--out", str(tmp_path / "o"), "--speed", "2"]) == 2
-    assert "--speed/--viz-port: only apply with --viz" in capsys.readouterr().err
+    assert "--speed/--viz-port/--viz-host: only apply with --viz" in capsys.readouterr().err
     assert main([str(cfg), "--out", str(tmp_path / "o"), "--viz", "--speed", "0"]) == 2
     assert "--speed: must be positive" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
