@@ -79,7 +79,7 @@ def test_folder_contents(local_run):
 
 
 def test_parquet_equals_csv(local_run):
-    pq = pytest.importorskip("pyarrow.parquet")
+    import pyarrow.parquet as pq  # a test dependency: missing, this fails (never skips)
     t = pq.read_table(local_run / "results.parquet").to_pylist()
     rows = _read_csv(local_run / "results.csv")
     assert len(t) == len(rows)
@@ -94,7 +94,7 @@ def test_parquet_equals_csv(local_run):
 def test_dask_cluster_gives_the_same_table(local_run, tmp_path):
     """The sweep folder's own sweep.yaml, rerun on a real LocalCluster, gives the
     local run's table: the same rows, bit-identical metrics and errors."""
-    distributed = pytest.importorskip("distributed")
+    import distributed  # a test dependency: missing, this fails (never skips)
     out = tmp_path / "dask"
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   host="127.0.0.1", dashboard_address=None) as cluster:
