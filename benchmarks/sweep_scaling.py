@@ -29,7 +29,7 @@ def run_once(sweep: Path, workers: int, out: Path) -> dict:
     load = os.getloadavg()[0]
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "hybrid_impedance.sweep_cli", str(sweep),
+    proc = subprocess.run([sys.executable, "-m", "hybrid_impedance.cli.sweep", str(sweep),
                            "--workers", str(workers), "--out", str(out), "--force",
                            "--no-progress", "--no-figure"], cwd=ROOT, capture_output=True,
                           text=True)

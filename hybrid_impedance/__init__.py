@@ -2,8 +2,8 @@
 
 Data flows one way: URDF → :mod:`model` → controller pieces (:mod:`task`,
 :mod:`controller`, :mod:`compensators`) → :mod:`simulation` (which alone couples
-the arm to an :mod:`environment`) → results (:mod:`metrics`, :mod:`results`) →
-figures and visualization (opt-in, never imported by the simulation).
+the arm to an :mod:`environment`) → results (:mod:`metrics`, :mod:`io.run_folder`) →
+:mod:`viz` (figures, scene, HTML, live view; opt-in, never imported by the simulation).
 
 :mod:`spec` is the one schema of an experiment (YAML and Python alike),
 :mod:`experiment` builds and runs it, :mod:`contact` is its keyword form for
@@ -20,11 +20,12 @@ from .contact import ContactExperiment  # noqa: E402
 from .controller import SingularityDamping  # noqa: E402
 from .environment import Environment, FreeSpace, MillsLockhorstWall  # noqa: E402
 from .errors import HybridImpedanceError, SimulationFault  # noqa: E402
-from .experiment import CaseRun, ExperimentRun, Scenario, check_integration_step  # noqa: E402
+from .experiment import CaseRun, ExperimentRun, Scenario  # noqa: E402
 from .io.run_folder import write_run_folder  # noqa: E402
 from .limits import JointLimits, Limits  # noqa: E402
 from .model import Friction, RobotModel, example_robot_data_dir, example_robot_data_path, load_urdf  # noqa: E402
 from .references import ForceReference, Hold, Line, Pose, PoseReference, Ramp  # noqa: E402
+from .simulation import check_integration_step  # noqa: E402
 from .spec import HybridTask, NeuralNetwork, NoCompensation, Nullspace, Perturbation  # noqa: E402
 
 __all__ = [

@@ -44,9 +44,10 @@ class NoCompensator(Compensator):
         self._zero = np.zeros(m)
 
     def reset(self, x_t0: np.ndarray) -> None:
-        pass
+        """Nothing to reset."""
 
     def output(self, x_t: np.ndarray) -> np.ndarray:
+        """Φ = 0."""
         return self._zero
 
 
@@ -78,6 +79,7 @@ class NetworkWeights:
         )
 
     def copy(self) -> NetworkWeights:
+        """An independent copy of the weights."""
         return NetworkWeights(self.W1.copy(), self.B1.copy(), self.W2.copy(), self.B2.copy())
 
     def to_npz(self) -> bytes:
@@ -115,8 +117,10 @@ class NetworkWeights:
 
 
 def _logsig(z: np.ndarray) -> np.ndarray:
-    """Log-sigmoid 1 / (1 + e^−z): scipy's expit, one ufunc that saturates to 0
-    and 1 without overflow warnings."""
+    """Log-sigmoid 1 / (1 + e^−z).
+
+    scipy's expit: one ufunc that saturates to 0 and 1 without overflow warnings.
+    """
     return _expit(z)
 
 
@@ -173,6 +177,7 @@ class NeuralCompensator(Compensator):
         self._dtheta[:] = 0.0
 
     def reset(self, x_t0: np.ndarray) -> None:
+        """Back to the initial weights, the delay line filled with x_t0 (m,)."""
         self._load(self.initial_weights)
         self._X = np.tile(np.asarray(x_t0, float), 3)
 
@@ -183,6 +188,7 @@ class NeuralCompensator(Compensator):
         return A1, A1 @ w.W2.T + w.B2
 
     def output(self, x_t: np.ndarray) -> np.ndarray:
+        """Φ (m,): shift x_t (m,) into the tapped delay line and run the network (§4.2)."""
         m = self.m
         X = self._X
         X[2 * m:] = X[m:2 * m]  # shift the tapped delay line: t-1 -> t-2, t -> t-1
@@ -203,6 +209,7 @@ class NeuralCompensator(Compensator):
         return np.hstack([x_t, prev1, prev2])
 
     def update(self, eps: np.ndarray) -> None:
+        """One step of eq 22–26 on the training signal ε (m,) of the last interval."""
         self._backprop(self._X, self._A1, np.asarray(eps, float))
 
     def _backprop(self, X: np.ndarray, A1: np.ndarray, eps: np.ndarray) -> None:

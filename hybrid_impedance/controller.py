@@ -285,8 +285,11 @@ class HybridImpedanceController:
         self.last_eps = np.zeros(task.m)
 
     def measured_eps(self, dx: np.ndarray) -> np.ndarray:
-        """ε of the interval that ends now (eq 18, 20): ẍ_t − ẍ, with ẍ measured as
-        the finite difference of task velocity over the interval (its exact mean)."""
+        """ε of the interval that ends now (eq 18, 20): ẍ_t − ẍ.
+
+        ẍ is measured as the finite difference of task velocity over the
+        interval (its exact mean).
+        """
         return self._xdd_prev - (dx - self._dx_prev) / self.dt
 
     def step(self, state: KinematicState, p_ref: np.ndarray, R_ref: np.ndarray,
@@ -338,7 +341,7 @@ class HybridImpedanceController:
 
     def _inverse_dynamics(self, state: KinematicState, J_t: np.ndarray,
                           xdd_star: np.ndarray, w_e: np.ndarray):
-        """eq 15 in joint space with a damped, dynamically consistent inverse."""
+        """Eq 15 in joint space with a damped, dynamically consistent inverse."""
         inv = task_inverse(J_t, state.M, self.damping, state.M_inv)
         F_task = inv.solve(xdd_star - self.task.project(state.Jdot_dq))
         tau = J_t.T @ F_task + state.h + state.J.T @ w_e

@@ -57,6 +57,7 @@ class FreeSpace(Environment):
     uses_velocity: ClassVar[bool] = False
 
     def force_and_rate(self, p_world, v_world, s):
+        """No contact: no force, no internal state."""
         return NO_FORCE, np.zeros(0)
 
 
@@ -114,6 +115,7 @@ class MillsLockhorstWall(Environment):
         return max(self._Ksum * delta - self.Ke2 * s[0], 0.0)
 
     def force_and_rate(self, p_world, v_world, s):
+        """The wall force along the normal (eq 8) and the rate of its inner state (eq 9)."""
         # plain floats: this runs in every integrator stage
         delta = self._n_dot_point - float(self.normal @ p_world)
         x_i = float(s[0])

@@ -95,8 +95,11 @@ class ReachabilityError(TaskError):
 
 
 class RunFolderError(HybridImpedanceError):
-    """The run folder cannot be written: it exists (no ``--force``), is not a run
-    folder, or the file system refused (permissions, disk full)."""
+    """The run folder cannot be written.
+
+    It exists (no ``--force``), is not a run folder, or the file system
+    refused (permissions, disk full).
+    """
 
 
 class RunFolderExistsError(RunFolderError):

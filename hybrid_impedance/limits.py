@@ -91,6 +91,7 @@ class JointLimits:
 
     @property
     def n(self) -> int:
+        """Number of degrees of freedom."""
         return len(self.joint_names)
 
     @classmethod
@@ -260,9 +261,10 @@ class JointLimits:
 
 @dataclass(frozen=True)
 class Limits:
-    """Which bounds a run checks every cycle, as plain values (the config's
-    ``simulation.limits``); :meth:`joint_limits` turns them into the arrays of
-    one arm. ``None`` turns a check off.
+    """Which bounds a run checks every cycle, as plain values (``simulation.limits``).
+
+    :meth:`joint_limits` turns them into the arrays of one arm. ``None`` turns a check
+    off.
 
     Attributes:
         torque: torque limit per joint (scalar or n values), N·m; None: the

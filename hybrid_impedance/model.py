@@ -293,6 +293,7 @@ def example_robot_data_dir() -> Path:
 
 def example_robot_data_path(relative: str | os.PathLike) -> Path:
     """A file of example-robot-data's robots folder, e.g.
+
     ``example_robot_data_path("<name>_description/urdf/<name>.urdf")``.
 
     Raises:

@@ -1,6 +1,7 @@
-"""References: tool poses and desired forces over time (the YAML ``task.start``,
-``task.motion`` and ``task.force`` sections, and the API's ``Pose``, ``Line``,
-``Hold``, ``Ramp``).
+"""References: tool poses and desired forces over time.
+
+The YAML ``task.start``, ``task.motion`` and ``task.force`` sections, and the
+API's ``Pose``, ``Line``, ``Hold``, ``Ramp``.
 
 A pose reference is any object with ``sample(t, p_start, R_start)``, a force
 reference any object with ``sample(t, n_axes)`` (:class:`PoseReference`,
@@ -111,8 +112,11 @@ class Pose(Spec):
 
 
 class Start(Pose):
-    """The start pose; ``position`` lies on the wall, the tool starts ``standoff``
-    metres in front of it along the wall's outward normal."""
+    """The start pose, and how far in front of the wall the tool starts.
+
+    ``position`` lies on the wall, the tool starts ``standoff`` metres in front of it
+    along the wall's outward normal.
+    """
 
     _key: ClassVar[str] = "task.start"
     standoff: NonNegFloat = 0.0

@@ -91,8 +91,10 @@ class Spec(BaseModel):
 
 @contextlib.contextmanager
 def validating():
-    """Within it, invalid sections raise :class:`pydantic.ValidationError` (for the
-    caller to name the key from its own root) instead of a ConfigError."""
+    """Within it, invalid sections raise :class:`pydantic.ValidationError`.
+
+    Not a ConfigError: the caller names the key from its own root.
+    """
     token = _DEPTH.set(_DEPTH.get() + 1)
     try:
         yield

@@ -12,10 +12,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
+import scipy.linalg
 
 from .controller import HybridImpedanceController
 from .environment import NO_FORCE, Environment
-from .errors import SimulationFault, TaskError
+from .errors import ParameterError, SimulationFault, TaskError
 from .limits import JointLimits
 from .model import Friction, RobotModel
 from .task import SampledReference
@@ -131,8 +132,10 @@ class Plant:
         return pin.aba(self.robot.model, self.robot.data, q, dq, tau_net), d
 
     def derivative(self, y: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """ẏ for the stacked state y = [q; q̇; s] (2n + n_s,) under torque tau:
-        :meth:`contact` then :meth:`accel`, the integrator's right-hand side."""
+        """ẏ for the stacked state y = [q; q̇; s] (2n + n_s,) under torque tau.
+
+        It is :meth:`contact` then :meth:`accel`, the integrator's right-hand side.
+        """
         n = self.n
         q, dq, s = y[:n], y[n:2 * n], y[2 * n:]
         F, ds, Jl = self.contact(q, dq, s)
@@ -162,14 +165,50 @@ INTEGRATORS = {"rk4": _rk4, "euler": _euler}
 def integrate_stacked(plant: Plant, y: np.ndarray, tau: np.ndarray, dt: float,
                       substeps: int = 1, method: str = "rk4",
                       k1: np.ndarray | None = None) -> np.ndarray:
-    """Advance the stacked state y = [q; q̇; s] over dt with tau held, in
-    ``substeps`` fixed steps; k1 is ẏ at the start when already known."""
+    """Advance the stacked state y = [q; q̇; s] over dt with tau held.
+
+    In ``substeps`` fixed steps; k1 is ẏ at the start when already known.
+    """
     step = INTEGRATORS[method]
     h = dt / substeps
     for _ in range(substeps):
         y = step(plant, y, tau, h, k1)
         k1 = None
     return y
+
+
+#: Largest h·λ on the negative real axis for which explicit RK4 / Euler are stable.
+_STABILITY_LIMIT = {"rk4": 2.785, "euler": 2.0}
+
+
+def check_integration_step(robot: RobotModel, friction: Friction, q: np.ndarray, h: float,
+                           integrator: str) -> None:
+    """Refuse a fixed step on which the explicit integrator is unstable through friction.
+
+    Near zero velocity the friction d(q̇) = b q̇ + f_c tanh(q̇/v_s) acts as a
+    damper of slope C = diag(b + f_c/v_s); with the inertia M(q) its fastest
+    mode decays at λ = the largest generalized eigenvalue of (C, M). RK4 is
+    stable for h λ < 2.785 and explicit Euler for h λ < 2; beyond, a light
+    distal joint chatters in a numerical limit cycle instead of sticking.
+    Checked at the start posture.
+
+    Raises:
+        ParameterError: on ``h``, with the longest stable step.
+    """
+    slope = np.asarray(friction.viscous, float) + np.asarray(friction.coulomb, float) \
+        / friction.smoothing_velocity
+    slope = np.broadcast_to(slope, (robot.n,))
+    if not np.any(slope > 0):
+        return
+    M = robot.state(q, np.zeros(robot.n)).M
+    lam = float(scipy.linalg.eigh(np.diag(slope), M, eigvals_only=True)[-1])
+    limit = _STABILITY_LIMIT[integrator]
+    if h * lam > limit:
+        raise ParameterError(
+            "h", f"{h:.3g} s is too long for explicit {integrator}: near zero velocity the "
+            f"plant friction (slope b + f_c/v_s) on this arm's inertia decays in "
+            f"{1e3 / lam:.3g} ms, stable only for steps <= {limit / lam:.3g} s")
+
 
 
 # Non-finite values are checked for explicitly, every cycle; numpy's overflow
@@ -313,8 +352,10 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
 
 def _stack_rows(rows: list[tuple], eps_rows: list, N: int, n: int, m: int,
                 n_states: int) -> dict:
-    """The simulate loop's per-sample records as (N, ...) arrays; rows not
-    reached (after a fault) stay NaN."""
+    """The simulate loop's per-sample records as (N, ...) arrays.
+
+    Rows not reached (after a fault) stay NaN.
+    """
     def full(*shape):
         return np.full((N, *shape), np.nan)
 

@@ -102,8 +102,11 @@ class NoCompensation(Spec):
 
 
 class NetworkInit(Spec):
-    """Initial weights: ``offline`` (trained on a run without compensation),
-    ``random`` (seeded), or ``file`` (an .npz written by an earlier run)."""
+    """The network's initial weights.
+
+    ``offline`` (trained on a run without compensation), ``random`` (seeded), or
+    ``file`` (an .npz written by an earlier run).
+    """
 
     _key: ClassVar[str] = "compensator.init"
     method: Literal["offline", "random", "file"] = "offline"
@@ -162,8 +165,11 @@ class NeuralNetwork(Spec):
 
 
 def _default_type(v: Any) -> Any:
-    """``compensator`` without a ``type`` is ``none``; the network's keys beside
-    ``type: none`` are ignored (configs resolved before 0.2 carry them)."""
+    """``compensator`` without a ``type`` is ``none``.
+
+    The network's keys beside ``type: none`` are ignored (configs resolved
+    before this release carry them).
+    """
     if not isinstance(v, dict):
         return v
     v = dict(v, type=v.get("type", "none"))
@@ -255,9 +261,11 @@ class _Axes(Spec):
         return self
 
     def _positive_definite(self, axes: list[str], nf: int) -> None:
-        """The target impedance (eq 10, 12) must be positive definite: Md > 0 and
-        Bd > 0 on every axis, Kd > 0 on impedance axes (Kd ≥ 0 on force axes,
-        where it only enters ``Bd: critical``)."""
+        """The target impedance (eq 10, 12) must be positive definite.
+
+        Md > 0 and Bd > 0 on every axis, Kd > 0 on impedance axes (Kd ≥ 0 on force axes,
+        where it only enters ``Bd: critical``).
+        """
         why = "the target impedance must be positive definite"
         for i, ax in enumerate(axes):
             md, kd = self.Md[i], self.Kd[i]
@@ -409,8 +417,9 @@ class Case(Spec):
 
 
 class Experiment(Spec):
-    """A config file: a base case, named cases (overrides merged on the base) and
-    reference numbers to compare with.
+    """A config file: a base case, named cases and reference numbers to compare with.
+
+    Each case is its overrides merged on the base.
 
     Attributes:
         overrides: each case's overrides as given (saved as given, so a saved

@@ -26,7 +26,7 @@ class AxisNameError(UnknownNameError):
 
 
 def unit(v: np.ndarray) -> np.ndarray:
-    """v / ‖v‖ without overflow for huge components (zero stays zero)."""
+    """V / ‖v‖ without overflow for huge components (zero stays zero)."""
     v = np.asarray(v, dtype=float)
     norm = np.linalg.norm(v)
     if 1e-150 < norm < 1e150:  # the plain formula, bit for bit, where it is safe
@@ -138,7 +138,7 @@ class TaskSpace:
 
     def error(self, p_world: np.ndarray, R_world: np.ndarray,
               p_ref: np.ndarray, R_ref: np.ndarray) -> np.ndarray:
-        """e = x_d − x on every task axis (m,), m and rad.
+        """E = x_d − x on every task axis (m,), m and rad.
 
         Translational rows are the reference minus the tool position, in task
         axes; rotational rows are the rotation vector log(R_ref Rᵀ), taken on
@@ -150,8 +150,11 @@ class TaskSpace:
         return e
 
     def coordinates(self, p_world: np.ndarray, R_world: np.ndarray) -> np.ndarray:
-        """Task coordinates x (m,): position relative to the task origin in task
-        axes; orientation as the rotation vector log(R_world_taskᵀ R) in task axes."""
+        """Task coordinates x (m,).
+
+        Position relative to the task origin in task axes; orientation as the
+        rotation vector log(R_world_taskᵀ R) in task axes.
+        """
         x = self._P_lin @ (p_world - self.p_world_task)
         if self._has_rot:
             x += self._P_rot @ (self.R_world_task @ pin.log3(self.R_world_task.T @ R_world))

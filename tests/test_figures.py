@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from hybrid_impedance import figures
 from hybrid_impedance.simulation import SimulationResult
+from hybrid_impedance.viz import figures, summary
 
 
 def _synthetic(rng, N=400, n=7, axes=("z", "x", "ry"), force=(True, False, False),
@@ -51,7 +51,7 @@ def test_si_prefix(values, unit, factor, label):
                                     (8.6e-7, "8.6×10⁻⁷"), (0.002, "2×10⁻³"), (0.05, "0.05"),
                                     (0.0, "0")])
 def test_number_format(v, text):
-    assert figures._fmt(v) == text
+    assert summary._fmt(v) == text
 
 
 def _not_blank(path):
@@ -69,7 +69,7 @@ def test_all_figures_on_a_general_task(tmp_path, rng):
     paths += figures.comparison_figures(runs, tmp_path)
     metrics = {n: {"sse_pos": 1e-3 * (i + 1), "sse_vel": 0.1, "sse_fe": 10.0 ** i}
                for i, n in enumerate(runs)}
-    paths.append(figures.summary_figure(metrics, tmp_path, {"case1": {"sse_pos": 2e-3}}))
+    paths.append(summary.summary_figure(metrics, tmp_path, {"case1": {"sse_pos": 2e-3}}))
     names = {p.name for p in paths}
     assert {"case0_positions.png", "case2_errors.png", "compare_cases.png",
             "compare_errors_log.png", "sse_summary.png"} <= names

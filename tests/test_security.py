@@ -14,9 +14,9 @@ import pytest
 import yaml
 
 from hybrid_impedance import viz
+from hybrid_impedance.cli.sweep import main as sweep_main
 from hybrid_impedance.errors import ConfigError
 from hybrid_impedance.sweep import connect, security_from_files
-from hybrid_impedance.sweep_cli import main as sweep_main
 
 from .conftest import PAPER
 from .test_sweep import _read_csv

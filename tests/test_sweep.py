@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 import yaml
 
+from hybrid_impedance.cli.sweep import main
 from hybrid_impedance.errors import ConfigError
 from hybrid_impedance.io.config import parse_config
 from hybrid_impedance.sweep import apply_assignments, load_sweep, make_points, parse_sweep
-from hybrid_impedance.sweep_cli import main
 
 from .conftest import PAPER, ROOT
 

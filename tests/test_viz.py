@@ -183,7 +183,7 @@ def test_offline_page_is_what_the_meshcat_server_builds(with_nn_view):
     static page for the same commands."""
     import meshcat
 
-    recorder = viz._SceneRecorder()
+    recorder = viz.html._SceneRecorder()
     with viz.LiveView() as live:
         class Both:
             def send(self, command):
@@ -191,7 +191,7 @@ def test_offline_page_is_what_the_meshcat_server_builds(with_nn_view):
                 live.vis.window.send(command)
 
         vis = meshcat.Visualizer(window=Both())
-        scene = viz._Scene(vis, with_nn_view)
+        scene = viz.drawing._Scene(vis, with_nn_view)
         scene.set_camera()
         vis.set_animation(scene.animate(), play=True, repetitions=3)
         served = live.vis.static_html()
@@ -327,8 +327,9 @@ def test_caseview_rejects_bad_shapes(with_nn_view):
 
 def test_frame_samples():
     t = np.arange(3000) * 1e-3
-    k = viz._frame_samples(t, 30.0)
+    k = viz.drawing._frame_samples(t, 30.0)
     assert k[0] == 0 and k[-1] == 2999 and len(k) == 91
     assert np.allclose(np.diff(t[k])[:-1], 1 / 30, atol=1e-3)
-    assert viz._frame_samples(t[:1], 30.0).tolist() == [0]  # a run that stopped at once
-    assert viz._frame_samples(t, 1.0 / 0.5).tolist() == [0, 500, 1000, 1500, 2000, 2500, 2999]
+    assert viz.drawing._frame_samples(t[:1], 30.0).tolist() == [0]  # a run that stopped at once
+    assert viz.drawing._frame_samples(t, 1.0 / 0.5).tolist() == [0, 500, 1000, 1500, 2000, 2500,
+                                                                  2999]

@@ -222,8 +222,11 @@ def is_run_folder(path: str | os.PathLike) -> bool:
 
 
 def sse_table(metrics: Mapping[str, dict], compare: Mapping[str, dict] | None = None) -> str:
-    """The table ``hic-run`` prints: SSE per case beside reference values, and the ratio
-    of the first case to the second when there are two."""
+    """The table ``hic-run`` prints.
+
+    SSE per case beside reference values, and the ratio of the first case to the second
+    when there are two.
+    """
     compare = compare or {}
     cols = [("sse_pos", "SSE(pos)"), ("sse_vel", "SSE(vel)"), ("sse_fe", "SSE(f_e)")]
     if any("sse_rot" in m for m in metrics.values()):
@@ -358,7 +361,8 @@ class RunFolder:
 
             write_case_html(runs.values(), partial)
         if figures:
-            from ..figures import case_figures, comparison_figures, summary_figure
+            from ..viz.figures import case_figures, comparison_figures
+            from ..viz.summary import summary_figure
 
             for case, r in runs.items():
                 case_figures(r.result, case, partial / "figures")

@@ -3,16 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
-import threading
 import time
-from collections.abc import Callable
 from pathlib import Path
 
-from .errors import ConfigError, HybridImpedanceError
-
-REPORT = "please report it with your config at the project's issue tracker"
+from ..errors import ConfigError
+from .guard import guarded_main
 
 
 def _add_viz_arguments(parser: argparse.ArgumentParser) -> None:
@@ -31,8 +27,10 @@ def _add_viz_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _start_viz(args, cfg):
-    """Check the visualization options and the arms' meshes before running;
-    start the live view (so its URL is printed early) if asked."""
+    """Check the visualization options and the arms' meshes before running.
+
+    Starts the live view, if asked, so that its URL is printed early.
+    """
     if not args.viz and (args.speed is not None or args.viz_port is not None
                          or args.viz_host is not None):
         raise ConfigError("--speed/--viz-port/--viz-host", "only apply with --viz")
@@ -40,7 +38,7 @@ def _start_viz(args, cfg):
         raise ConfigError("--speed", f"must be positive, got {args.speed}")
     if not (args.viz or args.html):
         return None
-    from .viz import check_visuals, start_live_view
+    from ..viz import check_visuals, start_live_view
 
     check_visuals(cfg, args.cases)
     if not args.viz:
@@ -49,6 +47,7 @@ def _start_viz(args, cfg):
 
 
 def run(argv: list[str] | None = None) -> int:
+    """``hic-run``'s work, given its arguments; returns the exit code."""
     parser = argparse.ArgumentParser(
         prog="hic-run", description="Run a hybrid impedance control experiment from a YAML config.")
     parser.add_argument("config", help="experiment config (YAML)")
@@ -61,9 +60,9 @@ def run(argv: list[str] | None = None) -> int:
     _add_viz_arguments(parser)
     args = parser.parse_args(argv)
 
-    from . import experiment
-    from .io.config import load_config
-    from .io.run_folder import RunFolder, sse_table
+    from .. import experiment
+    from ..io.config import load_config
+    from ..io.run_folder import RunFolder, sse_table
 
     cfg = load_config(args.config)
     out = Path(args.out) if args.out else Path("runs") / cfg.name
@@ -93,7 +92,7 @@ def run(argv: list[str] | None = None) -> int:
     print(sse_table(metrics, cfg.compare))
     print(f"\n{len(runs)} case(s) in {elapsed:.1f} s; results in {out}/")
     if live is not None:
-        from .viz import play_cases
+        from ..viz import play_cases
 
         play_cases(live, runs.values(), args.speed or 1.0)
     faults = [(name, r.result.fault) for name, r in runs.items() if r.result.fault is not None]
@@ -106,55 +105,8 @@ def run(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _save_traceback(prog: str) -> str:
-    """Write the current exception's traceback to a file; '' if that fails."""
-    import tempfile
-    import traceback
-
-    try:
-        fd, path = tempfile.mkstemp(prefix=f"{prog}-traceback-", suffix=".txt")
-        with open(fd, "w") as f:
-            f.write(f"{prog} {' '.join(sys.argv[1:])}\n\n{traceback.format_exc()}")
-    except OSError:
-        return ""
-    return f" (attach the traceback in {path})"
-
-
-def _sigterm(signum, frame):
-    raise KeyboardInterrupt
-
-
-def guarded_main(prog: str, run_fn: Callable[[list[str] | None], int],
-                 argv: list[str] | None, interrupted: str) -> int:
-    """Run a command line and turn what it raises into one stderr line and an
-    exit code: a user's mistake (HybridImpedanceError) its own code (2 bad
-    input, 3 fault), Ctrl-C or SIGTERM 130, an internal bug 1 with its
-    traceback saved to a file named in the message."""
-    # A polite kill (SIGTERM, as sent by a batch scheduler) stops like Ctrl-C.
-    previous = None
-    if threading.current_thread() is threading.main_thread() \
-            and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
-        previous = signal.signal(signal.SIGTERM, _sigterm)
-    try:
-        code = run_fn(argv)
-    except HybridImpedanceError as exc:
-        print(f"{prog}: error: {exc}", file=sys.stderr)
-        code = exc.exit_code
-    except KeyboardInterrupt:
-        print(f"{prog}: {interrupted}", file=sys.stderr)
-        code = 130
-    except Exception as exc:  # an internal bug, not the user's mistake
-        msg = " ".join(f"{type(exc).__name__}: {exc}".split())  # one line
-        print(f"{prog}: internal error: {msg}; {REPORT}{_save_traceback(prog)}",
-              file=sys.stderr)
-        code = 1
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
-    return code
-
-
 def main(argv: list[str] | None = None) -> int:
+    """``hic-run``: exit code 0, 2 (bad input), 3 (a fault), 130 (interrupted) or 1."""
     return guarded_main("hic-run", run, argv, "interrupted; no run folder was changed")
 
 

@@ -1,6 +1,6 @@
 """The meshcat server of ``hic-run --viz``: meshcat's own, bound where we say.
 
-``python -m hybrid_impedance._viz_server [--host H] [--port P]`` prints
+``python -m hybrid_impedance.viz._server [--host H] [--port P]`` prints
 ``zmq_url=...`` and ``web_url=...`` (as ``meshcat-server`` does) and serves
 until terminated. With no port it takes the first free one from 7000; with a
 port that is in use it prints ``port_in_use`` on stderr and exits with code 98.
@@ -37,8 +37,11 @@ def is_loopback(host: str) -> bool:
 
 
 def web_addresses(host: str) -> tuple[str, ...]:
-    """The addresses the web server listens on for ``--host``: both loopbacks for
-    the IPv4 loopback default or ``localhost``, else exactly the address given."""
+    """The addresses the web server listens on for ``--host``.
+
+    Both loopbacks for the IPv4 loopback default or ``localhost``, else exactly
+    the address given.
+    """
     return LOOPBACK if host in ("127.0.0.1", "localhost") else (host,)
 
 
@@ -60,7 +63,7 @@ class BoundBridge(ZMQWebSocketBridge):
         self.web_url = f"http://{shown}:{self.fileserver_port}/static/"
 
     def make_app(self):
-        """meshcat's tornado app, with a ``listen`` that binds only our addresses."""
+        """Meshcat's tornado app, with a ``listen`` that binds only our addresses."""
         import tornado.httpserver
         import tornado.netutil
 
@@ -109,7 +112,7 @@ def check_address(host: str) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Serve until terminated; see the module docstring."""
-    parser = argparse.ArgumentParser(prog="python -m hybrid_impedance._viz_server")
+    parser = argparse.ArgumentParser(prog="python -m hybrid_impedance.viz._server")
     parser.add_argument("--host", default="127.0.0.1")
     parser.add_argument("--port", type=int, default=None)
     args = parser.parse_args(argv)

@@ -15,12 +15,13 @@ import sys
 import time
 from pathlib import Path
 
-from .errors import ConfigError
+from ..errors import ConfigError
 
 REPORT = "please report it with your sweep file at the project's issue tracker"
 
 
 def run(argv: list[str] | None = None) -> int:
+    """``hic-sweep``'s work, given its arguments; returns the exit code."""
     parser = argparse.ArgumentParser(
         prog="hic-sweep",
         description="Run every case of an experiment at each point of a grid or Monte Carlo "
@@ -46,10 +47,10 @@ def run(argv: list[str] | None = None) -> int:
     if args.workers is not None and args.workers < 1:
         raise ConfigError("--workers", f"must be at least 1, got {args.workers}")
 
-    from .io.config import dump_resolved, parse_config
-    from .io.run_folder import atomic_write, provenance, replace_dir
-    from .io.yaml import dump_yaml
-    from .sweep import (
+    from ..io.config import dump_resolved, parse_config
+    from ..io.run_folder import atomic_write, provenance, replace_dir
+    from ..io.yaml import dump_yaml
+    from ..sweep import (
         connect,
         default_workers,
         failure_summary,
@@ -64,7 +65,7 @@ def run(argv: list[str] | None = None) -> int:
     sweep = load_sweep(args.sweep)
     n_rows = len(sweep.points) * len(sweep.cases)
     if args.dry_run:
-        from .sweep import point_table
+        from ..sweep import point_table
 
         print(point_table(sweep))
         print(f"\n{len(sweep.points)} point(s) × {len(sweep.cases)} case(s) "
@@ -133,7 +134,7 @@ def run(argv: list[str] | None = None) -> int:
             "wall_s": elapsed, **provenance(base.hash(), sweep.spec.seed)}
     atomic_write(partial / "meta.json", json.dumps(meta, indent=2) + "\n")
     if not args.no_figure:
-        from .figures import sweep_figure
+        from ..viz.summary import sweep_figure
 
         s = sweep.spec.summary
         x = s.x
@@ -156,7 +157,8 @@ def run(argv: list[str] | None = None) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .cli import guarded_main
+    """``hic-sweep``: exit code 0, 2 (bad input), 130 (interrupted) or 1."""
+    from .guard import guarded_main
 
     return guarded_main("hic-sweep", run, argv, "interrupted")
 

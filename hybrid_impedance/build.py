@@ -1,0 +1,247 @@
+"""The one builder: a :class:`~hybrid_impedance.spec.Case` into a checked :class:`Scenario`.
+
+IK for the start pose, references on the control grid, the perturbed model,
+the controller pieces, the limits; every size that depends on the arm is
+checked here, the only place that knows it. Errors name the case's key.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .compensators import Compensator
+from .controller import HybridImpedanceController, ImpedanceGains, NullspaceGains
+from .environment import Environment
+from .errors import ConfigError, ParameterError, TaskError
+from .ik import check_path_reachable, solve_ik
+from .limits import JointLimits
+from .metrics import compute_metrics, posture_metrics
+from .model import Friction, RobotModel
+from .simulation import Plant, SimulationResult, check_integration_step, simulate
+from .spec import Case, Wall, per_axis
+from .task import SampledReference, TaskSpace, frame_from_normal
+
+
+@dataclass
+class Scenario:
+    """Everything one closed-loop run needs, built and checked."""
+
+    robot: RobotModel
+    estimate: RobotModel
+    plant: Plant
+    environment: Environment
+    task: TaskSpace
+    gains: ImpedanceGains
+    reference: SampledReference
+    q0: np.ndarray
+    dt: float
+    nullspace: NullspaceGains | None
+    damping: object
+    substeps: int
+    integrator: str
+    limits: JointLimits
+    eps_tolerance: float = 0.1
+
+    @property
+    def wall(self) -> Environment:
+        """Deprecated name of :attr:`environment` (removed in the next release)."""
+        import warnings
+
+        warnings.warn("Scenario.wall is deprecated; use Scenario.environment",
+                      DeprecationWarning, stacklevel=2)
+        return self.environment
+
+    def controller(self, compensator: Compensator) -> HybridImpedanceController:
+        """The hybrid impedance controller of this scenario with Φ = ``compensator``."""
+        return HybridImpedanceController(self.estimate, self.task, self.gains, compensator,
+                                         self.dt, nullspace=self.nullspace, damping=self.damping)
+
+    def run(self, compensator: Compensator) -> SimulationResult:
+        """Simulate the closed loop with ``compensator``."""
+        return simulate(self.plant, self.controller(compensator), self.reference, self.q0,
+                        substeps=self.substeps, integrator=self.integrator,
+                        limits=self.limits)
+
+    def metrics(self, result: SimulationResult) -> dict:
+        """The metrics of a run of this scenario (``metrics.json``'s per-case record).
+
+        :func:`~hybrid_impedance.metrics.compute_metrics`, plus, when the task
+        leaves joint-space freedom (m < n), the null-space posture drift of
+        :func:`~hybrid_impedance.metrics.posture_metrics` relative to the
+        posture impedance's posture (or the start posture without one).
+        """
+        out = compute_metrics(result, self.eps_tolerance)
+        if self.task.m < self.robot.n:
+            posture = self.nullspace.q_posture if self.nullspace is not None else self.q0
+            out.update(posture_metrics(result, self.robot, self.task, posture))
+        return out
+
+
+
+# --------------------------------------------------------------------------- the robot cache
+
+_ROBOTS: dict = {}
+
+
+def load_robot(robot) -> RobotModel:
+    """The arm a :class:`~hybrid_impedance.spec.Robot` section names, loaded once.
+
+    One cache per process, keyed by the section without its friction and by
+    the URDF's modification time.
+    """
+    try:
+        stamp = os.stat(robot.urdf).st_mtime_ns
+    except OSError:
+        stamp = None
+    key = (robot.model_dump_json(exclude={"friction"}), stamp)
+    if key not in _ROBOTS:
+        _ROBOTS[key] = robot.load()
+    return _ROBOTS[key]
+
+
+# --------------------------------------------------------------------------- the builder
+
+
+def _estimate(case: Case, robot: RobotModel) -> RobotModel:
+    n, es = robot.n, case.estimate
+    if isinstance(es, RobotModel):
+        if es.n != n:
+            raise ConfigError("estimate", f"the estimate has {es.n} joints, the arm {n}")
+        return es
+    try:
+        return robot.perturbed(per_axis(es.mass_scale, n, "estimate.mass_scale"),
+                               per_axis(es.com_scale, n, "estimate.com_scale"),
+                               per_axis(es.inertia_scale, n, "estimate.inertia_scale"))
+    except ValueError as exc:
+        raise ConfigError("estimate", str(exc)) from None
+
+
+def _task_space(case: Case, wall: Environment, frame, tangent, n: int) -> TaskSpace:
+    tk = case.task
+    if frame is not None:
+        R_wt, p_wt = (np.asarray(a, dtype=float) for a in frame)
+    elif hasattr(wall, "normal") and hasattr(wall, "point"):
+        R_wt, p_wt = frame_from_normal(wall.normal, tangent), np.asarray(wall.point, float)
+    else:
+        raise ConfigError("task.frame", f"{type(wall).__name__} is not a plane: give the task "
+                          "frame (R_world_task, p_world_task)")
+    task = TaskSpace(R_wt, p_wt, tuple(tk.force_axes), tuple(tk.impedance_axes))
+    if task.m > n:
+        raise ConfigError("task", f"{task.m} task axes {list(task.axes)} but the arm has "
+                          f"only {n} joints")
+    return task
+
+
+def _start(case: Case, robot: RobotModel, task: TaskSpace, wall: Environment,
+           start_on_wall: bool):
+    """(q0, p_start, R_start): the start posture solved by IK, the start pose."""
+    st = case.task.start
+    seed = np.asarray(case.task.seed_posture, dtype=float)
+    if seed.shape != (robot.n,):
+        raise ConfigError("task.seed_posture", f"needs {robot.n} joint values, got {seed.size}")
+    R_start = st.R(robot.tool_pose(seed).rotation)
+    p_start = np.asarray(st.position, dtype=float)
+    standoff = float(st.standoff)
+    if standoff:
+        if not hasattr(wall, "normal"):
+            raise ConfigError("task.start.standoff", f"{type(wall).__name__} has no normal "
+                              "to stand off along")
+        # The tool starts `standoff` in front of the wall point task.start.position.
+        p_start = p_start + standoff * np.asarray(wall.normal, dtype=float)
+    q0 = solve_ik(robot, task, p_start, R_start, seed)
+    T0 = robot.tool_pose(q0)
+    if not st.oriented:
+        R_start = T0.rotation
+    if start_on_wall and hasattr(wall, "penetration"):
+        depth = wall.penetration(T0.translation)
+        if abs(depth + standoff) > 1e-6:
+            where = (f"{abs(depth) * 1e3:.3f} mm {'behind' if depth > 0 else 'in front of'} "
+                     "the wall")
+            if standoff:
+                raise TaskError(f"task.start: the tool starts {where}, not "
+                                f"{standoff * 1e3:.3f} mm in front of it (task.start.standoff); "
+                                "task.start.position must lie on the wall surface")
+            raise TaskError(f"task.start: the tool starts {where}; task.start.position must "
+                            "lie on the wall surface (task.start.standoff starts it off the "
+                            "wall)")
+    return q0, p_start, R_start
+
+
+def _reference(case: Case, robot, task, q0, p_start, R_start) -> SampledReference:
+    sim = case.simulation
+    t = np.arange(sim.n_samples) * sim.control_period
+    p, R, v, a = case.task.motion.sample(t, p_start, R_start)
+    nf = len(task.force_axes)
+    f_d = np.zeros((len(t), task.m))
+    if nf:
+        f_d[:, :nf] = case.task.force.sample(t, nf)
+    # The whole reference path, not only its start, must be reachable.
+    if getattr(case.task.motion, "check_reachable", True):
+        check_path_reachable(robot, task, p, R, q0, key="task.motion", t=t)
+    return SampledReference(t, p, R, v, a, f_d)
+
+
+def _limits(case: Case, robot: RobotModel) -> JointLimits:
+    sim = case.simulation
+    lim = sim.limits
+    try:
+        if lim.torque is not None:
+            lim = replace(lim, torque=per_axis(lim.torque, robot.n, "simulation.limits.torque"))
+        return lim.joint_limits(robot, sim.torque_limit)
+    except ParameterError as exc:
+        raise ConfigError(f"simulation.limits.{exc.key}", exc.message) from None
+
+
+def build_scenario(case: Case, robot: RobotModel | None = None, *,
+                   environment: Environment | None = None, frame=None, tangent=None,
+                   start_on_wall: bool = True) -> Scenario:
+    """Build a checked :class:`Scenario` from a case (the one builder).
+
+    Args:
+        case: the validated experiment.
+        robot: the arm, when loaded (default: :func:`load_robot` of ``case.robot``).
+        environment: the environment object (default: built from ``case.wall``).
+        frame: (R_world_task, p_world_task), for environments that are not a plane.
+        tangent: world direction of the task x axis (default: ``case.wall.tangent``).
+        start_on_wall: require the start pose on the surface (within 1 µm).
+
+    Raises:
+        ConfigError, URDFError, TaskError: with the offending key or name.
+    """
+    robot = load_robot(case.robot) if robot is None else robot
+    n, sim = robot.n, case.simulation
+    fr = case.robot.friction
+    friction = Friction(per_axis(fr.viscous, n, "robot.friction.viscous"),
+                        per_axis(fr.coulomb, n, "robot.friction.coulomb"),
+                        float(fr.smoothing_velocity))
+    estimate = _estimate(case, robot)
+    wall = environment if environment is not None else (
+        case.wall.build() if isinstance(case.wall, Wall) else case.wall)
+    if tangent is None and isinstance(case.wall, Wall):
+        tangent = case.wall.tangent
+    task = _task_space(case, wall, frame, tangent, n)
+    tk = case.task
+    gains = ImpedanceGains.critically_damped(tk.Md, tk.Kd) if tk.Bd == "critical" \
+        else ImpedanceGains(np.asarray(tk.Md, float), np.asarray(tk.Bd, float),
+                            np.asarray(tk.Kd, float))
+    q0, p_start, R_start = _start(case, robot, task, wall, start_on_wall)
+    try:
+        check_integration_step(robot, friction, q0, sim.control_period / sim.substeps,
+                               sim.integrator)
+    except ParameterError as exc:
+        raise ConfigError("simulation.integration_step", f"{exc.message}; use a shorter "
+                          "integration_step or a larger robot.friction.smoothing_velocity"
+                          ) from None
+    reference = _reference(case, robot, task, q0, p_start, R_start)
+    nullspace = None
+    if tk.nullspace is not None:
+        ns = tk.nullspace
+        posture = q0 if ns.posture is None else per_axis(ns.posture, n, "task.nullspace.posture")
+        nullspace = NullspaceGains(posture, per_axis(ns.stiffness, n, "task.nullspace.stiffness"),
+                                   per_axis(ns.damping, n, "task.nullspace.damping"))
+    return Scenario(robot, estimate, Plant(robot, friction, wall), wall, task, gains, reference,
+                    q0, float(sim.control_period), nullspace, tk.singularity, sim.substeps,
+                    sim.integrator, _limits(case, robot), float(sim.eps_tolerance))

@@ -1,0 +1,7 @@
+"""``python -m hybrid_impedance.cli``: ``hic-run``."""
+
+import sys
+
+from .run import main
+
+sys.exit(main())

@@ -1,0 +1,64 @@
+"""What every command line shares: one stderr line and an exit code for what it raises."""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+from collections.abc import Callable
+
+from ..errors import HybridImpedanceError
+
+REPORT = "please report it with your config at the project's issue tracker"
+
+
+def _save_traceback(prog: str) -> str:
+    """Write the current exception's traceback to a file; '' if that fails."""
+    import tempfile
+    import traceback
+
+    try:
+        fd, path = tempfile.mkstemp(prefix=f"{prog}-traceback-", suffix=".txt")
+        with open(fd, "w") as f:
+            f.write(f"{prog} {' '.join(sys.argv[1:])}\n\n{traceback.format_exc()}")
+    except OSError:
+        return ""
+    return f" (attach the traceback in {path})"
+
+
+def _sigterm(signum, frame):
+    raise KeyboardInterrupt
+
+
+def guarded_main(prog: str, run_fn: Callable[[list[str] | None], int],
+                 argv: list[str] | None, interrupted: str) -> int:
+    """Run a command line; turn what it raises into one stderr line and an exit code.
+
+    A user's mistake (HybridImpedanceError) its own code (2 bad
+    input, 3 fault), Ctrl-C or SIGTERM 130, an internal bug 1 with its
+    traceback saved to a file named in the message.
+    """
+    # A polite kill (SIGTERM, as sent by a batch scheduler) stops like Ctrl-C.
+    previous = None
+    if threading.current_thread() is threading.main_thread() \
+            and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+        previous = signal.signal(signal.SIGTERM, _sigterm)
+    try:
+        code = run_fn(argv)
+    except HybridImpedanceError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        code = exc.exit_code
+    except KeyboardInterrupt:
+        print(f"{prog}: {interrupted}", file=sys.stderr)
+        code = 130
+    except Exception as exc:  # an internal bug, not the user's mistake
+        msg = " ".join(f"{type(exc).__name__}: {exc}".split())  # one line
+        print(f"{prog}: internal error: {msg}; {REPORT}{_save_traceback(prog)}",
+              file=sys.stderr)
+        code = 1
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+    return code
+
+
