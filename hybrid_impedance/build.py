@@ -13,7 +13,12 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .compensators import Compensator
-from .controller import HybridImpedanceController, ImpedanceGains, NullspaceGains
+from .controller import (
+    HybridImpedanceController,
+    ImpedanceGains,
+    NullspaceGains,
+    SingularityDamping,
+)
 from .environment import Environment
 from .errors import ConfigError, ParameterError, TaskError
 from .ik import check_path_reachable, solve_ik
@@ -39,7 +44,7 @@ class Scenario:
     q0: np.ndarray
     dt: float
     nullspace: NullspaceGains | None
-    damping: object
+    damping: SingularityDamping
     substeps: int
     integrator: str
     limits: JointLimits

@@ -133,9 +133,10 @@ class ContactExperiment:
             cached = self._assemble(self.motion)
             object.__setattr__(self, "_case", cached)
         if yaml_form and isinstance(self.motion, Hold) and type(self.wall) is MillsLockhorstWall:
-            held = Pose(position=np.asarray(self.start.position, float) + float(self.standoff)
-                        * np.asarray(self.wall.normal, float), rpy=self.start.rpy)
-            return self._assemble(Line(held, float(self.duration)))
+            p_held = np.asarray(self.start.position, float) + float(self.standoff) \
+                * np.asarray(self.wall.normal, float)
+            held = Pose(position=p_held.tolist(), rpy=self.start.rpy, rotation=None)
+            return self._assemble(Line(end=held, duration=float(self.duration)))
         return cached
 
     def _assemble(self, motion) -> Case:
@@ -157,7 +158,7 @@ class ContactExperiment:
                       rpy=st.rpy if st.rotation is None else None, standoff=self.standoff)
         task = Task(force_axes=tk.force_axes, impedance_axes=tk.impedance_axes, Md=tk.Md,
                     Kd=tk.Kd, Bd=tk.Bd, start=start, seed_posture=_plain(self.seed_posture),
-                    motion=motion, force=self.force or Ramp(0.0, self.duration),
+                    motion=motion, force=self.force or Ramp(end=0.0, duration=self.duration),
                     nullspace=tk.nullspace, singularity=tk.singularity)
         sim = Simulation(duration=self.duration, control_period=self.control_period,
                          integration_step=self.integration_step, integrator=self.integrator,
@@ -174,15 +175,16 @@ class ContactExperiment:
         an explicit task frame, or a robot not loaded from a file.
         """
         case = self.case(yaml_form=True)
+        specs = {n: c for n, c in cases.items() if isinstance(c, NoCompensation | NeuralNetwork)}
         if self.robot.source is None or not case.serialisable or self.task.frame is not None \
-                or not all(isinstance(c, NoCompensation | NeuralNetwork) for c in cases.values()):
+                or len(specs) < len(cases):
             return None
         base = case.model_copy(update={"compensator": NoCompensation()})
         return Experiment(
             name=self.name, base=base, compare={k: dict(v) for k, v in (compare or {}).items()},
             cases={n: base.model_copy(update={"name": n, "compensator": c})
-                   for n, c in cases.items()},
-            overrides={n: {"compensator": c.model_dump(mode="json")} for n, c in cases.items()})
+                   for n, c in specs.items()},
+            overrides={n: {"compensator": c.model_dump(mode="json")} for n, c in specs.items()})
 
     # ---- building and running
 

@@ -109,7 +109,7 @@ def load_weights(spec: NeuralNetwork, m: int) -> NetworkWeights:
         ConfigError: on ``compensator.init.file``: missing, unreadable, wrong shapes.
     """
     try:
-        return NetworkWeights.load(spec.init.file, m=m, hidden=spec.hidden)
+        return NetworkWeights.load(spec.init.file or "", m=m, hidden=spec.hidden)
     except ParameterError as exc:
         raise ConfigError("compensator.init.file", exc.message) from None
 
@@ -171,9 +171,9 @@ def run_scenario(sc: Scenario, spec: CompensatorChoice, name: str,
     else:
         result = sc.run(comp)
     w1 = comp.w.copy() if isinstance(comp, NeuralCompensator) else None
-    drawn = isinstance(spec, NeuralNetwork) and spec.init.method != "file"
-    return CaseRun(name, sc, result, sc.metrics(result), w0, w1, losses,
-                   seed=spec.seed_in(seed) if drawn else None)
+    drawn = spec.seed_in(seed) if isinstance(spec, NeuralNetwork) \
+        and spec.init.method != "file" else None
+    return CaseRun(name, sc, result, sc.metrics(result), w0, w1, losses, seed=drawn)
 
 
 def run_case(case: Case, *, cache: dict | None = None, robot: RobotModel | None = None,

@@ -19,6 +19,7 @@ slow path.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -66,6 +67,12 @@ class JointLimits:
     tau_max: np.ndarray
     torque_mode: TorqueMode = "none"
     sources: dict = field(default_factory=dict)
+    # Cached in __post_init__ and on the first state check, not arguments:
+    _tau_ok: np.ndarray = field(init=False, repr=False, compare=False)
+    _tau_sat: np.ndarray = field(init=False, repr=False, compare=False)
+    _n_state: int | None = field(init=False, repr=False, compare=False)
+    _lo: np.ndarray = field(init=False, repr=False, compare=False)
+    _hi: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         n = len(self.joint_names)
@@ -106,7 +113,7 @@ class JointLimits:
 
     @classmethod
     def from_robot(cls, robot, *, torque_mode: TorqueMode = "none",
-                   torque: float | np.ndarray | None = None,
+                   torque: float | Sequence[float] | np.ndarray | None = None,
                    velocity_factor: float | None = 1.0,
                    position_margin: float | None = 0.0,
                    torque_divergence_factor: float | None = 10.0) -> JointLimits:
@@ -274,7 +281,7 @@ class Limits:
         torque_divergence_factor: |command| > factor × torque limit is a divergence.
     """
 
-    torque: float | list[float] | None = None
+    torque: float | list[float] | np.ndarray | None = None
     velocity_factor: float | None = 1.0
     position_margin: float | None = 0.0
     torque_divergence_factor: float | None = 10.0

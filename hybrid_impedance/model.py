@@ -57,7 +57,8 @@ class Friction:
 
     def torque(self, dq: np.ndarray) -> np.ndarray:
         """Friction torque d(q̇), (n,) N·m, that opposes the joint velocity dq (n,)."""
-        return self.viscous * dq + self.coulomb * np.tanh(dq / self.smoothing_velocity)
+        tau = self.viscous * dq + self.coulomb * np.tanh(dq / self.smoothing_velocity)
+        return tau  # type: ignore[return-value]  # an array: dq is one
 
     @classmethod
     def none(cls, n: int) -> Friction:
@@ -197,9 +198,9 @@ class RobotModel:
 
     def perturbed(
         self,
-        mass_scale: float | Sequence[float] = 1.0,
-        com_scale: float | Sequence[float] = 1.0,
-        inertia_scale: float | Sequence[float] = 1.0,
+        mass_scale: float | Sequence[float] | np.ndarray = 1.0,
+        com_scale: float | Sequence[float] | np.ndarray = 1.0,
+        inertia_scale: float | Sequence[float] | np.ndarray = 1.0,
     ) -> RobotModel:
         """A copy whose bodies' inertial parameters are scaled (the controller's estimate).
 

@@ -20,6 +20,7 @@ import contextvars
 import difflib
 import math
 import typing
+from collections.abc import Sequence
 from typing import Annotated, Any, ClassVar
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
@@ -132,7 +133,7 @@ def key_path(parts: list) -> str:
     return key
 
 
-def _pick(errors: list[dict]) -> dict:
+def _pick(errors: Sequence[Any]) -> Any:
     """The most specific error about the first offending key.
 
     A value like ``mass_scale: [1, -1]`` fails both members of ``float | list``;

@@ -95,7 +95,7 @@ class SimulationResult:
         out = {}
         for name, val in vars(self).items():
             out[name] = val[:k] if isinstance(val, np.ndarray) and name != "force_mask" else val
-        return SimulationResult(**out)
+        return SimulationResult(**out)  # type: ignore[arg-type]
 
 
 class Plant:

@@ -76,7 +76,7 @@ class Perturbation(Spec):
     @classmethod
     def uniform(cls, scale: float) -> Perturbation:
         """Every inertial term times ``scale``."""
-        return cls(scale, scale, scale)
+        return cls(mass_scale=scale, com_scale=scale, inertia_scale=scale)
 
 
 class Nullspace(Spec):

@@ -88,6 +88,10 @@ class TaskSpace:
     force_axes: tuple[str, ...]
     impedance_axes: tuple[str, ...]
     P: np.ndarray = field(init=False, repr=False)
+    # Cached in __post_init__ (projections of the selected rows), not arguments:
+    _P_lin: np.ndarray = field(init=False, repr=False, compare=False)
+    _P_rot: np.ndarray = field(init=False, repr=False, compare=False)
+    _has_rot: bool = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         axes = tuple(self.force_axes) + tuple(self.impedance_axes)

@@ -102,11 +102,15 @@ def run(argv: list[str] | None = None) -> int:
               f"are recorded as failed; first: point {min(sweep.invalid)}: "
               f"{sweep.invalid[min(sweep.invalid)][1]}", file=sys.stderr, flush=True)
     t0 = time.perf_counter()
-    finished = []
+    finished: list[int] = []
+
+    def point_done(i: int, r: list[dict]) -> None:
+        on_point(i, r)
+        finished.append(i)
+
     try:
         rows = run_sweep(sweep, workers=workers, scheduler=client,
-                         progress=not args.no_progress,
-                         on_point=lambda i, r: (on_point(i, r), finished.append(i)))
+                         progress=not args.no_progress, on_point=point_done)
     except KeyboardInterrupt:
         print(f"hic-sweep: interrupted; the {len(finished)} finished point(s) are in "
               f"{partial / 'rows.jsonl'}", file=sys.stderr)

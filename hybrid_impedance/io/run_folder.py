@@ -14,6 +14,7 @@ import platform
 import tempfile
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -115,7 +116,7 @@ def provenance(config_hash: str | None, seed: int | None = None, *,
 
     from .. import __version__
 
-    out = {"config_sha256": config_hash, "seed": seed}
+    out: dict[str, Any] = {"config_sha256": config_hash, "seed": seed}
     if seeds is not None:
         out["seeds"] = dict(seeds)
     if inputs:

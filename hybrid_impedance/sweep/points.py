@@ -41,16 +41,18 @@ def config_keys() -> dict[str, bool]:
     """Every dotted key of a case config, mapped to whether it holds a list."""
     out: dict[str, bool] = {}
 
-    def walk(model, prefix: str):
+    def walk(model: Any, prefix: str) -> None:
         fields = getattr(model, "model_fields", None) or {
-            f.name: pydantic.fields.FieldInfo(annotation=f.type) for f in dataclasses.fields(model)}
+            f.name: pydantic.fields.FieldInfo(annotation=f.type)  # type: ignore[arg-type]
+            for f in dataclasses.fields(model)}
         for fname, f in fields.items():
             if not prefix and fname == "name":
                 continue  # the case name is not a value to sweep
             key = prefix + fname
             out[key] = _is_list(f.annotation)
-            subs = _models_of(f.annotation) or [a for a in typing.get_args(f.annotation) or
-                                                 (f.annotation,) if dataclasses.is_dataclass(a)]
+            subs: list[Any] = _models_of(f.annotation) or [
+                a for a in typing.get_args(f.annotation) or (f.annotation,)
+                if dataclasses.is_dataclass(a)]
             for sub in subs:
                 walk(sub, key + ".")
 
@@ -183,10 +185,11 @@ def _grid_values(p: ParameterSpec) -> list:
     if p.logspace is not None:
         a, b, n = p.logspace
         return [_plain(v) for v in np.geomspace(a, b, n)]
-    return list(builtin_range(*p.range))
+    return list(builtin_range(*(p.range or ())))
 
 
 def _mc_values(p: ParameterSpec, rng: np.random.Generator, n: int) -> list:
+    v: np.ndarray
     if p.uniform is not None:
         v = rng.uniform(*p.uniform, size=n)
     elif p.loguniform is not None:
@@ -197,7 +200,8 @@ def _mc_values(p: ParameterSpec, rng: np.random.Generator, n: int) -> list:
     elif p.integers is not None:
         v = rng.integers(p.integers[0], p.integers[1], size=n, endpoint=True)
     else:
-        return [copy.deepcopy(p.choice[i]) for i in rng.integers(0, len(p.choice), size=n)]
+        choice = p.choice or []
+        return [copy.deepcopy(choice[i]) for i in rng.integers(0, len(choice), size=n)]
     # Monte Carlo draws keep full precision (no rounding).
     return [int(x) if isinstance(x, np.integer) else float(x) for x in v]
 
@@ -215,10 +219,9 @@ def make_points(spec: SweepSpec) -> list[dict[str, Any]]:
     params = spec.parameters
     if spec.method == "monte_carlo":
         streams = np.random.SeedSequence(spec.seed).spawn(len(params))
-        cols = [_mc_values(p, np.random.default_rng(s), spec.samples) for p, s in
-                zip(params, streams)]
-        return [{p.column: col[i] for p, col in zip(params, cols)}
-                for i in builtin_range(spec.samples)]
+        n = spec.samples or 0  # set for monte_carlo (SweepSpec checks it)
+        cols = [_mc_values(p, np.random.default_rng(s), n) for p, s in zip(params, streams)]
+        return [{p.column: col[i] for p, col in zip(params, cols)} for i in builtin_range(n)]
     groups: dict[str, list[tuple[ParameterSpec, list]]] = {}
     for i, p in enumerate(params):
         groups.setdefault(p.group if p.group is not None else f"\0{i}", []).append(

@@ -46,7 +46,8 @@ class _Scene:
         failed = [str(w.message).splitlines()[0] for w in caught
                   if "geometry" in str(w.message).lower() or "mesh" in str(w.message).lower()]
         if failed:
-            raise URDFError(f"cannot draw {view.robot.source.path.name}: {failed[0]}")
+            src = view.robot.source
+            raise URDFError(f"cannot draw {src.path.name if src else 'the arm'}: {failed[0]}")
         self.visual_paths = [self.pviz.getViewerNodeName(g, pin.GeometryType.VISUAL)
                              for g in self.geom.geometryObjects]
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 import os
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -27,7 +28,7 @@ CASE_COLORS = ["#c0392b", "#1f5fa8", "#2e8b57", "#8e44ad", "#d68910", "#17a2b8"]
 """Colour of the i-th case in comparison figures."""
 
 _AXIS_STYLES = ["-", "-.", "--", ":", (0, (5, 1, 1, 1, 1, 1))]
-_RC = {
+_RC: dict[str, Any] = {
     "font.size": 9, "axes.titlesize": 9.5, "axes.labelsize": 9, "legend.fontsize": 8,
     "xtick.labelsize": 8, "ytick.labelsize": 8, "lines.linewidth": 1.4,
     "axes.grid": True, "grid.alpha": 0.3, "grid.linewidth": 0.6,
@@ -109,7 +110,7 @@ def case_figures(r: SimulationResult, name: str, outdir: str | os.PathLike) -> l
         outdir: folder to write into (created).
     """
     out = Path(outdir)
-    with plt.rc_context(_RC):
+    with plt.rc_context(_RC):  # type: ignore[arg-type]
         return [_positions(r, name, out), _eps_phi(r, name, out),
                 _force_torque(r, name, out), _errors(r, name, out)]
 
@@ -272,7 +273,7 @@ def comparison_figures(results: Mapping[str, SimulationResult],
     axes0 = items[0][1].axes
     same = [(n, r) for n, r in items if r.axes == axes0]
     skipped = [n for n, r in items if r.axes != axes0]
-    with plt.rc_context(_RC):
+    with plt.rc_context(_RC):  # type: ignore[arg-type]
         return [_compare_grid(same, out, skipped), _compare_log(same, out, skipped)]
 
 
@@ -299,8 +300,8 @@ def _compare_grid(items, out: Path, skipped) -> Path:
         for i, j in enumerate(lin_imp):
             axs[2, c].plot(t, kp * r.e[:, j], ls=_AXIS_STYLES[i % len(_AXIS_STYLES)],
                            color=col, label=f"e_{axes[j]}")
-        for j, a in enumerate(axes):
-            axs[3, c].plot(t, r.eps[:, j], ls=_AXIS_STYLES[j % len(_AXIS_STYLES)], color=col,
+        for k, a in enumerate(axes):
+            axs[3, c].plot(t, r.eps[:, k], ls=_AXIS_STYLES[k % len(_AXIS_STYLES)], color=col,
                            lw=1.1, label=f"ε_{a}")
         axs[0, c].set_title(name, fontsize=10, fontweight="bold", color=col)
         axs[-1, c].set_xlabel("time t [s]")

@@ -57,12 +57,14 @@ class LiveView:
         self.proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=self._log, env=env,
                                      start_new_session=True, bufsize=0)
         atexit.register(self.close)
-        urls = {}
+        urls: dict[str, str] = {}
+        out = self.proc.stdout
+        assert out is not None  # stdout=PIPE
         deadline = time.monotonic() + timeout
         while len(urls) < 2:
             wait = deadline - time.monotonic()
-            ready = select.select([self.proc.stdout], [], [], max(wait, 0))[0] if wait > 0 else []
-            line = self.proc.stdout.readline().decode("utf-8", "replace").strip() \
+            ready = select.select([out], [], [], max(wait, 0))[0] if wait > 0 else []
+            line = out.readline().decode("utf-8", "replace").strip() \
                 if ready else ""
             if not line:
                 if self.proc.poll() is not None or not ready:
@@ -101,7 +103,9 @@ class LiveView:
     @property
     def port(self) -> int:
         """The web port the server listens on."""
-        return int(re.search(r":(\d+)/", self.url).group(1))
+        m = re.search(r":(\d+)/", self.url)
+        assert m is not None  # the URL the server printed
+        return int(m.group(1))
 
     def _call(self, fn, *a):
         try:

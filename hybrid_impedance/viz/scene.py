@@ -220,8 +220,8 @@ def _layout(view: CaseView, model: pin.Model, style: Style) -> _Layout:
     for sa in (-0.5, 0.5):
         for sb in (-0.5, 0.5):
             pts.append((centre + u * sa * size[0] + v * sb * size[1])[None])
-    pts = np.vstack(pts)
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    allp = np.vstack(pts)
+    lo, hi = allp.min(axis=0), allp.max(axis=0)
     target = (lo + hi) / 2
     radius = max(float(np.linalg.norm(hi - lo)) / 2, 0.2)
     # Look at the wall's face from the robot's side, from the left of the

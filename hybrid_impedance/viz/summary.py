@@ -54,7 +54,7 @@ def summary_figure(metrics: Mapping[str, dict], outdir: str | os.PathLike,
     cases = list(metrics)
     compare = compare or {}
     has_ref = any(c in compare for c in cases)
-    with plt.rc_context(_RC):
+    with plt.rc_context(_RC):  # type: ignore[arg-type]
         fig, axs = plt.subplots(1, len(sse), figsize=(3.5 * len(sse) + 0.4, 4.0),
                                 squeeze=False)
         width = 0.38 if has_ref else 0.6
