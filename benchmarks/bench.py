@@ -59,7 +59,8 @@ from hybrid_impedance.controller import (  # noqa: E402
 from hybrid_impedance.environment import MillsLockhorstWall  # noqa: E402
 from hybrid_impedance.experiment import build_scenario, compensator_spec  # noqa: E402
 from hybrid_impedance.model import Friction, example_robot_data_dir, load_urdf  # noqa: E402
-from hybrid_impedance.simulation import Plant, simulate  # noqa: E402
+from hybrid_impedance.plants import PinocchioPlant  # noqa: E402
+from hybrid_impedance.simulation import simulate  # noqa: E402
 from hybrid_impedance.task import (  # noqa: E402
     SampledReference,
     TaskSpace,
@@ -94,7 +95,7 @@ class Bench:
     ``est.state(q, q̇)`` and ``controller.step(...)``.
     """
 
-    def __init__(self, name: str, plant: Plant, controller: HybridImpedanceController,
+    def __init__(self, name: str, plant: PinocchioPlant, controller: HybridImpedanceController,
                  reference: SampledReference, q0: np.ndarray):
         self.name, self.plant, self.controller = name, plant, controller
         self.robot = plant.robot
@@ -202,7 +203,7 @@ def panda_bench(rng: np.random.Generator, duration: float) -> Bench:
                                  T0.rotation, T0.rotation, duration)
     f_d = np.zeros((len(t), task.m))
     f_d[:, 0] = ramp(t, [0.0], [5.0], duration)[:, 0]
-    plant = Plant(robot, Friction(np.full(7, 0.5), np.full(7, 0.2)), table)
+    plant = PinocchioPlant(robot, Friction(np.full(7, 0.5), np.full(7, 0.2)), table)
     return Bench("panda", plant, ctrl, SampledReference(t, p, R, v, a, f_d), q0)
 
 

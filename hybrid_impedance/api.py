@@ -35,7 +35,7 @@ compensator any :class:`~hybrid_impedance.compensators.Compensator`.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
@@ -49,13 +49,14 @@ from .controller import (
     NullspaceGains,
     SingularityDamping,
 )
-from .environment import Environment, MillsLockhorstWall
+from .environment import Environment, KelvinVoigtWall, MillsLockhorstWall
 from .errors import ConfigError, SimulationFault, TaskError
 from .ik import check_path_reachable, solve_ik
 from .limits import JointLimits, Limits
 from .metrics import compute_metrics, posture_metrics
 from .model import Friction, RobotModel
-from .simulation import INTEGRATORS, Event, Plant, SimulationResult, simulate
+from .plants import INTEGRATORS, MujocoOptions, Plant, make_plant
+from .simulation import Event, SimulationResult, simulate
 from .task import SampledReference, TaskSpace, frame_from_normal, pose_trajectory, ramp
 
 Vector = Sequence[float] | np.ndarray
@@ -332,7 +333,6 @@ class Scenario:
 
     def run(self, compensator: Compensator) -> SimulationResult:
         return simulate(self.plant, self.controller(compensator), self.reference, self.q0,
-                        substeps=self.substeps, integrator=self.integrator,
                         limits=self.limits)
 
     def metrics(self, result: SimulationResult) -> dict:
@@ -411,6 +411,11 @@ class ContactExperiment:
         check_reachable: refuse a pose reference that leaves the workspace (IK
             at 20 points of it); off to study what happens beyond reach.
         name: run-folder name.
+        plant: the physics engine of the true arm: ``"pinocchio"`` (ours),
+            ``"mujoco"``, or a callable ``(robot, friction, wall,
+            control_period) -> Plant`` building your own
+            (:class:`~hybrid_impedance.plants.Plant`; docs/api.md).
+        mujoco: the MuJoCo plant's options (``plant="mujoco"`` only).
     """
 
     robot: RobotModel
@@ -433,6 +438,8 @@ class ContactExperiment:
     standoff: float = 0.0
     check_reachable: bool = True
     name: str = "experiment"
+    plant: Literal["pinocchio", "mujoco"] | Callable[..., Plant] = "pinocchio"
+    mujoco: MujocoOptions = field(default_factory=MujocoOptions)
 
     # ---- building
 
@@ -521,7 +528,8 @@ class ContactExperiment:
         loaded from a file.
         """
         src, w, tk = self.robot.source, self.wall, self.task
-        if src is None or type(w) is not MillsLockhorstWall or tk.frame is not None \
+        if src is None or type(w) not in (MillsLockhorstWall, KelvinVoigtWall) \
+                or callable(self.plant) or tk.frame is not None \
                 or not isinstance(self.estimate, Perturbation) \
                 or not isinstance(self.motion, Hold | Line) \
                 or not (self.force is None or isinstance(self.force, Ramp)):
@@ -571,7 +579,8 @@ class ContactExperiment:
                          "inertia_scale": _plain(est.inertia_scale)},
             "wall": {"point": _plain(w.point), "normal": _plain(w.normal),
                      "tangent": None if tk.tangent is None else _plain(tk.tangent),
-                     "Ke1": float(w.Ke1), "Ke2": float(w.Ke2), "Be": float(w.Be)},
+                     **_wall_model_config(w)},
+            "plant": {"engine": self.plant, "mujoco": asdict(self.mujoco)},
             "task": task,
             "simulation": {"duration": float(self.duration),
                            "control_period": float(self.control_period),
@@ -802,7 +811,8 @@ def _build(exp: ContactExperiment) -> Scenario:
     if exp.integrator not in INTEGRATORS:
         raise ConfigError("simulation.integrator", f"unknown integrator '{exp.integrator}'; "
                           f"valid: {', '.join(INTEGRATORS)}")
-    check_integration_step(robot, friction, q0, dt / substeps, exp.integrator)
+    if exp.plant == "pinocchio":  # the step of our own integrator (docs/engines.md)
+        check_integration_step(robot, friction, q0, dt / substeps, exp.integrator)
     t = np.arange(int(np.floor(exp.duration / dt + 1e-9))) * dt
     p, R, v, a = exp.motion.sample(t, p_start, R_start)
     nf = len(task.force_axes)
@@ -827,7 +837,8 @@ def _build(exp: ContactExperiment) -> Scenario:
     if lim.torque is not None:
         lim = replace(lim, torque=_vec(lim.torque, n, "simulation.limits.torque"))
     limits = lim.joint_limits(robot, exp.torque_limit)
-    plant = Plant(robot, friction, wall)
+    plant = make_plant(exp.plant, robot, friction, wall, dt, substeps=substeps,
+                       integrator=exp.integrator, mujoco=exp.mujoco)
     return Scenario(robot, estimate, plant, wall, task, gains, reference, q0, dt, nullspace,
                     tk.singularity, substeps, exp.integrator, limits,
                     float(exp.eps_tolerance))
@@ -861,6 +872,13 @@ def _pose_config(p: Pose) -> dict:
     if p.rotation is not None:
         rpy = pin.rpy.matrixToRpy(np.asarray(p.rotation, dtype=float))
     return {"position": _plain(p.position), "rpy": None if rpy is None else _plain(rpy)}
+
+
+def _wall_model_config(w: Environment) -> dict:
+    if isinstance(w, KelvinVoigtWall):
+        return {"model": "kelvin_voigt", "K": float(w.K), "B": float(w.B),
+                "contact_offset": float(w.offset), "friction": float(w.friction)}
+    return {"Ke1": float(w.Ke1), "Ke2": float(w.Ke2), "Be": float(w.Be)}
 
 
 def _compensator_config(spec) -> dict | None:

@@ -94,13 +94,51 @@ class EstimateConfig(_Strict):
 
 
 class WallConfig(_Strict):
+    """The wall: Mills–Lockhorst (the paper's, Ke1/Ke2/Be) or Kelvin–Voigt (K/B)."""
+
     type: Literal["mills_lockhorst"] = "mills_lockhorst"
+    model: Literal["mills_lockhorst", "kelvin_voigt"] = "mills_lockhorst"
     point: Vec3
     normal: Vec3
     tangent: Vec3 | None = None
-    Ke1: PosFloat
-    Ke2: PosFloat
-    Be: PosFloat
+    Ke1: PosFloat | None = None
+    Ke2: PosFloat | None = None
+    Be: PosFloat | None = None
+    K: PosFloat | None = None                 # kelvin_voigt stiffness, N/m
+    B: NonNegFloat | None = None              # kelvin_voigt damping, N·s/m
+    contact_offset: NonNegFloat = 0.0         # kelvin_voigt, m
+    friction: NonNegFloat = 0.0               # Coulomb μ (plant.engine: mujoco)
+
+    @model_validator(mode="after")
+    def _model_keys(self) -> WallConfig:
+        need = ("Ke1", "Ke2", "Be") if self.model == "mills_lockhorst" else ("K", "B")
+        other = ("K", "B") if self.model == "mills_lockhorst" else ("Ke1", "Ke2", "Be")
+        for key in need:
+            if getattr(self, key) is None:
+                raise KeyedValueError(key, f"required key is missing (wall.model {self.model} "
+                                      f"needs {', '.join(need)})")
+        for key in other:
+            if getattr(self, key) is not None:
+                raise KeyedValueError(key, f"is not a parameter of wall.model {self.model}")
+        if self.model == "mills_lockhorst" and self.contact_offset:
+            raise KeyedValueError("contact_offset", "only for wall.model kelvin_voigt")
+        return self
+
+
+class MujocoConfig(_Strict):
+    """MuJoCo engine options (hybrid_impedance.plants.MujocoOptions)."""
+
+    timestep: Finite = 2.5e-4
+    integrator: Literal["implicitfast", "implicit", "rk4", "euler"] = "implicitfast"
+    tool_radius: PosFloat = 0.005
+    impedance: Annotated[_Num, Field(ge=1e-4, lt=1)] = 1e-4
+
+
+class PlantConfig(_Strict):
+    """The physics engine of the true arm."""
+
+    engine: Literal["pinocchio", "mujoco"] = "pinocchio"
+    mujoco: MujocoConfig = MujocoConfig()
 
 
 class PoseConfig(_Strict):
@@ -301,6 +339,7 @@ class CaseConfig(_Strict):
     wall: WallConfig
     task: TaskConfig
     simulation: SimulationConfig
+    plant: PlantConfig = PlantConfig()
     compensator: CompensatorConfig = CompensatorConfig()
     seed: Seed = 0
 

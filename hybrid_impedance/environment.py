@@ -122,3 +122,73 @@ class MillsLockhorstWall(Environment):
         f = self._Ksum * delta - self.Ke2 * x_i                  # eq 8
         ds = np.array([self._rate * (delta - x_i)])              # eq 9
         return (f * self.normal if f > 0.0 else _NO_FORCE), ds
+
+
+def _unit_normal(normal, key: str) -> np.ndarray:
+    n = np.asarray(normal, dtype=float)
+    if n.shape != (3,) or not np.all(np.isfinite(n)) or not np.any(n != 0):
+        raise ConfigError(key, "must be a non-zero 3-vector")
+    if not 1e-150 < np.linalg.norm(n) < 1e150:
+        n = n / np.max(np.abs(n))  # no overflow or underflow in the norm
+    return n / np.linalg.norm(n)
+
+
+@dataclass
+class KelvinVoigtWall(Environment):
+    """A plane with a spring-damper (Kelvin–Voigt) contact: MuJoCo's native contact.
+
+    With d = δ + offset the contact depth (δ the tool point's depth behind the
+    plane) and ḋ its rate:
+
+        f = K d + B ḋ   for d > 0, clipped at zero (the wall only pushes)
+
+    and no force for d ≤ 0. No internal state. ``offset`` > 0 makes contact
+    start when the tool point is ``offset`` in front of the plane, as a
+    sphere of that radius centred on the tool point would touch it.
+
+    Attributes:
+        point: (3,) a point of the plane in world, m.
+        normal: (3,) outward normal (towards free space), normalized on init.
+        K: stiffness, N/m.
+        B: damping, N·s/m (≥ 0).
+        offset: contact point offset along the normal, m (≥ 0).
+        friction: Coulomb coefficient μ along the surface. Our plant models
+            a frictionless wall and refuses μ > 0; MuJoCo's contact honours it.
+    """
+
+    point: np.ndarray
+    normal: np.ndarray
+    K: float
+    B: float
+    offset: float = 0.0
+    friction: float = 0.0
+    n_states: int = field(default=0, init=False)
+    uses_velocity: ClassVar[bool] = True
+
+    def __post_init__(self):
+        self.point = np.asarray(self.point, dtype=float)
+        self.normal = _unit_normal(self.normal, "wall.normal")
+        if not self.K > 0:
+            raise ConfigError("wall.K", f"must be positive, got {self.K}")
+        if not self.B >= 0:
+            raise ConfigError("wall.B", f"must be >= 0, got {self.B}")
+        if not self.offset >= 0:
+            raise ConfigError("wall.contact_offset", f"must be >= 0 m, got {self.offset}")
+        if not self.friction >= 0:
+            raise ConfigError("wall.friction", f"must be >= 0, got {self.friction}")
+        self._n_dot_point = float(self.normal @ self.point)
+
+    def penetration(self, p_world: np.ndarray) -> float:
+        """Signed depth of p behind the plane, m (negative in free space)."""
+        return self._n_dot_point - float(self.normal @ p_world)
+
+    def force_and_rate(self, p_world, v_world, s):
+        d = self._n_dot_point - float(self.normal @ p_world) + self.offset
+        if d <= 0.0:
+            return _NO_FORCE, _NO_STATE
+        f = self.K * d - self.B * float(self.normal @ v_world)  # ḋ = −n·v
+        return (f * self.normal if f > 0.0 else _NO_FORCE), _NO_STATE
+
+
+_NO_STATE = np.zeros(0)
+_NO_STATE.flags.writeable = False

@@ -30,10 +30,11 @@ from .api import (
 )
 from .config import CaseConfig, CompensatorConfig, ExperimentConfig
 from .controller import SingularityDamping
-from .environment import MillsLockhorstWall
+from .environment import Environment, KelvinVoigtWall, MillsLockhorstWall
 from .errors import ConfigError, HybridImpedanceError
 from .limits import Limits
 from .model import Friction, RobotModel, load_urdf
+from .plants import MujocoOptions
 from .simulation import SimulationResult
 
 __all__ = ["CaseRun", "Scenario", "build_scenario", "case_seed", "check_experiment",
@@ -63,7 +64,7 @@ def experiment_from_config(cfg: CaseConfig, robot: RobotModel | None = None) -> 
     mc, fc, lc = tc.motion, tc.force, sc.limits
     return ContactExperiment(
         robot=robot,
-        wall=MillsLockhorstWall(np.array(wc.point), np.array(wc.normal), wc.Ke1, wc.Ke2, wc.Be),
+        wall=wall_from_config(wc),
         task=task,
         start=Pose(tc.start.position, tc.start.rpy),
         seed_posture=tc.seed_posture,
@@ -83,7 +84,21 @@ def experiment_from_config(cfg: CaseConfig, robot: RobotModel | None = None) -> 
         standoff=tc.start.standoff,
         check_reachable=mc.check_reachable,
         name=cfg.name,
+        plant=cfg.plant.engine,
+        mujoco=MujocoOptions(**cfg.plant.mujoco.model_dump()),
     )
+
+
+def wall_from_config(wc) -> Environment:
+    """The wall a ``wall`` section describes (``wall.model``)."""
+    if wc.model == "kelvin_voigt":
+        return KelvinVoigtWall(np.array(wc.point), np.array(wc.normal), wc.K, wc.B,
+                               wc.contact_offset, wc.friction)
+    if wc.friction:
+        raise ConfigError("wall.friction", "the mills_lockhorst wall is frictionless; "
+                          "surface friction needs wall.model: kelvin_voigt on plant.engine: "
+                          "mujoco")
+    return MillsLockhorstWall(np.array(wc.point), np.array(wc.normal), wc.Ke1, wc.Ke2, wc.Be)
 
 
 def build_scenario(cfg: CaseConfig, robot: RobotModel | None = None) -> Scenario:

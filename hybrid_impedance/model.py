@@ -265,10 +265,13 @@ def example_robot_data_dir() -> Path:
     Raises:
         URDFError: the package is not installed.
     """
+    import site
     import sysconfig
 
-    for key in ("purelib", "platlib"):
-        share = Path(sysconfig.get_paths()[key]) / "cmeel.prefix" / "share"
+    # a venv with system site-packages finds the package in the base install
+    roots = [sysconfig.get_paths()[key] for key in ("purelib", "platlib")]
+    for root in roots + list(getattr(site, "getsitepackages", list)()):
+        share = Path(root) / "cmeel.prefix" / "share"
         if (share / "example-robot-data").is_dir():
             return share
     raise URDFError("example-robot-data is not installed (pip install example-robot-data)")

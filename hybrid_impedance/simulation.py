@@ -1,9 +1,10 @@
-"""The simulation loop: plant + environment integrated together, controller sampled.
+"""The simulation loop: a plant advanced under held torque, a controller sampled.
 
-The plant is the true model with joint friction; the controller sees only its
-estimate and the measured wrench. Torque is held between control samples
-(zero-order hold) while the plant and the environment's internal state are
-integrated by fixed-step fourth-order Runge–Kutta (or explicit Euler).
+The plant (:mod:`hybrid_impedance.plants`: ours on Pinocchio, MuJoCo, or any
+object behind the :class:`~hybrid_impedance.plants.Plant` protocol) is the
+true arm in contact with its environment; the controller sees only its own
+model estimate and what the plant's sensors return. Torque is held between
+control samples (zero-order hold).
 """
 
 from __future__ import annotations
@@ -11,16 +12,15 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import pinocchio as pin
 
 from .controller import HybridImpedanceController
-from .environment import _NO_FORCE, Environment
 from .errors import SimulationFault, TaskError
 from .limits import JointLimits
-from .model import Friction, RobotModel
+from .plants import INTEGRATORS, PinocchioPlant, Plant, integrate, integrate_stacked
 from .task import SampledReference
 
-_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+__all__ = ["INTEGRATORS", "Event", "PinocchioPlant", "Plant", "SimulationResult", "integrate",
+           "integrate_stacked", "simulate"]
 
 
 @dataclass(frozen=True)
@@ -97,112 +97,26 @@ class SimulationResult:
         return SimulationResult(**out)
 
 
-class Plant:
-    """The true arm with joint friction, in contact with an environment.
-
-    Computes the right-hand side of eq 1: M q̈ = τ − C q̇ − g − d(q̇) + J_linᵀ F,
-    where F is the force of the environment on the tool (= −f_e).
-    """
-
-    def __init__(self, robot: RobotModel, friction: Friction, environment: Environment):
-        self.robot = robot
-        self.friction = friction
-        self.environment = environment
-        self.n = robot.n
-
-    def contact(self, q, dq, s):
-        """(F_world (3,), ṡ, J_lin (3, n)): the environment's force on the tool at a state.
-
-        F is the environment's ``_NO_FORCE`` when nothing touches the tool.
-        """
-        model, data, fid = self.robot.model, self.robot.data, self.robot.tool_id
-        Jl = pin.computeFrameJacobian(model, data, q, fid, _LWA)[:3]  # also places the frame
-        env = self.environment
-        F, ds = env.force_and_rate(data.oMf[fid].translation,
-                                   Jl @ dq if env.uses_velocity else None, s)
-        return F, ds, Jl
-
-    def accel(self, q, dq, tau, F, Jl):
-        """q̈ (n,) and d(q̇) (n,) under torque tau and contact force F (eq 1)."""
-        d = self.friction.torque(dq)
-        tau_net = tau - d
-        if F is not _NO_FORCE:
-            tau_net += Jl.T @ F
-        return pin.aba(self.robot.model, self.robot.data, q, dq, tau_net), d
-
-    def derivative(self, y: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """ẏ for the stacked state y = [q; q̇; s] (2n + n_s,) under torque tau:
-        :meth:`contact` then :meth:`accel`, the integrator's right-hand side."""
-        n = self.n
-        q, dq, s = y[:n], y[n:2 * n], y[2 * n:]
-        F, ds, Jl = self.contact(q, dq, s)
-        out = np.empty_like(y)
-        out[:n] = dq
-        out[n:2 * n] = self.accel(q, dq, tau, F, Jl)[0]
-        out[2 * n:] = ds
-        return out
-
-
-def _rk4(plant: Plant, y, tau, h, k1=None):
-    f = plant.derivative
-    k1 = f(y, tau) if k1 is None else k1
-    k2 = f(y + (0.5 * h) * k1, tau)
-    k3 = f(y + (0.5 * h) * k2, tau)
-    k4 = f(y + h * k3, tau)
-    return y + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-
-
-def _euler(plant: Plant, y, tau, h, k1=None):
-    return y + h * (plant.derivative(y, tau) if k1 is None else k1)
-
-
-INTEGRATORS = {"rk4": _rk4, "euler": _euler}
-
-
-def integrate_stacked(plant: Plant, y: np.ndarray, tau: np.ndarray, dt: float,
-                      substeps: int = 1, method: str = "rk4",
-                      k1: np.ndarray | None = None) -> np.ndarray:
-    """Advance the stacked state y = [q; q̇; s] over dt with tau held, in
-    ``substeps`` fixed steps; k1 is ẏ at the start when already known."""
-    step = INTEGRATORS[method]
-    h = dt / substeps
-    for _ in range(substeps):
-        y = step(plant, y, tau, h, k1)
-        k1 = None
-    return y
-
-
-def integrate(plant: Plant, q, dq, s, tau, dt: float, substeps: int = 1,
-              method: str = "rk4", k1=None):
-    """Advance (q, dq, s) over dt with tau held, in `substeps` fixed steps.
-
-    k1: the derivative (q̈, ṡ) at the initial state, when already known.
-    """
-    n = plant.n
-    y = np.concatenate([q, dq, s])
-    if k1 is not None:
-        k1 = np.concatenate([dq, k1[0], k1[1]])
-    y = integrate_stacked(plant, y, tau, dt, substeps, method, k1)
-    return y[:n], y[n:2 * n], y[2 * n:]
-
-
 # Non-finite values are checked for explicitly, every cycle; numpy's overflow
 # warnings would only add noise on stderr.
 @np.errstate(all="ignore")
 def simulate(plant: Plant, controller: HybridImpedanceController, reference: SampledReference,
-             q0: np.ndarray, dq0: np.ndarray | None = None, *, substeps: int = 1,
-             integrator: str = "rk4", torque_limit: np.ndarray | None = None,
+             q0: np.ndarray, dq0: np.ndarray | None = None, *,
+             torque_limit: np.ndarray | None = None,
              limits: JointLimits | None = None) -> SimulationResult:
     """Run the closed loop over the reference's time grid.
 
+    Per control sample t_k: ``plant.sense()`` (the state and the wrist
+    wrench), the controller's step on its own estimate, the torque limits,
+    then ``plant.advance(tau, dt)``. Nothing else of the plant is used.
+
     Args:
-        plant: the true arm and its environment.
+        plant: the true arm and its environment, behind the
+            :class:`~hybrid_impedance.plants.Plant` protocol.
         controller: the controller (with its own model estimate).
         reference: references on the control grid; its spacing must equal
             the controller's dt.
         q0, dq0: initial joint state (dq0 defaults to zero).
-        substeps: integration steps per control period.
-        integrator: ``"rk4"`` or ``"euler"``.
         torque_limit: (n,) symmetric torque saturation, N·m (None: no limit);
             shorthand for ``limits=JointLimits.unbounded(n, tau_limit=...,
             torque_mode="saturate")``.
@@ -215,14 +129,13 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
         why (and is the last event); the rows before it are kept.
     """
     task, dt = controller.task, controller.dt
-    est, env = controller.model, plant.environment
+    est = controller.model
     n, m, N = plant.n, task.m, len(reference.t)
     q = np.array(q0, dtype=float)
     dq = np.zeros(n) if dq0 is None else np.array(dq0, dtype=float)
-    s = env.initial_state()
     if limits is None:
-        limits = JointLimits.unbounded(n, tuple(plant.robot.joint_names)
-                                       if len(plant.robot.joint_names) == n else None,
+        names = tuple(plant.joint_names)
+        limits = JointLimits.unbounded(n, names if len(names) == n else None,
                                        torque_limit, "none" if torque_limit is None
                                        else "saturate")
 
@@ -230,36 +143,33 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
     # writes into preallocated arrays from Python) and stacked once at the end.
     rows: list[tuple] = []
     eps_rows: list[np.ndarray] = []
-    penetration = getattr(env, "penetration", None)
     events: list[Event] = []
     fault = None
     in_contact = None
     damped = False
     saturated = 0  # samples in the current saturation episode
-    w_e = np.zeros(6)
 
     # The reference's own task coordinates (x + e only on translational axes: the
     # rotational error is a log map, not a difference of coordinates).
     x_ref = np.array([task.coordinates(p, R) for p, R in zip(reference.p, reference.R)])
     controller.reset(est.state(q, dq))
-    y = np.concatenate([q, dq, s])  # the integrator's stacked state
-    q, dq, s = y[:n], y[n:2 * n], y[2 * n:]
+    plant.reset(q, dq)
     k = 0
     for k in range(N):
         t = reference.t[k]
+        # The sensors at this instant: joint state and the wrist wrench f_e.
+        meas = plant.sense()
+        q, dq = meas.q, meas.dq
         # Every cycle, like a real robot's controller: the measured state
         # within its bounds (and finite) before it is used ...
-        fault = limits.check_state(t, q, dq, s)
+        fault = limits.check_state(t, q, dq, meas.env_state)
         if fault is not None:
             events.append(Event(float(t), fault.kind, fault.values))
             break
-        # The wrist sensor: the environment's force on the tool at this instant.
-        F, ds, Jl = plant.contact(q, dq, s)
-        w_e[:3] = -F  # f_e: force of the end-effector on the environment
         state = est.state(q, dq)
         try:
             out = controller.step(state, reference.p[k], reference.R[k], reference.v[k],
-                                  reference.a[k], reference.f_d[k], w_e)
+                                  reference.a[k], reference.f_d[k], meas.wrench)
         except (np.linalg.LinAlgError, ArithmeticError, TaskError) as exc:
             # singular (undamped) or overflowed: a fault of this run, its samples kept
             fault = SimulationFault("numerical_failure", float(t), f"the controller failed "
@@ -285,7 +195,7 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
             events.append(Event(float(t), "torque_saturation_ended", {"samples": saturated}))
             saturated = 0
 
-        f_n = 0.0 if F is _NO_FORCE else float(np.sqrt(F @ F))
+        f_n = meas.f_contact
         contact = f_n > 0.0
         if in_contact is not None and contact != in_contact:
             events.append(Event(float(t), "contact_made" if contact else "contact_lost",
@@ -301,23 +211,21 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
                                  "p_world": state.p_world_tool.tolist(),
                                  "direction": dict(zip(task.axes, U[:, -1].tolist()))}))
 
-        # Row k: state at t_k, and exact q̈(t_k) under the torque actually applied.
-        ddq, d = plant.accel(q, dq, tau, F, Jl)
-        rows.append((q, dq, ddq, tau, d, out.tau, Jl.T @ F, state.p_world_tool, out, f_n,
-                     np.nan if penetration is None else penetration(state.p_world_tool), s))
+        # Hold tau over [t_k, t_k+1]; row k: state at t_k, and the plant's exact
+        # q̈(t_k) under the torque actually applied.
+        step = plant.advance(tau, dt)
+        rows.append((q, dq, step.ddq, tau, step.tau_friction, out.tau, meas.tau_contact,
+                     state.p_world_tool, out, f_n, meas.penetration, meas.env_state))
         if k > 0:
             eps_rows.append(controller.last_eps)
-
-        y = integrate_stacked(plant, y, tau, dt, substeps, integrator,
-                              k1=np.concatenate([dq, ddq, ds]))
-        q, dq, s = y[:n], y[n:2 * n], y[2 * n:]
     else:
         k = N
         # ε of the last interval, from the final velocity.
-        final = est.state(q, dq)
+        last = plant.sense()
+        final = est.state(last.q, last.dq)
         eps_rows.append(controller.measured_eps(task.project(final.J) @ final.dq))
 
-    log = _stack_rows(rows, eps_rows, N, n, m, env.n_states)
+    log = _stack_rows(rows, eps_rows, N, n, m, plant.n_env_states)
     log["x_ref"] = x_ref
     result = SimulationResult(axes=task.axes, force_mask=task.force_mask, t=reference.t.copy(),
                               p_ref=reference.p.copy(), f_d=reference.f_d.copy(),

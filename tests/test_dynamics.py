@@ -6,7 +6,7 @@ import pytest
 
 from hybrid_impedance.environment import FreeSpace, MillsLockhorstWall
 from hybrid_impedance.model import Friction
-from hybrid_impedance.simulation import Plant, integrate
+from hybrid_impedance.plants import PinocchioPlant, integrate
 
 
 def _energy(robot, q, dq):
@@ -14,7 +14,7 @@ def _energy(robot, q, dq):
 
 
 def test_passive_frictionless_arm_conserves_energy(puma):
-    plant = Plant(puma, Friction.none(2), FreeSpace())
+    plant = PinocchioPlant(puma, Friction.none(2), FreeSpace())
     q, dq, s = np.array([0.3, 0.8]), np.array([1.0, -2.0]), np.zeros(0)
     E0 = _energy(puma, q, dq)
     drift = 0.0
@@ -27,7 +27,7 @@ def test_passive_frictionless_arm_conserves_energy(puma):
 
 def test_euler_is_worse_than_rk4(puma):
     """Explicit Euler gains energy; a check that the test above can fail."""
-    plant = Plant(puma, Friction.none(2), FreeSpace())
+    plant = PinocchioPlant(puma, Friction.none(2), FreeSpace())
     q, dq, s = np.array([0.3, 0.8]), np.array([1.0, -2.0]), np.zeros(0)
     E0 = _energy(puma, q, dq)
     for _ in range(2000):
@@ -37,7 +37,7 @@ def test_euler_is_worse_than_rk4(puma):
 
 def test_friction_dissipates_power(puma):
     fr = Friction(np.array([2.0, 1.0]), np.array([2.0, 1.0]), 0.01)
-    plant = Plant(puma, fr, FreeSpace())
+    plant = PinocchioPlant(puma, fr, FreeSpace())
     q, dq, s = np.array([0.3, 0.8]), np.array([1.0, -2.0]), np.zeros(0)
     E = _energy(puma, q, dq)
     for _ in range(500):

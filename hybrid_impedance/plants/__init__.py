@@ -1,0 +1,70 @@
+"""Plants: the true arm and what it touches, behind one protocol (:class:`Plant`).
+
+* :class:`PinocchioPlant` — our own: Pinocchio's dynamics, fixed-step RK4 or
+  Euler, the analytic walls of :mod:`hybrid_impedance.environment`.
+* :class:`~hybrid_impedance.plants.mujoco.MujocoPlant` — MuJoCo's dynamics and
+  contact (imported on first use, so the simulation loop does not load MuJoCo).
+
+Any object implementing :class:`Plant` (another simulator, a real arm's
+driver) can be passed to :func:`~hybrid_impedance.simulation.simulate`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+from ..environment import Environment
+from ..errors import ConfigError
+from ..model import Friction, RobotModel
+from .base import Measurement, Plant, PlantStep
+from .options import MUJOCO_INTEGRATORS, MujocoOptions
+from .pinocchio import INTEGRATORS, PinocchioPlant, integrate, integrate_stacked
+
+if TYPE_CHECKING:
+    from .mujoco import MujocoPlant
+
+__all__ = ["INTEGRATORS", "MUJOCO_INTEGRATORS", "Measurement", "MujocoOptions", "MujocoPlant",
+           "PinocchioPlant", "Plant", "PlantStep", "integrate", "integrate_stacked",
+           "make_plant"]
+
+
+def __getattr__(name: str) -> Any:
+    if name == "MujocoPlant":  # loads MuJoCo only when asked for
+        from .mujoco import MujocoPlant
+
+        return MujocoPlant
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def make_plant(engine: str | Callable[..., Plant], robot: RobotModel, friction: Friction,
+               environment: Environment, control_period: float, *, substeps: int = 1,
+               integrator: str = "rk4", mujoco: MujocoOptions | None = None) -> Plant:
+    """The plant an engine choice names.
+
+    Args:
+        engine: ``"pinocchio"``, ``"mujoco"``, or a callable
+            ``(robot, friction, environment, control_period) -> Plant`` building
+            the user's own plant.
+        robot, friction, environment: the true arm, its joint friction, what it touches.
+        control_period: s.
+        substeps, integrator: the Pinocchio plant's integration.
+        mujoco: the MuJoCo plant's options (default :class:`MujocoOptions`).
+
+    Raises:
+        ConfigError: on ``plant.engine`` (unknown engine, or a callable that
+            returned something that is not a :class:`Plant`) or an engine's own keys.
+    """
+    if callable(engine):
+        plant = engine(robot, friction, environment, control_period)
+        if not isinstance(plant, Plant):
+            raise ConfigError("plant", f"the plant factory returned a {type(plant).__name__}, "
+                              "not a hybrid_impedance.plants.Plant")
+        return plant
+    if engine == "pinocchio":
+        return PinocchioPlant(robot, friction, environment, substeps, integrator)
+    if engine == "mujoco":
+        from .mujoco import MujocoPlant
+
+        return MujocoPlant(robot, friction, environment, mujoco, control_period)
+    raise ConfigError("plant.engine", f"unknown engine '{engine}'; valid: pinocchio, mujoco")

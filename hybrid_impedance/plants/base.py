@@ -1,0 +1,101 @@
+"""The plant boundary: what the simulation loop may ask of the arm it controls.
+
+A plant is the true arm in contact with its environment: another simulator,
+our own Pinocchio integrator, or a real arm's driver. The loop
+(:func:`~hybrid_impedance.simulation.simulate`) uses only this protocol; the
+controller keeps its own model estimate and sees only what :meth:`Plant.sense`
+returns.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class Measurement:
+    """What the plant reports at one control sample t_k.
+
+    The first three fields are what a robot's sensors return (joint encoders
+    and the wrist force/torque sensor); the rest is ground truth a simulator
+    knows and a real arm may leave NaN.
+
+    Attributes:
+        q: (n,) joint positions, rad (m for prismatic joints).
+        dq: (n,) joint velocities, rad/s.
+        wrench: (6,) wrench of the tool on the environment (the paper's f_e),
+            world frame, [force N; torque N·m about the tool point]; zeros out
+            of contact.
+        tau_contact: (n,) joint torque of the environment's force on the tool
+            (Jᵀ F, F = −f_e), N·m.
+        f_contact: magnitude of the contact force, N (0 out of contact).
+        penetration: signed depth of the tool point behind the contact
+            surface, m (negative in free space; NaN when the plant has no
+            such notion).
+        env_state: (n_env_states,) the environment's internal state (e.g. the
+            Mills–Lockhorst wall's x_i, m); empty when it has none.
+    """
+
+    q: np.ndarray
+    dq: np.ndarray
+    wrench: np.ndarray
+    tau_contact: np.ndarray
+    f_contact: float
+    penetration: float
+    env_state: np.ndarray
+
+    @property
+    def contact(self) -> bool:
+        """True while the environment pushes on the tool."""
+        return self.f_contact > 0.0
+
+
+@dataclass
+class PlantStep:
+    """Ground truth at the start t_k of a control period, under the torque held over it.
+
+    Attributes:
+        ddq: (n,) joint accelerations at t_k under the applied torque, rad/s²
+            (NaN when unknown, e.g. on a real arm).
+        tau_friction: (n,) joint friction torque at t_k, N·m (NaN when unknown).
+    """
+
+    ddq: np.ndarray
+    tau_friction: np.ndarray
+
+
+class Plant(ABC):
+    """The protocol between the simulation loop and the arm it controls.
+
+    The loop calls, once per run, :meth:`reset`; then per control sample
+    :meth:`sense` (the state at t_k) and :meth:`advance` (hold τ_k over
+    [t_k, t_k + dt]). Nothing else of a plant is touched.
+
+    Attributes:
+        n: number of joints.
+        joint_names: (n,) joint names, in the order of q.
+        n_env_states: size of :attr:`Measurement.env_state`.
+    """
+
+    n: int
+    joint_names: tuple[str, ...]
+    n_env_states: int = 0
+
+    @abstractmethod
+    def reset(self, q0: np.ndarray, dq0: np.ndarray) -> None:
+        """Put the arm at joint state (q0 (n,), dq0 (n,)) with its environment at rest."""
+
+    @abstractmethod
+    def sense(self) -> Measurement:
+        """The sensors' reading at the current instant (does not advance time)."""
+
+    @abstractmethod
+    def advance(self, tau: np.ndarray, dt: float) -> PlantStep:
+        """Hold joint torque tau (n,), N·m, over one control period dt, s.
+
+        Returns:
+            The ground truth at the start of the period under tau.
+        """

@@ -1,0 +1,253 @@
+"""The MuJoCo plant: the same URDF arm, MuJoCo's dynamics and contact.
+
+The arm is loaded by MuJoCo's own URDF importer from the file the
+:class:`~hybrid_impedance.model.RobotModel` came from, so the dynamics are
+computed independently of Pinocchio. To model the same arm as our plant:
+
+* joints locked in the Pinocchio model are welded in MuJoCo at the same value;
+* URDF joint limits are not constraints (our plant has none: the limits are
+  checked by the simulation loop, which stops the run as a fault), and URDF
+  ``<dynamics damping/friction>``, armature and frictionloss are zeroed: the
+  project's friction model d(q̇) is the only joint friction, applied as
+  ``qfrc_applied`` at every MuJoCo step (held over the step);
+* the arm's own collision geoms touch nothing; a sphere of radius
+  ``tool_radius`` at the tool frame and a plane for the wall form the only
+  contact pair, tuned so the normal force is K d + B ḋ (docs/engines.md).
+"""
+
+from __future__ import annotations
+
+import re
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from ..environment import Environment, FreeSpace, KelvinVoigtWall
+from ..errors import ConfigError
+from ..model import Friction, RobotModel, UrdfSource, resolve_mesh_uri
+from .base import Measurement, Plant, PlantStep
+from .options import MujocoOptions
+
+_INTEGRATORS = {"implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+                "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+                "rk4": mujoco.mjtIntegrator.mjINT_RK4,
+                "euler": mujoco.mjtIntegrator.mjINT_EULER}
+_TOOL_SITE, _TOOL_GEOM, _WALL_GEOM = "hic_tool", "hic_tool_sphere", "hic_wall"
+
+
+def _urdf_text(source: UrdfSource) -> str:
+    """The URDF with every mesh filename resolved to an absolute path (MuJoCo does
+    not resolve ``package://``); unresolvable names are left for MuJoCo to refuse."""
+    text = source.path.read_text()
+
+    def absolute(m: re.Match) -> str:
+        p = resolve_mesh_uri(m.group(2), source.path.parent, source.package_dirs)
+        return m.group(0) if p is None else f'{m.group(1)}="{p}"'
+
+    return re.sub(r'(filename)\s*=\s*"([^"]+)"', absolute, text)
+
+
+def _quat_axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
+    a = np.asarray(axis, float) / np.linalg.norm(axis)
+    return np.concatenate([[np.cos(angle / 2)], np.sin(angle / 2) * a])
+
+
+def _lock_joints(spec: mujoco.MjSpec, source: UrdfSource) -> None:
+    """Weld each locked joint at its value in ``q_lock`` (default 0), as
+    Pinocchio's buildReducedModel does: the child body is moved to the joint's
+    locked position and the joint removed."""
+    if not source.locked_joints:
+        return
+    full = pin.buildModelFromXML(source.path.read_text())
+    q_ref = np.asarray(source.q_lock, float) if source.q_lock else pin.neutral(full)
+    for name in source.locked_joints:
+        j = spec.joint(name)
+        value = float(q_ref[full.idx_qs[full.getJointId(name)]])
+        body = j.parent
+        R = np.zeros(9)
+        mujoco.mju_quat2Mat(R, np.asarray(body.quat, float))
+        R = R.reshape(3, 3)
+        axis, p = np.asarray(j.axis, float), np.asarray(j.pos, float)
+        if j.type == mujoco.mjtJoint.mjJNT_HINGE:
+            dq = _quat_axis_angle(axis, value)
+            Rj = np.zeros(9)
+            mujoco.mju_quat2Mat(Rj, dq)
+            # rotation about the axis through the joint's anchor p (body frame)
+            body.pos = np.asarray(body.pos, float) + R @ (p - Rj.reshape(3, 3) @ p)
+            q = np.zeros(4)
+            mujoco.mju_mulQuat(q, np.asarray(body.quat, float), dq)
+            body.quat = q
+        elif j.type == mujoco.mjtJoint.mjJNT_SLIDE:
+            body.pos = np.asarray(body.pos, float) + R @ (axis / np.linalg.norm(axis) * value)
+        else:
+            raise ConfigError("robot.locked_joints", f"joint '{name}' is neither revolute "
+                              "nor prismatic")
+        spec.delete(j)
+
+
+def _quat_z_to(n: np.ndarray) -> np.ndarray:
+    """A quaternion rotating +z onto the unit vector n."""
+    q = np.zeros(4)
+    mujoco.mju_quatZ2Vec(q, np.asarray(n, float))
+    return q
+
+
+class MujocoPlant(Plant):
+    """The true arm and a plane wall in MuJoCo, behind the plant protocol.
+
+    Args:
+        robot: the arm, loaded from a URDF (its ``source`` names the file).
+        friction: the joint friction d(q̇), applied at every MuJoCo step.
+        environment: a :class:`~hybrid_impedance.environment.KelvinVoigtWall`
+            (MuJoCo's contact) or :class:`~hybrid_impedance.environment.FreeSpace`.
+        options: MuJoCo's settings.
+        control_period: s; a whole number of ``options.timestep``.
+
+    Raises:
+        ConfigError: a wall MuJoCo does not model, a period that is not a
+            whole number of steps, a URDF or mesh MuJoCo cannot load.
+    """
+
+    def __init__(self, robot: RobotModel, friction: Friction, environment: Environment,
+                 options: MujocoOptions | None = None, control_period: float = 1e-3):
+        options = options or MujocoOptions()
+        self.options = options
+        self.steps = options.steps_per_period(control_period)
+        if not isinstance(environment, KelvinVoigtWall | FreeSpace):
+            raise ConfigError("wall.model", f"{type(environment).__name__} is not a MuJoCo "
+                              "contact; use wall.model: kelvin_voigt with plant.engine: mujoco")
+        if robot.source is None:
+            raise ConfigError("plant.engine", "mujoco needs a robot loaded from a URDF file")
+        self.robot, self.friction, self.environment = robot, friction, environment
+        self.n = robot.n
+        self.joint_names = tuple(robot.joint_names)
+        self.n_env_states = 0
+        self.model = self._compile()
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self._qadr = np.array([m.jnt_qposadr[m.joint(j).id] for j in self.joint_names])
+        self._vadr = np.array([m.jnt_dofadr[m.joint(j).id] for j in self.joint_names])
+        self._site = m.site(_TOOL_SITE).id
+        self._tool_geom = m.geom(_TOOL_GEOM).id
+        self._integrate = {"rk4": lambda: mujoco.mj_RungeKutta(m, self.data, 4),
+                           "euler": lambda: mujoco.mj_Euler(m, self.data)}.get(
+            options.integrator, lambda: mujoco.mj_implicit(m, self.data))
+        self._tau = np.zeros(self.n)
+        self._f6 = np.zeros(6)
+
+    # ---- building
+
+    def _compile(self) -> mujoco.MjModel:
+        src, opt, env = self.robot.source, self.options, self.environment
+        try:
+            spec = mujoco.MjSpec.from_string(_urdf_text(src))
+        except Exception as exc:  # MuJoCo raises bare ValueErrors
+            raise ConfigError("robot.urdf", f"MuJoCo cannot load {src.path}: "
+                              f"{str(exc).splitlines()[0]}") from None
+        _lock_joints(spec, src)
+        for j in spec.joints:
+            # our plant: no joint-limit constraints, the project's friction only
+            j.limited = mujoco.mjtLimited.mjLIMITED_FALSE
+            j.damping = np.zeros(3)
+            j.frictionloss = 0.0
+            j.armature = 0.0
+            j.stiffness = np.zeros(3) if np.ndim(j.stiffness) else 0.0
+        for g in spec.geoms:
+            g.contype = g.conaffinity = 0  # the arm's own geoms touch nothing
+        spec.option.timestep = opt.timestep
+        spec.option.integrator = _INTEGRATORS[opt.integrator]
+        spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+        spec.option.gravity = [0.0, 0.0, -9.81]
+
+        # the tool: a site and a massless sphere at the tool frame, on the body
+        # that carries the tool frame's parent joint
+        pm = self.robot.model
+        frame = pm.frames[self.robot.tool_id]
+        X = frame.placement
+        body = spec.joint(pm.names[frame.parentJoint]).parent
+        quat = pin.Quaternion(X.rotation).coeffs()  # x, y, z, w
+        wxyz = [quat[3], quat[0], quat[1], quat[2]]
+        body.add_site(name=_TOOL_SITE, pos=X.translation, quat=wxyz)
+        body.add_geom(name=_TOOL_GEOM, type=mujoco.mjtGeom.mjGEOM_SPHERE,
+                      size=[opt.tool_radius, 0, 0], pos=X.translation, contype=0,
+                      conaffinity=0, mass=0.0, density=0.0, rgba=[0.9, 0.3, 0.1, 1])
+        if isinstance(env, KelvinVoigtWall):
+            # contact starts where ours does: the sphere's surface, r from the
+            # tool point, reaches the plane when the tool point is `offset` in front
+            pos = env.point + (env.offset - opt.tool_radius) * env.normal
+            spec.worldbody.add_geom(name=_WALL_GEOM, type=mujoco.mjtGeom.mjGEOM_PLANE,
+                                    size=[0, 0, 1], pos=pos, quat=_quat_z_to(env.normal),
+                                    contype=0, conaffinity=0)
+            mu = env.friction
+            spec.add_pair(geomname1=_TOOL_GEOM, geomname2=_WALL_GEOM,
+                          condim=3 if mu > 0 else 1, margin=0.0,
+                          friction=[mu, mu, 0.005, 1e-4, 1e-4],
+                          solimp=[opt.impedance, opt.impedance, 0.001, 0.5, 2])
+        try:
+            model = spec.compile()
+        except Exception as exc:
+            raise ConfigError("plant.engine", f"MuJoCo cannot compile {src.path.name}: "
+                              f"{str(exc).splitlines()[0]}") from None
+        if model.nv != self.robot.n:
+            raise ConfigError("plant.engine", f"MuJoCo's model of {src.path.name} has {model.nv}"
+                              f" joints, Pinocchio's {self.robot.n}")
+        if isinstance(env, KelvinVoigtWall):
+            # MuJoCo's contact stiffness and damping are per unit of the tool
+            # body's inverse weight, computed by the compiler from the masses
+            w = float(model.body_invweight0[model.geom_bodyid[model.geom(_TOOL_GEOM).id], 0])
+            i = opt.impedance
+            model.pair_solref[0] = [-env.K * (1 - i) * w, -env.B * (1 - i) * w]
+        return model
+
+    # ---- the protocol
+
+    def reset(self, q0: np.ndarray, dq0: np.ndarray) -> None:
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        d.qpos[self._qadr] = q0
+        d.qvel[self._vadr] = dq0
+        self._tau = np.zeros(self.n)
+
+    def _apply(self, tau: np.ndarray) -> np.ndarray:
+        """qfrc_applied = τ − d(q̇) at the current velocity; returns d(q̇)."""
+        d = self.friction.torque(self.data.qvel[self._vadr])
+        self.data.qfrc_applied[self._vadr] = tau - d
+        return d
+
+    def sense(self) -> Measurement:
+        m, d = self.model, self.data
+        self._apply(self._tau)
+        mujoco.mj_forward(m, d)  # the contact force of this state (not the step's last)
+        F = np.zeros(3)   # force of the wall on the tool, world
+        M = np.zeros(3)   # its moment about the tool point
+        p_tool = d.site_xpos[self._site]
+        for i in range(d.ncon):
+            c = d.contact[i]
+            if self._tool_geom not in (c.geom1, c.geom2):
+                continue
+            mujoco.mj_contactForce(m, d, i, self._f6)
+            frame = c.frame.reshape(3, 3)
+            # the contact frame's force acts on geom2 (its x axis points from geom1 to geom2)
+            f = frame.T @ self._f6[:3] * (1.0 if c.geom2 == self._tool_geom else -1.0)
+            F += f
+            M += np.cross(c.pos - p_tool, f)
+        wrench = np.concatenate([-F, -M])
+        f_n = float(np.sqrt(F @ F))
+        env = self.environment
+        pen = env.penetration(p_tool) if isinstance(env, KelvinVoigtWall) else np.nan
+        return Measurement(d.qpos[self._qadr].copy(), d.qvel[self._vadr].copy(), wrench,
+                           d.qfrc_constraint[self._vadr].copy(), f_n, pen, np.zeros(0))
+
+    def advance(self, tau: np.ndarray, dt: float) -> PlantStep:
+        m, d = self.model, self.data
+        tau = np.asarray(tau, dtype=float)
+        self._tau = tau.copy()
+        fr = self._apply(tau)
+        mujoco.mj_forward(m, d)
+        ddq = d.qacc[self._vadr].copy()  # exact q̈(t_k) under tau
+        self._integrate()                # = mj_step, its forward pass done above
+        for _ in range(self.steps - 1):
+            self._apply(tau)
+            mujoco.mj_step(m, d)
+        return PlantStep(ddq, fr)
