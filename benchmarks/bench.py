@@ -13,16 +13,22 @@ In one process, side by side:
   per wall second of the closed loop (``simulate``, with its logs, no
   figures); the set-up (scenario, and for the network its off-line training
   on an uncompensated run) is timed apart;
+* the plants: one control period (``sense`` + ``advance``) of each plant on
+  the paper's task with a Kelvin–Voigt wall (configs/paper_mujoco.yaml),
+  replaying the torques of a closed-loop run: our Pinocchio plant (RK4, 1
+  step; and the paper's Mills–Lockhorst wall) and MuJoCo (RK4 and
+  implicitfast, 4 × 0.25 ms), median µs in contact and over the whole run;
 * the floor: only the Pinocchio calls one control period needs (the
   controller's ``computeAllTerms`` + frame placement, Jacobian and J̇q̇; the
   plant's four RK4 right-hand sides, each a frame Jacobian and ``aba``),
   timed in a loop with nothing else, and the ratio of a full step to it.
 
 ``--json FILE`` writes ``paper_realtime_factor`` {case: ×},
-``controller_step_us`` {arm: {median, p99}}, ``floor_ratio`` {case: ×} and the
-other figures. ``--quick`` runs a few iterations only (a smoke test, not a
-measurement). ``--profile FILE`` profiles one with-NN run with pyinstrument
-and writes the functions with the most own time. Targets are printed beside
+``controller_step_us`` {arm: {median, p99}}, ``floor_ratio`` {case: ×},
+``plant_period_us`` {plant: {contact, all}} and the other figures.
+``--quick`` runs a few iterations only (a smoke test, not a measurement).
+``--profile FILE`` profiles one with-NN run with pyinstrument and writes the
+functions with the most own time. Targets are printed beside
 the figures; nothing here asserts them.
 """
 
@@ -70,6 +76,7 @@ from hybrid_impedance.task import (  # noqa: E402
 )
 
 PAPER = ROOT / "configs" / "paper.yaml"
+PAPER_MUJOCO = ROOT / "configs" / "paper_mujoco.yaml"
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 TARGETS = {"realtime_with_nn": 30.0, "step_us": {"paper_2dof": 15.0, "panda": 30.0},
            "floor_ratio": 2.5}
@@ -207,6 +214,56 @@ def panda_bench(rng: np.random.Generator, duration: float) -> Bench:
     return Bench("panda", plant, ctrl, SampledReference(t, p, R, v, a, f_d), q0)
 
 
+# --- the plants -------------------------------------------------------------------
+
+
+def plant_periods(duration: float | None, repeats: int) -> dict:
+    """µs per control period (sense + advance) of each plant, replaying the
+    torques of the uncompensated MuJoCo run of configs/paper_mujoco.yaml from
+    the same start (each plant follows its own, nearly equal, trajectory)."""
+    from hybrid_impedance.environment import MillsLockhorstWall
+    from hybrid_impedance.plants import MujocoOptions, make_plant
+
+    data = yaml.safe_load(PAPER_MUJOCO.read_text())
+    if duration is not None:
+        data["simulation"]["duration"] = duration
+    cc = parse_config(data, PAPER_MUJOCO.parent).cases["without_nn"]
+    sc = build_scenario(cc)
+    log = sc.run(NoCompensator(sc.task.m))
+    taus, dt = log.tau, sc.dt
+    wall = sc.wall
+    ml = MillsLockhorstWall(wall.point, wall.normal, 1e4, 1e4, 100.0)
+    plants = {
+        "pinocchio_rk4_kelvin_voigt": make_plant("pinocchio", sc.robot, sc.plant.friction,
+                                                 wall, dt),
+        "pinocchio_rk4_mills_lockhorst": make_plant("pinocchio", sc.robot,
+                                                    sc.plant.friction, ml, dt),
+    }
+    for integ in ("rk4", "implicitfast"):
+        plants[f"mujoco_{integ}_4x0.25ms"] = make_plant(
+            "mujoco", sc.robot, sc.plant.friction, wall, dt,
+            mujoco=MujocoOptions(timestep=2.5e-4, integrator=integ))
+    clock = time.perf_counter_ns
+    out = {}
+    for name, plant in plants.items():
+        best = None
+        for _ in range(repeats):
+            plant.reset(sc.q0, np.zeros(sc.robot.n))
+            ns = np.empty(len(taus), dtype=np.int64)
+            touch = np.zeros(len(taus), dtype=bool)
+            for k, tau in enumerate(taus):
+                t0 = clock()
+                meas = plant.sense()
+                plant.advance(tau, dt)
+                ns[k] = clock() - t0
+                touch[k] = meas.f_contact > 0
+            best = ns if best is None else np.minimum(best, ns)
+        out[name] = {"contact": float(np.median(best[touch]) / 1e3) if touch.any()
+                     else float("nan"), "all": float(np.median(best) / 1e3),
+                     "contact_fraction": float(touch.mean())}
+    return out
+
+
 # --- the paper's experiment ----------------------------------------------------
 
 
@@ -304,6 +361,7 @@ def main(argv: list[str] | None = None) -> int:
         f = b.floor(iters)
         floor[b.name] = {k: percentiles(v) for k, v in f.items()}
     cases = paper_cases(duration, repeats)
+    plants = plant_periods(duration, repeats)
     paper_floor = floor["paper_2dof"]["step"]["median"]
     load1 = os.getloadavg()
 
@@ -350,6 +408,12 @@ def main(argv: list[str] | None = None) -> int:
           "(an uncompensated run + 20 epochs)\n  cpu/wall: CPU time of this process over "
           "wall time; well below 1 means other processes took the cores")
 
+    print("\nplants: one control period (sense + advance) on configs/paper_mujoco.yaml's task, "
+          "replaying one run's torques; median µs")
+    print(f"{'plant':<32}{'in contact':>11}{'all':>9}")
+    for name, p in plants.items():
+        print(f"{name:<32}{p['contact']:>11.1f}{p['all']:>9.1f}")
+
     if args.profile:
         top = profile_with_nn(args.profile, duration)
         print(f"\nprofile of a with_nn run written to {args.profile}; top 5 by own time:")
@@ -368,6 +432,7 @@ def main(argv: list[str] | None = None) -> int:
             "controller_floor_ratio": {n: step[n]["median"] / floor[n]["control"]["median"]
                                        for n in step},
             "paper_cases": cases,
+            "plant_period_us": plants,
             "targets": TARGETS,
             "quick": args.quick,
             "machine": {"python": platform.python_version(), "pinocchio": pin.__version__,

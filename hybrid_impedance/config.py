@@ -129,7 +129,7 @@ class MujocoConfig(_Strict):
     """MuJoCo engine options (hybrid_impedance.plants.MujocoOptions)."""
 
     timestep: Finite = 2.5e-4
-    integrator: Literal["implicitfast", "implicit", "rk4", "euler"] = "implicitfast"
+    integrator: Literal["implicitfast", "implicit", "rk4", "euler"] = "rk4"
     tool_radius: PosFloat = 0.005
     impedance: Annotated[_Num, Field(ge=1e-4, lt=1)] = 1e-4
 

@@ -24,8 +24,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..environment import Environment, FreeSpace, KelvinVoigtWall
-from ..errors import ConfigError
-from ..model import Friction, RobotModel, UrdfSource, resolve_mesh_uri
+from ..errors import ConfigError, URDFError
+from ..model import Friction, RobotModel, UrdfSource, example_robot_data_dir, resolve_mesh_uri
 from .base import Measurement, Plant, PlantStep
 from .options import MujocoOptions
 
@@ -34,15 +34,22 @@ _INTEGRATORS = {"implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
                 "rk4": mujoco.mjtIntegrator.mjINT_RK4,
                 "euler": mujoco.mjtIntegrator.mjINT_EULER}
 _TOOL_SITE, _TOOL_GEOM, _WALL_GEOM = "hic_tool", "hic_tool_sphere", "hic_wall"
+_NO_STATE = np.zeros(0)
+_NO_STATE.flags.writeable = False
 
 
 def _urdf_text(source: UrdfSource) -> str:
     """The URDF with every mesh filename resolved to an absolute path (MuJoCo does
     not resolve ``package://``); unresolvable names are left for MuJoCo to refuse."""
     text = source.path.read_text()
+    dirs = list(source.package_dirs)
+    try:  # as hybrid_impedance's example-robot-data:// URDFs resolve their meshes
+        dirs.append(example_robot_data_dir())
+    except URDFError:
+        pass
 
     def absolute(m: re.Match) -> str:
-        p = resolve_mesh_uri(m.group(2), source.path.parent, source.package_dirs)
+        p = resolve_mesh_uri(m.group(2), source.path.parent, dirs)
         return m.group(0) if p is None else f'{m.group(1)}="{p}"'
 
     return re.sub(r'(filename)\s*=\s*"([^"]+)"', absolute, text)
@@ -59,6 +66,10 @@ def _lock_joints(spec: mujoco.MjSpec, source: UrdfSource) -> None:
     locked position and the joint removed."""
     if not source.locked_joints:
         return
+    locked = set(source.locked_joints)
+    for eq in list(spec.equalities):  # a URDF <mimic> of a locked joint: locked too
+        if {eq.name1, eq.name2} & locked:
+            spec.delete(eq)
     full = pin.buildModelFromXML(source.path.read_text())
     q_ref = np.asarray(source.q_lock, float) if source.q_lock else pin.neutral(full)
     for name in source.locked_joints:
@@ -133,6 +144,16 @@ class MujocoPlant(Plant):
         self._integrate = {"rk4": lambda: mujoco.mj_RungeKutta(m, self.data, 4),
                            "euler": lambda: mujoco.mj_Euler(m, self.data)}.get(
             options.integrator, lambda: mujoco.mj_implicit(m, self.data))
+        if not (np.array_equal(self._qadr, np.arange(self.n))
+                and np.array_equal(self._vadr, np.arange(self.n))):
+            raise ConfigError("plant.engine", f"MuJoCo orders the joints of "
+                              f"{robot.source.path.name} differently from Pinocchio "
+                              f"{list(self.joint_names)}")
+        # views into MjData (fetching them from MjData costs a binding call each time)
+        d = self.data
+        self._qpos, self._qvel, self._qacc = d.qpos, d.qvel, d.qacc
+        self._qfrc_applied, self._qfrc_constraint = d.qfrc_applied, d.qfrc_constraint
+        self._xpos_tool = d.site_xpos[self._site]
         self._tau = np.zeros(self.n)
         self._f6 = np.zeros(6)
 
@@ -145,6 +166,8 @@ class MujocoPlant(Plant):
         except Exception as exc:  # MuJoCo raises bare ValueErrors
             raise ConfigError("robot.urdf", f"MuJoCo cannot load {src.path}: "
                               f"{str(exc).splitlines()[0]}") from None
+        # URDF visuals are dropped by the parser; keep the (non-colliding) geoms added here
+        spec.compiler.discardvisual = False
         _lock_joints(spec, src)
         for j in spec.joints:
             # our plant: no joint-limit constraints, the project's friction only
@@ -205,14 +228,14 @@ class MujocoPlant(Plant):
     def reset(self, q0: np.ndarray, dq0: np.ndarray) -> None:
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
-        d.qpos[self._qadr] = q0
-        d.qvel[self._vadr] = dq0
+        self._qpos[:] = q0
+        self._qvel[:] = dq0
         self._tau = np.zeros(self.n)
 
     def _apply(self, tau: np.ndarray) -> np.ndarray:
         """qfrc_applied = τ − d(q̇) at the current velocity; returns d(q̇)."""
-        d = self.friction.torque(self.data.qvel[self._vadr])
-        self.data.qfrc_applied[self._vadr] = tau - d
+        d = self.friction.torque(self._qvel)
+        np.subtract(tau, d, out=self._qfrc_applied)
         return d
 
     def sense(self) -> Measurement:
@@ -221,7 +244,7 @@ class MujocoPlant(Plant):
         mujoco.mj_forward(m, d)  # the contact force of this state (not the step's last)
         F = np.zeros(3)   # force of the wall on the tool, world
         M = np.zeros(3)   # its moment about the tool point
-        p_tool = d.site_xpos[self._site]
+        p_tool = self._xpos_tool
         for i in range(d.ncon):
             c = d.contact[i]
             if self._tool_geom not in (c.geom1, c.geom2):
@@ -236,8 +259,8 @@ class MujocoPlant(Plant):
         f_n = float(np.sqrt(F @ F))
         env = self.environment
         pen = env.penetration(p_tool) if isinstance(env, KelvinVoigtWall) else np.nan
-        return Measurement(d.qpos[self._qadr].copy(), d.qvel[self._vadr].copy(), wrench,
-                           d.qfrc_constraint[self._vadr].copy(), f_n, pen, np.zeros(0))
+        return Measurement(self._qpos.copy(), self._qvel.copy(), wrench,
+                           self._qfrc_constraint.copy(), f_n, pen, _NO_STATE)
 
     def advance(self, tau: np.ndarray, dt: float) -> PlantStep:
         m, d = self.model, self.data
@@ -245,7 +268,7 @@ class MujocoPlant(Plant):
         self._tau = tau.copy()
         fr = self._apply(tau)
         mujoco.mj_forward(m, d)
-        ddq = d.qacc[self._vadr].copy()  # exact q̈(t_k) under tau
+        ddq = self._qacc.copy()  # exact q̈(t_k) under tau
         self._integrate()                # = mj_step, its forward pass done above
         for _ in range(self.steps - 1):
             self._apply(tau)

@@ -27,7 +27,7 @@ class MujocoOptions:
     """
 
     timestep: float = 2.5e-4
-    integrator: str = "implicitfast"
+    integrator: str = "rk4"
     tool_radius: float = 0.005
     impedance: float = 1e-4
 

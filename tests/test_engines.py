@@ -1,0 +1,341 @@
+"""The MuJoCo plant against ours: model terms, the paper's task, 6-D arms, bad input.
+
+MuJoCo is a core dependency: these tests fail (they do not skip) without it.
+"""
+
+import copy
+import json
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+import pytest
+import yaml
+
+from hybrid_impedance.cli import main
+from hybrid_impedance.config import parse_config
+from hybrid_impedance.environment import FreeSpace, KelvinVoigtWall
+from hybrid_impedance.errors import ConfigError
+from hybrid_impedance.experiment import run_case
+from hybrid_impedance.model import Friction, load_urdf
+from hybrid_impedance.plants import (
+    Measurement,
+    MujocoOptions,
+    PinocchioPlant,
+    Plant,
+    PlantStep,
+    make_plant,
+)
+from hybrid_impedance.plants.mujoco import MujocoPlant
+
+from .conftest import CONFIGS, PANDA_WALL, PUMA, UR5_WALL
+
+PAPER_MUJOCO = CONFIGS / "paper_mujoco.yaml"
+
+
+def _raw(path):
+    raw = yaml.safe_load(path.read_text())
+    raw.pop("compare", None)
+    return raw
+
+
+def _kelvin_voigt(raw: dict) -> dict:
+    """The config with its Mills–Lockhorst wall as a Kelvin–Voigt wall, K = Ke1, B = Be."""
+    w = raw["wall"]
+    if w.get("model") != "kelvin_voigt":
+        raw["wall"] = {"model": "kelvin_voigt", "point": w["point"], "normal": w["normal"],
+                       "tangent": w.get("tangent"), "K": w["Ke1"], "B": w["Be"]}
+    return raw
+
+
+def _runs(raw: dict, path) -> dict:
+    cfg = parse_config(raw, path.parent, name=path.stem)
+    cache: dict = {}
+    return {name: run_case(case, cache=cache) for name, case in cfg.cases.items()}
+
+
+# ---------------------------------------------------------------- model terms
+
+
+@pytest.mark.parametrize("arm_name", ["puma", "ur5", "panda"])
+def test_model_terms_of_both_engines_agree(arm_name, request, rng):
+    robot = load_urdf(PUMA, "tool") if arm_name == "puma" else request.getfixturevalue(arm_name)
+    n = robot.n
+    plant = MujocoPlant(robot, Friction.none(n), FreeSpace())
+    m, d = plant.model, plant.data
+    for _ in range(3):
+        q, dq = rng.uniform(-1.5, 1.5, n), rng.uniform(-1.0, 1.0, n)
+        plant.reset(q, dq)
+        mujoco.mj_forward(m, d)
+        M = np.zeros((n, n))
+        mujoco.mj_fullM(m, d, M)
+        st = robot.state(q, dq)
+        scale = np.abs(st.M).max()
+        assert np.abs(M - st.M).max() <= 1e-10 * scale
+        # C q̇ + g: MuJoCo's bias force
+        assert np.allclose(d.qfrc_bias, st.h, rtol=0, atol=1e-10 * max(1.0, np.abs(st.h).max()))
+        g = pin.computeGeneralizedGravity(robot.model, robot.data, q)
+        plant.reset(q, np.zeros(n))
+        mujoco.mj_forward(m, d)
+        assert np.allclose(d.qfrc_bias, g, atol=1e-10 * max(1.0, np.abs(g).max()))
+        # the tool: position and the world-aligned Jacobian at the tool point
+        jp, jr = np.zeros((3, n)), np.zeros((3, n))
+        mujoco.mj_jacSite(m, d, jp, jr, plant._site)
+        assert np.allclose(d.site_xpos[plant._site], st.p_world_tool, atol=1e-12)
+        assert np.allclose(np.vstack([jp, jr]), st.J, atol=1e-10)
+        R = d.site_xmat[plant._site].reshape(3, 3)
+        assert np.allclose(R, st.R_world_tool, atol=1e-12)
+
+
+def test_locked_joints_are_welded_where_pinocchio_locks_them(panda):
+    # lock the Panda's first joint at 0.7 rad: both engines must place the tool alike
+    from hybrid_impedance.model import example_robot_data_path
+
+    urdf = example_robot_data_path("panda_description/urdf/panda.urdf")
+    full = load_urdf(urdf, "panda_hand_tcp")
+    q_lock = pin.neutral(full.model)
+    q_lock[0] = 0.7
+    robot = load_urdf(urdf, "panda_hand_tcp", locked_joints=["panda_joint1",
+                                                             "panda_finger_joint1",
+                                                             "panda_finger_joint2"],
+                      q_lock=q_lock)
+    plant = MujocoPlant(robot, Friction.none(robot.n), FreeSpace())
+    q = np.array([-0.5, 0.3, -2.0, 0.2, 1.5, 0.4])
+    plant.reset(q, np.zeros(6))
+    mujoco.mj_forward(plant.model, plant.data)
+    assert np.allclose(plant.data.site_xpos[plant._site], robot.tool_pose(q).translation,
+                       atol=1e-12)
+
+
+# ------------------------------------------------------------ the Kelvin–Voigt wall
+
+
+def test_kelvin_voigt_wall_closed_form():
+    wall = KelvinVoigtWall([0.5, 0, 0], [-2.0, 0, 0], K=1e4, B=100.0, offset=0.002)
+    p = np.array([0.501, 0.0, 0.3])                  # 1 mm behind, + 2 mm offset
+    F, ds = wall.force_and_rate(p, np.array([0.01, 0, 0]), np.zeros(0))
+    assert ds.shape == (0,)
+    assert np.allclose(F, [-(1e4 * 0.003 + 100.0 * 0.01), 0, 0])   # K d + B ḋ, outward
+    assert wall.penetration(p) == pytest.approx(0.001)
+    # pulling away fast enough: the wall does not pull
+    F, _ = wall.force_and_rate(p, np.array([-1.0, 0, 0]), np.zeros(0))
+    assert not F.any()
+    # 2.5 mm in front: out of reach even with the offset
+    F, _ = wall.force_and_rate(np.array([0.4975, 0, 0]), np.zeros(3), np.zeros(0))
+    assert not F.any()
+
+
+def test_mujoco_contact_is_the_kelvin_voigt_law(puma):
+    """A held press: MuJoCo's normal force against K d + B ḋ of the same state."""
+    q0 = np.array([-1.0, 2.0])
+    p = puma.tool_pose(q0).translation
+    wall = KelvinVoigtWall(p + [0.001, 0, 0], [-1, 0, 0], 1e4, 100.0)
+    plant = MujocoPlant(puma, Friction.none(2), wall)
+    plant.reset(q0, np.zeros(2))
+    J = puma.tool_jacobian(q0)[:3]
+    for k in range(300):
+        meas = plant.sense()
+        st = puma.state(meas.q, meas.dq)
+        tau = st.h + J.T @ np.array([8.0, 0, 0]) - 5.0 * meas.dq
+        if k > 50:
+            d = wall.penetration(st.p_world_tool)
+            ddot = -wall.normal @ (st.J[:3] @ meas.dq)
+            assert meas.contact
+            assert meas.wrench[0] == pytest.approx(1e4 * d + 100.0 * ddot, abs=0.02)
+            assert np.allclose(meas.tau_contact, J.T @ -meas.wrench[:3], atol=0.05)
+        plant.advance(tau, 1e-3)
+    assert 5.0 < meas.wrench[0] < 9.0  # pressing (still settling along the wall)
+
+
+def test_pinocchio_plant_refuses_surface_friction(puma):
+    wall = KelvinVoigtWall([0.4, 0, 0], [-1, 0, 0], 1e4, 100.0, friction=0.3)
+    with pytest.raises(ConfigError, match="wall.friction"):
+        PinocchioPlant(puma, Friction.none(2), wall)
+
+
+# ------------------------------------------------------------ the user's own plant
+
+
+class Delayed(Plant):
+    """A user's plant: ours, with the wrist sensor read through a driver-like wrapper."""
+
+    def __init__(self, inner: Plant):
+        self.inner, self.n, self.joint_names = inner, inner.n, inner.joint_names
+        self.n_env_states = inner.n_env_states
+        self.calls = {"reset": 0, "sense": 0, "advance": 0}
+
+    def reset(self, q0, dq0):
+        self.calls["reset"] += 1
+        self.inner.reset(q0, dq0)
+
+    def sense(self) -> Measurement:
+        self.calls["sense"] += 1
+        return self.inner.sense()
+
+    def advance(self, tau, dt) -> PlantStep:
+        self.calls["advance"] += 1
+        return self.inner.advance(tau, dt)
+
+
+def test_a_users_plant_runs_through_the_api():
+    from hybrid_impedance.experiment import experiment_from_config
+
+    cc = parse_config(_raw(CONFIGS / "paper.yaml"), CONFIGS).cases["without_nn"]
+    cc.simulation.duration = 0.3
+    exp = experiment_from_config(cc)
+    made = []
+
+    def factory(robot, friction, wall, dt):
+        made.append(Delayed(make_plant("pinocchio", robot, friction, wall, dt)))
+        return made[0]
+
+    from dataclasses import replace
+
+    mine = replace(exp, plant=factory)
+    a, b = exp.run().result, mine.run().result
+    assert made[0].calls == {"reset": 1, "sense": 301, "advance": 300}
+    for name in ("q", "dq", "ddq", "tau", "f_e", "tau_friction", "penetration"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert mine.to_config({"without_nn": None}) is None  # no YAML form for a callable
+
+
+# ------------------------------------------------------------ the paper's task
+
+
+@pytest.fixture(scope="module")
+def paper_both():
+    raw = _raw(PAPER_MUJOCO)
+    ours = copy.deepcopy(raw)
+    ours["plant"]["engine"] = "pinocchio"
+    return _runs(ours, PAPER_MUJOCO), _runs(raw, PAPER_MUJOCO)
+
+
+def _contact_events(result):
+    return [(e.kind, e.t) for e in result.events if e.kind.startswith("contact")]
+
+
+@pytest.mark.parametrize("case,tol_q,tol_f", [
+    ("without_nn", 1e-3, 0.2),
+    # with the network: measured 2.2e-7 rad and 7.5e-4 N (docs/engines.md); the
+    # network pulls both runs onto the same reference, 400x/25x margin kept
+    ("with_nn", 1e-4, 0.02),
+])
+def test_both_engines_agree_on_the_papers_task(paper_both, case, tol_q, tol_f):
+    a, b = paper_both[0][case].result, paper_both[1][case].result
+    assert a.completed and b.completed and len(a) == len(b) == 3000
+    assert np.abs(a.q - b.q).max() < tol_q
+    assert np.abs(a.f_contact - b.f_contact).max() < tol_f
+    assert np.abs(a.f_e - b.f_e).max() < tol_f
+    assert _contact_events(a) == _contact_events(b) and _contact_events(a)
+    assert np.array_equal(a.f_contact > 0, b.f_contact > 0)
+
+
+def test_network_cuts_the_papers_errors_100x_on_mujoco(paper_both):
+    runs = paper_both[1]
+    a, b = runs["without_nn"].metrics, runs["with_nn"].metrics
+    for key in ("sse_pos", "sse_vel", "sse_fe"):
+        assert a[key] / b[key] >= 100, key
+
+
+@pytest.mark.parametrize("path", [UR5_WALL, PANDA_WALL], ids=["ur5", "panda"])
+def test_six_d_arms_on_mujoco(path):
+    raw = _kelvin_voigt(_raw(path))
+    raw["plant"] = {"engine": "mujoco"}
+    runs = _runs(raw, path)
+    for run in runs.values():
+        assert run.result.completed and len(run.result) == 3000
+        assert (run.result.f_contact > 0).mean() > 0.05
+    a, b = runs["without_nn"].metrics, runs["with_nn"].metrics
+    assert a["sse_pos"] / b["sse_pos"] >= 10 and a["sse_fe"] / b["sse_fe"] >= 10
+    assert (runs["with_nn"].result.f_contact > 0).mean() > 0.9
+
+
+# ------------------------------------------------------------ surface friction
+
+
+def test_surface_friction_opposes_sliding_at_mu_times_normal_force():
+    # without the network the tool reaches the wall at 1.9 s and slides on it to the end
+    cc = parse_config(_raw(CONFIGS / "paper_friction.yaml"), CONFIGS).cases["without_nn"]
+    res = run_case(cc).result
+    sliding = (res.f_contact > 1.0) & (np.abs(res.dx[:, 1]) > 0.05)   # task x: up the wall
+    assert sliding.sum() > 100
+    # f_e on task x (along the wall) is the friction the tool exerts on the wall
+    ratio = np.abs(res.f_e[sliding, 1]) / res.f_e[sliding, 0]
+    assert np.allclose(ratio, 0.3, atol=1e-3)  # measured 0.3 to 1e-15: the elliptic cone saturates
+    assert np.all(np.sign(res.f_e[sliding, 1]) == np.sign(res.dx[sliding, 1]))
+
+
+# ------------------------------------------------------------ bad input
+
+
+def _bad(tmp_path, capsys, raw, expect):
+    bad = tmp_path / "cfg.yaml"
+    bad.write_text(yaml.safe_dump(raw))
+    out = tmp_path / "out"
+    assert main([str(bad), "--out", str(out), "--no-figures"]) == 2
+    err = capsys.readouterr().err
+    assert expect in err, err
+    assert err.startswith("hic-run: error: ") and err.count("\n") == 1 and "Traceback" not in err
+    assert not out.exists()
+
+
+def _paper_mujoco(tmp_path):
+    raw = _raw(PAPER_MUJOCO)
+    raw["robot"]["urdf"] = str(PUMA)
+    return raw
+
+
+@pytest.mark.parametrize("key,value,expect", [
+    ("timestep", 0.0, "plant.mujoco.timestep: "),
+    ("timestep", -1e-4, "plant.mujoco.timestep: "),
+    ("timestep", 3e-4, "plant.mujoco.timestep: control period 0.001 s is not a whole number "
+                       "of MuJoCo steps of 0.0003 s"),
+    ("integrator", "leapfrog", "plant.mujoco.integrator"),
+])
+def test_bad_mujoco_option_is_one_line_exit_2(tmp_path, capsys, key, value, expect):
+    raw = _paper_mujoco(tmp_path)
+    raw["plant"]["mujoco"][key] = value
+    _bad(tmp_path, capsys, raw, expect)
+
+
+def test_mills_lockhorst_wall_on_mujoco_is_refused(tmp_path, capsys):
+    raw = _raw(CONFIGS / "paper.yaml")
+    raw["robot"]["urdf"] = str(PUMA)
+    raw["plant"] = {"engine": "mujoco"}
+    _bad(tmp_path, capsys, raw, "wall.model: MillsLockhorstWall is not a MuJoCo contact")
+
+
+def test_mesh_mujoco_cannot_decode_is_one_line_exit_2(tmp_path, capsys):
+    text = PUMA.read_text()
+    (tmp_path / "broken.stl").write_bytes(b"this is not a mesh")
+    # a collision mesh on the second link: Pinocchio never opens it, MuJoCo must
+    urdf = tmp_path / "puma.urdf"
+    i = text.index("<link name=\"link2\">") if "<link name=\"link2\">" in text else None
+    assert i is not None, "the puma URDF's link names changed"
+    j = text.index(">", i) + 1
+    urdf.write_text(text[:j] + '<collision><geometry><mesh filename="broken.stl"/>'
+                    '</geometry></collision>' + text[j:])
+    raw = _paper_mujoco(tmp_path)
+    raw["robot"]["urdf"] = str(urdf)
+    _bad(tmp_path, capsys, raw, "plant.engine: MuJoCo cannot compile puma.urdf")
+
+
+def test_resolved_config_records_the_engine(tmp_path):
+    raw = _paper_mujoco(tmp_path)
+    raw["simulation"]["duration"] = 0.05
+    cfgp = tmp_path / "c.yaml"
+    cfgp.write_text(yaml.safe_dump(raw))
+    out = tmp_path / "run"
+    assert main([str(cfgp), "--out", str(out), "--no-figures", "--case", "without_nn"]) == 0
+    resolved = yaml.safe_load((out / "config.resolved.yaml").read_text())
+    assert resolved["plant"]["engine"] == "mujoco"
+    assert resolved["wall"]["model"] == "kelvin_voigt"
+    assert json.loads((out / "metrics.json").read_text())["cases"]["without_nn"]["completed"]
+
+
+def test_options_refuse_bad_values_in_the_api():
+    with pytest.raises(ConfigError, match="plant.mujoco.timestep"):
+        MujocoOptions(timestep=0.0)
+    with pytest.raises(ConfigError, match="plant.mujoco.timestep"):
+        MujocoOptions(timestep=3e-4).steps_per_period(1e-3)
+    assert MujocoOptions(timestep=2.5e-4).steps_per_period(1e-3) == 4
