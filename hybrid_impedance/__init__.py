@@ -18,22 +18,30 @@ __version__ = "0.1.0"
 from .compensators import Compensator, NetworkWeights, NeuralCompensator, NoCompensator  # noqa: E402
 from .contact import ContactExperiment  # noqa: E402
 from .controller import SingularityDamping  # noqa: E402
-from .environment import Environment, FreeSpace, MillsLockhorstWall  # noqa: E402
+from .environment import Environment, FreeSpace, KelvinVoigtWall, MillsLockhorstWall  # noqa: E402
 from .errors import HybridImpedanceError, SimulationFault  # noqa: E402
 from .experiment import CaseRun, ExperimentRun, Scenario  # noqa: E402
 from .io.run_folder import write_run_folder  # noqa: E402
 from .limits import JointLimits, Limits  # noqa: E402
 from .model import Friction, RobotModel, example_robot_data_dir, example_robot_data_path, load_urdf  # noqa: E402
+from .plants import (  # noqa: E402
+    Measurement,
+    MujocoOptions,
+    PinocchioPlant,
+    Plant,
+    PlantStep,
+    check_integration_step,
+)
 from .references import ForceReference, Hold, Line, Pose, PoseReference, Ramp  # noqa: E402
-from .simulation import check_integration_step  # noqa: E402
 from .spec import HybridTask, NeuralNetwork, NoCompensation, Nullspace, Perturbation  # noqa: E402
 
 __all__ = [
     "CaseRun", "Compensator", "ContactExperiment", "Environment", "ExperimentRun",
     "ForceReference", "FreeSpace", "Friction", "Hold", "HybridImpedanceError", "HybridTask",
-    "JointLimits", "Limits", "Line", "MillsLockhorstWall", "NetworkWeights", "NeuralCompensator",
-    "NeuralNetwork",
+    "JointLimits", "KelvinVoigtWall", "Limits", "Line", "Measurement", "MillsLockhorstWall",
+    "MujocoOptions", "NetworkWeights", "NeuralCompensator", "NeuralNetwork",
     "NoCompensation", "NoCompensator", "Nullspace", "Perturbation", "Pose", "PoseReference",
+    "PinocchioPlant", "Plant", "PlantStep",
     "Ramp", "RobotModel", "Scenario", "SimulationFault", "SingularityDamping",
     "check_integration_step",
     "example_robot_data_dir", "example_robot_data_path", "load_urdf", "write_run_folder",

@@ -25,7 +25,8 @@ from .ik import check_path_reachable, solve_ik
 from .limits import JointLimits
 from .metrics import compute_metrics, posture_metrics
 from .model import Friction, RobotModel
-from .simulation import Plant, SimulationResult, check_integration_step, simulate
+from .plants import Plant, check_integration_step, make_plant
+from .simulation import SimulationResult, simulate
 from .spec import Case, Wall, per_axis
 from .task import SampledReference, TaskSpace, frame_from_normal
 
@@ -67,7 +68,6 @@ class Scenario:
     def run(self, compensator: Compensator) -> SimulationResult:
         """Simulate the closed loop with ``compensator``."""
         return simulate(self.plant, self.controller(compensator), self.reference, self.q0,
-                        substeps=self.substeps, integrator=self.integrator,
                         limits=self.limits)
 
     def metrics(self, result: SimulationResult) -> dict:
@@ -233,13 +233,15 @@ def build_scenario(case: Case, robot: RobotModel | None = None, *,
         else ImpedanceGains(np.asarray(tk.Md, float), np.asarray(tk.Bd, float),
                             np.asarray(tk.Kd, float))
     q0, p_start, R_start = _start(case, robot, task, wall, start_on_wall)
-    try:
-        check_integration_step(robot, friction, q0, sim.control_period / sim.substeps,
-                               sim.integrator)
-    except ParameterError as exc:
-        raise ConfigError("simulation.integration_step", f"{exc.message}; use a shorter "
-                          "integration_step or a larger robot.friction.smoothing_velocity"
-                          ) from None
+    engine = case.plant.engine
+    if engine == "pinocchio":  # the step of our own integrator (docs/engines.md)
+        try:
+            check_integration_step(robot, friction, q0, sim.control_period / sim.substeps,
+                                   sim.integrator)
+        except ParameterError as exc:
+            raise ConfigError("simulation.integration_step", f"{exc.message}; use a shorter "
+                              "integration_step or a larger robot.friction.smoothing_velocity"
+                              ) from None
     reference = _reference(case, robot, task, q0, p_start, R_start)
     nullspace = None
     if tk.nullspace is not None:
@@ -247,6 +249,23 @@ def build_scenario(case: Case, robot: RobotModel | None = None, *,
         posture = q0 if ns.posture is None else per_axis(ns.posture, n, "task.nullspace.posture")
         nullspace = NullspaceGains(posture, per_axis(ns.stiffness, n, "task.nullspace.stiffness"),
                                    per_axis(ns.damping, n, "task.nullspace.damping"))
-    return Scenario(robot, estimate, Plant(robot, friction, wall), wall, task, gains, reference,
+    plant = _plant(case, robot, friction, wall)
+    return Scenario(robot, estimate, plant, wall, task, gains, reference,
                     q0, float(sim.control_period), nullspace, tk.singularity, sim.substeps,
                     sim.integrator, _limits(case, robot), float(sim.eps_tolerance))
+
+
+#: Where a plant's parameter comes from in a case.
+_PLANT_KEYS = {"engine": "plant.engine", "integrator": "simulation.integrator",
+               "substeps": "simulation.integration_step", "friction": "wall.friction",
+               "timestep": "plant.mujoco.timestep"}
+
+
+def _plant(case: Case, robot: RobotModel, friction: Friction, wall: Environment) -> Plant:
+    sim = case.simulation
+    try:
+        return make_plant(case.plant.engine, robot, friction, wall, float(sim.control_period),
+                          substeps=sim.substeps, integrator=sim.integrator,
+                          mujoco=case.plant.mujoco)
+    except ParameterError as exc:
+        raise ConfigError(_PLANT_KEYS.get(exc.key, f"plant.{exc.key}"), exc.message) from None

@@ -32,7 +32,7 @@ from typing import Literal
 import numpy as np
 
 from .compensators import NoCompensator
-from .environment import Environment, MillsLockhorstWall
+from .environment import Environment, KelvinVoigtWall, MillsLockhorstWall
 from .errors import ConfigError
 from .experiment import (
     CaseRun,
@@ -44,6 +44,7 @@ from .experiment import (
 )
 from .limits import Limits
 from .model import Friction, RobotModel
+from .plants import MujocoOptions, Plant
 from .references import ForceReference, Hold, Line, Motion, Pose, PoseReference, Ramp, Start
 from .simulation import SimulationResult
 from .spec import (
@@ -53,6 +54,7 @@ from .spec import (
     NeuralNetwork,
     NoCompensation,
     Perturbation,
+    PlantChoice,
     Robot,
     Simulation,
     Task,
@@ -66,6 +68,21 @@ def _plain(v):
     """A YAML-friendly float or list of floats."""
     a = np.asarray(v, dtype=float)
     return float(a) if a.ndim == 0 else a.tolist()
+
+
+_PLANE_WALLS = (MillsLockhorstWall, KelvinVoigtWall)
+
+
+def _wall_spec(w: Environment, tangent) -> Wall | Environment:
+    """The ``wall`` section of a plane wall object; any other environment as it is."""
+    if type(w) is MillsLockhorstWall:
+        return Wall(point=_plain(w.point), normal=_plain(w.normal), tangent=tangent,
+                    Ke1=float(w.Ke1), Ke2=float(w.Ke2), Be=float(w.Be))
+    if type(w) is KelvinVoigtWall:
+        return Wall(model="kelvin_voigt", point=_plain(w.point), normal=_plain(w.normal),
+                    tangent=tangent, K=float(w.K), B=float(w.B),
+                    contact_offset=float(w.offset), friction=float(w.friction))
+    return w
 
 
 @dataclass(frozen=True, eq=False)
@@ -98,6 +115,11 @@ class ContactExperiment:
         check_reachable: refuse a pose reference that leaves the workspace (IK
             at 20 points of it); off to study what happens beyond reach.
         name: run-folder name.
+        plant: the physics engine of the true arm: ``"pinocchio"`` (ours),
+            ``"mujoco"``, or a callable ``(robot, friction, wall,
+            control_period) -> Plant`` building your own
+            (:class:`~hybrid_impedance.plants.Plant`; docs/api.md).
+        mujoco: the MuJoCo plant's options (``plant="mujoco"`` only).
     """
 
     robot: RobotModel
@@ -120,6 +142,8 @@ class ContactExperiment:
     standoff: float = 0.0
     check_reachable: bool = True
     name: str = "experiment"
+    plant: Literal["pinocchio", "mujoco"] | Callable[..., Plant] = "pinocchio"
+    mujoco: MujocoOptions = field(default_factory=MujocoOptions)
 
     # ---- the schema
 
@@ -132,7 +156,7 @@ class ContactExperiment:
         if cached is None:
             cached = self._assemble(self.motion)
             object.__setattr__(self, "_case", cached)
-        if yaml_form and isinstance(self.motion, Hold) and type(self.wall) is MillsLockhorstWall:
+        if yaml_form and isinstance(self.motion, Hold) and type(self.wall) in _PLANE_WALLS:
             p_held = np.asarray(self.start.position, float) + float(self.standoff) \
                 * np.asarray(self.wall.normal, float)
             held = Pose(position=p_held.tolist(), rpy=self.start.rpy, rotation=None)
@@ -151,9 +175,7 @@ class ContactExperiment:
         if isinstance(motion, Line):
             motion = Motion(end=motion.end, duration=motion.duration, profile=motion.profile,
                             start_time=motion.start_time, check_reachable=self.check_reachable)
-        wall = w if type(w) is not MillsLockhorstWall else Wall(
-            point=_plain(w.point), normal=_plain(w.normal), tangent=tk.tangent,
-            Ke1=float(w.Ke1), Ke2=float(w.Ke2), Be=float(w.Be))
+        wall = _wall_spec(w, tk.tangent)
         start = Start(position=st.position, rotation=st.rotation,
                       rpy=st.rpy if st.rotation is None else None, standoff=self.standoff)
         task = Task(force_axes=tk.force_axes, impedance_axes=tk.impedance_axes, Md=tk.Md,
@@ -165,7 +187,7 @@ class ContactExperiment:
                          torque_limit=self.torque_limit, limits=self.limits,
                          eps_tolerance=self.eps_tolerance)
         return Case(name=self.name, robot=robot, estimate=self.estimate, wall=wall, task=task,
-                    simulation=sim)
+                    simulation=sim, plant=PlantChoice(engine=self.plant, mujoco=self.mujoco))
 
     def spec(self, cases: Mapping[str, CompensatorChoice],
              compare: Mapping | None = None) -> Experiment | None:

@@ -24,6 +24,7 @@ import difflib
 import hashlib
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any, ClassVar, Literal
 
@@ -31,10 +32,12 @@ import numpy as np
 from pydantic import Field, field_validator, model_validator
 
 from .controller import SingularityDamping
-from .environment import Environment, MillsLockhorstWall
+from .environment import Environment, KelvinVoigtWall, MillsLockhorstWall
 from .errors import ConfigError, ParameterError
 from .limits import Limits
 from .model import Friction, RobotModel
+from .plants.base import Plant
+from .plants.options import MujocoOptions
 from .references import ForceReference, Motion, PoseReference, Ramp, Start
 from .schema import Finite, Int, KeyedValueError, NonNegFloat, Num, PosFloat, Seed, Spec, Vec3
 from .task import AXIS_NAMES
@@ -204,27 +207,71 @@ class Robot(Spec):
 
 
 class Wall(Spec):
-    """A Mills-Lockhorst wall (eq 8-9), and the task frame's x direction on it."""
+    """A plane wall, and the task frame's x direction on it.
+
+    ``model`` picks the contact law: ``mills_lockhorst`` (the paper's, eq 8-9;
+    ``Ke1``, ``Ke2``, ``Be``) or ``kelvin_voigt`` (f = K d + B ḋ, MuJoCo's
+    native contact; ``K``, ``B``, ``contact_offset``). ``friction`` is the
+    Coulomb coefficient along the surface, modelled by the MuJoCo plant only.
+    """
 
     _key: ClassVar[str] = "wall"
     type: Literal["mills_lockhorst"] = "mills_lockhorst"
+    model: Literal["mills_lockhorst", "kelvin_voigt"] = "mills_lockhorst"
     point: Vec3
     normal: Vec3
     tangent: Vec3 | None = None
-    Ke1: PosFloat
-    Ke2: PosFloat
-    Be: PosFloat
+    Ke1: PosFloat | None = None
+    Ke2: PosFloat | None = None
+    Be: PosFloat | None = None
+    K: PosFloat | None = None                 # kelvin_voigt stiffness, N/m
+    B: NonNegFloat | None = None              # kelvin_voigt damping, N·s/m
+    contact_offset: NonNegFloat = 0.0         # kelvin_voigt, m
+    friction: NonNegFloat = 0.0               # Coulomb μ (plant.engine: mujoco)
 
-    def build(self) -> MillsLockhorstWall:
+    @model_validator(mode="after")
+    def _model_keys(self) -> Wall:
+        need = ("Ke1", "Ke2", "Be") if self.model == "mills_lockhorst" else ("K", "B")
+        other = ("K", "B") if self.model == "mills_lockhorst" else ("Ke1", "Ke2", "Be")
+        for key in need:
+            if getattr(self, key) is None:
+                raise KeyedValueError(key, f"required key is missing (wall.model {self.model} "
+                                      f"needs {', '.join(need)})")
+        for key in other:
+            if getattr(self, key) is not None:
+                raise KeyedValueError(key, f"is not a parameter of wall.model {self.model}")
+        if self.model == "mills_lockhorst" and self.contact_offset:
+            raise KeyedValueError("contact_offset", "only for wall.model kelvin_voigt")
+        return self
+
+    def build(self) -> MillsLockhorstWall | KelvinVoigtWall:
         """The environment this section describes."""
         try:
-            return MillsLockhorstWall(np.array(self.point), np.array(self.normal), self.Ke1,
-                                      self.Ke2, self.Be)
+            if self.model == "kelvin_voigt":
+                return KelvinVoigtWall(np.array(self.point), np.array(self.normal),
+                                       float(self.K), float(self.B),  # type: ignore[arg-type]
+                                       self.contact_offset, self.friction)
+            if self.friction:
+                raise ParameterError("friction", "the mills_lockhorst wall is frictionless; "
+                                     "surface friction needs wall.model: kelvin_voigt on "
+                                     "plant.engine: mujoco")
+            return MillsLockhorstWall(np.array(self.point), np.array(self.normal),
+                                      float(self.Ke1), float(self.Ke2),  # type: ignore[arg-type]
+                                      float(self.Be))  # type: ignore[arg-type]
         except ParameterError as exc:
             raise ConfigError(f"wall.{exc.key}", exc.message) from None
 
 
-# --------------------------------------------------------------------------- the task
+class PlantChoice(Spec):
+    """The physics engine of the true arm: ours (``pinocchio``) or ``mujoco``.
+
+    ``engine`` may also be a callable ``(robot, friction, environment,
+    control_period) -> Plant`` from Python (no YAML form).
+    """
+
+    _key: ClassVar[str] = "plant"
+    engine: Literal["pinocchio", "mujoco"] | Callable[..., Plant] = "pinocchio"
+    mujoco: MujocoOptions = MujocoOptions()
 
 
 class _Axes(Spec):
@@ -396,6 +443,7 @@ class Case(Spec):
     wall: Wall | Environment
     task: Task
     simulation: Simulation
+    plant: PlantChoice = PlantChoice()
     compensator: CompensatorSpec = NoCompensation()
     seed: Seed = 0
 
@@ -408,6 +456,7 @@ class Case(Spec):
     def serialisable(self) -> bool:
         """Whether every section has a YAML form (no live object in it)."""
         return isinstance(self.estimate, Perturbation) and isinstance(self.wall, Wall) \
+            and isinstance(self.plant.engine, str) \
             and isinstance(self.task.motion, Motion) and isinstance(self.task.force, Ramp)
 
     def uncompensated_key(self) -> str:
