@@ -27,7 +27,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, cast
 
 import numpy as np
 
@@ -157,8 +157,9 @@ class ContactExperiment:
             cached = self._assemble(self.motion)
             object.__setattr__(self, "_case", cached)
         if yaml_form and isinstance(self.motion, Hold) and type(self.wall) in _PLANE_WALLS:
+            plane = cast(MillsLockhorstWall | KelvinVoigtWall, self.wall)
             p_held = np.asarray(self.start.position, float) + float(self.standoff) \
-                * np.asarray(self.wall.normal, float)
+                * np.asarray(plane.normal, float)
             held = Pose(position=p_held.tolist(), rpy=self.start.rpy, rotation=None)
             return self._assemble(Line(end=held, duration=float(self.duration)))
         return cached

@@ -17,7 +17,9 @@ computed independently of Pinocchio. To model the same arm as our plant:
 
 from __future__ import annotations
 
+import os
 import re
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -25,7 +27,7 @@ import pinocchio as pin
 
 from ..environment import Environment, FreeSpace, KelvinVoigtWall
 from ..errors import ConfigError, URDFError
-from ..model import Friction, RobotModel, UrdfSource, example_robot_data_dir, resolve_mesh_uri
+from ..model import Friction, RobotModel, UrdfSource, example_robot_data_dir
 from .base import Measurement, Plant, PlantStep
 from .options import MujocoOptions
 
@@ -36,6 +38,28 @@ _INTEGRATORS = {"implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
 _TOOL_SITE, _TOOL_GEOM, _WALL_GEOM = "hic_tool", "hic_tool_sphere", "hic_wall"
 _NO_STATE = np.zeros(0)
 _NO_STATE.flags.writeable = False
+
+
+def _resolve_mesh_uri(uri: str, urdf_dir: Path, package_dirs: list) -> Path | None:
+    """The file a URDF mesh URI names, as Pinocchio resolves it, or None if missing.
+
+    ``package://pkg/rest`` is looked up as ``<dir>/pkg/rest`` in each of
+    ``package_dirs`` and of ``ROS_PACKAGE_PATH``; ``file://`` and absolute
+    paths are taken as they are; other relative paths are relative to the URDF.
+    """
+    if uri.startswith("package://"):
+        rest = uri[len("package://"):]
+        dirs = [Path(d) for d in package_dirs]
+        dirs += [Path(d) for d in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if d]
+        for d in dirs:
+            for cand in (d / rest, d.parent / rest):
+                if cand.is_file():
+                    return cand
+        return None
+    p = Path(uri[len("file://"):]) if uri.startswith("file://") else Path(uri)
+    if not p.is_absolute():
+        p = urdf_dir / p
+    return p if p.is_file() else None
 
 
 def _urdf_text(source: UrdfSource) -> str:
@@ -52,7 +76,7 @@ def _urdf_text(source: UrdfSource) -> str:
         pass
 
     def absolute(m: re.Match) -> str:
-        p = resolve_mesh_uri(m.group(2), source.path.parent, dirs)
+        p = _resolve_mesh_uri(m.group(2), source.path.parent, dirs)
         return m.group(0) if p is None else f'{m.group(1)}="{p}"'
 
     return re.sub(r'(filename)\s*=\s*"([^"]+)"', absolute, text)
@@ -81,9 +105,9 @@ def _lock_joints(spec: mujoco.MjSpec, source: UrdfSource) -> None:
         j = spec.joint(name)
         value = float(q_ref[full.idx_qs[full.getJointId(name)]])
         body = j.parent
-        R = np.zeros(9)
-        mujoco.mju_quat2Mat(R, np.asarray(body.quat, float))
-        R = R.reshape(3, 3)
+        R9 = np.zeros(9)
+        mujoco.mju_quat2Mat(R9, np.asarray(body.quat, float))
+        R = R9.reshape(3, 3)
         axis, p = np.asarray(j.axis, float), np.asarray(j.pos, float)
         if j.type == mujoco.mjtJoint.mjJNT_HINGE:
             dq = _quat_axis_angle(axis, value)
@@ -166,6 +190,8 @@ class MujocoPlant(Plant):
 
     def _compile(self) -> mujoco.MjModel:
         src, opt, env = self.robot.source, self.options, self.environment
+        if src is None:  # checked in __init__; narrows the type
+            raise ConfigError("plant.engine", "mujoco needs a robot loaded from a URDF file")
         try:
             spec = mujoco.MjSpec.from_string(_urdf_text(src))
         except Exception as exc:  # MuJoCo raises bare ValueErrors
