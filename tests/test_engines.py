@@ -331,6 +331,13 @@ def test_resolved_config_records_the_engine(tmp_path):
     assert resolved["plant"]["engine"] == "mujoco"
     assert resolved["wall"]["model"] == "kelvin_voigt"
     assert json.loads((out / "metrics.json").read_text())["cases"]["without_nn"]["completed"]
+    # the same config on our plant: the same CSV columns
+    raw["plant"]["engine"] = "pinocchio"
+    cfgp.write_text(yaml.safe_dump(raw))
+    assert main([str(cfgp), "--out", str(tmp_path / "ours"), "--no-figures", "--case",
+                 "without_nn"]) == 0
+    header = (out / "without_nn.csv").read_text().split("\n", 1)[0]
+    assert header == (tmp_path / "ours" / "without_nn.csv").read_text().split("\n", 1)[0]
 
 
 def test_options_refuse_bad_values_in_the_api():
@@ -339,3 +346,19 @@ def test_options_refuse_bad_values_in_the_api():
     with pytest.raises(ConfigError, match="plant.mujoco.timestep"):
         MujocoOptions(timestep=3e-4).steps_per_period(1e-3)
     assert MujocoOptions(timestep=2.5e-4).steps_per_period(1e-3) == 4
+
+
+def test_a_mujoco_experiment_round_trips_through_its_config():
+    from hybrid_impedance.api import NoCompensation
+    from hybrid_impedance.experiment import experiment_from_config
+
+    cc = parse_config(_raw(PAPER_FRICTION := CONFIGS / "paper_friction.yaml"),
+                      CONFIGS).cases["without_nn"]
+    exp = experiment_from_config(cc)
+    again = parse_config(exp.to_config({"without_nn": NoCompensation()}),
+                         PAPER_FRICTION.parent).cases["without_nn"]
+    exp2 = experiment_from_config(again)
+    assert exp2.plant == "mujoco" and exp2.mujoco == exp.mujoco
+    assert isinstance(exp2.wall, KelvinVoigtWall)
+    for name in ("K", "B", "offset", "friction"):
+        assert getattr(exp2.wall, name) == getattr(exp.wall, name)

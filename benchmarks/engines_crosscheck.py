@@ -1,6 +1,6 @@
 """The figures and numbers of docs/engines.md: both engines on the paper's task, and friction.
 
-    python examples/engines_figures.py [--out docs/figures]
+    python benchmarks/engines_crosscheck.py [--out docs/figures]
 
 Runs configs/paper_mujoco.yaml on MuJoCo and on our Pinocchio plant (the
 same Kelvin–Voigt wall), and configs/paper_friction.yaml (μ = 0.3) on
