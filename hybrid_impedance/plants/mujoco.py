@@ -76,9 +76,9 @@ def _lock_joints(spec: mujoco.MjSpec, source: UrdfSource) -> None:
         j = spec.joint(name)
         value = float(q_ref[full.idx_qs[full.getJointId(name)]])
         body = j.parent
-        R = np.zeros(9)
-        mujoco.mju_quat2Mat(R, np.asarray(body.quat, float))
-        R = R.reshape(3, 3)
+        R9 = np.zeros(9)
+        mujoco.mju_quat2Mat(R9, np.asarray(body.quat, float))
+        R = R9.reshape(3, 3)
         axis, p = np.asarray(j.axis, float), np.asarray(j.pos, float)
         if j.type == mujoco.mjtJoint.mjJNT_HINGE:
             dq = _quat_axis_angle(axis, value)
@@ -134,7 +134,7 @@ class MujocoPlant(Plant):
         self.n = robot.n
         self.joint_names = tuple(robot.joint_names)
         self.n_env_states = 0
-        self.model = self._compile()
+        self.model = self._compile(robot.source)
         self.data = mujoco.MjData(self.model)
         m = self.model
         self._qadr = np.array([m.jnt_qposadr[m.joint(j).id] for j in self.joint_names])
@@ -159,8 +159,8 @@ class MujocoPlant(Plant):
 
     # ---- building
 
-    def _compile(self) -> mujoco.MjModel:
-        src, opt, env = self.robot.source, self.options, self.environment
+    def _compile(self, src: UrdfSource) -> mujoco.MjModel:
+        opt, env = self.options, self.environment
         try:
             spec = mujoco.MjSpec.from_string(_urdf_text(src))
         except Exception as exc:  # MuJoCo raises bare ValueErrors
