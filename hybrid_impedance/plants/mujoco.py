@@ -163,7 +163,7 @@ class MujocoPlant(Plant):
         self.n = robot.n
         self.joint_names = tuple(robot.joint_names)
         self.n_env_states = 0
-        self.model = self._compile()
+        self.model = self._compile(robot.source)
         self.data = mujoco.MjData(self.model)
         m = self.model
         self._qadr = np.array([m.jnt_qposadr[m.joint(j).id] for j in self.joint_names])
@@ -188,10 +188,8 @@ class MujocoPlant(Plant):
 
     # ---- building
 
-    def _compile(self) -> mujoco.MjModel:
-        src, opt, env = self.robot.source, self.options, self.environment
-        if src is None:  # checked in __init__; narrows the type
-            raise ConfigError("plant.engine", "mujoco needs a robot loaded from a URDF file")
+    def _compile(self, src: UrdfSource) -> mujoco.MjModel:
+        opt, env = self.options, self.environment
         try:
             spec = mujoco.MjSpec.from_string(_urdf_text(src))
         except Exception as exc:  # MuJoCo raises bare ValueErrors
