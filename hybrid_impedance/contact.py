@@ -4,23 +4,7 @@
 environment, a :class:`~hybrid_impedance.spec.HybridTask`, references, ...)
 and assembles from them the one schema type, a
 :class:`~hybrid_impedance.spec.Case`, which validates them; the builder and
-the saved config read only that case::
-
-    import hybrid_impedance as hi
-
-    arm = hi.load_urdf("arm.urdf", "tool")
-    wall = hi.MillsLockhorstWall(point=[0.5, 0, 0], normal=[-1, 0, 0],
-                                 Ke1=1e4, Ke2=1e4, Be=100)
-    exp = hi.ContactExperiment(
-        robot=arm, wall=wall,
-        task=hi.HybridTask(force_axes=["z"], impedance_axes=["x", "y"],
-                           Md=[2.5] * 3, Kd=[250] * 3, tangent=[0, 0, 1]),
-        start=hi.Pose([0.5, 0.0, 0.3]), seed_posture=[...],
-        motion=hi.Line(hi.Pose([0.5, 0.0, 0.5]), duration=3.0),
-        force=hi.Ramp(10.0, duration=3.0),
-        estimate=hi.Perturbation(1.2), duration=3.0)
-    run = exp.run_cases({"without_nn": hi.NoCompensation(), "with_nn": hi.NeuralNetwork()})
-    run.save("runs/my_arm")
+the saved config read only that case. docs/api.md has a complete example.
 """
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .build import Scenario, build_scenario, load_robot
+from .build import Scenario, build_scenario
 from .compensators import Compensator, NetworkWeights, NeuralCompensator, NoCompensator
 from .errors import ConfigError, HybridImpedanceError, ParameterError, SimulationFault
 from .model import RobotModel
@@ -257,8 +257,3 @@ def run_experiment(cfg: Experiment, cases: list[str] | None = None,
             progress(name)
         out[name] = run_case(cfg.cases[name], cache=cache, scenario=scenarios[name])
     return out
-
-
-__all__ = ["CaseRun", "ExperimentRun", "Scenario", "build_scenario", "load_robot",
-           "make_compensator",
-           "prepare_experiment", "run_case", "run_experiment", "run_scenario"]

@@ -59,22 +59,15 @@ class Pose(Spec):
     rpy: list[float] | None = None
     rotation: list[list[float]] | None = Field(None, exclude=True)
 
-    @field_validator("position", mode="before")
+    @field_validator("position", "rpy", mode="before")
     @classmethod
-    def _position(cls, v):
-        p = np.asarray(v, dtype=float) if not isinstance(v, str) else np.zeros(0)
-        if p.shape != (3,) or not np.all(np.isfinite(p)):
-            raise ValueError(f"needs 3 finite values, got {np.ravel(p).tolist()}")
-        return p.tolist()
-
-    @field_validator("rpy", mode="before")
-    @classmethod
-    def _rpy(cls, v):
-        if v is None:
+    def _vec3(cls, v, info):
+        if v is None and info.field_name == "rpy":
             return v
-        a = np.asarray(v, dtype=float)
+        a = np.asarray(v, dtype=float) if not isinstance(v, str) else np.zeros(0)
         if a.shape != (3,) or not np.all(np.isfinite(a)):
-            raise ValueError(f"needs 3 finite angles, got {np.ravel(a).tolist()}")
+            what = "values" if info.field_name == "position" else "angles"
+            raise ValueError(f"needs 3 finite {what}, got {np.ravel(a).tolist()}")
         return a.tolist()
 
     @field_validator("rotation", mode="before")

@@ -1,21 +1,13 @@
 """The experiment schema: one set of types for the YAML config and the Python API.
 
 A :class:`Case` is everything one simulation needs, in the layout of a
-``hic-run`` config file (``robot``, ``estimate``, ``wall``, ``task``,
-``simulation``, ``compensator``, ``seed``); an :class:`Experiment` is a
-config file (a base case, named overrides, reference numbers). The sections
-are the API's own types (``hi.Perturbation``, ``hi.Nullspace``,
-``hi.NeuralNetwork``, ``hi.Pose``, ``hi.Line``, ``hi.Ramp``, and the core's
-``Friction``, ``Limits``, ``SingularityDamping``), so a YAML mapping is
-validated into exactly the objects a Python user builds, and a run is saved
-by dumping them (``model_dump``). A section may hold a live object instead
-(a loaded :class:`~hybrid_impedance.model.RobotModel` as the estimate, any
-:class:`~hybrid_impedance.environment.Environment`, any reference); such a
-case runs but has no YAML form (:attr:`Case.serialisable`).
-
-Adding a config section is a one-place change: a :class:`Spec` subclass here
-(or in the module it configures) and one field on :class:`Case`; see
-CONTRIBUTING.md.
+``hic-run`` config file; an :class:`Experiment` is a config file (a base
+case, named cases, reference numbers). The sections are the API's own types,
+so YAML is validated into exactly the objects a Python user builds, and a run
+is saved by dumping them. A section may hold a live object instead (a loaded
+estimate model, any environment or reference): such a case runs but has no
+YAML form (:attr:`Case.serialisable`). docs/design.md argues the choice;
+CONTRIBUTING.md says how to add a section (one type, one field on ``Case``).
 """
 
 from __future__ import annotations

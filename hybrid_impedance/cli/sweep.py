@@ -17,11 +17,8 @@ from pathlib import Path
 
 from ..errors import ConfigError
 
-REPORT = "please report it with your sweep file at the project's issue tracker"
 
-
-def run(argv: list[str] | None = None) -> int:
-    """``hic-sweep``'s work, given its arguments; returns the exit code."""
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hic-sweep",
         description="Run every case of an experiment at each point of a grid or Monte Carlo "
@@ -43,83 +40,16 @@ def run(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-figure", action="store_true", help="skip the summary figure")
     parser.add_argument("--dry-run", action="store_true",
                         help="validate the sweep, print its points and exit")
-    args = parser.parse_args(argv)
-    if args.workers is not None and args.workers < 1:
-        raise ConfigError("--workers", f"must be at least 1, got {args.workers}")
+    return parser
 
+
+def _write_results(sweep, rows: list[dict], partial: Path, args, workers, elapsed: float
+                   ) -> tuple[int, bool]:
+    """Tables, configs, meta.json and the figure into ``partial``: (rows ok, parquet written)."""
     from ..io.config import dump_resolved, parse_config
-    from ..io.run_folder import atomic_write, provenance, replace_dir
+    from ..io.run_folder import atomic_write, provenance
     from ..io.yaml import dump_yaml
-    from ..sweep import (
-        connect,
-        default_workers,
-        failure_summary,
-        load_sweep,
-        run_sweep,
-        security_from_files,
-        table,
-        write_csv,
-        write_parquet,
-    )
-
-    sweep = load_sweep(args.sweep)
-    n_rows = len(sweep.points) * len(sweep.cases)
-    if args.dry_run:
-        from ..sweep import point_table
-
-        print(point_table(sweep))
-        print(f"\n{len(sweep.points)} point(s) × {len(sweep.cases)} case(s) "
-              f"({', '.join(sweep.cases)}) = {n_rows} run(s)")
-        return 0
-    out = Path(args.out) if args.out else Path("runs") / sweep.name
-    if out.exists() and not args.force:
-        raise ConfigError("--out", f"sweep folder {out} exists; pass --force to replace it")
-    tls_files = (args.tls_ca_file, args.tls_cert, args.tls_key)
-    if any(tls_files) and not args.scheduler:
-        raise ConfigError("--tls-ca-file/--tls-cert/--tls-key", "only apply with --scheduler")
-    # fail before writing
-    client = connect(args.scheduler, security_from_files(*tls_files)) if args.scheduler \
-        else None
-    partial = out.with_name(f"{out.name}.partial")
-    if partial.exists():
-        shutil.rmtree(partial)
-    partial.mkdir(parents=True)
-    atomic_write(partial / "PARTIAL", "this sweep folder is incomplete (interrupted or "
-                 "failed); rows.jsonl holds the points that finished\n")
-    log = open(partial / "rows.jsonl", "a")  # noqa: SIM115 (closed below)
-
-    def on_point(i: int, rows: list[dict]) -> None:
-        log.write("".join(json.dumps(r) + "\n" for r in rows))
-        log.flush()
-
-    workers = None if args.scheduler else (args.workers or default_workers())
-    where = f"Dask scheduler {args.scheduler}" if args.scheduler else \
-        f"{workers} local process(es)"
-    print(f"hic-sweep: {len(sweep.points)} point(s) × {len(sweep.cases)} case(s) on {where}",
-          file=sys.stderr, flush=True)
-    if sweep.invalid:
-        print(f"hic-sweep: warning: {len(sweep.invalid)} point(s) have an invalid config and "
-              f"are recorded as failed; first: point {min(sweep.invalid)}: "
-              f"{sweep.invalid[min(sweep.invalid)][1]}", file=sys.stderr, flush=True)
-    t0 = time.perf_counter()
-    finished: list[int] = []
-
-    def point_done(i: int, r: list[dict]) -> None:
-        on_point(i, r)
-        finished.append(i)
-
-    try:
-        rows = run_sweep(sweep, workers=workers, scheduler=client,
-                         progress=not args.no_progress, on_point=point_done)
-    except KeyboardInterrupt:
-        print(f"hic-sweep: interrupted; the {len(finished)} finished point(s) are in "
-              f"{partial / 'rows.jsonl'}", file=sys.stderr)
-        return 130
-    finally:
-        log.close()
-        if client is not None:
-            client.close()
-    elapsed = time.perf_counter() - t0
+    from ..sweep import table, write_csv, write_parquet
 
     cols, data = table(sweep, rows)
     write_csv(partial / "results.csv", cols, data)
@@ -148,6 +78,91 @@ def run(argv: list[str] | None = None) -> int:
                 for p in sweep.points)), None)
         sweep_figure(rows, x, s.metrics, sweep.cases, partial / "summary.png", log_y=s.log_y,
                      title=f"sweep {sweep.name}")
+    return n_ok, parquet
+
+
+def _start(args, sweep):
+    """Check the output and cluster options, connect, and make the partial folder.
+
+    Returns (out, partial, client): the sweep folder, where it is written
+    first, and the Dask client (None for local processes).
+    """
+    from ..io.run_folder import atomic_write
+    from ..sweep import connect, security_from_files
+
+    out = Path(args.out) if args.out else Path("runs") / sweep.name
+    if out.exists() and not args.force:
+        raise ConfigError("--out", f"sweep folder {out} exists; pass --force to replace it")
+    tls_files = (args.tls_ca_file, args.tls_cert, args.tls_key)
+    if any(tls_files) and not args.scheduler:
+        raise ConfigError("--tls-ca-file/--tls-cert/--tls-key", "only apply with --scheduler")
+    # fail before writing
+    client = connect(args.scheduler, security_from_files(*tls_files)) if args.scheduler \
+        else None
+    partial = out.with_name(f"{out.name}.partial")
+    if partial.exists():
+        shutil.rmtree(partial)
+    partial.mkdir(parents=True)
+    atomic_write(partial / "PARTIAL", "this sweep folder is incomplete (interrupted or "
+                 "failed); rows.jsonl holds the points that finished\n")
+    return out, partial, client
+
+
+def run(argv: list[str] | None = None) -> int:
+    """``hic-sweep``'s work, given its arguments; returns the exit code."""
+    args = _parser().parse_args(argv)
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError("--workers", f"must be at least 1, got {args.workers}")
+
+    from ..io.run_folder import replace_dir
+    from ..sweep import (
+        default_workers,
+        failure_summary,
+        load_sweep,
+        run_sweep,
+    )
+
+    sweep = load_sweep(args.sweep)
+    n_rows = len(sweep.points) * len(sweep.cases)
+    if args.dry_run:
+        from ..sweep import point_table
+
+        print(point_table(sweep))
+        print(f"\n{len(sweep.points)} point(s) × {len(sweep.cases)} case(s) "
+              f"({', '.join(sweep.cases)}) = {n_rows} run(s)")
+        return 0
+    out, partial, client = _start(args, sweep)
+    log = open(partial / "rows.jsonl", "a")  # noqa: SIM115 (closed below)
+    finished: list[int] = []
+
+    def on_point(i: int, rows: list[dict]) -> None:
+        log.write("".join(json.dumps(r) + "\n" for r in rows))
+        log.flush()
+        finished.append(i)
+
+    workers = None if args.scheduler else (args.workers or default_workers())
+    where = f"Dask scheduler {args.scheduler}" if args.scheduler else \
+        f"{workers} local process(es)"
+    print(f"hic-sweep: {len(sweep.points)} point(s) × {len(sweep.cases)} case(s) on {where}",
+          file=sys.stderr, flush=True)
+    if sweep.invalid:
+        print(f"hic-sweep: warning: {len(sweep.invalid)} point(s) have an invalid config and "
+              f"are recorded as failed; first: point {min(sweep.invalid)}: "
+              f"{sweep.invalid[min(sweep.invalid)][1]}", file=sys.stderr, flush=True)
+    t0 = time.perf_counter()
+    try:
+        rows = run_sweep(sweep, workers=workers, scheduler=client,
+                         progress=not args.no_progress, on_point=on_point)
+    except KeyboardInterrupt:
+        print(f"hic-sweep: interrupted; the {len(finished)} finished point(s) are in "
+              f"{partial / 'rows.jsonl'}", file=sys.stderr)
+        return 130
+    finally:
+        log.close()
+        if client is not None:
+            client.close()
+    elapsed = time.perf_counter() - t0
+    n_ok, parquet = _write_results(sweep, rows, partial, args, workers, elapsed)
     (partial / "rows.jsonl").unlink()
     (partial / "PARTIAL").unlink()
     replace_dir(partial, out)

@@ -20,35 +20,17 @@ it is the only place where a sweep file becomes objects.
 """
 
 from .execute import (
-    connect,
-    default_workers,
-    failed_rows,
-    run_point,
-    run_sweep,
-    security_from_files,
+           connect,
+           default_workers,
+           failed_rows,
+           run_point,
+           run_sweep,
+           security_from_files,
 )
-from .points import (
-    Sweep,
-    apply_assignments,
-    check_key,
-    config_keys,
-    load_sweep,
-    make_points,
-    parse_sweep,
-)
-from .spec import (
-    ID_COLUMNS,
-    METRIC_COLUMNS,
-    STATUS_COLUMNS,
-    TIME_COLUMNS,
-    ParameterSpec,
-    SummarySpec,
-    SweepSpec,
-)
-from .table import failure_summary, point_table, table, table_columns, write_csv, write_parquet
+from .points import Sweep, apply_assignments, load_sweep, make_points, parse_sweep
+from .spec import SweepSpec
+from .table import failure_summary, point_table, table, write_csv, write_parquet
 
-__all__ = ["ID_COLUMNS", "METRIC_COLUMNS", "STATUS_COLUMNS", "TIME_COLUMNS", "ParameterSpec",
-           "SummarySpec", "Sweep", "SweepSpec", "apply_assignments", "check_key", "config_keys",
-           "connect", "default_workers", "failed_rows", "failure_summary", "load_sweep",
-           "make_points", "parse_sweep", "point_table", "run_point", "run_sweep",
-           "security_from_files", "table", "table_columns", "write_csv", "write_parquet"]
+__all__ = ["Sweep", "SweepSpec", "apply_assignments", "connect", "default_workers", "failed_rows",
+           "failure_summary", "load_sweep", "make_points", "parse_sweep", "point_table",
+           "run_point", "run_sweep", "security_from_files", "table", "write_csv", "write_parquet"]
