@@ -265,10 +265,15 @@ def example_robot_data_dir() -> Path:
     Raises:
         URDFError: the package is not installed.
     """
+    import site
     import sysconfig
 
-    for key in ("purelib", "platlib"):
-        share = Path(sysconfig.get_paths()[key]) / "cmeel.prefix" / "share"
+    # A virtualenv with system site-packages has the package in the base
+    # interpreter's site-packages, not in its own purelib.
+    roots = [sysconfig.get_paths()[key] for key in ("purelib", "platlib")]
+    roots += site.getsitepackages() if hasattr(site, "getsitepackages") else []
+    for root in roots:
+        share = Path(root) / "cmeel.prefix" / "share"
         if (share / "example-robot-data").is_dir():
             return share
     raise URDFError("example-robot-data is not installed (pip install example-robot-data)")
