@@ -40,8 +40,8 @@ from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
 import pinocchio as pin
-import scipy.linalg
 
+from . import integrators
 from .compensators import Compensator, NetworkWeights, NeuralCompensator, NoCompensator
 from .controller import (
     HybridImpedanceController,
@@ -59,10 +59,6 @@ from .simulation import INTEGRATORS, Event, Plant, SimulationResult, simulate
 from .task import SampledReference, TaskSpace, frame_from_normal, pose_trajectory, ramp
 
 Vector = Sequence[float] | np.ndarray
-
-#: Largest h·λ on the negative real axis for which explicit RK4 / Euler are stable.
-_STABILITY_LIMIT = {"rk4": 2.785, "euler": 2.0}
-
 
 # --------------------------------------------------------------------------- poses, references
 
@@ -398,7 +394,8 @@ class ContactExperiment:
         friction: the plant's joint friction (the controller does not know it).
         control_period: s.
         integration_step: s, a whole fraction of the period (default: the period).
-        integrator: ``rk4`` or ``euler``.
+        integrator: ``rk4``, ``euler`` or ``rk4_implicit_friction`` (the joint
+            friction by backward Euler: stable at any step, docs/arms.md).
         torque_limit: ``none``, ``saturate`` (clip the command at the torque
             limit and count) or ``stop`` (a ``torque_limit`` fault).
         limits: the bounds checked every control cycle (:class:`Limits`:
@@ -425,7 +422,7 @@ class ContactExperiment:
     friction: Friction | None = None
     control_period: float = 1e-3
     integration_step: float | None = None
-    integrator: Literal["rk4", "euler"] = "rk4"
+    integrator: Literal["rk4", "euler", "rk4_implicit_friction"] = "rk4"
     torque_limit: Literal["none", "saturate", "stop"] = "none"
     limits: Limits = field(default_factory=Limits)
     eps_tolerance: float = 0.1
@@ -694,34 +691,14 @@ def network_inputs(x_t: np.ndarray) -> np.ndarray:
 
 
 def check_integration_step(robot: RobotModel, friction: Friction, q: np.ndarray, h: float,
-                           integrator: str) -> None:
-    """Refuse a fixed step on which the explicit integrator is unstable through friction.
-
-    Near zero velocity the friction d(q̇) = b q̇ + f_c tanh(q̇/v_s) acts as a
-    damper of slope C = diag(b + f_c/v_s); with the inertia M(q) its fastest
-    mode decays at λ = the largest generalized eigenvalue of (C, M). RK4 is
-    stable for h λ < 2.785 and explicit Euler for h λ < 2; beyond, a light
-    distal joint chatters in a numerical limit cycle instead of sticking.
-    Checked at the start posture.
+                           integrator: str, wall: Environment | None = None) -> None:
+    """Refuse a fixed step on which the scheme's explicit part is unstable
+    (:func:`hybrid_impedance.integrators.check_integration_step`).
 
     Raises:
-        ConfigError: on ``simulation.integration_step``, with the longest stable step.
+        ConfigError: on ``simulation.integration_step``, naming the joint and the term.
     """
-    slope = np.asarray(friction.viscous, float) + np.asarray(friction.coulomb, float) \
-        / friction.smoothing_velocity
-    slope = np.broadcast_to(slope, (robot.n,))
-    if not np.any(slope > 0):
-        return
-    M = robot.state(q, np.zeros(robot.n)).M
-    lam = float(scipy.linalg.eigh(np.diag(slope), M, eigvals_only=True)[-1])
-    limit = _STABILITY_LIMIT[integrator]
-    if h * lam > limit:
-        raise ConfigError(
-            "simulation.integration_step",
-            f"{h:.3g} s is too long for explicit {integrator}: near zero velocity the plant "
-            f"friction (slope b + f_c/v_s) on this arm's inertia decays in {1e3 / lam:.3g} ms, "
-            f"stable only for steps <= {limit / lam:.3g} s; use a shorter integration_step "
-            "or a larger robot.friction.smoothing_velocity")
+    integrators.check_integration_step(robot, friction, q, h, integrator, wall)
 
 
 def _build(exp: ContactExperiment) -> Scenario:
@@ -762,7 +739,7 @@ def _build(exp: ContactExperiment) -> Scenario:
     seed = np.asarray(exp.seed_posture, dtype=float)
     if seed.shape != (n,):
         raise ConfigError("task.seed_posture", f"needs {n} joint values, got {seed.size}")
-    R_start = exp.start.R(robot.tool_pose(seed).rotation)
+    R_start = exp.start.R(robot.tool_pose(robot.configuration(seed)).rotation)
     p_start = np.asarray(exp.start.position, dtype=float)
     standoff = float(exp.standoff)
     if not standoff >= 0 or not np.isfinite(standoff):
@@ -802,7 +779,7 @@ def _build(exp: ContactExperiment) -> Scenario:
     if exp.integrator not in INTEGRATORS:
         raise ConfigError("simulation.integrator", f"unknown integrator '{exp.integrator}'; "
                           f"valid: {', '.join(INTEGRATORS)}")
-    check_integration_step(robot, friction, q0, dt / substeps, exp.integrator)
+    check_integration_step(robot, friction, q0, dt / substeps, exp.integrator, wall)
     t = np.arange(int(np.floor(exp.duration / dt + 1e-9))) * dt
     p, R, v, a = exp.motion.sample(t, p_start, R_start)
     nf = len(task.force_axes)
@@ -817,7 +794,8 @@ def _build(exp: ContactExperiment) -> Scenario:
     nullspace = None
     if tk.nullspace is not None:
         ns = tk.nullspace
-        posture = q0 if ns.posture is None else _vec(ns.posture, n, "task.nullspace.posture")
+        posture = q0 if ns.posture is None else robot.configuration(
+            _vec(ns.posture, n, "task.nullspace.posture"))
         nullspace = NullspaceGains(posture, _vec(ns.stiffness, n, "task.nullspace.stiffness"),
                                    _vec(ns.damping, n, "task.nullspace.damping"))
     if exp.torque_limit not in ("none", "saturate", "stop"):

@@ -255,7 +255,7 @@ class SimulationConfig(_Strict):
     duration: PosFloat
     control_period: PosFloat = 0.001
     integration_step: PosFloat | None = None
-    integrator: Literal["rk4", "euler"] = "rk4"
+    integrator: Literal["rk4", "euler", "rk4_implicit_friction"] = "rk4"
     torque_limit: Literal["none", "saturate", "stop"] = "none"
     limits: LimitsConfig = LimitsConfig()
     max_samples: Annotated[Int, Field(ge=1)] = 1_000_000

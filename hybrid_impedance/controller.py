@@ -343,7 +343,7 @@ class HybridImpedanceController:
         tau = J_t.T @ F_task + state.h + state.J.T @ w_e
         ns = self.nullspace
         if ns is not None:
-            tau0 = ns.K * (ns.q_posture - state.q) - ns.B * state.dq
+            tau0 = ns.K * self.model.difference(state.q, ns.q_posture) - ns.B * state.dq
             # N̂ᵀ τ_0: no effect on the task acceleration
             tau += inv.nullspace_torque(J_t, tau0)
         return tau, inv.sigma_min, inv.damping

@@ -26,14 +26,17 @@ def solve_ik(robot: RobotModel, task: TaskSpace, p_target: np.ndarray, R_target:
         task: task frame and axes (which components of the pose matter).
         p_target: (3,) tool position in world, m.
         R_target: (3, 3) tool orientation in world (used on rotational axes).
-        q_seed: (n,) initial guess, which picks the IK branch (elbow up/down).
+        q_seed: (n,) joint angles (or an (nq,) configuration): the initial guess,
+            which picks the IK branch (elbow up/down).
         what: names the pose in the error message.
+
+    Returns:
+        The configuration (nq,).
 
     Raises:
         ReachabilityError: no solution within tolerance or within the limits.
     """
-    q = np.array(q_seed, dtype=float)
-    lo, hi = robot.position_limits
+    q = np.array(robot.configuration(q_seed), dtype=float)
     err = np.inf
     for _ in range(max_iter):
         T = robot.tool_pose(q)
@@ -45,12 +48,12 @@ def solve_ik(robot: RobotModel, task: TaskSpace, p_target: np.ndarray, R_target:
         # Levenberg–Marquardt step; the damping grows with the error far from a solution.
         lam = damping + 1e-3 * (err * err)  # not err**2: OverflowError on a float
         dq = J.T @ np.linalg.solve(J @ J.T + lam * np.eye(len(J)), e)
-        q = np.clip(q + dq, lo, hi)
+        q = robot.clip(robot.integrate(q, dq))
     if not err <= max(tol, 1e-6):
         raise ReachabilityError(
             f"cannot reach {what} p = {np.round(p_target, 4).tolist()} on axes "
             f"{list(task.axes)} from the seed posture {np.round(q_seed, 3).tolist()} "
-            f"(residual {err:.3g}); check that it lies in the workspace")
+            f"(residual {err:.3g}, m and rad combined); check that it lies in the workspace")
     return q
 
 

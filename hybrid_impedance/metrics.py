@@ -98,10 +98,13 @@ def posture_metrics(r: SimulationResult, robot: RobotModel, task: TaskSpace,
     n = len(r)
     if n == 0:
         return {}
-    err = r.q - q_posture
+    # logs are joint angles; the posture may be a configuration (continuous joints)
+    err = r.q - robot.angles(robot.configuration(q_posture))
+    for i in robot.continuous_dofs:  # the shorter way round
+        err[:, i] = np.angle(np.exp(1j * err[:, i]))
     e_null = np.empty(n)
     for k in range(n):
-        J_t = task.project(robot.tool_jacobian(r.q[k]))
+        J_t = task.project(robot.tool_jacobian(robot.configuration(r.q[k])))
         e_null[k] = np.linalg.norm(err[k] - np.linalg.pinv(J_t) @ (J_t @ err[k]))
     return {
         "max_posture_error": float(np.max(np.abs(err))),

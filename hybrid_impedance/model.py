@@ -45,6 +45,13 @@ class Friction:
         """Friction torque d(q̇), (n,) N·m, that opposes the joint velocity dq (n,)."""
         return self.viscous * dq + self.coulomb * np.tanh(dq / self.smoothing_velocity)
 
+    def torque_and_slope(self, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(d(q̇), ∂d/∂q̇ per joint), each (n,): N·m and N·m·s/rad; the slope
+        b + (f_c/v_s) sech²(q̇/v_s) is steepest at q̇ = 0 (the implicit step's Newton matrix)."""
+        t = np.tanh(dq / self.smoothing_velocity)
+        return (self.viscous * dq + self.coulomb * t,
+                self.viscous + (self.coulomb / self.smoothing_velocity) * (1.0 - t * t))
+
     @classmethod
     def none(cls, n: int) -> Friction:
         """No friction on n joints."""
@@ -90,7 +97,8 @@ class RobotModel:
     and the controller's estimate each have theirs).
 
     Args:
-        model: Pinocchio model; revolute or prismatic joints only (nq == nv).
+        model: Pinocchio model with revolute, prismatic or continuous joints
+            (a continuous joint's configuration is (cos θ, sin θ), so nq ≥ nv).
         tool_frame: name of the frame whose origin is the tool point.
         source: where the model came from (for messages and visualization).
     """
@@ -102,14 +110,29 @@ class RobotModel:
         *,
         source: UrdfSource | None = None,
     ):
-        if model.nq != model.nv:
-            raise URDFError(
-                f"model '{model.name}' has nq = {model.nq} != nv = {model.nv}: continuous "
-                "joints or floating bases are not supported; use revolute joints with limits"
-            )
+        # Continuous joints (nq = 2: cos θ, sin θ; nv = 1) are supported; a
+        # floating base, a planar or spherical joint is not (an arm has none).
+        continuous, bounded_q, bounded_v = [], [], []
+        for j in range(1, model.njoints):
+            jm = model.joints[j]
+            if jm.nq == jm.nv:
+                bounded_q += range(jm.idx_q, jm.idx_q + jm.nq)
+                bounded_v += range(jm.idx_v, jm.idx_v + jm.nv)
+            elif jm.nq == 2 and jm.nv == 1:
+                continuous.append(jm.idx_v)
+            else:
+                raise URDFError(
+                    f"model '{model.name}': joint '{model.names[j]}' ({jm.shortname()}, "
+                    f"nq = {jm.nq}, nv = {jm.nv}) is not supported; an arm's joints must be "
+                    "revolute, continuous or prismatic, on a fixed base")
         if not model.existFrame(tool_frame):
             raise FrameNotFoundError(tool_frame, [f.name for f in model.frames])
         self.model = model
+        self.flat = model.nq == model.nv
+        #: velocity indices of the continuous (unbounded, nq = 2) joints
+        self.continuous_dofs = tuple(continuous)
+        self._bounded_q = np.array(bounded_q, dtype=int)
+        self._bounded_v = np.array(bounded_v, dtype=int)
         self.data = model.createData()
         self.tool_frame = tool_frame
         self.tool_id = _frame_id(model, tool_frame)
@@ -119,6 +142,44 @@ class RobotModel:
     def n(self) -> int:
         """Number of joint velocities (degrees of freedom)."""
         return self.model.nv
+
+    @property
+    def nq(self) -> int:
+        """Size of a configuration q (n, plus one per continuous joint)."""
+        return self.model.nq
+
+    def integrate(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The configuration (nq,) reached from q by the joint displacement v (n,), rad (m):
+        ``q + v`` for revolute and prismatic joints, ``pin.integrate`` otherwise."""
+        return q + v if self.flat else pin.integrate(self.model, q, v)
+
+    def difference(self, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
+        """The joint displacement (n,) from q0 to q1, rad (m) (``pin.difference``;
+        on a continuous joint the shorter way round, in (−π, π])."""
+        return q1 - q0 if self.flat else pin.difference(self.model, q0, q1)
+
+    def angles(self, q: np.ndarray) -> np.ndarray:
+        """Joint angles (n,), rad (m), of a configuration q (nq,); a continuous
+        joint's angle is in (−π, π]. The identity when nq = n."""
+        return q if self.flat else pin.difference(self.model, pin.neutral(self.model), q)
+
+    def configuration(self, angles) -> np.ndarray:
+        """The configuration q (nq,) of joint angles (n,), rad (m); the inverse of :meth:`angles`.
+        Accepts a configuration (nq,) as it is."""
+        a = np.asarray(angles, dtype=float)
+        if self.flat or a.shape == (self.model.nq,):
+            return a
+        return pin.integrate(self.model, pin.neutral(self.model), a)
+
+    def clip(self, q: np.ndarray) -> np.ndarray:
+        """q with its bounded joints clipped to their URDF position limits."""
+        lo, hi = self.model.lowerPositionLimit, self.model.upperPositionLimit
+        if self.flat:
+            return np.clip(q, lo, hi)
+        q = q.copy()
+        b = self._bounded_q
+        q[b] = np.clip(q[b], lo[b], hi[b])
+        return q
 
     @property
     def joint_names(self) -> list[str]:
@@ -139,8 +200,13 @@ class RobotModel:
 
     @property
     def position_limits(self) -> tuple[np.ndarray, np.ndarray]:
-        """(lower, upper) joint position limits, each (n,)."""
-        return self.model.lowerPositionLimit.copy(), self.model.upperPositionLimit.copy()
+        """(lower, upper) joint position limits, each (n,), rad (m); ∓inf on continuous joints."""
+        if self.flat:
+            return self.model.lowerPositionLimit.copy(), self.model.upperPositionLimit.copy()
+        lo, hi = np.full(self.n, -np.inf), np.full(self.n, np.inf)
+        lo[self._bounded_v] = self.model.lowerPositionLimit[self._bounded_q]
+        hi[self._bounded_v] = self.model.upperPositionLimit[self._bounded_q]
+        return lo, hi
 
     def state(self, q: np.ndarray, dq: np.ndarray) -> KinematicState:
         """Compute M, C q̇ + g, J and J̇ q̇ at (q, dq) (eq 1–7 ingredients)."""
@@ -163,6 +229,15 @@ class RobotModel:
             p_world_tool=oMf.translation.copy(),
             R_world_tool=oMf.rotation.copy(),
         )
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """(n, n) joint-space inertia M(q), symmetric (Pinocchio's CRBA fills one triangle)."""
+        M = pin.crba(self.model, self.data, q).copy()
+        il = self.__dict__.get("_tril")
+        if il is None:
+            il = self._tril = np.tril_indices(self.n, -1)
+        M[il] = M.T[il]
+        return M
 
     def tool_pose(self, q: np.ndarray) -> pin.SE3:
         """Tool placement in world at q (a copy)."""

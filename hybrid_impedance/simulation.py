@@ -16,6 +16,7 @@ import pinocchio as pin
 from .controller import HybridImpedanceController
 from .environment import _NO_FORCE, Environment
 from .errors import SimulationFault, TaskError
+from .integrators import flat_retract, manifold_retract, rk4_step, split_step
 from .limits import JointLimits
 from .model import Friction, RobotModel
 from .task import SampledReference
@@ -109,6 +110,9 @@ class Plant:
         self.friction = friction
         self.environment = environment
         self.n = robot.n
+        self.nq = robot.nq  # > n with continuous joints: q is then not a vector of angles
+        self.retract = flat_retract if robot.flat else manifold_retract(
+            robot.nq, robot.n, lambda q, v, h: pin.integrate(robot.model, q, h * v))
 
     def contact(self, q, dq, s):
         """(F_world (3,), ṡ, J_lin (3, n)): the environment's force on the tool at a state.
@@ -133,10 +137,10 @@ class Plant:
     def derivative(self, y: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """ẏ for the stacked state y = [q; q̇; s] (2n + n_s,) under torque tau:
         :meth:`contact` then :meth:`accel`, the integrator's right-hand side."""
-        n = self.n
-        q, dq, s = y[:n], y[n:2 * n], y[2 * n:]
+        n, nq = self.n, self.nq
+        q, dq, s = y[:nq], y[nq:nq + n], y[nq + n:]
         F, ds, Jl = self.contact(q, dq, s)
-        out = np.empty_like(y)
+        out = np.empty(len(y) - nq + n)
         out[:n] = dq
         out[n:2 * n] = self.accel(q, dq, tau, F, Jl)[0]
         out[2 * n:] = ds
@@ -144,19 +148,25 @@ class Plant:
 
 
 def _rk4(plant: Plant, y, tau, h, k1=None):
-    f = plant.derivative
-    k1 = f(y, tau) if k1 is None else k1
-    k2 = f(y + (0.5 * h) * k1, tau)
-    k3 = f(y + (0.5 * h) * k2, tau)
-    k4 = f(y + h * k3, tau)
-    return y + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+    return rk4_step(lambda x: plant.derivative(x, tau), y, h, plant.retract, k1)
 
 
 def _euler(plant: Plant, y, tau, h, k1=None):
-    return y + h * (plant.derivative(y, tau) if k1 is None else k1)
+    return plant.retract(y, h, plant.derivative(y, tau) if k1 is None else k1)
 
 
-INTEGRATORS = {"rk4": _rk4, "euler": _euler}
+def _rk4_implicit_friction(plant: Plant, y, tau, h, k1=None):
+    # integrators.split_step: friction by backward Euler, the rest by RK4
+    free = plant.__dict__.get("_frictionless")
+    if free is None:
+        free = plant._frictionless = Plant(plant.robot, Friction.none(plant.n),
+                                           plant.environment)
+    fr, robot = plant.friction, plant.robot
+    return split_step(lambda x: free.derivative(x, tau), y, h, plant.nq, plant.n,
+                      robot.mass_matrix, fr.torque_and_slope, plant.retract)
+
+
+INTEGRATORS = {"rk4": _rk4, "euler": _euler, "rk4_implicit_friction": _rk4_implicit_friction}
 
 
 def integrate_stacked(plant: Plant, y: np.ndarray, tau: np.ndarray, dt: float,
@@ -202,7 +212,8 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
             the controller's dt.
         q0, dq0: initial joint state (dq0 defaults to zero).
         substeps: integration steps per control period.
-        integrator: ``"rk4"`` or ``"euler"``.
+        integrator: ``"rk4"``, ``"euler"`` or ``"rk4_implicit_friction"``
+            (:mod:`~hybrid_impedance.integrators`).
         torque_limit: (n,) symmetric torque saturation, N·m (None: no limit);
             shorthand for ``limits=JointLimits.unbounded(n, tau_limit=...,
             torque_mode="saturate")``.
@@ -216,8 +227,9 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
     """
     task, dt = controller.task, controller.dt
     est, env = controller.model, plant.environment
-    n, m, N = plant.n, task.m, len(reference.t)
-    q = np.array(q0, dtype=float)
+    n, nq, m, N = plant.n, plant.nq, task.m, len(reference.t)
+    angles = plant.robot.angles  # logs and limits are in joint angles (the identity if nq = n)
+    q = np.array(plant.robot.configuration(q0), dtype=float)
     dq = np.zeros(n) if dq0 is None else np.array(dq0, dtype=float)
     s = env.initial_state()
     if limits is None:
@@ -243,13 +255,13 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
     x_ref = np.array([task.coordinates(p, R) for p, R in zip(reference.p, reference.R)])
     controller.reset(est.state(q, dq))
     y = np.concatenate([q, dq, s])  # the integrator's stacked state
-    q, dq, s = y[:n], y[n:2 * n], y[2 * n:]
+    q, dq, s = y[:nq], y[nq:nq + n], y[nq + n:]
     k = 0
     for k in range(N):
         t = reference.t[k]
         # Every cycle, like a real robot's controller: the measured state
         # within its bounds (and finite) before it is used ...
-        fault = limits.check_state(t, q, dq, s)
+        fault = limits.check_state(t, angles(q), dq, s)
         if fault is not None:
             events.append(Event(float(t), fault.kind, fault.values))
             break
@@ -303,14 +315,14 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
 
         # Row k: state at t_k, and exact q̈(t_k) under the torque actually applied.
         ddq, d = plant.accel(q, dq, tau, F, Jl)
-        rows.append((q, dq, ddq, tau, d, out.tau, Jl.T @ F, state.p_world_tool, out, f_n,
+        rows.append((angles(q), dq, ddq, tau, d, out.tau, Jl.T @ F, state.p_world_tool, out, f_n,
                      np.nan if penetration is None else penetration(state.p_world_tool), s))
         if k > 0:
             eps_rows.append(controller.last_eps)
 
         y = integrate_stacked(plant, y, tau, dt, substeps, integrator,
                               k1=np.concatenate([dq, ddq, ds]))
-        q, dq, s = y[:n], y[n:2 * n], y[2 * n:]
+        q, dq, s = y[:nq], y[nq:nq + n], y[nq + n:]
     else:
         k = N
         # ε of the last interval, from the final velocity.
@@ -319,6 +331,8 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
 
     log = _stack_rows(rows, eps_rows, N, n, m, env.n_states)
     log["x_ref"] = x_ref
+    for i in plant.robot.continuous_dofs:  # continuous angles, not wrapped at ±π
+        log["q"][:len(rows), i] = np.unwrap(log["q"][:len(rows), i])
     result = SimulationResult(axes=task.axes, force_mask=task.force_mask, t=reference.t.copy(),
                               p_ref=reference.p.copy(), f_d=reference.f_d.copy(),
                               events=events, completed=fault is None, fault=fault, **log)

@@ -1,0 +1,367 @@
+"""Fixed-step integrators of the plant, independent of how the plant is organised.
+
+Everything here takes plain callbacks and arrays, so it plugs into any plant
+structure:
+
+- ``f(y) -> ẏ``: the derivative of the stacked state y = [q (nq); v (nv); s (ns)],
+  returned in the tangent space, ẏ = [v (nv); v̇ (nv); ṡ (ns)];
+- ``retract(y, c, k)``: y moved by c·k along the tangent k (for configurations
+  on a manifold, ``pin.integrate``); :func:`flat_retract` is ``y + c k``.
+
+Three schemes (``simulation.integrator``):
+
+``rk4``
+    classical fourth-order Runge–Kutta on the whole right-hand side (the
+    paper's reproduction; explicit, so the friction's steep slope near zero
+    velocity bounds the step: see :func:`step_limit`).
+``euler``
+    explicit Euler.
+``rk4_implicit_friction``
+    Strang splitting: half a step of the joint friction alone, one RK4 step
+    of everything else, half a step of friction again. The friction sub-flow
+    v̇ = −M(q)⁻¹ d(v) leaves q fixed, so M is exact over it; it is solved by
+    a two-stage L-stable SDIRK (two backward-Euler solves, each Newton on a
+    strictly convex energy, so the solution is unique and always found), so a
+    joint inside the Coulomb band sticks instead of chattering, at any step,
+    and the whole step stays second order. Without friction
+    the scheme is RK4 exactly. Why this and not a linearly implicit
+    (Rosenbrock/W) step: the slope of tanh(v/v_s) changes by f_c/v_s across a
+    band of width v_s, so a Jacobian frozen at the start of a step is wrong as
+    soon as a joint enters or leaves the band within it; the nonlinear solve
+    has no such failure. Accuracy is measured in docs/arms.md.
+
+On configuration spaces: a continuous joint's q is (cos θ, sin θ), its
+velocity θ̇; ``retract`` applies ``pin.integrate``. For the joints of a fixed-
+base arm (revolute, continuous, prismatic) the group is abelian, so RK4
+stages taken from the step's start point with ``pin.integrate`` are RK4 in
+the joint angles exactly.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg.lapack import dposv
+
+
+def _posv(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, int]:
+    return dposv(A, b)[1:]
+
+Derivative = Callable[[np.ndarray], np.ndarray]
+Retract = Callable[[np.ndarray, float, np.ndarray], np.ndarray]
+
+#: The schemes :func:`step` knows, and whether each treats friction implicitly.
+SCHEMES = {"rk4": False, "euler": False, "rk4_implicit_friction": True}
+
+
+def flat_retract(y: np.ndarray, c: float, k: np.ndarray) -> np.ndarray:
+    """y + c·k (configurations in a vector space: nq = nv)."""
+    return y + c * k
+
+
+def manifold_retract(nq: int, nv: int,
+                     integrate_q: Callable[[np.ndarray, np.ndarray, float], np.ndarray]
+                     ) -> Retract:
+    """A retraction of the stacked state whose configuration part is ``integrate_q``.
+
+    Args:
+        nq, nv: sizes of the configuration and of the velocity.
+        integrate_q: (q (nq,), v (nv,), h) -> the configuration reached from q
+            at velocity v after h, e.g. ``lambda q, v, h: pin.integrate(model, q, h * v)``.
+    """
+    def retract(y, c, k):
+        out = np.empty_like(y)
+        out[:nq] = integrate_q(y[:nq], k[:nv], c)
+        out[nq:] = y[nq:] + c * k[nv:]
+        return out
+    return retract
+
+
+def rk4_step(f: Derivative, y: np.ndarray, h: float, retract: Retract = flat_retract,
+             k1: np.ndarray | None = None) -> np.ndarray:
+    """One classical RK4 step of ẏ = f(y); k1 is f(y) when already known."""
+    k1 = f(y) if k1 is None else k1
+    k2 = f(retract(y, 0.5 * h, k1))
+    k3 = f(retract(y, 0.5 * h, k2))
+    k4 = f(retract(y, h, k3))
+    return retract(y, h / 6.0, k1 + 2.0 * (k2 + k3) + k4)
+
+
+def euler_step(f: Derivative, y: np.ndarray, h: float, retract: Retract = flat_retract,
+               k1: np.ndarray | None = None) -> np.ndarray:
+    """One explicit Euler step of ẏ = f(y)."""
+    return retract(y, h, f(y) if k1 is None else k1)
+
+
+FrictionLaw = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+
+def implicit_friction_velocity(M: np.ndarray, v0: np.ndarray, c: float,
+                               friction: FrictionLaw, v_guess: np.ndarray | None = None,
+                               *, tol: float = 1e-12, max_iter: int = 60) -> np.ndarray:
+    """Backward Euler over c of the friction sub-flow M v̇ = −d(v): the v with
+    r(v) = M (v − v0) + c d(v) = 0.
+
+    That v minimises the strictly convex E(v) = ½ (v − v0)ᵀ M (v − v0) +
+    c Σ D_i(v_i), D_i' = d_i (d monotone, M positive definite), so it is
+    unique; Newton's method with step halving on ‖r‖ finds it.
+
+    Args:
+        M: (n, n) joint-space inertia, kg·m² (symmetric positive definite).
+        v0: (n,) velocity at the start, rad/s.
+        c: the sub-step, s.
+        friction: v -> (d(v) (n,) N·m, ∂d/∂v per joint (n,) N·m·s/rad); d acts
+            joint by joint.
+        v_guess: where Newton starts (default v0).
+    """
+    v = v0.copy() if v_guess is None else v_guess.copy()
+    d, g = friction(v)
+    r = M @ (v - v0) + c * d
+    Mv0 = M @ v0
+    scale = tol * tol * (1.0 + float(Mv0 @ Mv0))  # squared 2-norms: one BLAS call each
+    norm = float(r @ r)
+    diag = np.arange(len(v))
+    for _ in range(max_iter):
+        if norm <= scale:
+            break
+        H = M.copy()
+        H[diag, diag] += c * g
+        # H is symmetric positive definite: LAPACK's Cholesky solve, without
+        # numpy.linalg.solve's per-call overhead (this runs 4-8 times a step)
+        dv, info = _posv(H, -r)
+        if info:
+            dv = np.linalg.solve(H, -r)
+        step = 1.0
+        while True:
+            cand = v + step * dv
+            d, g = friction(cand)
+            r_c = M @ (cand - v0) + c * d
+            n_c = float(r_c @ r_c)
+            if n_c < norm or step < 1e-6:
+                break
+            step *= 0.5
+        v, r, norm = cand, r_c, n_c
+    return v
+
+
+#: Alexander's two-stage SDIRK (L-stable, second order, stiffly accurate).
+_GAMMA = 1.0 - 0.5 * np.sqrt(2.0)
+
+
+def friction_substep(M: np.ndarray, v0: np.ndarray, h: float,
+                     friction: FrictionLaw) -> np.ndarray:
+    """The friction sub-flow M v̇ = −d(v) over h by a two-stage SDIRK (L-stable,
+    second order): two backward-Euler solves of γh, γ = 1 − √2/2."""
+    c = _GAMMA * h
+    v1 = implicit_friction_velocity(M, v0, c, friction)
+    k1 = (v1 - v0) / c                      # = −M⁻¹ d(v1)
+    w = v0 + (1.0 - _GAMMA) * h * k1
+    return implicit_friction_velocity(M, w, c, friction, v_guess=v0 + h * k1)
+
+
+def split_step(f_free: Derivative, y: np.ndarray, h: float, nq: int, nv: int,
+               mass_matrix: Callable[[np.ndarray], np.ndarray], friction: FrictionLaw,
+               retract: Retract = flat_retract) -> np.ndarray:
+    """One step of ``rk4_implicit_friction`` (Strang splitting, second order):
+    friction over h/2 (:func:`friction_substep`), the rest over h (RK4 on
+    ``f_free``, the derivative without friction), friction over h/2.
+
+    Args:
+        f_free: ẏ without the joint friction.
+        nq, nv: configuration and velocity sizes (y = [q; v; s]).
+        mass_matrix: q -> M(q) (nv, nv), symmetric.
+        friction: v -> (d(v), ∂d/∂v per joint), see :func:`implicit_friction_velocity`.
+    """
+    y = y.copy()
+    v = slice(nq, nq + nv)
+    y[v] = friction_substep(mass_matrix(y[:nq]), y[v], 0.5 * h, friction)
+    y = rk4_step(f_free, y, h, retract)
+    y[v] = friction_substep(mass_matrix(y[:nq]), y[v], 0.5 * h, friction)
+    return y
+
+
+# ------------------------------------------------------------------------ the step check
+
+
+def _stability(method: str, z: np.ndarray) -> np.ndarray:
+    """|R(z)| of the explicit method's stability function."""
+    if method == "euler":
+        return np.abs(1.0 + z)
+    return np.abs(1.0 + z + z * z / 2.0 + z ** 3 / 6.0 + z ** 4 / 24.0)
+
+
+@dataclass(frozen=True)
+class LinearTerm:
+    """A linear(ised) force term of the plant, for the step check.
+
+    Attributes:
+        name: what it is, for messages (e.g. ``"Coulomb friction f_c/v_s"``).
+        joint: the joint it acts on, or None (e.g. the wall, through the tool).
+        damping: (n, n) N·m·s/rad, the term's −∂τ/∂q̇ (or None).
+        stiffness: (n, n) N·m/rad, the term's −∂τ/∂q (or None).
+        friction: a joint-friction term (integrated implicitly, so not checked,
+            by ``rk4_implicit_friction``).
+        value: the term's coefficient, with its unit, for messages.
+    """
+
+    name: str
+    joint: str | None
+    damping: np.ndarray | None = None
+    stiffness: np.ndarray | None = None
+    friction: bool = False
+    value: str = ""
+
+
+@dataclass(frozen=True)
+class StepLimit:
+    """The longest stable step of an explicit integration and what limits it.
+
+    Attributes:
+        h_max: s (inf when nothing limits it).
+        term: the limiting term alone (None when nothing limits).
+        h_term: the longest stable step with that term alone, s.
+    """
+
+    h_max: float
+    term: LinearTerm | None
+    h_term: float
+
+
+def _h_max(M: np.ndarray, C: np.ndarray, K: np.ndarray, method: str) -> float:
+    """Longest h with |R(h μ)| ≤ 1 for every eigenvalue μ of the linear system
+    M q̈ + C q̇ + K q = 0 (first-order form)."""
+    n = len(M)
+    Minv = np.linalg.inv(M)
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ K, -Minv @ C]])
+    mu = np.linalg.eigvals(A)
+    mu = mu[np.abs(mu) > 1e-9 * max(1.0, float(np.max(np.abs(mu))))]
+    if not mu.size:
+        return np.inf
+    # Along each ray h μ, the first h where |R| exceeds 1 (the regions of RK4
+    # and Euler are connected and contain a segment of every stable ray).
+    s = np.linspace(0.0, 4.0, 4001)[1:]
+    bad = _stability(method, s[:, None] * (mu / np.abs(mu))[None, :] * 1.0) > 1.0 + 1e-9
+    first = np.where(bad.any(axis=0), s[np.argmax(bad, axis=0)], np.inf)
+    return float(np.min(first / np.abs(mu)))
+
+
+def step_limit(M: np.ndarray, terms: Sequence[LinearTerm], method: str) -> StepLimit:
+    """The longest stable step of an explicit scheme on the linearised plant.
+
+    Only the terms the scheme integrates explicitly are checked
+    (``rk4_implicit_friction`` leaves out the friction, integrated by backward
+    Euler, which is stable at any step). The limiting term is the one whose
+    own longest stable step is shortest.
+
+    Args:
+        M: (n, n) joint-space inertia at the posture checked.
+        terms: the linear terms (friction per joint and kind, contact, ...).
+        method: ``rk4``, ``euler`` or ``rk4_implicit_friction``.
+    """
+    explicit = "euler" if method == "euler" else "rk4"
+    checked = [t for t in terms if not (t.friction and SCHEMES.get(method, False))]
+    n = len(M)
+    if not checked:
+        return StepLimit(np.inf, None, np.inf)
+
+    def total(ts, attr):
+        out = np.zeros((n, n))
+        for t in ts:
+            a = getattr(t, attr)
+            if a is not None:
+                out += a
+        return out
+
+    h_all = _h_max(M, total(checked, "damping"), total(checked, "stiffness"), explicit)
+    if not np.isfinite(h_all):
+        return StepLimit(np.inf, None, np.inf)
+    alone = [_h_max(M, total([t], "damping"), total([t], "stiffness"), explicit)
+             for t in checked]
+    i = int(np.argmin(alone))
+    return StepLimit(h_all, checked[i], alone[i])
+
+
+def friction_terms(joint_names: Sequence[str], viscous: np.ndarray, coulomb: np.ndarray,
+                   smoothing_velocity: float) -> list[LinearTerm]:
+    """The joint friction's slope at zero velocity, one term per joint and kind:
+    viscous b and Coulomb f_c/v_s (the tanh's slope at v = 0, its steepest)."""
+    n = len(joint_names)
+    out = []
+    for i, name in enumerate(joint_names):
+        for kind, val, shown in (
+                ("viscous friction b", float(viscous[i]), f"{viscous[i]:.3g} N·m·s/rad"),
+                ("Coulomb friction f_c/v_s", float(coulomb[i]) / smoothing_velocity,
+                 f"{coulomb[i]:.3g} N·m / {smoothing_velocity:.3g} rad/s = "
+                 f"{coulomb[i] / smoothing_velocity:.3g} N·m·s/rad")):
+            if val > 0:
+                D = np.zeros((n, n))
+                D[i, i] = val
+                out.append(LinearTerm(kind, name, damping=D, friction=True, value=shown))
+    return out
+
+
+def check_integration_step(robot, friction, q: np.ndarray, h: float, method: str,
+                           wall=None, key: str = "simulation.integration_step") -> StepLimit:
+    """Refuse a fixed step on which the scheme's explicit part is unstable.
+
+    Linearises the plant at the posture q, at rest: the friction's slope at
+    zero velocity (its steepest: viscous b and Coulomb f_c/v_s, per joint) and,
+    for a plane wall with stiffnesses ``Ke1``/``Ke2``, its contact stiffness
+    along the normal at the tool, J_linᵀ n (K_e1 + K_e2) nᵀ J_lin. Every
+    eigenvalue μ of M q̈ + C q̇ + K q = 0 must give |R(h μ)| ≤ 1 for the
+    explicit method's stability function R; ``rk4_implicit_friction`` checks
+    only what it integrates explicitly (the friction is backward Euler). Beyond
+    the limit a light joint chatters in a numerical limit cycle instead of
+    sticking: silently wrong physics. A necessary condition at one posture,
+    not a proof for the whole run.
+
+    Args:
+        robot: a :class:`~hybrid_impedance.model.RobotModel`.
+        friction: a :class:`~hybrid_impedance.model.Friction` with (n,) arrays.
+        q: (nq,) the posture, e.g. the start.
+        h: the integration step, s.
+        method: the scheme.
+        wall: the environment (its contact stiffness is checked when it has
+            ``normal``, ``Ke1`` and ``Ke2``).
+
+    Returns:
+        The step limit (for reports).
+
+    Raises:
+        ConfigError: on ``key``, naming the joint and the term that limit the step.
+    """
+    from .errors import ConfigError
+
+    names = list(robot.joint_names)
+    if len(names) != robot.n:
+        names = [f"q_{i + 1}" for i in range(robot.n)]
+    terms = friction_terms(names, np.broadcast_to(friction.viscous, (robot.n,)),
+                           np.broadcast_to(friction.coulomb, (robot.n,)),
+                           float(friction.smoothing_velocity))
+    if wall is not None and all(hasattr(wall, a) for a in ("normal", "Ke1", "Ke2")):
+        k = float(wall.Ke1) + float(wall.Ke2)
+        Jn = np.asarray(wall.normal, float) @ robot.tool_jacobian(q)[:3]
+        terms.append(LinearTerm("wall contact stiffness K_e1 + K_e2 (at the tool, along the "
+                                "normal)", None, stiffness=k * np.outer(Jn, Jn),
+                                value=f"{k:.3g} N/m"))
+    M = robot.mass_matrix(q)
+    lim = step_limit(M, terms, method)
+    if h > lim.h_max:
+        t = lim.term
+        where = f"on joint '{t.joint}'" if t.joint is not None else "on the arm"
+        inertia = ""
+        if t.joint is not None:
+            i = names.index(t.joint)
+            inertia = f", against {1.0 / np.linalg.inv(M)[i, i]:.3g} kg·m² of inertia"
+        fix = ("a shorter integration_step" if method == "rk4_implicit_friction" else
+               "simulation.integrator: rk4_implicit_friction (the friction integrated "
+               "implicitly, stable at any step: docs/arms.md), a shorter integration_step "
+               "or a larger robot.friction.smoothing_velocity")
+        raise ConfigError(
+            key, f"{h:.3g} s is too long for explicit {'rk4' if method != 'euler' else method}"
+            f" ({method}): the {t.name} {where} ({t.value}{inertia}) limits it, stable only "
+            f"for steps <= {lim.h_max:.3g} s ({lim.h_term:.3g} s with that term alone); "
+            f"use {fix}")
+    return lim
