@@ -53,10 +53,19 @@ def test_arms_load_with_their_dimensions(ur5, panda):
     assert z1.n == 6 and z1.model.frames[z1.tool_id].type == pin.FrameType.BODY
 
 
-def test_continuous_joints_and_bad_names_are_refused():
-    with pytest.raises(URDFError, match="continuous joints"):
-        load_urdf(example_robot_data_path("kinova_description/robots/kinova.urdf"),
-                  "j2s6s200_end_effector")
+def test_continuous_joints_load_and_bad_names_are_refused():
+    # the stock Kinova URDF: three continuous joints, q = (cos θ, sin θ) on each
+    kin = load_urdf(example_robot_data_path("kinova_description/robots/kinova.urdf"),
+                    "j2s6s200_end_effector")
+    assert (kin.n, kin.nq, kin.continuous_dofs) == (6, 9, (0, 3, 5))
+    lo, hi = kin.position_limits
+    assert np.all(np.isinf(lo[[0, 3, 5]])) and np.all(np.isfinite(lo[[1, 2, 4]]))
+    a = np.array([3.0, 2.0, 2.5, -3.1, 2.0, 1.0])
+    q = kin.configuration(a)
+    assert np.allclose(kin.angles(q), a, atol=1e-12)
+    # the difference of a continuous joint goes the shorter way round ±π
+    assert np.isclose(kin.difference(kin.configuration(a), kin.configuration(
+        a + [0.4, 0, 0, 0, 0, 0]))[0], 0.4)
     with pytest.raises(FrameNotFoundError, match="did you mean 'tool0'"):
         load_urdf(example_robot_data_path("ur_description/urdf/ur5_robot.urdf"), "tool_0")
     with pytest.raises(URDFError, match="has no file"):

@@ -172,9 +172,9 @@ BAD_INPUTS = [
     ("inertia triangle inequality", urdf(lambda t: t.replace('ixx="0.0198875"', 'ixx="2.0"')),
      "link 'link1' has a physically invalid inertia: principal moments"),
     ("massless link", urdf(_no_inertial("link2")), "joint 'joint2' moves no mass or inertia"),
-    ("continuous joint", urdf(lambda t: t.replace('"joint2" type="revolute"',
-                                                  '"joint2" type="continuous"')),
-     "continuous joints or floating bases are not supported"),
+    ("floating joint", urdf(lambda t: t.replace('"joint2" type="revolute"',
+                                                '"joint2" type="floating"')),
+     "joint 'joint2' (JointModelFreeFlyer, nq = 7, nv = 6) is not supported"),
     # -- task ----------------------------------------------------------------
     ("start unreachable", config(task__start__position=[2.0, 0.0, 0.0]),
      "cannot reach the pose p = [2.0, 0.0, 0.0]"),

@@ -1,0 +1,59 @@
+"""``hic-init URDF --tool FRAME --surface wall|table [--lock JOINT ...] --out FILE.yaml``.
+
+Writes a starter config for an arm (:func:`hybrid_impedance.starter.starter_config`)
+and prints what it chose and why; ``--describe`` prints the inspection alone.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .cli import guarded_main
+from .errors import ConfigError
+
+
+def run(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="hic-init", description="Inspect an arm and write a starter hic-run config for it.")
+    parser.add_argument("urdf", help="URDF file, or a path inside example-robot-data's robots "
+                                     "folder (e.g. ur_description/urdf/ur5_robot.urdf)")
+    parser.add_argument("--tool", required=True, metavar="FRAME", help="the tool frame")
+    parser.add_argument("--surface", choices=("wall", "table"),
+                        help="a vertical wall ahead of the arm or a table below the tool")
+    parser.add_argument("--lock", nargs="+", default=[], metavar="JOINT",
+                        help="joints held fixed (grippers, fingers)")
+    parser.add_argument("--out", metavar="FILE.yaml", help="where to write the config")
+    parser.add_argument("--force", action="store_true", help="replace an existing --out file")
+    parser.add_argument("--describe", action="store_true",
+                        help="print the arm's inspection only (joints, limits, masses, tool "
+                             "pose and axes, reach)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the posture search")
+    args = parser.parse_args(argv)
+
+    from .starter import inspect_arm, starter_config
+
+    if args.describe:
+        print(inspect_arm(args.urdf, args.tool, lock=args.lock)[1].describe())
+        return 0
+    if args.surface is None or args.out is None:
+        raise ConfigError("--surface/--out", "both are needed to write a config (or pass "
+                          "--describe)")
+    out = Path(args.out)
+    if out.exists() and not args.force:
+        raise ConfigError("--out", f"{out} exists; pass --force to replace it")
+    sc = starter_config(args.urdf, args.tool, args.surface, lock=args.lock, seed=args.seed)
+    out.write_text(sc.yaml())
+    for line in sc.notes:
+        print(line)
+    print(f"wrote {out}; run it with: hic-run {out}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return guarded_main("hic-init", run, argv, "interrupted; nothing was written")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
