@@ -93,6 +93,10 @@ def run(argv: list[str] | None = None) -> int:
               f"{folder.partial} (marked PARTIAL)", file=sys.stderr)
         return 130
 
+    for name, r in runs.items():  # warnings the runs recorded as events
+        for ev in r.result.events:
+            if ev.kind == "surface_faces_away":
+                print(f"hic-run: warning: case {name}: {ev.values['message']}", file=sys.stderr)
     print(sse_table(metrics, cfg.compare))
     print(f"\n{len(runs)} case(s) in {elapsed:.1f} s; results in {out}/")
     if live is not None:

@@ -30,6 +30,8 @@ def run(argv: list[str] | None = None) -> int:
                         help="print the arm's inspection only (joints, limits, masses, tool "
                              "pose and axes, reach)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the posture search")
+    parser.add_argument("--duration", type=float, default=3.0, metavar="S",
+                        help="simulated time, s (the slide and the force ramp take all of it)")
     args = parser.parse_args(argv)
 
     from .starter import inspect_arm, starter_config
@@ -43,7 +45,10 @@ def run(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     if out.exists() and not args.force:
         raise ConfigError("--out", f"{out} exists; pass --force to replace it")
-    sc = starter_config(args.urdf, args.tool, args.surface, lock=args.lock, seed=args.seed)
+    if not args.duration > 0:
+        raise ConfigError("--duration", f"must be positive, got {args.duration} s")
+    sc = starter_config(args.urdf, args.tool, args.surface, lock=args.lock, seed=args.seed,
+                        duration=args.duration)
     out.write_text(sc.yaml())
     for line in sc.notes:
         print(line)

@@ -17,8 +17,11 @@ Three schemes (``simulation.integrator``):
 ``euler``
     explicit Euler.
 ``rk4_implicit_friction``
-    Strang splitting: half a step of the joint friction alone, one RK4 step
-    of everything else, half a step of friction again. The friction sub-flow
+    Strang splitting: half a step of the stiff joints' friction alone, one RK4
+    step of everything else (the other joints' friction included), half a step
+    of that friction again. Which joints are stiff is decided once, at the
+    start posture (:func:`implicit_joints`): none on an arm RK4 handles at the
+    step, and then the scheme is RK4 exactly. The friction sub-flow
     v̇ = −M(q)⁻¹ d(v) leaves q fixed, so M is exact over it; it is solved by
     a two-stage L-stable SDIRK (two backward-Euler solves, each Newton on a
     strictly convex energy, so the solution is unique and always found), so a
@@ -302,6 +305,55 @@ def friction_terms(joint_names: Sequence[str], viscous: np.ndarray, coulomb: np.
     return out
 
 
+def _joint_names(robot) -> list[str]:
+    names = list(robot.joint_names)
+    return names if len(names) == robot.n else [f"q_{k + 1}" for k in range(robot.n)]
+
+
+def linear_terms(robot, friction, q: np.ndarray, wall=None) -> list[LinearTerm]:
+    """The plant's linearised terms at q, at rest: friction per joint and kind
+    (:func:`friction_terms`) and, for a plane wall with ``normal``, ``Ke1`` and
+    ``Ke2``, its contact stiffness along the normal at the tool,
+    J_linᵀ n (K_e1 + K_e2) nᵀ J_lin (N·m/rad)."""
+    terms = friction_terms(_joint_names(robot), np.broadcast_to(friction.viscous, (robot.n,)),
+                           np.broadcast_to(friction.coulomb, (robot.n,)),
+                           float(friction.smoothing_velocity))
+    if wall is not None and all(hasattr(wall, a) for a in ("normal", "Ke1", "Ke2")):
+        k = float(wall.Ke1) + float(wall.Ke2)
+        Jn = np.asarray(wall.normal, float) @ robot.tool_jacobian(q)[:3]
+        terms.append(LinearTerm("wall contact stiffness K_e1 + K_e2 (at the tool, along the "
+                                "normal)", None, stiffness=k * np.outer(Jn, Jn),
+                                value=f"{k:.3g} N/m"))
+    return terms
+
+
+#: A joint's friction goes implicit when explicit RK4 would need steps shorter
+#: than h / IMPLICIT_SAFETY for it (so the explicit rest keeps a 2× margin).
+IMPLICIT_SAFETY = 0.5
+
+
+def implicit_joints(M: np.ndarray, terms: Sequence[LinearTerm], names: Sequence[str],
+                    h: float) -> np.ndarray:
+    """Which joints' friction ``rk4_implicit_friction`` integrates implicitly at step h.
+
+    Greedy: while explicit RK4 on the remaining terms needs a step shorter than
+    h / IMPLICIT_SAFETY and a friction term limits it, that term's joint goes
+    implicit. Joints whose friction is not stiff stay in the RK4 step, where
+    they are integrated to fourth order with no splitting error (with none
+    stiff, the scheme is RK4 exactly).
+
+    Returns:
+        (n,) bool mask, True where the friction is implicit.
+    """
+    mask = np.zeros(len(names), dtype=bool)
+    while True:
+        rest = [t for t in terms if not (t.friction and mask[list(names).index(t.joint)])]
+        lim = step_limit(M, rest, "rk4")
+        if h <= IMPLICIT_SAFETY * lim.h_max or lim.term is None or not lim.term.friction:
+            return mask
+        mask[list(names).index(lim.term.joint)] = True
+
+
 def check_integration_step(robot, friction, q: np.ndarray, h: float, method: str,
                            wall=None, key: str = "simulation.integration_step") -> StepLimit:
     """Refuse a fixed step on which the scheme's explicit part is unstable.
@@ -334,20 +386,13 @@ def check_integration_step(robot, friction, q: np.ndarray, h: float, method: str
     """
     from .errors import ConfigError
 
-    names = list(robot.joint_names)
-    if len(names) != robot.n:
-        names = [f"q_{i + 1}" for i in range(robot.n)]
-    terms = friction_terms(names, np.broadcast_to(friction.viscous, (robot.n,)),
-                           np.broadcast_to(friction.coulomb, (robot.n,)),
-                           float(friction.smoothing_velocity))
-    if wall is not None and all(hasattr(wall, a) for a in ("normal", "Ke1", "Ke2")):
-        k = float(wall.Ke1) + float(wall.Ke2)
-        Jn = np.asarray(wall.normal, float) @ robot.tool_jacobian(q)[:3]
-        terms.append(LinearTerm("wall contact stiffness K_e1 + K_e2 (at the tool, along the "
-                                "normal)", None, stiffness=k * np.outer(Jn, Jn),
-                                value=f"{k:.3g} N/m"))
+    names = _joint_names(robot)
+    terms = linear_terms(robot, friction, q, wall)
     M = robot.mass_matrix(q)
-    lim = step_limit(M, terms, method)
+    if SCHEMES.get(method, False):
+        mask = implicit_joints(M, terms, names, h)
+        terms = [t for t in terms if not (t.friction and mask[names.index(t.joint)])]
+    lim = step_limit(M, terms, "euler" if method == "euler" else "rk4")
     if h > lim.h_max:
         t = lim.term
         where = f"on joint '{t.joint}'" if t.joint is not None else "on the arm"

@@ -16,7 +16,14 @@ import pinocchio as pin
 from .controller import HybridImpedanceController
 from .environment import _NO_FORCE, Environment
 from .errors import SimulationFault, TaskError
-from .integrators import flat_retract, manifold_retract, rk4_step, split_step
+from .integrators import (
+    flat_retract,
+    implicit_joints,
+    linear_terms,
+    manifold_retract,
+    rk4_step,
+    split_step,
+)
 from .limits import JointLimits
 from .model import Friction, RobotModel
 from .task import SampledReference
@@ -30,7 +37,9 @@ class Event:
 
     Attributes:
         t: time, s.
-        kind: ``contact_lost``, ``contact_made``, ``singularity_damping_on``,
+        kind: ``contact_lost``, ``contact_made``, ``surface_faces_away`` (a
+            warning: the surface's normal points away from the arm's base side),
+            ``singularity_damping_on``,
             ``singularity_damping_off``, ``torque_saturated`` (a saturation
             episode starts), ``torque_saturation_ended``, or a fault kind
             (``non_finite``, ``position_limit``, ``velocity_limit``,
@@ -156,14 +165,31 @@ def _euler(plant: Plant, y, tau, h, k1=None):
 
 
 def _rk4_implicit_friction(plant: Plant, y, tau, h, k1=None):
-    # integrators.split_step: friction by backward Euler, the rest by RK4
-    free = plant.__dict__.get("_frictionless")
-    if free is None:
-        free = plant._frictionless = Plant(plant.robot, Friction.none(plant.n),
-                                           plant.environment)
-    fr, robot = plant.friction, plant.robot
+    # integrators.split_step on the joints implicit_joints picks at the first step
+    split = plant.__dict__.get("_split")
+    if split is None or split[0] != h:
+        split = plant._split = _split_plants(plant, y, h)
+    _, free, law = split
+    if free is None:  # no stiff joint: RK4 exactly
+        return _rk4(plant, y, tau, h, k1)
     return split_step(lambda x: free.derivative(x, tau), y, h, plant.nq, plant.n,
-                      robot.mass_matrix, fr.torque_and_slope, plant.retract)
+                      plant.robot.mass_matrix, law, plant.retract)
+
+
+def _split_plants(plant: Plant, y, h):
+    robot, fr = plant.robot, plant.friction
+    q = y[:plant.nq]
+    names = list(robot.joint_names) if len(robot.joint_names) == plant.n \
+        else [f"q_{k + 1}" for k in range(plant.n)]
+    mask = implicit_joints(robot.mass_matrix(q), linear_terms(robot, fr, q, plant.environment),
+                           names, h)
+    if not mask.any():
+        return h, None, None
+    keep = (~mask).astype(float)
+    b, c = np.broadcast_to(fr.viscous, (plant.n,)), np.broadcast_to(fr.coulomb, (plant.n,))
+    free = Plant(robot, Friction(b * keep, c * keep, fr.smoothing_velocity), plant.environment)
+    law = Friction(b * mask, c * mask, fr.smoothing_velocity).torque_and_slope
+    return h, free, law
 
 
 INTEGRATORS = {"rk4": _rk4, "euler": _euler, "rk4_implicit_friction": _rk4_implicit_friction}
@@ -194,6 +220,29 @@ def integrate(plant: Plant, q, dq, s, tau, dt: float, substeps: int = 1,
         k1 = np.concatenate([dq, k1[0], k1[1]])
     y = integrate_stacked(plant, y, tau, dt, substeps, method, k1)
     return y[:n], y[n:2 * n], y[2 * n:]
+
+
+def surface_side_event(robot: RobotModel, env: Environment, q: np.ndarray,
+                       t: float = 0.0) -> Event | None:
+    """A ``surface_faces_away`` warning when a plane's outward normal points away from
+    the arm: its shoulder (the origin of its second joint, or first on a one-joint
+    arm), at configuration q, lies behind the surface, so the tool pushes towards the
+    base (a table normal flipped to −z pushes up against a ceiling). None otherwise."""
+    normal, point = getattr(env, "normal", None), getattr(env, "point", None)
+    if normal is None or point is None:
+        return None
+    model, data = robot.model, robot.data
+    pin.forwardKinematics(model, data, q)
+    shoulder = data.oMi[2 if model.njoints > 2 else 1].translation.copy()
+    side = float(np.asarray(normal, float) @ (shoulder - np.asarray(point, float)))
+    if side >= 0.0:
+        return None
+    return Event(float(t), "surface_faces_away", {
+        "message": f"wall.normal {np.round(normal, 4).tolist()} points away from the arm: "
+                   f"its shoulder at {np.round(shoulder, 4).tolist()} m is {-side * 1e3:.1f} mm "
+                   "behind the surface, so the tool pushes towards the base (e.g. up against "
+                   "a ceiling); flip wall.normal if the arm stands in front of the surface",
+        "shoulder": shoulder.tolist(), "distance_behind": -side})
 
 
 # Non-finite values are checked for explicitly, every cycle; numpy's overflow
@@ -253,6 +302,9 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
     # The reference's own task coordinates (x + e only on translational axes: the
     # rotational error is a log map, not a difference of coordinates).
     x_ref = np.array([task.coordinates(p, R) for p, R in zip(reference.p, reference.R)])
+    side = surface_side_event(plant.robot, env, q, float(reference.t[0]))
+    if side is not None:
+        events.append(side)
     controller.reset(est.state(q, dq))
     y = np.concatenate([q, dq, s])  # the integrator's stacked state
     q, dq, s = y[:nq], y[nq:nq + n], y[nq + n:]

@@ -358,6 +358,21 @@ def starter_config(urdf: str, tool_frame: str, surface: Surface, *, lock: Sequen
         raise ReachabilityError(f"hic-init: the {surface} start {np.round(p0, 3).tolist()} m is "
                                 f"reachable but no {L * 1e3:.0f} mm slide along it is")
     d, task, q0, sig_min, R_start = chosen
+    # joint speeds along the slide: a cycloid peaks at 2 L / T, so the peak joint
+    # speed is max |dq/ds| · 2 / T; keep it within 30 % of every URDF velocity limit
+    qs, qk = [robot.angles(q0)], q0
+    ss = np.linspace(0.0, 1.0, 11)
+    for sk in ss[1:]:
+        qk = solve_ik(robot, task, p0 + sk * L * d, R_start, qk)
+        qs.append(robot.angles(qk))
+    dq_ds = np.max(np.abs(np.diff(np.array(qs), axis=0)), axis=0) / (ss[1] - ss[0])
+    peak = dq_ds * 2.0 / duration
+    shrink = float(np.min(np.where(peak > 0, 0.3 * ins.velocity / np.maximum(peak, 1e-12),
+                                   np.inf)))
+    if shrink < 1.0:
+        L *= shrink
+        notes.append(f"slide shortened to {L * 1e3:.0f} mm: the joints' peak speed stays "
+                     "within 30 % of their URDF velocity limits")
     seed_angles = robot.angles(q0)
     T0 = robot.tool_pose(q0)
     p0 = T0.translation.copy()
@@ -366,7 +381,7 @@ def starter_config(urdf: str, tool_frame: str, surface: Surface, *, lock: Sequen
                  "joint to the tool origin)")
     notes.append(f"start {np.linalg.norm(p0 - ins.shoulder):.3g} m from the shoulder (reach "
                  f"{ins.reach:.3g} m), best conditioned of {candidates} random postures; slide "
-                 f"{L * 1e3:.0f} mm along {d.tolist()} (0.15 × reach) in {duration:g} s")
+                 f"{L * 1e3:.0f} mm along {d.tolist()} (0.15 × reach at most) in {duration:g} s")
     m = len(fa) + len(ia)
     notes.append(f"task: force on {fa}, impedance on {ia}" +
                  ("" if n >= 6 else f" ({n} joints: the rotations left free are not "
