@@ -51,8 +51,8 @@ def solve_ik(robot: RobotModel, task: TaskSpace, p_target: np.ndarray, R_target:
         q = robot.clip(robot.integrate(q, dq))
     if not err <= max(tol, 1e-6):
         raise ReachabilityError(
-            f"cannot reach {what} p = {np.round(p_target, 4).tolist()} on axes "
-            f"{list(task.axes)} from the seed posture {np.round(q_seed, 3).tolist()} "
+            f"cannot reach {what} p = {np.round(p_target, 4).tolist()} m on axes "
+            f"{list(task.axes)} from the seed posture {np.round(q_seed, 3).tolist()} rad "
             f"(residual {err:.3g}, m and rad combined); check that it lies in the workspace")
     return q
 
@@ -90,7 +90,7 @@ def check_path_reachable(robot: RobotModel, task: TaskSpace, p: np.ndarray, R: n
             where = "its end" if k == N - 1 else f"{when}, {100 * k / (N - 1):.0f} % of the way"
             raise ReachabilityError(
                 f"{key}: the reference path leaves the reachable workspace by {where}: "
-                f"p = {np.round(p[k], 4).tolist()} cannot be reached on axes "
+                f"p = {np.round(p[k], 4).tolist()} m cannot be reached on axes "
                 f"{list(task.axes)} (continuing the start's IK branch within the joint "
                 "limits); move the end pose or the wall") from None
     return q

@@ -236,6 +236,6 @@ def test_unreachable_pose_is_a_clear_error(arm):
     task = _task((), ALL6)
     q = np.zeros(arm.n)
     R = arm.tool_pose(q).rotation
-    with pytest.raises(ReachabilityError, match=r"cannot reach the pose p = \[2.0, 0.0, 0.5\] "
+    with pytest.raises(ReachabilityError, match=r"cannot reach the pose p = \[2.0, 0.0, 0.5\] m "
                        r"on axes \['x', 'y', 'z', 'rx', 'ry', 'rz'\]"):
         solve_ik(arm, task, np.array([2.0, 0.0, 0.5]), R, q)

@@ -59,7 +59,7 @@ def test_six_d_csv_has_rotational_columns(ur5_run):
 
 @pytest.mark.parametrize("path,mutate,expect", [
     (UR5_WALL, lambda c: c["task"]["start"].update(position=[1.5, 0.1, 0.45]),
-     "cannot reach the pose p = [1.5, 0.1, 0.45] on axes ['z', 'x', 'y', 'rx', 'ry', 'rz']"),
+     "cannot reach the pose p = [1.5, 0.1, 0.45] m on axes ['z', 'x', 'y', 'rx', 'ry', 'rz']"),
     (PANDA_WALL, lambda c: c["robot"]["friction"].update(smoothing_velocity=0.01),
      "simulation.integration_step: 0.001 s is too long for explicit rk4"),
     (PANDA_WALL, lambda c: c["task"].update(seed_posture=[0.0] * 9),
