@@ -50,7 +50,7 @@ from .controller import (
     SingularityDamping,
 )
 from .environment import Environment, MillsLockhorstWall
-from .errors import ConfigError, SimulationFault, TaskError
+from .errors import ConfigError, ReachabilityError, SimulationFault, TaskError
 from .ik import check_path_reachable, solve_ik
 from .limits import JointLimits, Limits
 from .metrics import compute_metrics, posture_metrics
@@ -394,7 +394,7 @@ class ContactExperiment:
         friction: the plant's joint friction (the controller does not know it).
         control_period: s.
         integration_step: s, a whole fraction of the period (default: the period).
-        integrator: ``rk4``, ``euler`` or ``rk4_implicit_friction`` (the joint
+        integrator: ``rk4``, ``euler`` or ``imex`` (the joint
             friction by backward Euler: stable at any step, docs/arms.md).
         torque_limit: ``none``, ``saturate`` (clip the command at the torque
             limit and count) or ``stop`` (a ``torque_limit`` fault).
@@ -422,7 +422,7 @@ class ContactExperiment:
     friction: Friction | None = None
     control_period: float = 1e-3
     integration_step: float | None = None
-    integrator: Literal["rk4", "euler", "rk4_implicit_friction"] = "rk4"
+    integrator: Literal["rk4", "euler", "imex"] = "rk4"
     torque_limit: Literal["none", "saturate", "stop"] = "none"
     limits: Limits = field(default_factory=Limits)
     eps_tolerance: float = 0.1
@@ -750,7 +750,11 @@ def _build(exp: ContactExperiment) -> Scenario:
                               "to stand off along")
         # The tool starts `standoff` in front of the wall point task.start.position.
         p_start = p_start + standoff * np.asarray(wall.normal, dtype=float)
-    q0 = solve_ik(robot, task, p_start, R_start, seed)
+    try:
+        q0 = solve_ik(robot, task, p_start, R_start, seed)
+    except ReachabilityError as exc:
+        exc.args = (f"task.start: {exc}",)
+        raise
     T0 = robot.tool_pose(q0)
     if exp.start.rpy is None and exp.start.rotation is None:
         R_start = T0.rotation

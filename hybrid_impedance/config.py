@@ -255,7 +255,7 @@ class SimulationConfig(_Strict):
     duration: PosFloat
     control_period: PosFloat = 0.001
     integration_step: PosFloat | None = None
-    integrator: Literal["rk4", "euler", "rk4_implicit_friction"] = "rk4"
+    integrator: Literal["rk4", "euler", "imex"] = "rk4"
     torque_limit: Literal["none", "saturate", "stop"] = "none"
     limits: LimitsConfig = LimitsConfig()
     max_samples: Annotated[Int, Field(ge=1)] = 1_000_000
@@ -415,13 +415,18 @@ def _resolve_paths(case: dict, base_dir: Path) -> dict:
     if not isinstance(robot, dict):
         return case
 
-    def res(p):
+    def res(p, key="robot.urdf"):
         if not isinstance(p, str):
             return p
         if p.startswith(ERD_PREFIX):
+            from .errors import URDFError
             from .model import example_robot_data_path
 
-            return str(example_robot_data_path(p[len(ERD_PREFIX):]))
+            try:
+                return str(example_robot_data_path(p[len(ERD_PREFIX):]))
+            except URDFError as exc:
+                exc.args = (f"{key}: {exc}",)
+                raise
         if p == "example-robot-data":
             from .model import example_robot_data_dir
 
@@ -435,7 +440,7 @@ def _resolve_paths(case: dict, base_dir: Path) -> dict:
     comp = case.get("compensator")
     if isinstance(comp, dict) and isinstance(comp.get("init"), dict) \
             and isinstance(comp["init"].get("file"), str):
-        comp["init"]["file"] = res(comp["init"]["file"])
+        comp["init"]["file"] = res(comp["init"]["file"], "compensator.init.file")
     return case
 
 

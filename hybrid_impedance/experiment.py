@@ -31,7 +31,7 @@ from .api import (
 from .config import CaseConfig, CompensatorConfig, ExperimentConfig
 from .controller import SingularityDamping
 from .environment import MillsLockhorstWall
-from .errors import ConfigError, HybridImpedanceError
+from .errors import ConfigError, FrameNotFoundError, HybridImpedanceError, JointNotFoundError
 from .limits import Limits
 from .model import Friction, RobotModel, load_urdf
 from .simulation import SimulationResult
@@ -50,8 +50,7 @@ def experiment_from_config(cfg: CaseConfig, robot: RobotModel | None = None) -> 
     """
     rc = cfg.robot
     if robot is None:
-        robot = load_urdf(rc.urdf, rc.tool_frame, package_dirs=rc.package_dirs,
-                          locked_joints=rc.locked_joints, q_lock=rc.q_lock)
+        robot = _load_robot(rc)
     wc, tc, sc, ec = cfg.wall, cfg.task, cfg.simulation, cfg.estimate
     ns = tc.nullspace
     task = HybridTask(
@@ -148,9 +147,19 @@ def _robot(robots: dict, cfg: CaseConfig) -> RobotModel:
     rc = cfg.robot
     key = json.dumps(rc.model_dump(mode="json", exclude={"friction"}), sort_keys=True)
     if key not in robots:
-        robots[key] = load_urdf(rc.urdf, rc.tool_frame, package_dirs=rc.package_dirs,
-                                locked_joints=rc.locked_joints, q_lock=rc.q_lock)
+        robots[key] = _load_robot(rc)
     return robots[key]
+
+
+def _load_robot(rc) -> RobotModel:
+    """load_urdf on a robot config; an unknown name's error names its config key."""
+    try:
+        return load_urdf(rc.urdf, rc.tool_frame, package_dirs=rc.package_dirs,
+                         locked_joints=rc.locked_joints, q_lock=rc.q_lock)
+    except (FrameNotFoundError, JointNotFoundError) as exc:
+        key = "robot.tool_frame" if isinstance(exc, FrameNotFoundError) else "robot.locked_joints"
+        exc.args = (f"{key}: {exc}",)
+        raise
 
 
 def _check_case(case: CaseConfig, robots: dict) -> None:

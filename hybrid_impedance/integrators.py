@@ -16,22 +16,22 @@ Three schemes (``simulation.integrator``):
     velocity bounds the step: see :func:`step_limit`).
 ``euler``
     explicit Euler.
-``rk4_implicit_friction``
-    Strang splitting: half a step of the stiff joints' friction alone, one RK4
-    step of everything else (the other joints' friction included), half a step
-    of that friction again. Which joints are stiff is decided once, at the
-    start posture (:func:`implicit_joints`): none on an arm RK4 handles at the
-    step, and then the scheme is RK4 exactly. The friction sub-flow
-    v̇ = −M(q)⁻¹ d(v) leaves q fixed, so M is exact over it; it is solved by
-    a two-stage L-stable SDIRK (two backward-Euler solves, each Newton on a
-    strictly convex energy, so the solution is unique and always found), so a
-    joint inside the Coulomb band sticks instead of chattering, at any step,
-    and the whole step stays second order. Without friction
-    the scheme is RK4 exactly. Why this and not a linearly implicit
-    (Rosenbrock/W) step: the slope of tanh(v/v_s) changes by f_c/v_s across a
-    band of width v_s, so a Jacobian frozen at the start of a step is wrong as
-    soon as a joint enters or leaves the band within it; the nonlinear solve
-    has no such failure. Accuracy is measured in docs/arms.md.
+``imex``
+    the joints whose friction is stiff at the step (:func:`implicit_joints`,
+    decided once at the start posture) get their friction implicitly, by
+    Ascher–Ruuth–Spiteri's ARS(3,4,3) IMEX Runge–Kutta (:func:`imex_step`):
+    third order, the implicit part L-stable and stiffly accurate, each
+    implicit stage a Newton solve on a strictly convex energy (unique, always
+    found) that already holds the stage's explicit forces, so a joint that
+    sticks is held by exactly the friction that balances them, at any step.
+    With no stiff joint (the paper's arm, the UR5) it is RK4 exactly. Why not
+    a linearly implicit (Rosenbrock/W) step or MuJoCo-style implicit damping
+    (M + h D): both freeze ∂d/∂v at the start of the step, and the tanh's
+    slope changes by f_c/v_s across a band only v_s wide, so the frozen slope
+    is wrong whenever a joint enters or leaves the band within a step. Why not
+    an operator split (:func:`split_step`, kept for comparison): it lets the
+    explicit forces act with the friction off for a step, so a sticking joint
+    creeps by h²a/2 per step (measured 5000× the IMEX error, docs/arms.md).
 
 On configuration spaces: a continuous joint's q is (cos θ, sin θ), its
 velocity θ̇; ``retract`` applies ``pin.integrate``. For the joints of a fixed-
@@ -56,7 +56,7 @@ Derivative = Callable[[np.ndarray], np.ndarray]
 Retract = Callable[[np.ndarray, float, np.ndarray], np.ndarray]
 
 #: The schemes :func:`step` knows, and whether each treats friction implicitly.
-SCHEMES = {"rk4": False, "euler": False, "rk4_implicit_friction": True}
+SCHEMES = {"rk4": False, "euler": False, "imex": True}
 
 
 def flat_retract(y: np.ndarray, c: float, k: np.ndarray) -> np.ndarray:
@@ -167,7 +167,7 @@ def friction_substep(M: np.ndarray, v0: np.ndarray, h: float,
 def split_step(f_free: Derivative, y: np.ndarray, h: float, nq: int, nv: int,
                mass_matrix: Callable[[np.ndarray], np.ndarray], friction: FrictionLaw,
                retract: Retract = flat_retract) -> np.ndarray:
-    """One step of ``rk4_implicit_friction`` (Strang splitting, second order):
+    """One step of ``imex`` (Strang splitting, second order):
     friction over h/2 (:func:`friction_substep`), the rest over h (RK4 on
     ``f_free``, the derivative without friction), friction over h/2.
 
@@ -183,6 +183,56 @@ def split_step(f_free: Derivative, y: np.ndarray, h: float, nq: int, nv: int,
     y = rk4_step(f_free, y, h, retract)
     y[v] = friction_substep(mass_matrix(y[:nq]), y[v], 0.5 * h, friction)
     return y
+
+
+#: Ascher, Ruuth & Spiteri's (1997) ARS(3,4,3) IMEX Runge–Kutta: third order, the
+#: implicit part L-stable and stiffly accurate (γ the root of 6γ³ − 18γ² + 9γ − 1 in
+#: (1/6, 1/2)), the explicit part stable on the imaginary axis up to |h ω| = √3.
+_G3 = 0.4358665215
+_B1 = -1.5 * _G3 ** 2 + 4.0 * _G3 - 0.25
+_B2 = 1.5 * _G3 ** 2 - 5.0 * _G3 + 1.25
+_ARS_E = ((), (_G3,), (0.3212788860, 0.3966543747), (-0.105858296, 0.5529291479, 0.5529291479))
+_ARS_I = ((), (0.0,), (0.0, 0.5 * (1.0 - _G3)), (0.0, _B1, _B2))
+_ARS_B = (0.0, _B1, _B2, _G3)
+
+
+def imex_step(f_free: Derivative, y: np.ndarray, h: float, nq: int, nv: int,
+              mass_matrix: Callable[[np.ndarray], np.ndarray], friction: FrictionLaw,
+              retract: Retract = flat_retract) -> np.ndarray:
+    """One ARS(3,4,3) step: the friction implicit, everything else explicit.
+
+    Each implicit stage solves M(q_i) (v_i − w_i) + γ h d(v_i) = 0 by
+    :func:`implicit_friction_velocity`, where w_i already holds the stage's
+    explicit forces (torque, gravity, contact), so a joint that sticks is held
+    by exactly the friction that balances them (no splitting error). q is
+    explicit (q̇ = v), so M(q_i) is known before each solve.
+
+    Args:
+        f_free: ẏ without the implicit friction (tangent of y = [q; v; s]).
+        nq, nv: configuration and velocity sizes.
+        mass_matrix: q -> M(q) (nv, nv), symmetric.
+        friction: v -> (d(v), ∂d/∂v per joint) of the implicit part.
+    """
+    v = slice(nv, 2 * nv)          # the velocity in a tangent vector
+    vy = slice(nq, nq + nv)        # ... and in the state
+    F = [f_free(y)]
+    G: list[np.ndarray] = [np.zeros_like(F[0])]
+    Yi = y
+    for i in range(1, 4):
+        inc = h * sum(a * Fj for a, Fj in zip(_ARS_E[i], F))
+        for a, Gj in zip(_ARS_I[i], G):
+            if a:
+                inc = inc + (h * a) * Gj
+        Yi = retract(y, 1.0, inc)
+        w = Yi[vy].copy()
+        Yi[vy] = implicit_friction_velocity(mass_matrix(Yi[:nq]), w, _G3 * h, friction)
+        g = np.zeros_like(F[0])
+        g[v] = (Yi[vy] - w) / (_G3 * h)   # = −M⁻¹ d(v_i), without forming M⁻¹
+        G.append(g)
+        F.append(f_free(Yi))
+    # b equals the implicit tableau's last row: only the explicit part remains
+    return retract(Yi, 1.0, h * sum((b - a) * Fj for b, a, Fj in
+                                    zip(_ARS_B, (*_ARS_E[3], 0.0), F)))
 
 
 # ------------------------------------------------------------------------ the step check
@@ -205,7 +255,7 @@ class LinearTerm:
         damping: (n, n) N·m·s/rad, the term's −∂τ/∂q̇ (or None).
         stiffness: (n, n) N·m/rad, the term's −∂τ/∂q (or None).
         friction: a joint-friction term (integrated implicitly, so not checked,
-            by ``rk4_implicit_friction``).
+            by ``imex``).
         value: the term's coefficient, with its unit, for messages.
     """
 
@@ -254,14 +304,14 @@ def step_limit(M: np.ndarray, terms: Sequence[LinearTerm], method: str) -> StepL
     """The longest stable step of an explicit scheme on the linearised plant.
 
     Only the terms the scheme integrates explicitly are checked
-    (``rk4_implicit_friction`` leaves out the friction, integrated by backward
+    (``imex`` leaves out the friction, integrated by backward
     Euler, which is stable at any step). The limiting term is the one whose
     own longest stable step is shortest.
 
     Args:
         M: (n, n) joint-space inertia at the posture checked.
         terms: the linear terms (friction per joint and kind, contact, ...).
-        method: ``rk4``, ``euler`` or ``rk4_implicit_friction``.
+        method: ``rk4``, ``euler`` or ``imex``.
     """
     explicit = "euler" if method == "euler" else "rk4"
     checked = [t for t in terms if not (t.friction and SCHEMES.get(method, False))]
@@ -334,7 +384,7 @@ IMPLICIT_SAFETY = 0.5
 
 def implicit_joints(M: np.ndarray, terms: Sequence[LinearTerm], names: Sequence[str],
                     h: float) -> np.ndarray:
-    """Which joints' friction ``rk4_implicit_friction`` integrates implicitly at step h.
+    """Which joints' friction ``imex`` integrates implicitly at step h.
 
     Greedy: while explicit RK4 on the remaining terms needs a step shorter than
     h / IMPLICIT_SAFETY and a friction term limits it, that term's joint goes
@@ -363,7 +413,7 @@ def check_integration_step(robot, friction, q: np.ndarray, h: float, method: str
     for a plane wall with stiffnesses ``Ke1``/``Ke2``, its contact stiffness
     along the normal at the tool, J_linᵀ n (K_e1 + K_e2) nᵀ J_lin. Every
     eigenvalue μ of M q̈ + C q̇ + K q = 0 must give |R(h μ)| ≤ 1 for the
-    explicit method's stability function R; ``rk4_implicit_friction`` checks
+    explicit method's stability function R; ``imex`` checks
     only what it integrates explicitly (the friction is backward Euler). Beyond
     the limit a light joint chatters in a numerical limit cycle instead of
     sticking: silently wrong physics. A necessary condition at one posture,
@@ -400,8 +450,8 @@ def check_integration_step(robot, friction, q: np.ndarray, h: float, method: str
         if t.joint is not None:
             i = names.index(t.joint)
             inertia = f", against {1.0 / np.linalg.inv(M)[i, i]:.3g} kg·m² of inertia"
-        fix = ("a shorter integration_step" if method == "rk4_implicit_friction" else
-               "simulation.integrator: rk4_implicit_friction (the friction integrated "
+        fix = ("a shorter integration_step" if method == "imex" else
+               "simulation.integrator: imex (the friction integrated "
                "implicitly, stable at any step: docs/arms.md), a shorter integration_step "
                "or a larger robot.friction.smoothing_velocity")
         raise ConfigError(

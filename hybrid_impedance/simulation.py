@@ -18,11 +18,11 @@ from .environment import _NO_FORCE, Environment
 from .errors import SimulationFault, TaskError
 from .integrators import (
     flat_retract,
+    imex_step,
     implicit_joints,
     linear_terms,
     manifold_retract,
     rk4_step,
-    split_step,
 )
 from .limits import JointLimits
 from .model import Friction, RobotModel
@@ -164,16 +164,17 @@ def _euler(plant: Plant, y, tau, h, k1=None):
     return plant.retract(y, h, plant.derivative(y, tau) if k1 is None else k1)
 
 
-def _rk4_implicit_friction(plant: Plant, y, tau, h, k1=None):
-    # integrators.split_step on the joints implicit_joints picks at the first step
+def _imex(plant: Plant, y, tau, h, k1=None):
+    # integrators.imex_step (ARS(3,4,3)), the friction implicit on the joints that
+    # implicit_joints picks at the first step (the start posture)
     split = plant.__dict__.get("_split")
     if split is None or split[0] != h:
         split = plant._split = _split_plants(plant, y, h)
     _, free, law = split
     if free is None:  # no stiff joint: RK4 exactly
         return _rk4(plant, y, tau, h, k1)
-    return split_step(lambda x: free.derivative(x, tau), y, h, plant.nq, plant.n,
-                      plant.robot.mass_matrix, law, plant.retract)
+    return imex_step(lambda x: free.derivative(x, tau), y, h, plant.nq, plant.n,
+                     plant.robot.mass_matrix, law, plant.retract)
 
 
 def _split_plants(plant: Plant, y, h):
@@ -192,7 +193,7 @@ def _split_plants(plant: Plant, y, h):
     return h, free, law
 
 
-INTEGRATORS = {"rk4": _rk4, "euler": _euler, "rk4_implicit_friction": _rk4_implicit_friction}
+INTEGRATORS = {"rk4": _rk4, "euler": _euler, "imex": _imex}
 
 
 def integrate_stacked(plant: Plant, y: np.ndarray, tau: np.ndarray, dt: float,
@@ -261,7 +262,7 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
             the controller's dt.
         q0, dq0: initial joint state (dq0 defaults to zero).
         substeps: integration steps per control period.
-        integrator: ``"rk4"``, ``"euler"`` or ``"rk4_implicit_friction"``
+        integrator: ``"rk4"``, ``"euler"`` or ``"imex"``
             (:mod:`~hybrid_impedance.integrators`).
         torque_limit: (n,) symmetric torque saturation, N·m (None: no limit);
             shorthand for ``limits=JointLimits.unbounded(n, tau_limit=...,

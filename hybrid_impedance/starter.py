@@ -398,7 +398,7 @@ def starter_config(urdf: str, tool_frame: str, surface: Surface, *, lock: Sequen
     fr = friction_of(ins.effort)
     notes.append(f"friction (plant only): viscous = Coulomb = {np.round(fr, 3).tolist()} "
                  f"(min(2, 0.05 × effort)), smoothing {SMOOTHING} rad/s, integrated "
-                 "implicitly (simulation.integrator: rk4_implicit_friction)")
+                 "implicitly (simulation.integrator: imex)")
     # force: well within the weakest joint's torque at the start, after gravity
     g = pin.computeGeneralizedGravity(robot.model, robot.data, q0)
     Jn = np.abs(normal @ robot.tool_jacobian(q0)[:3])
@@ -444,7 +444,7 @@ def starter_config(urdf: str, tool_frame: str, surface: Surface, *, lock: Sequen
                            "profile": "cycloidal"},
                  "singularity": {"sigma_threshold": thr, "max_damping": thr}},
         "simulation": {"duration": float(duration), "control_period": 0.001,
-                       "integrator": "rk4_implicit_friction"},
+                       "integrator": "imex"},
         "compensator": {"type": "none"},
         "cases": {"without_nn": {},
                   "with_nn": {"compensator": {"type": "nn", "hidden": 10, "eta": 0.08,

@@ -99,7 +99,7 @@ def _plant(fc, vs=0.01):
 
 def test_implicit_friction_at_1_ms_matches_a_fine_rk4_reference():
     """A light PUMA link with stiff Coulomb friction (1 ms RK4 is unstable) under gravity
-    and a torque: the split scheme at 1 ms and 0.5 ms against explicit RK4 at 10 µs."""
+    and a torque: the IMEX scheme at 1 ms and 0.5 ms against explicit RK4 at 10 µs."""
     robot, plant = _plant([2.0, 20.0], vs=0.01)
     q0 = np.array([-1.0, 2.0])
     tau = pin.computeGeneralizedGravity(robot.model, robot.data, q0) + np.array([3.0, 10.0])
@@ -112,11 +112,18 @@ def test_implicit_friction_at_1_ms_matches_a_fine_rk4_reference():
         y_ref, y = y0.copy(), y0.copy()
         for _ in range(int(round(0.2 / h))):  # 0.2 s
             y_ref = integrate_stacked(plant, y_ref, tau, h, int(round(h / 1e-5)), "rk4")
-            y = integrate_stacked(plant, y, tau, h, 1, "rk4_implicit_friction")
+            y = integrate_stacked(plant, y, tau, h, 1, "imex")
         errs.append(np.max(np.abs(y - y_ref)))
     # joint 2 sticks (1.1 mrad of creep in 0.2 s), joint 1 slides (7.3 mrad): at 1 ms the
-    # error is 0.55 mrad, 0.52 mrad/s (docs/arms.md), and it falls as h² (second order)
-    assert errs[0] < 1e-3 and errs[0] / errs[1] > 3.0, errs
+    # error is 1.0e-7 (rad, rad/s; docs/arms.md), and it falls with the step
+    assert errs[0] < 3e-7 and errs[0] / errs[1] > 3.0, errs
+    # the operator split (kept for comparison) creeps: 5.5e-4 at 1 ms
+    y_split = y0.copy()
+    free = Plant(robot, Friction.none(2), FreeSpace())
+    for _ in range(200):
+        y_split = split_step(lambda x: free.derivative(x, tau), y_split, 1e-3, 2, 2,
+                             robot.mass_matrix, plant.friction.torque_and_slope)
+    assert np.max(np.abs(y_split - y_ref)) > 1000 * errs[0]
 
 
 @pytest.mark.parametrize("method,limit", [("rk4", 2.785), ("euler", 2.0)])
@@ -129,7 +136,7 @@ def test_step_limit_of_a_damper_and_a_spring_is_the_closed_form(method, limit):
     assert lim.h_max == pytest.approx(2.828 / 20.0, rel=2e-3)        # ω = 20 rad/s
     # friction integrated implicitly is not checked; the spring still is
     both = friction_terms(["j"], np.array([400.0]), np.array([0.0]), 0.01) + [spring]
-    lim = step_limit(M, both, "rk4_implicit_friction")
+    lim = step_limit(M, both, "imex")
     assert lim.term is spring
 
 
@@ -139,9 +146,9 @@ def test_step_check_names_the_joint_and_the_term():
             "simulation.integration_step: 0.001 s is too long for explicit rk4 (rk4): "
             "the Coulomb friction f_c/v_s on joint 'joint2' (20 N·m / 0.01 rad/s")) as info:
         check_integration_step(robot, plant.friction, np.array([-1.0, 2.0]), 1e-3, "rk4")
-    assert "rk4_implicit_friction" in str(info.value)
+    assert "imex" in str(info.value)
     check_integration_step(robot, plant.friction, np.array([-1.0, 2.0]), 1e-3,
-                           "rk4_implicit_friction")
+                           "imex")
 
 
 def test_continuous_joints_integrate_like_the_same_arm_with_revolute_joints(tmp_path):
@@ -157,7 +164,7 @@ def test_continuous_joints_integrate_like_the_same_arm_with_revolute_joints(tmp_
     fr = Friction(np.full(6, 1.0), np.full(6, 1.0), 0.01)
     a0 = np.array([2.9, 2.5, 2.0, -3.1, 2.0, 3.1])   # near ±π on the continuous joints
     dq0 = np.array([2.0, 0.1, -0.1, -4.0, 0.2, 1.5])
-    for method in ("rk4", "rk4_implicit_friction"):
+    for method in ("rk4", "imex"):
         ys = []
         for robot in (cont, rev):
             plant = Plant(robot, fr, FreeSpace())

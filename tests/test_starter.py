@@ -52,7 +52,7 @@ def test_hic_init_then_hic_run_at_1_ms(arm, tmp_path, capsys):
         argv += ["--lock", *lock]
     assert hic_init(argv) == 0
     printed = capsys.readouterr().out
-    assert "tool +" in printed and "rk4_implicit_friction" in printed
+    assert "tool +" in printed and "imex" in printed
     cfg = yaml.safe_load(out.read_text())
     assert cfg["simulation"]["control_period"] == 0.001
     assert cfg["simulation"].get("integration_step") is None      # one step per 1 ms
