@@ -56,7 +56,15 @@ from .limits import JointLimits, Limits
 from .metrics import compute_metrics, posture_metrics
 from .model import Friction, RobotModel
 from .simulation import INTEGRATORS, Event, Plant, SimulationResult, simulate
-from .task import SampledReference, TaskSpace, frame_from_normal, pose_trajectory, ramp
+from .task import (
+    AXIS_NAMES,
+    AxisNameError,
+    SampledReference,
+    TaskSpace,
+    frame_from_normal,
+    pose_trajectory,
+    ramp,
+)
 
 Vector = Sequence[float] | np.ndarray
 
@@ -226,6 +234,18 @@ class HybridTask:
     frame: tuple[np.ndarray, np.ndarray] | None = None
     nullspace: Nullspace | None = None
     singularity: SingularityDamping = field(default_factory=SingularityDamping)
+
+    def __post_init__(self):
+        # checked where they are given, not at run(): names and types
+        for key in ("force_axes", "impedance_axes"):
+            axes = getattr(self, key)
+            if isinstance(axes, str) or not all(isinstance(a, str) for a in axes):
+                raise ConfigError(f"task.{key}", f"needs a list of axis names among "
+                                  f"{', '.join(AXIS_NAMES)}, got {axes!r}")
+            for a in axes:
+                if a not in AXIS_NAMES:
+                    exc = AxisNameError(a, AXIS_NAMES)
+                    raise ConfigError(f"task.{key}", str(exc)) from None
 
     def gains(self) -> ImpedanceGains:
         Md, Kd = np.asarray(self.Md, dtype=float), np.asarray(self.Kd, dtype=float)
@@ -430,6 +450,24 @@ class ContactExperiment:
     standoff: float = 0.0
     check_reachable: bool = True
     name: str = "experiment"
+
+    def __post_init__(self):
+        # wrong types fail here, with the argument's name, not later at run()
+        for key, kinds in (("robot", RobotModel), ("wall", Environment), ("task", HybridTask),
+                           ("start", Pose), ("estimate", (Perturbation, RobotModel)),
+                           ("limits", Limits)):
+            if not isinstance(getattr(self, key), kinds):
+                names = " or ".join(k.__name__ for k in (kinds if isinstance(kinds, tuple)
+                                                         else (kinds,)))
+                raise ConfigError(key, f"needs a {names}, got {getattr(self, key)!r}")
+        if self.friction is not None and not isinstance(self.friction, Friction):
+            raise ConfigError("friction", f"needs a Friction or None, got {self.friction!r}")
+        if not isinstance(self.motion, PoseReference):
+            raise ConfigError("motion", f"needs a pose reference (Line, Hold or an object "
+                              f"with sample()), got {self.motion!r}")
+        if self.force is not None and not isinstance(self.force, ForceReference):
+            raise ConfigError("force", f"needs a force reference (Ramp or an object with "
+                              f"sample()) or None, got {self.force!r}")
 
     # ---- building
 
