@@ -167,7 +167,8 @@ def friction_substep(M: np.ndarray, v0: np.ndarray, h: float,
 def split_step(f_free: Derivative, y: np.ndarray, h: float, nq: int, nv: int,
                mass_matrix: Callable[[np.ndarray], np.ndarray], friction: FrictionLaw,
                retract: Retract = flat_retract) -> np.ndarray:
-    """One step of ``imex`` (Strang splitting, second order):
+    """One step of the operator split (Strang, second order; kept for comparison with
+    :func:`imex_step`, which ``imex`` uses):
     friction over h/2 (:func:`friction_substep`), the rest over h (RK4 on
     ``f_free``, the derivative without friction), friction over h/2.
 

@@ -176,3 +176,30 @@ def test_continuous_joints_integrate_like_the_same_arm_with_revolute_joints(tmp_
         assert np.allclose(np.angle(np.exp(1j * (a_c - a_r))), 0, atol=1e-9)
         assert np.allclose(v_c, v_r, atol=1e-8)
         assert np.any(np.abs(a_r[[0, 3, 5]]) > np.pi), a_r  # a continuous joint crossed ±π
+
+
+def test_ars343_tableau_satisfies_the_third_order_conditions():
+    from hybrid_impedance import integrators as ig
+
+    def full(rows, diag=None):
+        A = np.zeros((4, 4))
+        for i, r in enumerate(rows):
+            A[i, :len(r)] = r
+        if diag is not None:
+            A[1:, 1:] += np.diag([diag] * 3)
+        return A
+
+    AE, AI, b = full(ig._ARS_E), full(ig._ARS_I, ig._G3), np.array(ig._ARS_B)
+    c = AE.sum(axis=1)
+    assert np.allclose(AI.sum(axis=1), c, atol=1e-9)        # the same stage times
+    for A in (AE, AI):
+        assert np.isclose(b.sum(), 1) and np.isclose(b @ c, 0.5, atol=1e-9)
+        assert np.isclose(b @ c ** 2, 1 / 3, atol=1e-9) and np.isclose(b @ A @ c, 1 / 6,
+                                                                        atol=1e-9)
+    # the coupling conditions of a third-order IMEX pair
+    assert np.isclose(b @ AE @ c, 1 / 6, atol=1e-9) and np.isclose(b @ AI @ c, 1 / 6,
+                                                                   atol=1e-9)
+    # the implicit part is L-stable: R(z) = 1 + z bᵀ(I − z A)⁻¹ 1 → 0 as z → −∞
+    z = -1e8
+    R = 1 + z * b @ np.linalg.solve(np.eye(4) - z * AI, np.ones(4))
+    assert abs(R) < 1e-6
