@@ -132,7 +132,9 @@ class CaseView:
         """
         sc, r = run.scenario, run.result
         n = np.asarray(sc.wall.normal, dtype=float)
-        return cls(name=run.name, robot=sc.robot, t=r.t, q=r.q, p_tool=r.p_world,
+        # logs hold joint angles; Pinocchio draws configurations (continuous joints)
+        q = r.q if sc.robot.flat else np.array([sc.robot.configuration(a) for a in r.q])
+        return cls(name=run.name, robot=sc.robot, t=r.t, q=q, p_tool=r.p_world,
                    p_ref=r.p_ref, f_tool=-r.f_contact[:, None] * n[None, :],
                    wall_point=np.asarray(sc.wall.point, dtype=float), wall_normal=n,
                    wall_tangent=sc.task.R_world_task[:, 0].copy())
