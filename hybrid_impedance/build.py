@@ -20,7 +20,7 @@ from .controller import (
     SingularityDamping,
 )
 from .environment import Environment
-from .errors import ConfigError, ParameterError, TaskError
+from .errors import ConfigError, ParameterError, ReachabilityError, TaskError
 from .ik import check_path_reachable, solve_ik
 from .limits import JointLimits
 from .metrics import compute_metrics, posture_metrics
@@ -147,7 +147,7 @@ def _start(case: Case, robot: RobotModel, task: TaskSpace, wall: Environment,
     seed = np.asarray(case.task.seed_posture, dtype=float)
     if seed.shape != (robot.n,):
         raise ConfigError("task.seed_posture", f"needs {robot.n} joint values, got {seed.size}")
-    R_start = st.R(robot.tool_pose(seed).rotation)
+    R_start = st.R(robot.tool_pose(robot.configuration(seed)).rotation)
     p_start = np.asarray(st.position, dtype=float)
     standoff = float(st.standoff)
     if standoff:
@@ -156,7 +156,11 @@ def _start(case: Case, robot: RobotModel, task: TaskSpace, wall: Environment,
                               "to stand off along")
         # The tool starts `standoff` in front of the wall point task.start.position.
         p_start = p_start + standoff * np.asarray(wall.normal, dtype=float)
-    q0 = solve_ik(robot, task, p_start, R_start, seed)
+    try:
+        q0 = solve_ik(robot, task, p_start, R_start, seed)
+    except ReachabilityError as exc:  # the message names the key it came from
+        exc.args = (f"task.start: {exc}",)
+        raise
     T0 = robot.tool_pose(q0)
     if not st.oriented:
         R_start = T0.rotation
@@ -237,16 +241,16 @@ def build_scenario(case: Case, robot: RobotModel | None = None, *,
     if engine == "pinocchio":  # the step of our own integrator (docs/engines.md)
         try:
             check_integration_step(robot, friction, q0, sim.control_period / sim.substeps,
-                                   sim.integrator)
-        except ParameterError as exc:
-            raise ConfigError("simulation.integration_step", f"{exc.message}; use a shorter "
-                              "integration_step or a larger robot.friction.smoothing_velocity"
-                              ) from None
+                                   sim.integrator, wall)
+        except ParameterError as exc:  # the message names the joint, the term and the fix
+            raise ConfigError("simulation.integration_step", exc.message) from None
     reference = _reference(case, robot, task, q0, p_start, R_start)
     nullspace = None
     if tk.nullspace is not None:
         ns = tk.nullspace
-        posture = q0 if ns.posture is None else per_axis(ns.posture, n, "task.nullspace.posture")
+        # a configuration (nq,): the controller takes pin.difference to it
+        posture = q0 if ns.posture is None else \
+            robot.configuration(per_axis(ns.posture, n, "task.nullspace.posture"))
         nullspace = NullspaceGains(posture, per_axis(ns.stiffness, n, "task.nullspace.stiffness"),
                                    per_axis(ns.damping, n, "task.nullspace.damping"))
     plant = _plant(case, robot, friction, wall)

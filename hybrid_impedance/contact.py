@@ -118,7 +118,7 @@ class ContactExperiment:
     friction: Friction | None = None
     control_period: float = 1e-3
     integration_step: float | None = None
-    integrator: Literal["rk4", "euler"] = "rk4"
+    integrator: Literal["rk4", "euler", "imex"] = "rk4"
     torque_limit: Literal["none", "saturate", "stop"] = "none"
     limits: Limits = field(default_factory=Limits)
     eps_tolerance: float = 0.1

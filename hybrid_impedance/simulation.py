@@ -12,12 +12,14 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import pinocchio as pin
 
 from .controller import HybridImpedanceController
 from .errors import SimulationFault, TaskError
 from .limits import JointLimits
+from .model import RobotModel
 from .plants import Plant
-from .task import SampledReference
+from .task import SampledReference, TaskSpace
 
 __all__ = ["Event", "SimulationResult", "simulate"]
 
@@ -28,7 +30,9 @@ class Event:
 
     Attributes:
         t: time, s.
-        kind: ``contact_lost``, ``contact_made``, ``singularity_damping_on``,
+        kind: ``contact_lost``, ``contact_made``, ``surface_faces_away`` (a
+            warning: the surface's normal points away from the arm's base side),
+            ``singularity_damping_on``,
             ``singularity_damping_off``, ``torque_saturated`` (a saturation
             episode starts), ``torque_saturation_ended``, or a fault kind
             (``non_finite``, ``position_limit``, ``velocity_limit``,
@@ -96,6 +100,33 @@ class SimulationResult:
         return SimulationResult(**out)  # type: ignore[arg-type]
 
 
+def surface_side_event(robot: RobotModel, task: TaskSpace, q: np.ndarray,
+                       t: float = 0.0) -> Event | None:
+    """A ``surface_faces_away`` warning when the surface faces away from the arm.
+
+    The task frame's z axis points into the surface from its origin on it; when
+    the arm's shoulder (the origin of its second joint, or first on a one-joint
+    arm) at configuration q lies behind the surface, the tool pushes towards
+    the base (a table normal flipped to −z pushes up against a ceiling).
+
+    Returns:
+        The event, or None when the shoulder is in front of the surface.
+    """
+    model, data = robot.model, robot.data
+    pin.forwardKinematics(model, data, q)
+    shoulder = data.oMi[2 if model.njoints > 2 else 1].translation.copy()
+    normal = -task.R_world_task[:, 2]  # outward, towards free space
+    side = float(normal @ (shoulder - task.p_world_task))
+    if side >= 0.0:
+        return None
+    return Event(float(t), "surface_faces_away", {
+        "message": f"wall.normal {np.round(normal, 4).tolist()} points away from the arm: "
+                   f"its shoulder at {np.round(shoulder, 4).tolist()} m is {-side * 1e3:.1f} mm "
+                   "behind the surface, so the tool pushes towards the base (e.g. up against "
+                   "a ceiling); flip wall.normal if the arm stands in front of the surface",
+        "shoulder": shoulder.tolist(), "distance_behind": -side})
+
+
 # Non-finite values are checked for explicitly, every cycle; numpy's overflow
 # warnings would only add noise on stderr.
 @np.errstate(all="ignore")
@@ -115,7 +146,8 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
         controller: the controller (with its own model estimate).
         reference: references on the control grid; its spacing must equal
             the controller's dt.
-        q0, dq0: initial joint state (dq0 defaults to zero).
+        q0, dq0: initial joint state: angles (n,) or a configuration (nq,) of
+            the controller's model, and velocities (n,) (dq0 defaults to zero).
         torque_limit: (n,) symmetric torque saturation, N·m (None: no limit);
             shorthand for ``limits=JointLimits.unbounded(n, tau_limit=...,
             torque_mode="saturate")``.
@@ -130,7 +162,10 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
     task, dt = controller.task, controller.dt
     est = controller.model
     n, m, N = plant.n, task.m, len(reference.t)
-    q = np.array(q0, dtype=float)
+    # The plant protocol speaks joint angles (n,); Pinocchio's model takes a
+    # configuration (nq,) where the arm has continuous joints.
+    config = est.configuration
+    q = np.array(config(q0), dtype=float)
     dq = np.zeros(n) if dq0 is None else np.array(dq0, dtype=float)
     if limits is None:
         names = tuple(plant.joint_names)
@@ -151,8 +186,11 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
     # The reference's own task coordinates (x + e only on translational axes: the
     # rotational error is a log map, not a difference of coordinates).
     x_ref = np.array([task.coordinates(p, R) for p, R in zip(reference.p, reference.R)])
+    side = surface_side_event(est, task, q, float(reference.t[0]))
+    if side is not None:
+        events.append(side)
     controller.reset(est.state(q, dq))
-    plant.reset(q, dq)
+    plant.reset(est.angles(q), dq)
     k = 0
     for k in range(N):
         t = reference.t[k]
@@ -165,7 +203,7 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
         if fault is not None:
             events.append(Event(float(t), fault.kind, fault.values))
             break
-        state = est.state(q, dq)
+        state = est.state(config(q), dq)
         try:
             out = controller.step(state, reference.p[k], reference.R[k], reference.v[k],
                                   reference.a[k], reference.f_d[k], meas.wrench)
@@ -221,11 +259,13 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
         k = N
         # ε of the last interval, from the final velocity.
         last = plant.sense()
-        final = est.state(last.q, last.dq)
+        final = est.state(config(last.q), last.dq)
         eps_rows.append(controller.measured_eps(task.project(final.J) @ final.dq))
 
     log = _stack_rows(rows, eps_rows, N, n, m, plant.n_env_states)
     log["x_ref"] = x_ref
+    for i in est.continuous_dofs:  # continuous angles, not wrapped at ±π
+        log["q"][:len(rows), i] = np.unwrap(log["q"][:len(rows), i])
     result = SimulationResult(axes=task.axes, force_mask=task.force_mask, t=reference.t.copy(),
                               p_ref=reference.p.copy(), f_d=reference.f_d.copy(),
                               events=events, completed=fault is None, fault=fault, **log)

@@ -192,10 +192,17 @@ class Robot(Spec):
 
     def load(self) -> RobotModel:
         """The arm (not cached; :func:`hybrid_impedance.experiment.load_robot` caches)."""
+        from .errors import FrameNotFoundError, JointNotFoundError
         from .model import load_urdf
 
-        return load_urdf(self.urdf, self.tool_frame, package_dirs=self.package_dirs,
-                         locked_joints=self.locked_joints, q_lock=self.q_lock)
+        try:
+            return load_urdf(self.urdf, self.tool_frame, package_dirs=self.package_dirs,
+                             locked_joints=self.locked_joints, q_lock=self.q_lock)
+        except (FrameNotFoundError, JointNotFoundError) as exc:  # name the config key
+            key = "robot.tool_frame" if isinstance(exc, FrameNotFoundError) \
+                else "robot.locked_joints"
+            exc.args = (f"{key}: {exc}",)
+            raise
 
 
 class Wall(Spec):
@@ -387,7 +394,7 @@ class Simulation(Spec):
     duration: PosFloat
     control_period: PosFloat = 0.001
     integration_step: PosFloat | None = None
-    integrator: Literal["rk4", "euler"] = "rk4"
+    integrator: Literal["rk4", "euler", "imex"] = "rk4"
     torque_limit: Literal["none", "saturate", "stop"] = "none"
     limits: Limits = Limits()
     max_samples: Annotated[Int, Field(ge=1)] = 1_000_000

@@ -38,8 +38,8 @@ def unit(v: np.ndarray) -> np.ndarray:
     return v / np.linalg.norm(v)
 
 
-def frame_from_normal(normal: Sequence[float],
-                      tangent: Sequence[float] | None = None) -> np.ndarray:
+def frame_from_normal(normal: Sequence[float] | np.ndarray,
+                      tangent: Sequence[float] | np.ndarray | None = None) -> np.ndarray:
     """Rotation R_world_task of a task frame aligned with a surface.
 
     The task z axis points *into* the surface (opposite to its outward

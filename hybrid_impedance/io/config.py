@@ -38,13 +38,18 @@ def merge(base: dict, over: dict) -> dict:
     return out
 
 
-def _resolve(p: Any, base_dir: Path) -> Any:
+def _resolve(p: Any, base_dir: Path, key: str = "robot.urdf") -> Any:
     if not isinstance(p, str):
         return p
     if p.startswith(ERD_PREFIX):
+        from ..errors import URDFError
         from ..model import example_robot_data_path
 
-        return str(example_robot_data_path(p[len(ERD_PREFIX):]))
+        try:
+            return str(example_robot_data_path(p[len(ERD_PREFIX):]))
+        except URDFError as exc:  # the message names the key it came from
+            exc.args = (f"{key}: {exc}",)
+            raise
     if p == "example-robot-data":
         from ..model import example_robot_data_dir
 
@@ -59,11 +64,12 @@ def _resolve_paths(case: dict, base_dir: Path) -> dict:
     if "urdf" in robot:
         robot["urdf"] = _resolve(robot["urdf"], base_dir)
     if isinstance(robot.get("package_dirs"), list):
-        robot["package_dirs"] = [_resolve(p, base_dir) for p in robot["package_dirs"]]
+        robot["package_dirs"] = [_resolve(p, base_dir, "robot.package_dirs")
+                                 for p in robot["package_dirs"]]
     comp = case.get("compensator")
     if isinstance(comp, dict) and isinstance(comp.get("init"), dict) \
             and isinstance(comp["init"].get("file"), str):
-        comp["init"]["file"] = _resolve(comp["init"]["file"], base_dir)
+        comp["init"]["file"] = _resolve(comp["init"]["file"], base_dir, "compensator.init.file")
     return case
 
 

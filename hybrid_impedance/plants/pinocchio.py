@@ -2,19 +2,31 @@
 
 The torque is held over the control period (zero-order hold) while the arm
 and the environment's internal state are integrated together by fixed-step
-fourth-order Runge–Kutta (or explicit Euler).
+fourth-order Runge–Kutta, explicit Euler, or ``imex`` (RK4's explicit part
+with the stiff joints' friction implicit; :mod:`hybrid_impedance.integrators`).
+Configurations of continuous joints are integrated with ``pin.integrate``.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
-import scipy.linalg
 
 from ..environment import NO_FORCE, Environment
 from ..errors import ParameterError
+from ..integrators import (
+    check_integration_step,
+    flat_retract,
+    imex_step,
+    implicit_joints,
+    linear_terms,
+    manifold_retract,
+    rk4_step,
+)
 from ..model import Friction, RobotModel
 from .base import Measurement, Plant, PlantStep
+
+__all__ = ["INTEGRATORS", "PinocchioPlant", "check_integration_step", "integrate_stacked"]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -30,7 +42,7 @@ class PinocchioPlant(Plant):
         friction: its joint friction d(q̇).
         environment: what the tool touches.
         substeps: integration steps per control period.
-        integrator: ``"rk4"`` or ``"euler"``.
+        integrator: ``"rk4"``, ``"euler"`` or ``"imex"``.
     """
 
     def __init__(self, robot: RobotModel, friction: Friction, environment: Environment,
@@ -50,24 +62,28 @@ class PinocchioPlant(Plant):
         self.substeps = int(substeps)
         self.integrator = integrator
         self.n = robot.n
+        self.nq = robot.nq  # > n with continuous joints: q is then not a vector of angles
+        self.retract = flat_retract if robot.flat else manifold_retract(
+            robot.nq, robot.n, lambda q, v, h: pin.integrate(robot.model, q, h * v))
         self.joint_names = tuple(robot.joint_names)
         self.n_env_states = environment.n_states
         self._penetration = getattr(environment, "penetration", None)
-        self._y = np.zeros(2 * self.n + self.n_env_states)
+        self._y = np.zeros(self.nq + self.n + self.n_env_states)
         self._sensed: tuple | None = None
 
     # ---- the protocol
 
     def reset(self, q0: np.ndarray, dq0: np.ndarray) -> None:
         """Put the arm at (q0, dq0) with its environment at rest."""
-        self._y = np.concatenate([np.asarray(q0, dtype=float), np.asarray(dq0, dtype=float),
+        self._y = np.concatenate([self.robot.configuration(np.asarray(q0, dtype=float)),
+                                  np.asarray(dq0, dtype=float),
                                   self.environment.initial_state()])
         self._sensed = None
 
     def sense(self) -> Measurement:
         """The sensors' reading at the current instant."""
-        n, y = self.n, self._y
-        q, dq, s = y[:n], y[n:2 * n], y[2 * n:]
+        n, nq, y = self.n, self.nq, self._y
+        q, dq, s = y[:nq], y[nq:nq + n], y[nq + n:]
         F, ds, Jl = self.contact(q, dq, s)
         self._sensed = (F, ds, Jl)  # reused by advance(): k1 of the integrator
         wrench = np.zeros(6)
@@ -75,12 +91,12 @@ class PinocchioPlant(Plant):
         f_n = 0.0 if F is NO_FORCE else float(np.sqrt(F @ F))
         pen = np.nan if self._penetration is None else \
             self._penetration(self.robot.data.oMf[self.robot.tool_id].translation)
-        return Measurement(q, dq, wrench, Jl.T @ F, f_n, pen, s)
+        return Measurement(self.robot.angles(q), dq, wrench, Jl.T @ F, f_n, pen, s)
 
     def advance(self, tau: np.ndarray, dt: float) -> PlantStep:
         """Hold tau over one control period dt; the ground truth at its start."""
-        n, y = self.n, self._y
-        q, dq, s = y[:n], y[n:2 * n], y[2 * n:]
+        n, nq, y = self.n, self.nq, self._y
+        q, dq, s = y[:nq], y[nq:nq + n], y[nq + n:]
         F, ds, Jl = self._sensed if self._sensed is not None else self.contact(q, dq, s)
         # exact q̈(t_k) under the torque applied: also the integrator's first stage
         ddq, d = self.accel(q, dq, tau, F, Jl)
@@ -116,10 +132,10 @@ class PinocchioPlant(Plant):
 
         It is :meth:`contact` then :meth:`accel`, the integrator's right-hand side.
         """
-        n = self.n
-        q, dq, s = y[:n], y[n:2 * n], y[2 * n:]
+        n, nq = self.n, self.nq
+        q, dq, s = y[:nq], y[nq:nq + n], y[nq + n:]
         F, ds, Jl = self.contact(q, dq, s)
-        out = np.empty_like(y)
+        out = np.empty(len(y) - nq + n)  # a tangent vector: velocities, not configurations
         out[:n] = dq
         out[n:2 * n] = self.accel(q, dq, tau, F, Jl)[0]
         out[2 * n:] = ds
@@ -127,19 +143,45 @@ class PinocchioPlant(Plant):
 
 
 def _rk4(plant: PinocchioPlant, y, tau, h, k1=None):
-    f = plant.derivative
-    k1 = f(y, tau) if k1 is None else k1
-    k2 = f(y + (0.5 * h) * k1, tau)
-    k3 = f(y + (0.5 * h) * k2, tau)
-    k4 = f(y + h * k3, tau)
-    return y + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+    return rk4_step(lambda x: plant.derivative(x, tau), y, h, plant.retract, k1)
 
 
 def _euler(plant: PinocchioPlant, y, tau, h, k1=None):
-    return y + h * (plant.derivative(y, tau) if k1 is None else k1)
+    return plant.retract(y, h, plant.derivative(y, tau) if k1 is None else k1)
 
 
-INTEGRATORS = {"rk4": _rk4, "euler": _euler}
+def _imex(plant: PinocchioPlant, y, tau, h, k1=None):
+    # integrators.imex_step (ARS(3,4,3)), the friction implicit on the joints that
+    # implicit_joints picks at the first step (the start posture)
+    split = plant.__dict__.get("_split")
+    if split is None or split[0] != h:
+        split = plant.__dict__["_split"] = _split_plants(plant, y, h)
+    _, free, law = split
+    if free is None:  # no stiff joint: RK4 exactly
+        return _rk4(plant, y, tau, h, k1)
+    return imex_step(lambda x: free.derivative(x, tau), y, h, plant.nq, plant.n,
+                     plant.robot.mass_matrix, law, plant.retract)
+
+
+def _split_plants(plant: PinocchioPlant, y, h):
+    """(h, the plant without the stiff joints' friction, their friction law)."""
+    robot, fr = plant.robot, plant.friction
+    q = y[:plant.nq]
+    names = list(robot.joint_names) if len(robot.joint_names) == plant.n \
+        else [f"q_{k + 1}" for k in range(plant.n)]
+    mask = implicit_joints(robot.mass_matrix(q), linear_terms(robot, fr, q, plant.environment),
+                           names, h)
+    if not mask.any():
+        return h, None, None
+    keep = (~mask).astype(float)
+    b, c = np.broadcast_to(fr.viscous, (plant.n,)), np.broadcast_to(fr.coulomb, (plant.n,))
+    free = PinocchioPlant(robot, Friction(b * keep, c * keep, fr.smoothing_velocity),
+                          plant.environment)
+    law = Friction(b * mask, c * mask, fr.smoothing_velocity).torque_and_slope
+    return h, free, law
+
+
+INTEGRATORS = {"rk4": _rk4, "euler": _euler, "imex": _imex}
 
 
 def integrate_stacked(plant: PinocchioPlant, y: np.ndarray, tau: np.ndarray, dt: float,
@@ -155,36 +197,3 @@ def integrate_stacked(plant: PinocchioPlant, y: np.ndarray, tau: np.ndarray, dt:
         y = step(plant, y, tau, h, k1)
         k1 = None
     return y
-
-
-#: Largest h·λ on the negative real axis for which explicit RK4 / Euler are stable.
-_STABILITY_LIMIT = {"rk4": 2.785, "euler": 2.0}
-
-
-def check_integration_step(robot: RobotModel, friction: Friction, q: np.ndarray, h: float,
-                           integrator: str) -> None:
-    """Refuse a fixed step on which the explicit integrator is unstable through friction.
-
-    Near zero velocity the friction d(q̇) = b q̇ + f_c tanh(q̇/v_s) acts as a
-    damper of slope C = diag(b + f_c/v_s); with the inertia M(q) its fastest
-    mode decays at λ = the largest generalized eigenvalue of (C, M). RK4 is
-    stable for h λ < 2.785 and explicit Euler for h λ < 2; beyond, a light
-    distal joint chatters in a numerical limit cycle instead of sticking.
-    Checked at the start posture.
-
-    Raises:
-        ParameterError: on ``h``, with the longest stable step.
-    """
-    slope = np.asarray(friction.viscous, float) + np.asarray(friction.coulomb, float) \
-        / friction.smoothing_velocity
-    slope = np.broadcast_to(slope, (robot.n,))
-    if not np.any(slope > 0):
-        return
-    M = robot.state(q, np.zeros(robot.n)).M
-    lam = float(scipy.linalg.eigh(np.diag(slope), M, eigvals_only=True)[-1])
-    limit = _STABILITY_LIMIT[integrator]
-    if h * lam > limit:
-        raise ParameterError(
-            "h", f"{h:.3g} s is too long for explicit {integrator}: near zero velocity the "
-            f"plant friction (slope b + f_c/v_s) on this arm's inertia decays in "
-            f"{1e3 / lam:.3g} ms, stable only for steps <= {limit / lam:.3g} s")
