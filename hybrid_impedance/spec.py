@@ -453,7 +453,9 @@ class Case(Spec):
 
     def uncompensated_key(self) -> str:
         """The same case without compensation, as a key (its run is shared)."""
-        d = self.model_dump(mode="json", exclude={"name", "compensator"})
+        # a live object (a user's plant factory, estimate model) counts by identity
+        d = self.model_dump(mode="json", exclude={"name", "compensator"},
+                            fallback=lambda v: f"<{type(v).__name__} at {id(v):#x}>")
         return json.dumps(d, sort_keys=True)
 
 

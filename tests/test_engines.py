@@ -14,7 +14,7 @@ import yaml
 
 from hybrid_impedance.cli import main
 from hybrid_impedance.environment import FreeSpace, KelvinVoigtWall
-from hybrid_impedance.errors import ConfigError, ParameterError
+from hybrid_impedance.errors import ParameterError
 from hybrid_impedance.experiment import run_case
 from hybrid_impedance.io.config import parse_config
 from hybrid_impedance.model import Friction, load_urdf
@@ -341,25 +341,25 @@ def test_resolved_config_records_the_engine(tmp_path):
 
 
 def test_options_refuse_bad_values_in_the_api():
-    with pytest.raises(ConfigError, match="plant.mujoco.timestep"):
+    # domain errors naming the option (a config adds the key plant.mujoco.timestep)
+    with pytest.raises(ParameterError, match="^timestep: must be > 0 s"):
         MujocoOptions(timestep=0.0)
-    with pytest.raises(ConfigError, match="plant.mujoco.timestep"):
+    with pytest.raises(ParameterError, match="^timestep: control period 0.001 s is not a "
+                       "whole number of MuJoCo steps"):
         MujocoOptions(timestep=3e-4).steps_per_period(1e-3)
     assert MujocoOptions(timestep=2.5e-4).steps_per_period(1e-3) == 4
 
 
 def test_a_mujoco_experiment_round_trips_through_its_config():
-    from hybrid_impedance.api import NoCompensation
+    """A run folder's config.resolved.yaml gives back the same engine, options and wall."""
+    from hybrid_impedance.io.config import dump_resolved
 
-    from hybrid_impedance.experiment import experiment_from_config
-
-    cc = parse_config(_raw(PAPER_FRICTION := CONFIGS / "paper_friction.yaml"),
-                      CONFIGS).cases["without_nn"]
-    exp = experiment_from_config(cc)
-    again = parse_config(exp.to_config({"without_nn": NoCompensation()}),
-                         PAPER_FRICTION.parent).cases["without_nn"]
-    exp2 = experiment_from_config(again)
-    assert exp2.plant == "mujoco" and exp2.mujoco == exp.mujoco
-    assert isinstance(exp2.wall, KelvinVoigtWall)
+    path = CONFIGS / "paper_friction.yaml"
+    cfg = parse_config(_raw(path), CONFIGS)
+    again = parse_config(yaml.safe_load(dump_resolved(cfg)), CONFIGS)
+    cc, cc2 = cfg.cases["without_nn"], again.cases["without_nn"]
+    assert cc2.plant.engine == "mujoco" and cc2.plant.mujoco == cc.plant.mujoco
+    w, w2 = cc.wall.build(), cc2.wall.build()
+    assert isinstance(w2, KelvinVoigtWall)
     for name in ("K", "B", "offset", "friction"):
-        assert getattr(exp2.wall, name) == getattr(exp.wall, name)
+        assert getattr(w2, name) == getattr(w, name)
