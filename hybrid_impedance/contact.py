@@ -129,6 +129,23 @@ class ContactExperiment:
     plant: Literal["pinocchio", "mujoco"] | Callable[..., Plant] = "pinocchio"
     mujoco: MujocoOptions = field(default_factory=MujocoOptions)
 
+    def __post_init__(self):
+        """Refuse wrong argument types here, naming the argument, not later at ``run()``."""
+        for key, kinds in (("robot", (RobotModel,)), ("wall", (Environment,)),
+                           ("task", (HybridTask,)), ("start", (Pose,)),
+                           ("estimate", (Perturbation, RobotModel)), ("limits", (Limits,))):
+            if not isinstance(getattr(self, key), kinds):
+                names = " or ".join(k.__name__ for k in kinds)
+                raise ConfigError(key, f"needs a {names}, got {getattr(self, key)!r}")
+        if self.friction is not None and not isinstance(self.friction, Friction):
+            raise ConfigError("friction", f"needs a Friction or None, got {self.friction!r}")
+        if not isinstance(self.motion, PoseReference):
+            raise ConfigError("motion", f"needs a pose reference (Line, Hold or an object "
+                              f"with sample()), got {self.motion!r}")
+        if self.force is not None and not isinstance(self.force, ForceReference):
+            raise ConfigError("force", f"needs a force reference (Ramp or an object with "
+                              f"sample()) or None, got {self.force!r}")
+
     # ---- the schema
 
     def case(self, *, yaml_form: bool = False) -> Case:

@@ -13,9 +13,9 @@ def _task(**kw):
 
 
 @pytest.mark.parametrize("kw,expect", [
-    (dict(force_axes=["normal"]), "task.force_axes: unknown task axis 'normal'"),
-    (dict(impedance_axes="x"), "task.impedance_axes: needs a list of axis names"),
-    (dict(force_axes=[3]), "task.force_axes: needs a list of axis names"),
+    (dict(force_axes=["normal"]), "task.force_axes: unknown axis 'normal'; valid: x, y, z"),
+    (dict(impedance_axes="x"), "task.impedance_axes: Input should be a valid list"),
+    (dict(force_axes=[3]), r"task.force_axes\[0\]: Input should be a valid string"),
 ])
 def test_task_axes_are_checked_at_construction(kw, expect):
     with pytest.raises(ConfigError, match=expect):

@@ -9,7 +9,7 @@ import pytest
 
 import hybrid_impedance as hi
 from hybrid_impedance.environment import FreeSpace
-from hybrid_impedance.errors import ConfigError
+from hybrid_impedance.errors import ParameterError
 from hybrid_impedance.integrators import (
     check_integration_step,
     flat_retract,
@@ -21,7 +21,8 @@ from hybrid_impedance.integrators import (
     step_limit,
 )
 from hybrid_impedance.model import Friction, example_robot_data_path, load_urdf
-from hybrid_impedance.simulation import Plant, integrate_stacked
+from hybrid_impedance.plants import PinocchioPlant as Plant
+from hybrid_impedance.plants import integrate_stacked
 
 from .conftest import PUMA
 
@@ -142,8 +143,9 @@ def test_step_limit_of_a_damper_and_a_spring_is_the_closed_form(method, limit):
 
 def test_step_check_names_the_joint_and_the_term():
     robot, plant = _plant([0.0, 20.0])
-    with pytest.raises(ConfigError, match=re.escape(
-            "simulation.integration_step: 0.001 s is too long for explicit rk4 (rk4): "
+    # a domain error on the step h (the builder adds the key simulation.integration_step)
+    with pytest.raises(ParameterError, match=re.escape(
+            "h: 0.001 s is too long for explicit rk4 (rk4): "
             "the Coulomb friction f_c/v_s on joint 'joint2' (20 N·m / 0.01 rad/s")) as info:
         check_integration_step(robot, plant.friction, np.array([-1.0, 2.0]), 1e-3, "rk4")
     assert "imex" in str(info.value)
