@@ -32,7 +32,13 @@ from .api import (  # noqa: E402
     Scenario,
     check_integration_step,
 )
-from .compensators import Compensator, NetworkWeights, NeuralCompensator, NoCompensator  # noqa: E402
+from .compensators import (  # noqa: E402
+    Compensator,
+    LearningRule,
+    NetworkWeights,
+    NeuralCompensator,
+    NoCompensator,
+)
 from .controller import SingularityDamping  # noqa: E402
 from .environment import Environment, FreeSpace, MillsLockhorstWall  # noqa: E402
 from .errors import HybridImpedanceError, SimulationFault  # noqa: E402
@@ -43,7 +49,8 @@ from .results import write_run_folder  # noqa: E402
 __all__ = [
     "CaseRun", "Compensator", "ContactExperiment", "Environment", "ExperimentRun",
     "ForceReference", "FreeSpace", "Friction", "Hold", "HybridImpedanceError", "HybridTask",
-    "JointLimits", "Limits", "Line", "MillsLockhorstWall", "NetworkWeights", "NeuralCompensator",
+    "JointLimits", "LearningRule", "Limits", "Line", "MillsLockhorstWall", "NetworkWeights",
+    "NeuralCompensator",
     "NeuralNetwork",
     "NoCompensation", "NoCompensator", "Nullspace", "Perturbation", "Pose", "PoseReference",
     "Ramp", "RobotModel", "Scenario", "SimulationFault", "SingularityDamping",

@@ -35,14 +35,20 @@ compensator any :class:`~hybrid_impedance.compensators.Compensator`.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
 import pinocchio as pin
 import scipy.linalg
 
-from .compensators import Compensator, NetworkWeights, NeuralCompensator, NoCompensator
+from .compensators import (
+    Compensator,
+    LearningRule,
+    NetworkWeights,
+    NeuralCompensator,
+    NoCompensator,
+)
 from .controller import (
     HybridImpedanceController,
     ImpedanceGains,
@@ -277,6 +283,8 @@ class NeuralNetwork:
             experiment, ``epochs`` passes), ``random`` (seeded, σ = ``scale``)
             or ``file`` (an ``.npz`` written by an earlier run).
         epochs, seed, scale, file: see ``init``.
+        learning: the on-line update rule (default the paper's backpropagation;
+            :class:`~hybrid_impedance.compensators.LearningRule` for the bounded ones).
     """
 
     hidden: int = 10
@@ -287,8 +295,12 @@ class NeuralNetwork:
     seed: int = 0
     scale: float = 0.1
     file: str | None = None
+    learning: LearningRule = LearningRule()
 
     def __post_init__(self):
+        if not isinstance(self.learning, LearningRule):
+            raise ConfigError("compensator.learning", "must be a LearningRule, got "
+                              f"{type(self.learning).__name__}")
         if self.init not in ("offline", "random", "file"):
             raise ConfigError("compensator.init.method", f"must be offline, random or file, "
                               f"got '{self.init}'")
@@ -298,6 +310,7 @@ class NeuralNetwork:
                 and 0 <= self.alpha < 1 and self.seed >= 0):
             raise ConfigError("compensator", "need hidden >= 1, epochs >= 1, eta > 0, "
                               f"scale > 0, 0 <= alpha < 1 and seed >= 0, got {self}")
+        self.learning.check_leakage(self.eta, self.alpha)
 
 
 CompensatorSpec = NoCompensation | NeuralNetwork | Compensator
@@ -660,9 +673,9 @@ def make_compensator(spec: CompensatorSpec, m: int,
     rng = np.random.default_rng(spec.seed)
     if spec.init == "file":
         weights = load_weights(spec, m)
-        return NeuralCompensator(weights, spec.eta, spec.alpha), weights, []
+        return NeuralCompensator(weights, spec.eta, spec.alpha, spec.learning), weights, []
     nn = NeuralCompensator(NetworkWeights.random(m, spec.hidden, rng, spec.scale),
-                           spec.eta, spec.alpha)
+                           spec.eta, spec.alpha, spec.learning)
     losses: list[float] = []
     if spec.init == "offline":
         base = baseline()
@@ -869,6 +882,7 @@ def _compensator_config(spec) -> dict | None:
     if isinstance(spec, NeuralNetwork):
         return {"type": "nn", "hidden": spec.hidden, "eta": spec.eta, "alpha": spec.alpha,
                 "init": {"method": spec.init, "epochs": spec.epochs, "seed": spec.seed,
-                         "scale": spec.scale, "file": spec.file}}
+                         "scale": spec.scale, "file": spec.file},
+                "learning": asdict(spec.learning)}
     return None
 

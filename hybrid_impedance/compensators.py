@@ -11,6 +11,7 @@ import os
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 from scipy.special import expit as _expit
@@ -106,6 +107,134 @@ class NetworkWeights:
         return w
 
 
+#: The learning rules of :class:`LearningRule`.
+LEARNING_RULES = ("backprop", "sigma_modification", "e_modification", "projection")
+
+
+@dataclass(frozen=True)
+class LearningRule:
+    """How the network's weights θ follow ε on-line: the paper's rule or a bounded one.
+
+    With g = −∂L/∂θ the gradient of L = ½‖ε‖² that eq 22–26 compute, c = (1 − α) η,
+    and θ₀ the run's initial weights (the off-line-trained ones by default; the
+    modifications pull towards, or bound around, this prior estimate instead of 0
+    so that they do not unlearn the off-line fit):
+
+    ``backprop`` (the paper, eq 22–25, the default)::
+
+        Δθ ← α Δθ + c g;   θ ← θ + Δθ
+
+    ``sigma_modification`` — fixed σ-modification, P. A. Ioannou and P. V.
+    Kokotovic, *Adaptive Systems with Reduced Models*, Springer 1983, and
+    Ioannou & Sun, *Robust Adaptive Control* (1996), §8.5.2 (with a nominal
+    θ₀). Adds a leakage term to eq 22–25 (eq S1)::
+
+        Δθ ← α Δθ + c (g − σ (θ − θ₀));   θ ← θ + Δθ
+
+    It is gradient descent with momentum on L_σ = ½‖ε‖² + ½ σ ‖θ − θ₀‖². For a
+    bounded drive ‖g‖ ≤ G the recursion (a stable linear filter when
+    c σ < 2 (1 + α)) keeps ‖θ − θ₀‖ ≤ ‖θ(0) − θ₀‖·r + G · ℓ₁(h) with h the
+    impulse response of (θ, Δθ) from g (:func:`leakage_gain`, which is 1/σ when
+    c σ ≤ (1 − √α)²): bounded whatever ε's noise does, at the price of a bias of
+    order G/σ when the network must move far from θ₀.
+
+    ``e_modification`` — K. S. Narendra and A. M. Annaswamy, "A new adaptive
+    law for robust adaptation without persistent excitation", IEEE Trans.
+    Automatic Control 32(2), 1987. The leakage scales with the error, so it
+    vanishes when ε does (eq S2)::
+
+        Δθ ← α Δθ + c (g − ν ‖ε‖ (θ − θ₀));   θ ← θ + Δθ
+
+    ``projection`` — parameter projection onto a ball, Ioannou & Sun (1996)
+    §4.11.3 and §8.5.6 (discrete time: θ_k = Pr[θ_{k−1} + step]). After the
+    paper's step θ is projected back onto ‖θ − θ₀‖ ≤ R, and the momentum is
+    the step actually taken, so it never accumulates against the wall of the
+    ball (eq S3)::
+
+        θ' = θ + α Δθ + c g;   θ ← θ₀ + (θ' − θ₀) · min(1, R / ‖θ' − θ₀‖);
+        Δθ ← θ − θ_old
+
+    The rule applies to on-line learning (:meth:`NeuralCompensator.update`);
+    off-line pattern learning (:meth:`NeuralCompensator.fit`) stays the paper's.
+
+    Attributes:
+        rule: one of :data:`LEARNING_RULES`.
+        sigma: σ of ``sigma_modification`` (> 0), in units of g per unit weight.
+        nu: ν of ``e_modification`` (> 0), per unit of ‖ε‖ (s²/m).
+        radius: R of ``projection`` (> 0), in weight units (θ is dimensionless
+            in the input layer and in m/s² in the output layer; R bounds the
+            Euclidean norm of the flat vector).
+    """
+
+    rule: Literal["backprop", "sigma_modification", "e_modification", "projection"] = \
+        "backprop"
+    sigma: float = 0.0
+    nu: float = 0.0
+    radius: float = 0.0
+
+    def __post_init__(self):
+        if self.rule not in LEARNING_RULES:
+            raise ConfigError("compensator.learning.rule", f"unknown rule '{self.rule}'; "
+                              f"use one of {', '.join(LEARNING_RULES)}")
+        need = {"sigma_modification": "sigma", "e_modification": "nu",
+                "projection": "radius"}.get(self.rule)
+        for name in ("sigma", "nu", "radius"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
+                raise ConfigError(f"compensator.learning.{name}",
+                                  f"must be a finite non-negative number, got {v!r}")
+            if name == need and not v > 0:
+                raise ConfigError(f"compensator.learning.{name}",
+                                  f"rule '{self.rule}' needs {name} > 0, got {v!r}")
+
+    def check_leakage(self, eta: float, alpha: float) -> None:
+        """Raise if σ-modification's leakage filter is itself unstable for η, α.
+
+        Raises:
+            ConfigError: (1 − α) η σ ≥ 2 (1 + α), on ``compensator.learning.sigma``.
+        """
+        if self.rule == "sigma_modification":
+            c = (1.0 - alpha) * eta
+            if not c * self.sigma < 2.0 * (1.0 + alpha):
+                raise ConfigError("compensator.learning.sigma",
+                                  f"(1 - alpha) eta sigma = {c * self.sigma:g} must be below "
+                                  f"2 (1 + alpha) = {2 * (1 + alpha):g}, or the leakage "
+                                  "itself diverges; lower sigma")
+
+
+def leakage_gain(eta: float, alpha: float, sigma: float, tol: float = 1e-14) -> float:
+    """ℓ₁ norm of the impulse response from g to θ − θ₀ under σ-modification (eq S1).
+
+    Per component the recursion is Δθ_{k+1} = α Δθ_k + c (g_k − σ e_k),
+    e_{k+1} = e_k + Δθ_{k+1}, c = (1 − α) η, e = θ − θ₀: a second-order filter
+    with poles z² − (1 + α − c σ) z + α = 0. With ‖g_k‖₂ ≤ G for all k, started
+    at rest from θ₀, ‖θ_k − θ₀‖₂ ≤ G · leakage_gain (Young's inequality, the
+    filter acting on each component alike). Equals 1/σ when the poles are real
+    and positive (c σ ≤ (1 − √α)²), since the response then never changes sign.
+
+    Returns:
+        Σ_k |h_k| (in weight units per unit of g); inf if the filter is unstable.
+    """
+    c = (1.0 - alpha) * eta
+    b = 1.0 + alpha - c * sigma
+    if b > 0 and b * b >= 4.0 * alpha:
+        return 1.0 / sigma  # real positive poles: h ≥ 0, so ℓ₁(h) = Σ h = DC gain
+    poles = np.roots([1.0, -b, alpha])
+    rho = float(np.max(np.abs(poles)))
+    if rho >= 1.0:
+        return float("inf")
+    n = int(np.ceil(np.log(tol) / np.log(max(rho, 1e-300)))) + 10
+    e = d = 0.0
+    total = 0.0
+    g = 1.0
+    for _ in range(max(n, 10)):
+        d = alpha * d + c * (g - sigma * e)
+        e = e + d
+        total += abs(e)
+        g = 0.0
+    return total
+
+
 def _logsig(z: np.ndarray) -> np.ndarray:
     """Log-sigmoid 1 / (1 + e^−z): scipy's expit, one ufunc that saturates to 0
     and 1 without overflow warnings."""
@@ -123,9 +252,12 @@ class NeuralCompensator(Compensator):
         weights: initial weights (copied).
         eta: learning rate η.
         alpha: momentum α ∈ [0, 1).
+        learning: the update rule (default: the paper's backpropagation; see
+            :class:`LearningRule` for the bounded ones).
     """
 
-    def __init__(self, weights: NetworkWeights, eta: float = 0.08, alpha: float = 0.8):
+    def __init__(self, weights: NetworkWeights, eta: float = 0.08, alpha: float = 0.8,
+                 learning: LearningRule | None = None):
         H, n_in = weights.W1.shape
         if n_in % 3:
             raise ConfigError("weights", f"W1 has {n_in} inputs, not a multiple of 3")
@@ -133,6 +265,8 @@ class NeuralCompensator(Compensator):
         self.hidden = H
         self.eta = float(eta)
         self.alpha = float(alpha)
+        self.learning = learning if learning is not None else LearningRule()
+        self.learning.check_leakage(self.eta, self.alpha)
         self.initial_weights = weights.copy()
         self._load(weights)
         self._X = np.zeros(n_in)
@@ -149,6 +283,7 @@ class NeuralCompensator(Compensator):
         self._theta = np.concatenate([np.ravel(a) for a in parts]).astype(float)
         self._dtheta = np.zeros_like(self._theta)
         self._grad = np.zeros_like(self._theta)
+        self._theta0 = self._theta.copy()  # θ₀ of the bounded rules
 
         def views(flat):
             out, i = [], 0
@@ -184,9 +319,23 @@ class NeuralCompensator(Compensator):
         return self._phi
 
     def update(self, eps: np.ndarray) -> None:
-        self._backprop(self._X, self._A1, np.asarray(eps, float))
+        self._backprop(self._X, self._A1, np.asarray(eps, float), self.learning)
 
-    def _backprop(self, X: np.ndarray, A1: np.ndarray, eps: np.ndarray) -> None:
+    @property
+    def theta(self) -> np.ndarray:
+        """Flat copy of every weight θ = [W1, B1, W2, B2] (H·3m + H + m·H + m,)."""
+        return self._theta.copy()
+
+    def weight_norm(self) -> float:
+        """‖θ‖₂ of all weights."""
+        return float(np.linalg.norm(self._theta))
+
+    def weight_deviation(self) -> float:
+        """‖θ − θ₀‖₂: distance from the run's initial weights (what the bounded rules bound)."""
+        return float(np.linalg.norm(self._theta - self._theta0))
+
+    def _backprop(self, X: np.ndarray, A1: np.ndarray, eps: np.ndarray,
+                  learning: LearningRule | None = None) -> None:
         # The error gradients −∂L/∂w of L = ½‖ε‖², written into the flat buffer
         # (D1 with W2 before this step's update):
         D1 = A1 * (1.0 - A1) * (self.w.W2.T @ eps)      # eq 26
@@ -194,10 +343,34 @@ class NeuralCompensator(Compensator):
         self._gB1[:] = D1                                # eq 23
         np.outer(eps, A1, out=self._gW2)                 # ε A1ᵀ (eq 24)
         self._gB2[:] = eps                               # eq 25
+        rule = "backprop" if learning is None else learning.rule
+        if rule != "backprop":
+            self._bounded_step(eps, learning)
+            return
         # eq 22–25 at once: Δθ = α Δθ + (1 − α) η g;  θ += Δθ
         self._dtheta *= self.alpha
         self._dtheta += ((1.0 - self.alpha) * self.eta) * self._grad
         self._theta += self._dtheta
+
+    def _bounded_step(self, eps: np.ndarray, learning: LearningRule) -> None:
+        """eq S1–S3 of :class:`LearningRule` on the gradient just written to ``_grad``."""
+        c = (1.0 - self.alpha) * self.eta
+        dev = self._theta - self._theta0
+        if learning.rule == "sigma_modification":     # eq S1
+            self._grad -= learning.sigma * dev
+        elif learning.rule == "e_modification":       # eq S2
+            self._grad -= (learning.nu * float(np.linalg.norm(eps))) * dev
+        self._dtheta *= self.alpha
+        self._dtheta += c * self._grad
+        if learning.rule != "projection":
+            self._theta += self._dtheta
+            return
+        new = dev + self._dtheta                      # eq S3: θ' − θ₀
+        r = float(np.linalg.norm(new))
+        if r > learning.radius:
+            new *= learning.radius / r
+        self._dtheta[:] = new - dev                   # the step actually taken
+        self._theta[:] = self._theta0 + new
 
     # logsig's exp overflows harmlessly to 1/(1 + inf) = 0 for large negative
     # inputs; a diverging fit shows as non-finite weights, which callers check.

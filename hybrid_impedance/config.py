@@ -25,6 +25,7 @@ from pydantic import (
     Field,
     ValidationError,
     field_validator,
+    model_serializer,
     model_validator,
 )
 
@@ -231,12 +232,43 @@ class NNInitConfig(_Strict):
         return self
 
 
+class LearningConfig(_Strict):
+    """The on-line update rule (``compensators.LearningRule``): the paper's
+    ``backprop`` (default) or a bounded one with its parameter."""
+
+    rule: Literal["backprop", "sigma_modification", "e_modification", "projection"] = \
+        "backprop"
+    sigma: NonNegFloat = 0.0
+    nu: NonNegFloat = 0.0
+    radius: NonNegFloat = 0.0
+
+
 class CompensatorConfig(_Strict):
     type: Literal["none", "nn"] = "none"
     hidden: Annotated[Int, Field(ge=1)] = 10
     eta: PosFloat = 0.08
     alpha: Annotated[_Num, Field(ge=0, lt=1)] = 0.8
     init: NNInitConfig = NNInitConfig()
+    learning: LearningConfig = LearningConfig()
+
+    @model_validator(mode="after")
+    def _learning(self) -> CompensatorConfig:
+        from .compensators import LearningRule
+
+        try:
+            LearningRule(**self.learning.model_dump()).check_leakage(self.eta, self.alpha)
+        except ConfigError as exc:
+            raise KeyedValueError(exc.key.removeprefix("compensator."),
+                                  str(exc).split(": ", 1)[1]) from exc
+        return self
+
+    @model_serializer(mode="wrap")
+    def _omit_default_learning(self, handler):
+        # the paper's rule leaves the resolved config (and its SHA-256) as before
+        d = handler(self)
+        if self.learning == LearningConfig() and isinstance(d, dict):
+            d.pop("learning", None)
+        return d
 
 
 class LimitsConfig(_Strict):

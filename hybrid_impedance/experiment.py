@@ -28,6 +28,7 @@ from .api import (
     load_weights,
     network_inputs,
 )
+from .compensators import LearningRule
 from .config import CaseConfig, CompensatorConfig, ExperimentConfig
 from .controller import SingularityDamping
 from .environment import MillsLockhorstWall
@@ -107,7 +108,8 @@ def compensator_spec(cc: CompensatorConfig, seed: int = 0) -> CompensatorSpec:
         return NoCompensation()
     return NeuralNetwork(hidden=cc.hidden, eta=cc.eta, alpha=cc.alpha, init=cc.init.method,
                          epochs=cc.init.epochs, seed=seed if cc.init.seed is None
-                         else cc.init.seed, scale=cc.init.scale, file=cc.init.file)
+                         else cc.init.seed, scale=cc.init.scale, file=cc.init.file,
+                         learning=LearningRule(**cc.learning.model_dump()))
 
 
 def _uncompensated_key(cfg: CaseConfig) -> str:
