@@ -28,6 +28,16 @@ def compute_metrics(r: SimulationResult, eps_tolerance: float = 0.1) -> dict:
             reached its end (False after a fault).
         fault: ``{"kind", "t", "message"}`` of the fault that stopped the
             run, or None.
+        fe_tail_min: min of the contact force f_e over force axes in the last
+            25 % of the samples, N (None without force axes or samples): 0 when
+            the tool lost contact there.
+        fe_osc_growth: how an oscillation of f_e grows: RMS of its second
+            difference Δ²f_e (which removes the slow trend of the reference)
+            over the last 25 % of the samples divided by the same over the
+            25 % before, each RMS plus a floor of 1 mN so that a smooth force
+            (Δ² at rounding level) reads 1 (None without force axes or with
+            fewer than 16 samples; > 1: growing, as a sampled loop with a root
+            outside the unit circle; docs/stability.md).
         events: number of events; event_counts: ``{kind: count}``.
         torque_saturated_samples: samples on which a torque limit bound
             (the applied torque differs from the command) on any joint;
@@ -65,6 +75,11 @@ def compute_metrics(r: SimulationResult, eps_tolerance: float = 0.1) -> dict:
     out["completed"] = bool(r.completed)
     f = r.fault
     out["fault"] = None if f is None else {"kind": f.kind, "t": f.time, "message": str(f)}
+    f_force = r.f_e[:, force]
+    f_tail = f_force[int(0.75 * n):]
+    f_tail = f_tail[np.isfinite(f_tail)]
+    out["fe_tail_min"] = float(np.min(f_tail)) if f_tail.size else None
+    out["fe_osc_growth"] = _growth(f_force) if f_force.size and n >= 16 else None
     out["events"] = len(r.events)
     counts: dict[str, int] = {}
     for e in r.events:
@@ -75,6 +90,20 @@ def compute_metrics(r: SimulationResult, eps_tolerance: float = 0.1) -> dict:
     out["torque_saturated_fraction"] = out["torque_saturated_samples"] / n if n else 0.0
     out["torque_saturated_per_joint"] = clipped.sum(axis=0).astype(int).tolist()
     return out
+
+
+def _growth(f: np.ndarray, floor: float = 1e-3) -> float | None:
+    """(RMS of Δ²f over the last quarter + floor) / (the same over the quarter before).
+
+    f: (N, k) force samples, N; floor: N.
+    """
+    d2 = np.diff(f, 2, axis=0)
+    n = len(f)
+    a, b = d2[int(0.5 * n):int(0.75 * n)], d2[int(0.75 * n):]
+    a, b = a[np.isfinite(a)], b[np.isfinite(b)]
+    if not a.size or not b.size:
+        return None
+    return (float(np.sqrt(np.mean(b**2))) + floor) / (float(np.sqrt(np.mean(a**2))) + floor)
 
 
 def posture_metrics(r: SimulationResult, robot: RobotModel, task: TaskSpace,

@@ -50,7 +50,8 @@ TIME_COLUMNS = ("wall_s",)
 #: may not be named like a column).
 METRIC_COLUMNS = ("sse_pos", "sse_vel", "sse_rot", "sse_fe", "max_abs_fe_error", "rms_fe_error",
                   "max_abs_pos_error", "eps_settle_time", "eps_final_rms", "samples",
-                  "completed", "events", "torque_saturated_samples")
+                  "completed", "events", "torque_saturated_samples", "fe_tail_min",
+                  "fe_osc_growth")
 _RESERVED = set(ID_COLUMNS + STATUS_COLUMNS + TIME_COLUMNS + METRIC_COLUMNS)
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
