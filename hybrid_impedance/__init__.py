@@ -15,7 +15,13 @@ Python (see ``docs/api.md``); their names are re-exported here::
 
 __version__ = "0.1.0"
 
-from .compensators import Compensator, NetworkWeights, NeuralCompensator, NoCompensator  # noqa: E402
+from .compensators import (  # noqa: E402
+    Compensator,
+    LearningRule,
+    NetworkWeights,
+    NeuralCompensator,
+    NoCompensator,
+)
 from .contact import ContactExperiment  # noqa: E402
 from .controller import SingularityDamping  # noqa: E402
 from .environment import Environment, FreeSpace, KelvinVoigtWall, MillsLockhorstWall  # noqa: E402
@@ -38,8 +44,8 @@ from .spec import HybridTask, NeuralNetwork, NoCompensation, Nullspace, Perturba
 __all__ = [
     "CaseRun", "Compensator", "ContactExperiment", "Environment", "ExperimentRun",
     "ForceReference", "FreeSpace", "Friction", "Hold", "HybridImpedanceError", "HybridTask",
-    "JointLimits", "KelvinVoigtWall", "Limits", "Line", "Measurement", "MillsLockhorstWall",
-    "MujocoOptions", "NetworkWeights", "NeuralCompensator", "NeuralNetwork",
+    "JointLimits", "KelvinVoigtWall", "LearningRule", "Limits", "Line", "Measurement",
+    "MillsLockhorstWall", "MujocoOptions", "NetworkWeights", "NeuralCompensator", "NeuralNetwork",
     "NoCompensation", "NoCompensator", "Nullspace", "Perturbation", "Pose", "PoseReference",
     "PinocchioPlant", "Plant", "PlantStep",
     "Ramp", "RobotModel", "Scenario", "SimulationFault", "SingularityDamping",

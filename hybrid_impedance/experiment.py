@@ -135,9 +135,9 @@ def make_compensator(spec: CompensatorChoice, m: int, baseline: Callable[[], Sim
     rng = np.random.default_rng(spec.seed_in(seed))
     if spec.init.method == "file":
         weights = load_weights(spec, m)
-        return NeuralCompensator(weights, spec.eta, spec.alpha), weights, []
+        return NeuralCompensator(weights, spec.eta, spec.alpha, spec.learning), weights, []
     nn = NeuralCompensator(NetworkWeights.random(m, spec.hidden, rng, spec.init.scale),
-                           spec.eta, spec.alpha)
+                           spec.eta, spec.alpha, spec.learning)
     losses: list[float] = []
     if spec.init.method == "offline":
         base = baseline()

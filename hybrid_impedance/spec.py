@@ -29,8 +29,9 @@ from pathlib import Path
 from typing import Annotated, Any, ClassVar, Literal
 
 import numpy as np
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, field_validator, model_serializer, model_validator
 
+from .compensators import LearningRule
 from .controller import SingularityDamping
 from .environment import Environment, KelvinVoigtWall, MillsLockhorstWall
 from .errors import ConfigError, ParameterError
@@ -141,6 +142,9 @@ class NeuralNetwork(Spec):
         init: ``offline`` (trained on the uncompensated run of the same
             experiment, ``epochs`` passes), ``random`` (seeded, σ = ``scale``)
             or ``file`` (an ``.npz`` written by an earlier run).
+        learning: the on-line update rule (default the paper's backpropagation;
+            :class:`~hybrid_impedance.compensators.LearningRule` for the bounded
+            ones; YAML ``compensator.learning``).
     """
 
     _key: ClassVar[str] = "compensator"
@@ -149,6 +153,23 @@ class NeuralNetwork(Spec):
     eta: PosFloat = 0.08
     alpha: Annotated[Num, Field(ge=0, lt=1)] = 0.8
     init: NetworkInit = NetworkInit()
+    learning: LearningRule = LearningRule()
+
+    @model_validator(mode="after")
+    def _leakage(self) -> NeuralNetwork:
+        try:
+            self.learning.check_leakage(self.eta, self.alpha)
+        except ParameterError as exc:
+            raise KeyedValueError(f"learning.{exc.key}", exc.message) from None
+        return self
+
+    @model_serializer(mode="wrap")
+    def _omit_default_learning(self, handler: Any) -> Any:
+        # the paper's rule leaves the resolved config (and its SHA-256) as before
+        d = handler(self)
+        if self.learning == LearningRule() and isinstance(d, dict):
+            d.pop("learning", None)
+        return d
 
     @model_validator(mode="before")
     @classmethod
