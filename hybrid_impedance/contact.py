@@ -156,9 +156,11 @@ class ContactExperiment:
         if cached is None:
             cached = self._assemble(self.motion)
             object.__setattr__(self, "_case", cached)
-        if yaml_form and isinstance(self.motion, Hold) and type(self.wall) in _PLANE_WALLS:
-            p_held = np.asarray(self.start.position, float) + float(self.standoff) \
-                * np.asarray(self.wall.normal, float)
+        wall = self.wall
+        if yaml_form and isinstance(self.motion, Hold) and isinstance(wall, _PLANE_WALLS) \
+                and type(wall) in _PLANE_WALLS:
+            p_held = np.asarray(self.start.position, dtype=np.float64) + float(self.standoff) \
+                * np.asarray(wall.normal, dtype=np.float64)
             held = Pose(position=p_held.tolist(), rpy=self.start.rpy, rotation=None)
             return self._assemble(Line(end=held, duration=float(self.duration)))
         return cached

@@ -274,6 +274,29 @@ class UrdfSource:
     q_lock: tuple[float, ...] = ()
 
 
+def resolve_mesh_uri(uri: str, urdf_dir: Path,
+                     package_dirs: Sequence[str | os.PathLike] = ()) -> Path | None:
+    """The file a URDF mesh URI names, as Pinocchio resolves it, or None if missing.
+
+    ``package://pkg/rest`` is looked up as ``<dir>/pkg/rest`` in each of
+    ``package_dirs`` and of ``ROS_PACKAGE_PATH``; ``file://`` and absolute
+    paths are taken as they are; other relative paths are relative to the URDF.
+    """
+    if uri.startswith("package://"):
+        rest = uri[len("package://"):]
+        dirs = [Path(d) for d in package_dirs]
+        dirs += [Path(d) for d in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if d]
+        for d in dirs:
+            for cand in (d / rest, d.parent / rest):
+                if cand.is_file():
+                    return cand
+        return None
+    p = Path(uri[len("file://"):]) if uri.startswith("file://") else Path(uri)
+    if not p.is_absolute():
+        p = urdf_dir / p
+    return p if p.is_file() else None
+
+
 def example_robot_data_dir() -> Path:
     """The folder that example-robot-data's ``package://`` mesh paths resolve against.
 

@@ -81,9 +81,9 @@ def _lock_joints(spec: mujoco.MjSpec, source: UrdfSource) -> None:
         j = spec.joint(name)
         value = float(q_ref[full.idx_qs[full.getJointId(name)]])
         body = j.parent
-        R = np.zeros(9)
-        mujoco.mju_quat2Mat(R, np.asarray(body.quat, float))
-        R = R.reshape(3, 3)
+        R9 = np.zeros(9)
+        mujoco.mju_quat2Mat(R9, np.asarray(body.quat, float))
+        R = R9.reshape(3, 3)
         axis, p = np.asarray(j.axis, float), np.asarray(j.pos, float)
         if j.type == mujoco.mjtJoint.mjJNT_HINGE:
             dq = _quat_axis_angle(axis, value)
@@ -166,6 +166,9 @@ class MujocoPlant(Plant):
 
     def _compile(self) -> mujoco.MjModel:
         src, opt, env = self.robot.source, self.options, self.environment
+        if src is None:
+            raise ConfigError("robot.urdf", "the MuJoCo plant needs an arm loaded from a "
+                              "URDF file (load_urdf)")
         try:
             spec = mujoco.MjSpec.from_string(_urdf_text(src))
         except Exception as exc:  # MuJoCo raises bare ValueErrors
