@@ -51,10 +51,12 @@ from .controller import (
 )
 from .environment import Environment, MillsLockhorstWall
 from .errors import ConfigError, SimulationFault, TaskError
+from .estimators import AccelerationSpec
 from .ik import check_path_reachable, solve_ik
 from .limits import JointLimits, Limits
 from .metrics import compute_metrics, posture_metrics
 from .model import Friction, RobotModel
+from .sensors import Sensors, SensorSpec
 from .simulation import INTEGRATORS, Event, Plant, SimulationResult, simulate
 from .task import SampledReference, TaskSpace, frame_from_normal, pose_trajectory, ramp
 
@@ -325,15 +327,19 @@ class Scenario:
     integrator: str
     limits: JointLimits
     eps_tolerance: float = 0.1
+    sensors: SensorSpec = field(default_factory=SensorSpec)
+    acceleration: AccelerationSpec = field(default_factory=AccelerationSpec)
 
     def controller(self, compensator: Compensator) -> HybridImpedanceController:
         return HybridImpedanceController(self.estimate, self.task, self.gains, compensator,
-                                         self.dt, nullspace=self.nullspace, damping=self.damping)
+                                         self.dt, nullspace=self.nullspace, damping=self.damping,
+                                         acceleration=self.acceleration.build(self.dt))
 
     def run(self, compensator: Compensator) -> SimulationResult:
         return simulate(self.plant, self.controller(compensator), self.reference, self.q0,
                         substeps=self.substeps, integrator=self.integrator,
-                        limits=self.limits)
+                        limits=self.limits,
+                        sensors=Sensors(self.sensors, self.robot.n, self.dt))
 
     def metrics(self, result: SimulationResult) -> dict:
         """The metrics of a run of this scenario (``metrics.json``'s per-case record).
@@ -411,6 +417,10 @@ class ContactExperiment:
         check_reachable: refuse a pose reference that leaves the workspace (IK
             at 20 points of it); off to study what happens beyond reach.
         name: run-folder name.
+        sensors: encoders, wrist F/T sensor and delay between the plant and
+            the controller (default: ideal).
+        acceleration: the estimator of the task acceleration in ε (default:
+            the ideal oracle).
     """
 
     robot: RobotModel
@@ -433,6 +443,8 @@ class ContactExperiment:
     standoff: float = 0.0
     check_reachable: bool = True
     name: str = "experiment"
+    sensors: SensorSpec = field(default_factory=SensorSpec)
+    acceleration: AccelerationSpec = field(default_factory=AccelerationSpec)
 
     # ---- building
 
@@ -586,6 +598,7 @@ class ContactExperiment:
                                "torque_divergence_factor":
                                    self.limits.torque_divergence_factor},
                            "eps_tolerance": float(self.eps_tolerance)},
+            **_sensors_config(self.sensors, self.acceleration),
             "compensator": {"type": "none"},
             "cases": comp,
             "compare": {k: dict(v) for k, v in (compare or {}).items()},
@@ -828,9 +841,11 @@ def _build(exp: ContactExperiment) -> Scenario:
         lim = replace(lim, torque=_vec(lim.torque, n, "simulation.limits.torque"))
     limits = lim.joint_limits(robot, exp.torque_limit)
     plant = Plant(robot, friction, wall)
+    exp.sensors.check(dt)          # a cut-off below Nyquist
+    exp.acceleration.build(dt)     # its settings, before anything runs
     return Scenario(robot, estimate, plant, wall, task, gains, reference, q0, dt, nullspace,
                     tk.singularity, substeps, exp.integrator, limits,
-                    float(exp.eps_tolerance))
+                    float(exp.eps_tolerance), exp.sensors, exp.acceleration)
 
 
 def _check_profile(key: str, duration, profile: str, start_time) -> None:
@@ -872,3 +887,19 @@ def _compensator_config(spec) -> dict | None:
                          "scale": spec.scale, "file": spec.file}}
     return None
 
+
+
+def _sensors_config(sp: SensorSpec, acc: AccelerationSpec) -> dict:
+    """The ``sensors`` section of a config ({} when ideal with the ideal estimator)."""
+    if sp == SensorSpec(seed=sp.seed) and acc == AccelerationSpec():
+        return {}
+    e, f = sp.encoder, sp.force
+    return {"sensors": {
+        "encoder": {"counts_per_rev": e.counts_per_rev, "velocity": e.velocity,
+                    "velocity_noise": float(e.velocity_noise)},
+        "force": {"noise": float(f.noise), "torque_noise": float(f.torque_noise),
+                  "bias": list(f.bias), "filter": f.filter,
+                  "cutoff": None if f.cutoff is None else float(f.cutoff), "order": f.order},
+        "delay": sp.delay,
+        "acceleration": {k: getattr(acc, k) for k in AccelerationSpec.__dataclass_fields__}},
+        "seed": sp.seed}

@@ -292,6 +292,48 @@ class SimulationConfig(_Strict):
         return int(math.floor(self.duration / self.control_period + 1e-9))
 
 
+class EncoderConfig(_Strict):
+    """Joint encoders (hybrid_impedance.sensors.EncoderSpec)."""
+
+    counts_per_rev: Annotated[Int, Field(ge=1)] | None = None  # None: not quantized
+    velocity: Literal["direct", "finite_difference"] = "direct"
+    velocity_noise: NonNegFloat = 0.0                          # rad/s, σ
+
+
+class ForceSensorConfig(_Strict):
+    """The wrist F/T sensor (hybrid_impedance.sensors.ForceSensorSpec)."""
+
+    noise: NonNegFloat = 0.0          # N, σ per force component
+    torque_noise: NonNegFloat = 0.0   # N·m, σ per torque component
+    bias: Vec3 = [0.0, 0.0, 0.0]      # N, world axes
+    filter: Literal["none", "first_order", "butterworth"] = "none"
+    cutoff: PosFloat | None = None    # Hz, below Nyquist (checked when built)
+    order: Annotated[Int, Field(ge=1, le=8)] = 2
+
+
+class AccelerationConfig(_Strict):
+    """The estimator of the acceleration in ε (hybrid_impedance.estimators)."""
+
+    estimator: Literal["ideal", "finite_difference", "filtered", "kalman"] = "ideal"
+    method: Literal["butterworth", "savgol"] = "butterworth"
+    cutoff: PosFloat = 50.0
+    order: Annotated[Int, Field(ge=1, le=8)] = 2
+    window: Annotated[Int, Field(ge=2)] = 15
+    polyorder: Annotated[Int, Field(ge=1)] = 2
+    jerk_psd: PosFloat = 1e4
+    position_noise: PosFloat = 1e-5
+    velocity_noise: PosFloat = 1e-3
+
+
+class SensorsConfig(_Strict):
+    """What the controller is given of the plant's state and wrench (default: ideal)."""
+
+    encoder: EncoderConfig = EncoderConfig()
+    force: ForceSensorConfig = ForceSensorConfig()
+    delay: Annotated[Int, Field(ge=0)] = 0   # whole control samples
+    acceleration: AccelerationConfig = AccelerationConfig()
+
+
 class CaseConfig(_Strict):
     """Everything one simulation needs (the base merged with a case's overrides)."""
 
@@ -302,6 +344,7 @@ class CaseConfig(_Strict):
     task: TaskConfig
     simulation: SimulationConfig
     compensator: CompensatorConfig = CompensatorConfig()
+    sensors: SensorsConfig = SensorsConfig()
     seed: Seed = 0
 
 

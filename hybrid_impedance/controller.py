@@ -15,6 +15,7 @@ from scipy.linalg.lapack import dpotrs as _dpotrs
 
 from .compensators import Compensator
 from .errors import ConfigError, TaskError
+from .estimators import AccelerationEstimator, IdealAcceleration, TaskSample
 from .model import KinematicState, RobotModel
 from .task import TaskSpace
 
@@ -241,12 +242,16 @@ class HybridImpedanceController:
         dt: control period, s (for the measured acceleration and x_t).
         nullspace: posture impedance for redundant arms (None: τ_0 = 0).
         damping: singularity handling.
+        acceleration: the estimator of the task acceleration in ε (default:
+            :class:`~hybrid_impedance.estimators.IdealAcceleration`, the exact
+            mean acceleration of the true velocity).
     """
 
     def __init__(self, model: RobotModel, task: TaskSpace, gains: ImpedanceGains,
                  compensator: Compensator, dt: float, *,
                  nullspace: NullspaceGains | None = None,
-                 damping: SingularityDamping | None = None):
+                 damping: SingularityDamping | None = None,
+                 acceleration: AccelerationEstimator | None = None):
         m = task.m
         if gains.Md.shape != (m,):
             raise ConfigError("gains", f"{gains.Md.size} gains for {m} task axes {list(task.axes)}")
@@ -263,6 +268,7 @@ class HybridImpedanceController:
         self.dt = float(dt)
         self.nullspace = nullspace
         self.damping = damping or SingularityDamping()
+        self.acceleration = acceleration or IdealAcceleration(dt)
         self._force = task.force_mask
         self._imp = ~self._force
         self._Md_inv = 1.0 / gains.Md
@@ -277,20 +283,20 @@ class HybridImpedanceController:
         task = self.task
         self._x_t = task.coordinates(state.p_world_tool, state.R_world_tool)
         self._dx_t = task.project(state.v_world_tool)
-        self._dx_prev = self._dx_t.copy()
         self._xdd_prev = np.zeros(task.m)
         self.compensator.reset(self._x_t)
         self._started = False
         self.last_eps = np.zeros(task.m)
 
-    def measured_eps(self, dx: np.ndarray) -> np.ndarray:
-        """ε of the interval that ends now (eq 18, 20): ẍ_t − ẍ, with ẍ measured as
-        the finite difference of task velocity over the interval (its exact mean)."""
-        return self._xdd_prev - (dx - self._dx_prev) / self.dt
+    def measured_eps(self, sample: TaskSample) -> np.ndarray:
+        """ε of the interval that ends now (eq 18, 20): ẍ_t − ẍ, with ẍ from the
+        acceleration estimator (the ideal one: the finite difference of the true
+        task velocity over the interval, its exact mean)."""
+        return self._xdd_prev - self.acceleration.update(sample)
 
     def step(self, state: KinematicState, p_ref: np.ndarray, R_ref: np.ndarray,
              v_ref: np.ndarray, a_ref: np.ndarray, f_d: np.ndarray,
-             w_e: np.ndarray) -> ControlOutput:
+             w_e: np.ndarray, dx_true: np.ndarray | None = None) -> ControlOutput:
         """One control step.
 
         Args:
@@ -299,7 +305,9 @@ class HybridImpedanceController:
             v_ref, a_ref: (6,) reference twist and its derivative, world axes.
             f_d: (m,) desired end-effector force in task axes (force rows used).
             w_e: (6,) measured wrench of the end-effector on the environment,
-                world axes at the tool (an ideal wrist sensor).
+                world axes at the tool (from the wrist sensor).
+            dx_true: (m,) the true task velocity, for the ideal acceleration
+                oracle only (None: the measured one is the true one).
         """
         task, g = self.task, self.gains
         J_t = task.project(state.J)
@@ -317,8 +325,9 @@ class HybridImpedanceController:
         xdd_t = self._Md_inv * (self._Fm * (f_d - f_e) + self._MdI * task.project(a_ref)
                                 + self._BdI * v_t + self._KdI * e - g.Bd * dx)
         comp = self.compensator
+        sample = TaskSample(x, dx, dx if dx_true is None else dx_true)
         if self._started:
-            eps = self.measured_eps(dx)   # eq 21, for the interval just ended
+            eps = self.measured_eps(sample)  # eq 21, for the interval just ended
             comp.update(eps)              # eq 22–26
             self.last_eps = eps
             # x_t: double integral of ẍ_t over the interval just ended
@@ -326,11 +335,12 @@ class HybridImpedanceController:
             self._x_t = self._x_t + self.dt * self._dx_t \
                 + 0.5 * (self.dt * self.dt) * self._xdd_prev
             self._dx_t = self._dx_t + self.dt * self._xdd_prev
+        else:
+            self.acceleration.reset(sample)
         self._started = True
         phi = comp.output(self._x_t)
 
         tau, sigma, lam2 = self._inverse_dynamics(state, J_t, xdd_t + phi, w_e)
-        self._dx_prev = dx
         self._xdd_prev = xdd_t
         return ControlOutput(tau=tau, x=x, dx=dx, e=e, de=de, xdd_t=xdd_t, phi=phi.copy(),
                              x_t=self._x_t.copy(), f_e=f_e, sigma_min=sigma, damping=lam2)

@@ -32,8 +32,10 @@ from .config import CaseConfig, CompensatorConfig, ExperimentConfig
 from .controller import SingularityDamping
 from .environment import MillsLockhorstWall
 from .errors import ConfigError, HybridImpedanceError
+from .estimators import AccelerationSpec
 from .limits import Limits
 from .model import Friction, RobotModel, load_urdf
+from .sensors import EncoderSpec, ForceSensorSpec, SensorSpec
 from .simulation import SimulationResult
 
 __all__ = ["CaseRun", "Scenario", "build_scenario", "case_seed", "check_experiment",
@@ -83,7 +85,21 @@ def experiment_from_config(cfg: CaseConfig, robot: RobotModel | None = None) -> 
         standoff=tc.start.standoff,
         check_reachable=mc.check_reachable,
         name=cfg.name,
+        **sensor_specs(cfg),
     )
+
+
+def sensor_specs(cfg: CaseConfig) -> dict:
+    """``sensors`` and ``acceleration`` of :class:`ContactExperiment` from a case's
+    ``sensors`` section (the noise seeded by the case's ``seed``)."""
+    sc = cfg.sensors
+    e, f = sc.encoder, sc.force
+    return {"sensors": SensorSpec(
+                EncoderSpec(e.counts_per_rev, e.velocity, e.velocity_noise),
+                ForceSensorSpec(f.noise, f.torque_noise, tuple(f.bias), f.filter, f.cutoff,
+                                f.order),
+                sc.delay, cfg.seed),
+            "acceleration": AccelerationSpec(**sc.acceleration.model_dump())}
 
 
 def build_scenario(cfg: CaseConfig, robot: RobotModel | None = None) -> Scenario:

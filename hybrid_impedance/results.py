@@ -53,7 +53,9 @@ def result_columns(r: SimulationResult, joint_names: list[str] | None = None
     name (``x_z`` is the task coordinate on the task z axis, ``eps_x`` the
     training signal on the task x axis). ``f_e``/``f_d`` are the normal force
     on the wall and its reference (the task z axis, which is the wall's
-    inward normal).
+    inward normal). Every column is the true signal; with non-ideal sensors
+    ``q_meas_i``, ``dq_meas_i``, ``x_meas_<ax>``, ``dx_meas_<ax>`` and
+    ``f_e_meas_<ax>`` (last) are what the controller was given.
     """
     n = r.q.shape[1]
     cols: list[tuple[str, np.ndarray]] = [("t", r.t)]
@@ -78,6 +80,15 @@ def result_columns(r: SimulationResult, joint_names: list[str] | None = None
     cols += [("penetration", r.penetration), ("sigma_min", r.sigma_min),
              ("damping", r.damping)]
     cols += [(f"env_state_{i + 1}", r.env_state[:, i]) for i in range(r.env_state.shape[1])]
+    # Non-ideal sensors: what the controller was given, beside the true signals.
+    for name in ("q_meas", "dq_meas"):
+        arr = getattr(r, name, None)
+        if arr is not None:
+            cols += [(f"{name}_{i + 1}", arr[:, i]) for i in range(n)]
+    for name in ("x_meas", "dx_meas", "f_e_meas"):
+        arr = getattr(r, name, None)
+        if arr is not None:
+            cols += [(f"{name}_{ax}", arr[:, j]) for j, ax in enumerate(r.axes)]
     names = [c[0] for c in cols]
     return names, np.column_stack([c[1] for c in cols]) if cols else np.zeros((0, 0))
 

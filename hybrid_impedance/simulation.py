@@ -16,8 +16,10 @@ import pinocchio as pin
 from .controller import HybridImpedanceController
 from .environment import _NO_FORCE, Environment
 from .errors import SimulationFault, TaskError
+from .estimators import TaskSample
 from .limits import JointLimits
 from .model import Friction, RobotModel
+from .sensors import Sensors, SensorSpec
 from .task import SampledReference
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -51,6 +53,11 @@ class SimulationResult:
     are (N, m) in task-vector order, joint arrays (N, n). ``tau`` is the
     torque applied, ``tau_cmd`` the controller's command (they differ where a
     torque limit saturated it).
+
+    State, task and force arrays (``q``, ``x``, ``e``, ``f_e``, ...) are the
+    TRUE signals. With non-ideal sensors, ``q_meas``, ``dq_meas`` (N, n) and
+    ``x_meas``, ``dx_meas``, ``f_e_meas`` (N, m) are what the controller was
+    given (None with ideal sensors, where they equal the true ones).
     """
 
     axes: tuple[str, ...]
@@ -85,6 +92,11 @@ class SimulationResult:
     completed: bool = True
     fault: SimulationFault | None = None
     tau_cmd: np.ndarray | None = None
+    q_meas: np.ndarray | None = None
+    dq_meas: np.ndarray | None = None
+    x_meas: np.ndarray | None = None
+    dx_meas: np.ndarray | None = None
+    f_e_meas: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.t)
@@ -192,7 +204,8 @@ def integrate(plant: Plant, q, dq, s, tau, dt: float, substeps: int = 1,
 def simulate(plant: Plant, controller: HybridImpedanceController, reference: SampledReference,
              q0: np.ndarray, dq0: np.ndarray | None = None, *, substeps: int = 1,
              integrator: str = "rk4", torque_limit: np.ndarray | None = None,
-             limits: JointLimits | None = None) -> SimulationResult:
+             limits: JointLimits | None = None,
+             sensors: Sensors | None = None) -> SimulationResult:
     """Run the closed loop over the reference's time grid.
 
     Args:
@@ -208,6 +221,8 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
             torque_mode="saturate")``.
         limits: bounds checked every control cycle (default: only
             non-finite values are faults).
+        sensors: what the controller is given of the sensed state and
+            wrench (default: ideal sensors, the true values).
 
     Returns:
         The logs. When a state or torque crosses its bound, or a value is not
@@ -242,6 +257,9 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
     # rotational error is a log map, not a difference of coordinates).
     x_ref = np.array([task.coordinates(p, R) for p, R in zip(reference.p, reference.R)])
     controller.reset(est.state(q, dq))
+    if sensors is None:
+        sensors = Sensors(SensorSpec(), n, dt)
+    sensors.reset()
     y = np.concatenate([q, dq, s])  # the integrator's stacked state
     q, dq, s = y[:n], y[n:2 * n], y[2 * n:]
     k = 0
@@ -256,10 +274,15 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
         # The wrist sensor: the environment's force on the tool at this instant.
         F, ds, Jl = plant.contact(q, dq, s)
         w_e[:3] = -F  # f_e: force of the end-effector on the environment
-        state = est.state(q, dq)
+        # What the controller is given (the very arrays with ideal sensors).
+        meas = sensors.measure(k, q, dq, w_e)
+        state = est.state(meas.q, meas.dq)
+        truth = None if sensors.ideal else _true_task(plant.robot, task, q, dq, w_e,
+                                                      reference, k)
         try:
             out = controller.step(state, reference.p[k], reference.R[k], reference.v[k],
-                                  reference.a[k], reference.f_d[k], w_e)
+                                  reference.a[k], reference.f_d[k], meas.w_e,
+                                  None if truth is None else truth.dx)
         except (np.linalg.LinAlgError, ArithmeticError, TaskError) as exc:
             # singular (undamped) or overflowed: a fault of this run, its samples kept
             fault = SimulationFault("numerical_failure", float(t), f"the controller failed "
@@ -303,8 +326,10 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
 
         # Row k: state at t_k, and exact q̈(t_k) under the torque actually applied.
         ddq, d = plant.accel(q, dq, tau, F, Jl)
-        rows.append((q, dq, ddq, tau, d, out.tau, Jl.T @ F, state.p_world_tool, out, f_n,
-                     np.nan if penetration is None else penetration(state.p_world_tool), s))
+        p_tool = state.p_world_tool if truth is None else truth.p_world
+        rows.append((q, dq, ddq, tau, d, out.tau, Jl.T @ F, p_tool, out, f_n,
+                     np.nan if penetration is None else penetration(p_tool), s,
+                     None if truth is None else (truth, meas)))
         if k > 0:
             eps_rows.append(controller.last_eps)
 
@@ -314,8 +339,19 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
     else:
         k = N
         # ε of the last interval, from the final velocity.
-        final = est.state(q, dq)
-        eps_rows.append(controller.measured_eps(task.project(final.J) @ final.dq))
+        if sensors.ideal:
+            final = est.state(q, dq)
+            dx = task.project(final.J) @ final.dq
+            eps_rows.append(controller.measured_eps(TaskSample(None, dx, dx)))
+        else:
+            F = plant.contact(q, dq, s)[0]
+            w_e[:3] = -F
+            meas = sensors.measure(N, q, dq, w_e)
+            final = est.state(meas.q, meas.dq)
+            truth = _true_task(plant.robot, task, q, dq, w_e, reference, N - 1)
+            eps_rows.append(controller.measured_eps(TaskSample(
+                task.coordinates(final.p_world_tool, final.R_world_tool),
+                task.project(final.J) @ final.dq, truth.dx)))
 
     log = _stack_rows(rows, eps_rows, N, n, m, env.n_states)
     log["x_ref"] = x_ref
@@ -323,6 +359,31 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
                               p_ref=reference.p.copy(), f_d=reference.f_d.copy(),
                               events=events, completed=fault is None, fault=fault, **log)
     return result if fault is None else result.truncated(k)
+
+
+@dataclass(frozen=True)
+class _TrueTask:
+    """The true task signals of one sample (logged when the sensors are not ideal)."""
+
+    p_world: np.ndarray  # (3,) tool position, m
+    x: np.ndarray        # (m,) task coordinates
+    dx: np.ndarray       # (m,) task velocity
+    e: np.ndarray        # (m,) x_d − x
+    de: np.ndarray       # (m,) ẋ_d − ẋ
+    f_e: np.ndarray      # (m,) force of the end-effector on the environment, task axes
+
+
+def _true_task(robot: RobotModel, task, q: np.ndarray, dq: np.ndarray, w_e: np.ndarray,
+               reference: SampledReference, k: int) -> _TrueTask:
+    """The task signals of the true state (the controller computes the same from
+    the measured one)."""
+    J = robot.tool_jacobian(q)  # also places the tool frame
+    T = robot.data.oMf[robot.tool_id]
+    p, R = T.translation.copy(), T.rotation.copy()
+    dx = task.project(J) @ dq
+    return _TrueTask(p, task.coordinates(p, R), dx,
+                     task.error(p, R, reference.p[k], reference.R[k]),
+                     task.project(reference.v[k]) - dx, task.project(w_e))
 
 
 def _stack_rows(rows: list[tuple], eps_rows: list, N: int, n: int, m: int,
@@ -353,6 +414,18 @@ def _stack_rows(rows: list[tuple], eps_rows: list, N: int, n: int, m: int,
         log["penetration"][:k] = cols[10]
         if n_states:
             log["env_state"][:k] = cols[11]
+        if cols[12][0] is not None:
+            # Non-ideal sensors: the logged state is the true one, and the
+            # measured one (what the controller used) gets its own arrays.
+            pairs = cols[12]
+            for name in ("x", "dx", "f_e"):
+                log[f"{name}_meas"] = log[name].copy()
+            for name in ("x", "dx", "e", "de", "f_e"):
+                log[name][:k] = [getattr(tr, name) for tr, _ in pairs]
+            log["dx_ref"][:k] = log["dx"][:k] + log["de"][:k]
+            log["q_meas"], log["dq_meas"] = full(n), full(n)
+            log["q_meas"][:k] = [ms.q for _, ms in pairs]
+            log["dq_meas"][:k] = [ms.dq for _, ms in pairs]
     if eps_rows:
         log["eps"][:len(eps_rows)] = eps_rows
     return log

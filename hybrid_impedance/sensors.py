@@ -1,0 +1,306 @@
+"""Sensors between the plant and the controller: joint encoders, the wrist F/T
+sensor and a measurement delay (issue 13, part 1).
+
+The plant senses the true joint state (q, q̇) and the true wrench w_e of the
+end-effector on the environment; :class:`Sensors` turns them into what the
+controller is given. Every model is causal (a sample depends on the present
+and past only) and seeded: the same spec and seed give the same noise.
+
+Default (:class:`SensorSpec` ``()``): ideal sensors, which return the very
+arrays they are given, so every result is bit-identical to a run without
+sensors.
+
+Choices where real hardware varies (docs/beyond.md):
+
+- an encoder of ``counts_per_rev`` counts per revolution rounds each joint
+  coordinate to the nearest multiple of Δ = 2π / counts (mid-tread: the error
+  is uniform on [−Δ/2, Δ/2], zero mean, variance Δ²/12). Δ is in the joint
+  coordinate's unit, so a prismatic joint reads Δ metres.
+- joint velocity is either ``direct`` (a velocity sensor: the true q̇ plus
+  white noise of σ ``velocity_noise``) or ``finite_difference`` of the
+  quantized positions, (q_k − q_{k−1}) / dt; on the first sample (no past)
+  it is the true initial velocity.
+- the F/T sensor adds white noise (σ ``noise`` N on each force component,
+  ``torque_noise`` N·m on each torque component) and a constant ``bias``
+  (N, world axes: the axes of w_e), then optionally low-passes: a
+  ``first_order`` filter (the ZOH discretisation of 1 / (1 + s/ω_c)) or a
+  ``butterworth`` of ``order``, designed by :func:`scipy.signal.butter`,
+  run one sample at a time (second-order sections, direct form II
+  transposed) from a state initialised at steady state on the first sample.
+- ``delay`` whole control samples apply to every measured signal; before
+  ``delay`` samples exist the first measurement is held.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from scipy import signal
+
+from .errors import ConfigError
+
+VELOCITY_SOURCES = ("direct", "finite_difference")
+FORCE_FILTERS = ("none", "first_order", "butterworth")
+# A fixed second entry of the seed sequence gives the sensors their own random
+# stream, independent of the network's (which uses the bare case seed).
+_SENSOR_STREAM = 13
+
+
+@dataclass(frozen=True)
+class EncoderSpec:
+    """Joint encoders.
+
+    Attributes:
+        counts_per_rev: counts per revolution (None: no quantization).
+        velocity: ``direct`` (true q̇ + noise) or ``finite_difference`` of the
+            quantized positions.
+        velocity_noise: σ of the white noise on a ``direct`` velocity, rad/s.
+    """
+
+    counts_per_rev: int | None = None
+    velocity: Literal["direct", "finite_difference"] = "direct"
+    velocity_noise: float = 0.0
+
+    def __post_init__(self):
+        c = self.counts_per_rev
+        if c is not None and (isinstance(c, bool) or not isinstance(c, int | np.integer)
+                              or c < 1):
+            raise ConfigError("sensors.encoder.counts_per_rev",
+                              f"must be a positive whole number of counts, got {c!r}")
+        if self.velocity not in VELOCITY_SOURCES:
+            raise ConfigError("sensors.encoder.velocity", f"unknown velocity source "
+                              f"'{self.velocity}'; valid: {', '.join(VELOCITY_SOURCES)}")
+        _sigma("sensors.encoder.velocity_noise", self.velocity_noise)
+
+    @property
+    def quantum(self) -> float | None:
+        """Δ = 2π / counts_per_rev, rad (None: no quantization)."""
+        return None if self.counts_per_rev is None else 2.0 * np.pi / self.counts_per_rev
+
+    @property
+    def ideal(self) -> bool:
+        return self.counts_per_rev is None and self.velocity == "direct" \
+            and self.velocity_noise == 0.0
+
+
+@dataclass(frozen=True)
+class ForceSensorSpec:
+    """The wrist force/torque sensor.
+
+    Attributes:
+        noise: σ of the white noise on each force component, N.
+        torque_noise: σ of the white noise on each torque component, N·m.
+        bias: (3,) constant force offset, N, world axes.
+        filter: ``none``, ``first_order`` or ``butterworth`` low-pass.
+        cutoff: the filter's cut-off frequency, Hz (below the Nyquist
+            frequency 1 / (2 dt)).
+        order: the Butterworth filter's order.
+    """
+
+    noise: float = 0.0
+    torque_noise: float = 0.0
+    bias: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    filter: Literal["none", "first_order", "butterworth"] = "none"
+    cutoff: float | None = None
+    order: int = 2
+
+    def __post_init__(self):
+        _sigma("sensors.force.noise", self.noise)
+        _sigma("sensors.force.torque_noise", self.torque_noise)
+        b = np.asarray(self.bias, dtype=float)
+        if b.shape != (3,) or not np.all(np.isfinite(b)):
+            raise ConfigError("sensors.force.bias", f"needs 3 finite values (N, world axes), "
+                              f"got {self.bias!r}")
+        object.__setattr__(self, "bias", tuple(float(v) for v in b))
+        if self.filter not in FORCE_FILTERS:
+            raise ConfigError("sensors.force.filter", f"unknown filter '{self.filter}'; "
+                              f"valid: {', '.join(FORCE_FILTERS)}")
+        if self.filter != "none":
+            if self.cutoff is None or not np.isfinite(self.cutoff) or not self.cutoff > 0:
+                raise ConfigError("sensors.force.cutoff", f"the {self.filter} filter needs "
+                                  f"a positive cut-off in Hz, got {self.cutoff!r}")
+        if isinstance(self.order, bool) or not isinstance(self.order, int | np.integer) \
+                or not 1 <= self.order <= 8:
+            raise ConfigError("sensors.force.order", f"must be a whole number from 1 to 8, "
+                              f"got {self.order!r}")
+
+    @property
+    def ideal(self) -> bool:
+        return self.noise == 0.0 and self.torque_noise == 0.0 and not any(self.bias) \
+            and self.filter == "none"
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    """All sensors of a run (default: ideal).
+
+    Attributes:
+        encoder: the joint encoders.
+        force: the wrist F/T sensor.
+        delay: measurement delay, whole control samples (≥ 0).
+        seed: seed of the noise (a config takes the case's ``seed``); the
+            noise draws from its own stream of it, independent of the network's.
+    """
+
+    encoder: EncoderSpec = field(default_factory=EncoderSpec)
+    force: ForceSensorSpec = field(default_factory=ForceSensorSpec)
+    delay: int = 0
+    seed: int = 0
+
+    def __post_init__(self):
+        d = self.delay
+        if isinstance(d, bool) or not isinstance(d, int | np.integer) or d < 0:
+            raise ConfigError("sensors.delay", f"must be a whole number of control samples "
+                              f">= 0, got {d!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer) \
+                or self.seed < 0:
+            raise ConfigError("seed", f"must be a whole number >= 0, got {self.seed!r}")
+
+    @property
+    def ideal(self) -> bool:
+        """True when the controller is given exactly what the plant senses."""
+        return self.encoder.ideal and self.force.ideal and self.delay == 0
+
+    def check(self, dt: float) -> None:
+        """Checks that need the control period dt (s): a cut-off below Nyquist.
+
+        Raises:
+            ConfigError: on ``sensors.force.cutoff``.
+        """
+        f = self.force
+        nyquist = 0.5 / dt
+        if f.filter != "none" and not f.cutoff < nyquist:
+            raise ConfigError("sensors.force.cutoff", f"{f.cutoff:g} Hz is at or above the "
+                              f"Nyquist frequency {nyquist:g} Hz of the {dt:g} s control period")
+
+
+def _sigma(key: str, v: float) -> None:
+    if isinstance(v, bool) or not isinstance(v, int | float | np.floating) \
+            or not np.isfinite(v) or v < 0:
+        raise ConfigError(key, f"a noise σ must be a finite number >= 0, got {v!r}")
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """What the controller is given at one control sample.
+
+    Attributes:
+        q: (n,) measured joint positions, rad.
+        dq: (n,) measured joint velocities, rad/s.
+        w_e: (6,) measured wrench of the end-effector on the environment,
+            world axes at the tool (force N, torque N·m).
+    """
+
+    q: np.ndarray
+    dq: np.ndarray
+    w_e: np.ndarray
+
+
+def lowpass_sos(kind: str, cutoff: float, dt: float, order: int = 2) -> np.ndarray:
+    """Second-order sections (k, 6) of a causal low-pass at ``cutoff`` Hz, sampled at dt s.
+
+    ``first_order``: y_k = y_{k−1} + a (x_k − y_{k−1}), a = 1 − exp(−2π f_c dt),
+    the exact zero-order-hold discretisation of 1 / (1 + s/ω_c) (unit DC gain).
+    ``butterworth``: :func:`scipy.signal.butter` (bilinear, pre-warped) of ``order``.
+    """
+    if kind == "first_order":
+        a = -np.expm1(-2.0 * np.pi * cutoff * dt)
+        return signal.tf2sos([a, 0.0], [1.0, a - 1.0])
+    if kind == "butterworth":
+        return signal.butter(order, cutoff, btype="low", output="sos", fs=1.0 / dt)
+    raise ConfigError("sensors.force.filter", f"unknown filter '{kind}'")
+
+
+class SOSFilter:
+    """A causal IIR filter run one sample at a time on a vector signal.
+
+    Direct form II transposed per second-order section (what
+    :func:`scipy.signal.sosfilt` does), without its per-call overhead.
+
+    Args:
+        sos: (k, 6) second-order sections.
+        width: length of the vector signal.
+    """
+
+    def __init__(self, sos: np.ndarray, width: int):
+        self.sos = np.asarray(sos, dtype=float)
+        self.width = width
+        self._zi0 = signal.sosfilt_zi(self.sos)  # (k, 2) steady state for a unit input
+        self.z: np.ndarray | None = None
+
+    def reset(self) -> None:
+        self.z = None
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        """The filtered sample for input x (width,). The first sample sets the
+        state to the steady state of a constant input x (no start transient)."""
+        if self.z is None:
+            self.z = self._zi0[:, :, None] * x[None, None, :]
+        y = x
+        for i, (b0, b1, b2, _, a1, a2) in enumerate(self.sos):
+            z = self.z[i]
+            out = b0 * y + z[0]
+            z[0] = b1 * y - a1 * out + z[1]
+            z[1] = b2 * y - a2 * out
+            y = out
+        return y
+
+
+class Sensors:
+    """The sensors of one run: call :meth:`reset` then :meth:`measure` once per sample.
+
+    Args:
+        spec: what to model (and the seed of its noise).
+        n: number of joints.
+        dt: control period, s.
+    """
+
+    def __init__(self, spec: SensorSpec, n: int, dt: float):
+        spec.check(dt)
+        self.spec, self.n, self.dt, self.seed = spec, n, float(dt), int(spec.seed)
+        f = spec.force
+        self._filter = None if f.filter == "none" else SOSFilter(
+            lowpass_sos(f.filter, f.cutoff, dt, f.order), 6)
+        self._bias = np.concatenate([np.asarray(f.bias, float), np.zeros(3)])
+        self._sigma_w = np.array([f.noise] * 3 + [f.torque_noise] * 3)
+        self.reset()
+
+    @property
+    def ideal(self) -> bool:
+        return self.spec.ideal
+
+    def reset(self) -> None:
+        """Start a run: fresh random stream, filter and delay line."""
+        self.rng = np.random.default_rng([self.seed, _SENSOR_STREAM])
+        self._q_prev: np.ndarray | None = None
+        self._line: deque = deque(maxlen=self.spec.delay + 1)
+        if self._filter is not None:
+            self._filter.reset()
+
+    def measure(self, k: int, q: np.ndarray, dq: np.ndarray, w_e: np.ndarray) -> Measurement:
+        """What the controller is given at sample k from the true q, dq (n,) and w_e (6,).
+
+        Call once per sample, in order (k = 0, 1, ...; k names the sample, the
+        filters and the delay line keep the past).
+        """
+        if self.spec.ideal:
+            return Measurement(q, dq, w_e)
+        enc, rng = self.spec.encoder, self.rng
+        dQ = enc.quantum
+        q_m = q.copy() if dQ is None else np.round(q / dQ) * dQ
+        if enc.velocity == "finite_difference":
+            dq_m = dq.copy() if self._q_prev is None else (q_m - self._q_prev) / self.dt
+        else:
+            dq_m = dq + enc.velocity_noise * rng.standard_normal(self.n) \
+                if enc.velocity_noise else dq.copy()
+        self._q_prev = q_m
+        w_m = w_e + self._bias
+        if self._sigma_w.any():
+            w_m = w_m + self._sigma_w * rng.standard_normal(6)
+        if self._filter is not None:
+            w_m = self._filter(w_m)
+        self._line.append(Measurement(q_m, dq_m, np.array(w_m, dtype=float)))
+        return self._line[0]
