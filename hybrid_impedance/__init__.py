@@ -36,11 +36,14 @@ from .compensators import Compensator, NetworkWeights, NeuralCompensator, NoComp
 from .controller import SingularityDamping  # noqa: E402
 from .environment import Environment, FreeSpace, MillsLockhorstWall  # noqa: E402
 from .errors import HybridImpedanceError, SimulationFault  # noqa: E402
+from .estimators import AccelerationSpec  # noqa: E402
 from .limits import JointLimits, Limits  # noqa: E402
 from .model import Friction, RobotModel, example_robot_data_dir, example_robot_data_path, load_urdf  # noqa: E402
 from .results import write_run_folder  # noqa: E402
+from .sensors import EncoderSpec, ForceSensorSpec, SensorSpec  # noqa: E402
 
 __all__ = [
+    "AccelerationSpec", "EncoderSpec", "ForceSensorSpec", "SensorSpec",
     "CaseRun", "Compensator", "ContactExperiment", "Environment", "ExperimentRun",
     "ForceReference", "FreeSpace", "Friction", "Hold", "HybridImpedanceError", "HybridTask",
     "JointLimits", "Limits", "Line", "MillsLockhorstWall", "NetworkWeights", "NeuralCompensator",
