@@ -73,30 +73,26 @@ class AccelerationEstimator(ABC):
         """The acceleration estimate (m,) after the next sample."""
 
 
-class IdealAcceleration(AccelerationEstimator):
-    """The exact mean acceleration (ẋ_k − ẋ_{k−1}) / dt of the true velocity (an oracle)."""
-
-    uses_truth = True
-
-    def reset(self, sample: TaskSample) -> None:
-        self._prev = sample.dx_true
-
-    def update(self, sample: TaskSample) -> np.ndarray:
-        a = (sample.dx_true - self._prev) / self.dt
-        self._prev = sample.dx_true
-        return a
-
-
 class FiniteDifference(AccelerationEstimator):
     """(ẋ_k − ẋ_{k−1}) / dt of the measured velocity."""
 
+    _velocity = "dx"  # the TaskSample field differentiated
+
     def reset(self, sample: TaskSample) -> None:
-        self._prev = sample.dx
+        self._prev = getattr(sample, self._velocity)
 
     def update(self, sample: TaskSample) -> np.ndarray:
-        a = (sample.dx - self._prev) / self.dt
-        self._prev = sample.dx
+        v = getattr(sample, self._velocity)
+        a = (v - self._prev) / self.dt
+        self._prev = v
         return a
+
+
+class IdealAcceleration(FiniteDifference):
+    """The exact mean acceleration (ẋ_k − ẋ_{k−1}) / dt of the true velocity (an oracle)."""
+
+    uses_truth = True
+    _velocity = "dx_true"
 
 
 class FilteredDifference(AccelerationEstimator):
