@@ -32,7 +32,13 @@ from .api import (  # noqa: E402
     Scenario,
     check_integration_step,
 )
-from .compensators import Compensator, NetworkWeights, NeuralCompensator, NoCompensator  # noqa: E402
+from .compensators import (  # noqa: E402
+    Compensator,
+    LearningRule,
+    NetworkWeights,
+    NeuralCompensator,
+    NoCompensator,
+)
 from .controller import SingularityDamping  # noqa: E402
 from .environment import Environment, FreeSpace, MillsLockhorstWall  # noqa: E402
 from .errors import HybridImpedanceError, SimulationFault  # noqa: E402
@@ -46,7 +52,8 @@ __all__ = [
     "AccelerationSpec", "EncoderSpec", "ForceSensorSpec", "SensorSpec",
     "CaseRun", "Compensator", "ContactExperiment", "Environment", "ExperimentRun",
     "ForceReference", "FreeSpace", "Friction", "Hold", "HybridImpedanceError", "HybridTask",
-    "JointLimits", "Limits", "Line", "MillsLockhorstWall", "NetworkWeights", "NeuralCompensator",
+    "JointLimits", "LearningRule", "Limits", "Line", "MillsLockhorstWall", "NetworkWeights",
+    "NeuralCompensator",
     "NeuralNetwork",
     "NoCompensation", "NoCompensator", "Nullspace", "Perturbation", "Pose", "PoseReference",
     "Ramp", "RobotModel", "Scenario", "SimulationFault", "SingularityDamping",
