@@ -330,3 +330,19 @@ def test_bad_sensor_config_is_one_line_exit_2(tmp_path, capsys, sensors, expect)
     assert expect in err
     assert err.count("\n") == 1 and "Traceback" not in err
     assert not (tmp_path / "out").exists()
+
+
+def test_sensors_round_trip_through_the_config():
+    from hybrid_impedance.config import parse_config
+    from hybrid_impedance.experiment import experiment_from_config
+
+    spec = SensorSpec(EncoderSpec(2**18, "finite_difference"),
+                      ForceSensorSpec(noise=0.3, bias=(0.5, 0.0, 0.0), filter="first_order",
+                                      cutoff=80.0), delay=2, seed=5)
+    acc = AccelerationSpec("filtered", method="savgol", window=9)
+    exp = _puma_hold(sensors=spec, acceleration=acc)
+    raw = exp.to_config({"without_nn": hi.NoCompensation()})
+    back = experiment_from_config(parse_config(raw).cases["without_nn"])
+    assert back.sensors == spec and back.acceleration == acc
+    # ideal sensors leave the config as it was (no sensors section)
+    assert "sensors" not in _puma_hold().to_config({"c": hi.NoCompensation()})
