@@ -10,7 +10,8 @@ stays. The sensors are those of one point of configs/sweep_sensing.yaml
 (--counts, --ft-noise, --estimator). The network's initial weights are the
 paper's: trained off-line on the uncompensated run of the paper's 3-s task with
 the same sensors. Both rules start from them; the bounded rule is the
-projection of the weights onto a ball of radius --radius around them.
+projection of the weights onto a ball of radius R (--radius, one run per
+value) around them. --json caches the runs (a rerun only computes new ones).
 Prints per-cycle RMS force and position errors and the weight deviation.
 """
 
@@ -83,14 +84,15 @@ def _experiments(args):
 
 def _run(job):
     """One rule's long run: (rule name, t, ‖θ − θ₀‖, errors)."""
-    args, rule = job
+    args, label = job
+    rule, _, radius = label.partition(" R=")
     import hybrid_impedance as hi
     from hybrid_impedance.api import make_compensator
     from hybrid_impedance.compensators import LearningRule, NeuralCompensator
 
     paper, long = _experiments(args)
     learning = LearningRule() if rule == "backprop" else LearningRule("projection",
-                                                                      radius=args.radius)
+                                                                      radius=float(radius))
     spec = hi.NeuralNetwork(hidden=10, eta=0.08, alpha=0.8, init="offline", epochs=20, seed=0,
                             learning=learning)
     nn0, w0, _ = make_compensator(spec, 2, paper.baseline)
@@ -108,7 +110,7 @@ def _run(job):
     nn = Recording(w0, spec.eta, spec.alpha, learning)
     run = long.run(nn)
     r = run.result
-    return {"rule": rule, "t": r.t.tolist(), "dev": nn.dev, "norm": nn.norm,
+    return {"rule": label, "t": r.t.tolist(), "dev": nn.dev, "norm": nn.norm,
             "fe_err": (r.f_d[:, 0] - r.f_e[:, 0]).tolist(), "e_x": r.e[:, 1].tolist(),
             "completed": bool(r.completed), "metrics": run.metrics,
             "norm0": float(np.sqrt(sum(np.sum(a**2) for a in (w0.W1, w0.B1, w0.W2, w0.B2))))}
@@ -120,17 +122,24 @@ def main() -> None:
     p.add_argument("--counts", type=int, default=2**18)
     p.add_argument("--ft-noise", type=float, default=0.1)
     p.add_argument("--estimator", default="finite_difference")
-    p.add_argument("--radius", type=float, default=1.0)
+    p.add_argument("--radius", type=float, nargs="+", default=[5.0],
+                   help="radii of the projection runs")
     p.add_argument("--figure")
-    p.add_argument("--json")
+    p.add_argument("--json", help="write the runs here (and reuse the ones already in it)")
     args = p.parse_args()
-    with ProcessPoolExecutor(2) as ex:
-        out = list(ex.map(_run, [(args, "backprop"), (args, "projection")]))
+    labels = ["backprop"] + [f"projection R={r:g}" for r in args.radius]
+    done = {}
+    if args.json and Path(args.json).is_file():
+        done = {o["rule"]: o for o in json.loads(Path(args.json).read_text())}
+    todo = [lb for lb in labels if lb not in done]
+    with ProcessPoolExecutor(min(2, max(1, len(todo)))) as ex:
+        done.update({o["rule"]: o for o in ex.map(_run, [(args, lb) for lb in todo])})
+    out = [done[lb] for lb in labels]
     if args.json:
-        Path(args.json).write_text(json.dumps(out))
+        Path(args.json).write_text(json.dumps(list(done.values())))
     cycle = 6.0
     print(f"sensors: encoder {args.counts} counts/rev (finite-difference velocity), F/T σ "
-          f"{args.ft_noise} N, estimator {args.estimator}; projection radius {args.radius}")
+          f"{args.ft_noise} N, estimator {args.estimator}")
     print("| rule | cycle | RMS(f_d − f_e), N | RMS(e_x), m | max ‖θ − θ₀‖ in cycle | "
           "‖θ‖ at end of cycle |")
     print("|---|---:|---:|---:|---:|---:|")
@@ -163,7 +172,8 @@ def main() -> None:
                        label=o["rule"])
             ax[2].plot(t, np.sqrt(np.convolve(np.array(o["e_x"])**2, k, "same")),
                        label=o["rule"])
-        ax[0].axhline(args.radius, color="k", ls="--", lw=0.8, label="projection radius")
+        for r in args.radius:
+            ax[0].axhline(r, color="k", ls="--", lw=0.8)
         ax[0].set_ylabel("‖θ − θ₀‖")
         ax[1].set_ylabel("RMS f_d − f_e, N")
         ax[2].set_ylabel("RMS e_x, m")
