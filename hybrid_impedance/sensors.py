@@ -172,7 +172,7 @@ class SensorSpec:
         """
         f = self.force
         nyquist = 0.5 / dt
-        if f.filter != "none" and not f.cutoff < nyquist:
+        if f.filter != "none" and f.cutoff is not None and not f.cutoff < nyquist:
             raise ConfigError("sensors.force.cutoff", f"{f.cutoff:g} Hz is at or above the "
                               f"Nyquist frequency {nyquist:g} Hz of the {dt:g} s control period")
 
@@ -262,7 +262,8 @@ class Sensors:
         spec.check(dt)
         self.spec, self.n, self.dt, self.seed = spec, n, float(dt), int(spec.seed)
         f = spec.force
-        self._filter = None if f.filter == "none" else SOSFilter(
+        # (a filter always has a cut-off: ForceSensorSpec checks it)
+        self._filter = None if f.filter == "none" or f.cutoff is None else SOSFilter(
             lowpass_sos(f.filter, f.cutoff, dt, f.order), 6)
         self._bias = np.concatenate([np.asarray(f.bias, float), np.zeros(3)])
         self._sigma_w = np.array([f.noise] * 3 + [f.torque_noise] * 3)
