@@ -26,6 +26,7 @@ from .limits import JointLimits
 from .metrics import compute_metrics, posture_metrics
 from .model import Friction, RobotModel
 from .plants import Plant, check_integration_step, make_plant
+from .sensors import Sensors, SensorSpec
 from .simulation import SimulationResult, simulate
 from .spec import Case, Wall, per_axis
 from .task import SampledReference, TaskSpace, frame_from_normal
@@ -50,6 +51,7 @@ class Scenario:
     integrator: str
     limits: JointLimits
     eps_tolerance: float = 0.1
+    sensors: SensorSpec = SensorSpec()  # its seed resolved (the case's when it names none)
 
     @property
     def wall(self) -> Environment:
@@ -63,12 +65,13 @@ class Scenario:
     def controller(self, compensator: Compensator) -> HybridImpedanceController:
         """The hybrid impedance controller of this scenario with Φ = ``compensator``."""
         return HybridImpedanceController(self.estimate, self.task, self.gains, compensator,
-                                         self.dt, nullspace=self.nullspace, damping=self.damping)
+                                         self.dt, nullspace=self.nullspace, damping=self.damping,
+                                         acceleration=self.sensors.acceleration.build(self.dt))
 
     def run(self, compensator: Compensator) -> SimulationResult:
         """Simulate the closed loop with ``compensator``."""
         return simulate(self.plant, self.controller(compensator), self.reference, self.q0,
-                        limits=self.limits)
+                        limits=self.limits, sensors=Sensors(self.sensors, self.robot.n, self.dt))
 
     def metrics(self, result: SimulationResult) -> dict:
         """The metrics of a run of this scenario (``metrics.json``'s per-case record).
@@ -252,7 +255,18 @@ def build_scenario(case: Case, robot: RobotModel | None = None, *,
     plant = _plant(case, robot, friction, wall)
     return Scenario(robot, estimate, plant, wall, task, gains, reference,
                     q0, float(sim.control_period), nullspace, tk.singularity, sim.substeps,
-                    sim.integrator, _limits(case, robot), float(sim.eps_tolerance))
+                    sim.integrator, _limits(case, robot), float(sim.eps_tolerance),
+                    _sensors(case))
+
+
+def _sensors(case: Case) -> SensorSpec:
+    """The case's sensors, checked against its control period, seeded by it unless they name one."""
+    sp = case.sensors
+    try:
+        sp.check(float(case.simulation.control_period))
+    except ParameterError as exc:
+        raise ConfigError(f"sensors.{exc.key}", exc.message) from None
+    return sp if sp.seed is not None else replace(sp, seed=case.seed)
 
 
 #: Where a plant's parameter comes from in a case.

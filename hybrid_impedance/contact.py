@@ -46,6 +46,7 @@ from .limits import Limits
 from .model import Friction, RobotModel
 from .plants import MujocoOptions, Plant
 from .references import ForceReference, Hold, Line, Motion, Pose, PoseReference, Ramp, Start
+from .sensors import SensorSpec
 from .simulation import SimulationResult
 from .spec import (
     Case,
@@ -120,6 +121,9 @@ class ContactExperiment:
             control_period) -> Plant`` building your own
             (:class:`~hybrid_impedance.plants.Plant`; docs/api.md).
         mujoco: the MuJoCo plant's options (``plant="mujoco"`` only).
+        sensors: encoders, wrist F/T sensor, delay and the estimator of ε's
+            acceleration between the plant and the controller
+            (:class:`~hybrid_impedance.sensors.SensorSpec`; default: ideal).
     """
 
     robot: RobotModel
@@ -144,6 +148,7 @@ class ContactExperiment:
     name: str = "experiment"
     plant: Literal["pinocchio", "mujoco"] | Callable[..., Plant] = "pinocchio"
     mujoco: MujocoOptions = field(default_factory=MujocoOptions)
+    sensors: SensorSpec = field(default_factory=SensorSpec)
 
     # ---- the schema
 
@@ -189,7 +194,8 @@ class ContactExperiment:
                          torque_limit=self.torque_limit, limits=self.limits,
                          eps_tolerance=self.eps_tolerance)
         return Case(name=self.name, robot=robot, estimate=self.estimate, wall=wall, task=task,
-                    simulation=sim, plant=PlantChoice(engine=self.plant, mujoco=self.mujoco))
+                    simulation=sim, plant=PlantChoice(engine=self.plant, mujoco=self.mujoco),
+                    sensors=self.sensors)
 
     def spec(self, cases: Mapping[str, CompensatorChoice],
              compare: Mapping | None = None) -> Experiment | None:

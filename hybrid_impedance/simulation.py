@@ -15,8 +15,10 @@ import numpy as np
 
 from .controller import HybridImpedanceController
 from .errors import SimulationFault, TaskError
+from .estimators import TaskSample
 from .limits import JointLimits
 from .plants import Plant
+from .sensors import Sensors, SensorSpec, true_task
 from .task import SampledReference
 
 __all__ = ["Event", "SimulationResult", "simulate"]
@@ -50,6 +52,11 @@ class SimulationResult:
     are (N, m) in task-vector order, joint arrays (N, n). ``tau`` is the
     torque applied, ``tau_cmd`` the controller's command (they differ where a
     torque limit saturated it).
+
+    State, task and force arrays (``q``, ``x``, ``e``, ``f_e``, ...) are the
+    TRUE signals. With non-ideal sensors, ``q_meas``, ``dq_meas`` (N, n) and
+    ``x_meas``, ``dx_meas``, ``f_e_meas`` (N, m) are what the controller was
+    given (None with ideal sensors, where they equal the true ones).
     """
 
     axes: tuple[str, ...]
@@ -84,6 +91,11 @@ class SimulationResult:
     completed: bool = True
     fault: SimulationFault | None = None
     tau_cmd: np.ndarray | None = None
+    q_meas: np.ndarray | None = None
+    dq_meas: np.ndarray | None = None
+    x_meas: np.ndarray | None = None
+    dx_meas: np.ndarray | None = None
+    f_e_meas: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.t)
@@ -102,7 +114,8 @@ class SimulationResult:
 def simulate(plant: Plant, controller: HybridImpedanceController, reference: SampledReference,
              q0: np.ndarray, dq0: np.ndarray | None = None, *,
              torque_limit: np.ndarray | None = None,
-             limits: JointLimits | None = None) -> SimulationResult:
+             limits: JointLimits | None = None,
+             sensors: Sensors | None = None) -> SimulationResult:
     """Run the closed loop over the reference's time grid.
 
     Per control sample t_k: ``plant.sense()`` (the state and the wrist
@@ -121,6 +134,8 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
             torque_mode="saturate")``.
         limits: bounds checked every control cycle (default: only
             non-finite values are faults).
+        sensors: what the controller is given of the sensed state and
+            wrench (default: ideal sensors, the true values).
 
     Returns:
         The logs. When a state or torque crosses its bound, or a value is not
@@ -153,6 +168,9 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
     x_ref = np.array([task.coordinates(p, R) for p, R in zip(reference.p, reference.R)])
     controller.reset(est.state(q, dq))
     plant.reset(q, dq)
+    if sensors is None:
+        sensors = Sensors(SensorSpec(), n, dt)
+    sensors.reset()
     k = 0
     for k in range(N):
         t = reference.t[k]
@@ -165,10 +183,16 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
         if fault is not None:
             events.append(Event(float(t), fault.kind, fault.values))
             break
-        state = est.state(q, dq)
+        # What the controller is given (the very arrays with ideal sensors); with
+        # other sensors the true task signals are logged beside (model kinematics).
+        sensed = sensors.measure(k, q, dq, meas.wrench)
+        truth = None if sensors.ideal else true_task(est, task, q, dq, meas.wrench,
+                                                     reference, k)
+        state = est.state(sensed.q, sensed.dq)
         try:
             out = controller.step(state, reference.p[k], reference.R[k], reference.v[k],
-                                  reference.a[k], reference.f_d[k], meas.wrench)
+                                  reference.a[k], reference.f_d[k], sensed.w_e,
+                                  None if truth is None else truth.dx)
         except (np.linalg.LinAlgError, ArithmeticError, TaskError) as exc:
             # singular (undamped) or overflowed: a fault of this run, its samples kept
             fault = SimulationFault("numerical_failure", float(t), f"the controller failed "
@@ -214,15 +238,26 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
         # q̈(t_k) under the torque actually applied.
         step = plant.advance(tau, dt)
         rows.append((q, dq, step.ddq, tau, step.tau_friction, out.tau, meas.tau_contact,
-                     state.p_world_tool, out, f_n, meas.penetration, meas.env_state))
+                     state.p_world_tool if truth is None else truth.p_world, out, f_n,
+                     meas.penetration, meas.env_state, None if truth is None else (truth, sensed)))
         if k > 0:
             eps_rows.append(controller.last_eps)
     else:
         k = N
         # ε of the last interval, from the final velocity.
         last = plant.sense()
-        final = est.state(last.q, last.dq)
-        eps_rows.append(controller.measured_eps(task.project(final.J) @ final.dq))
+        if sensors.ideal:
+            final = est.state(last.q, last.dq)
+            dx = task.project(final.J) @ final.dq
+            x = task.coordinates(final.p_world_tool, final.R_world_tool)
+            eps_rows.append(controller.measured_eps(TaskSample(x, dx, dx)))
+        else:
+            sensed = sensors.measure(N, last.q, last.dq, last.wrench)
+            truth = true_task(est, task, last.q, last.dq, last.wrench, reference, N - 1)
+            final = est.state(sensed.q, sensed.dq)
+            eps_rows.append(controller.measured_eps(TaskSample(
+                task.coordinates(final.p_world_tool, final.R_world_tool),
+                task.project(final.J) @ final.dq, truth.dx)))
 
     log = _stack_rows(rows, eps_rows, N, n, m, plant.n_env_states)
     log["x_ref"] = x_ref
@@ -262,6 +297,18 @@ def _stack_rows(rows: list[tuple], eps_rows: list, N: int, n: int, m: int,
         log["penetration"][:k] = cols[10]
         if n_states:
             log["env_state"][:k] = cols[11]
+        if cols[12][0] is not None:
+            # Non-ideal sensors: the logged state is the true one, and the
+            # measured one (what the controller used) gets its own arrays.
+            pairs = cols[12]
+            for name in ("x", "dx", "f_e"):
+                log[f"{name}_meas"] = log[name].copy()
+            for name in ("x", "dx", "e", "de", "f_e"):
+                log[name][:k] = [getattr(tr, name) for tr, _ in pairs]
+            log["dx_ref"][:k] = log["dx"][:k] + log["de"][:k]
+            log["q_meas"], log["dq_meas"] = full(n), full(n)
+            log["q_meas"][:k] = [ms.q for _, ms in pairs]
+            log["dq_meas"][:k] = [ms.dq for _, ms in pairs]
     if eps_rows:
         log["eps"][:len(eps_rows)] = eps_rows
     return log

@@ -41,6 +41,7 @@ from .plants.base import Plant
 from .plants.options import MujocoOptions
 from .references import ForceReference, Motion, PoseReference, Ramp, Start
 from .schema import Finite, Int, KeyedValueError, NonNegFloat, Num, PosFloat, Seed, Spec, Vec3
+from .sensors import SensorSpec
 from .task import AXIS_NAMES
 
 MAX_SUBSTEPS = 1000
@@ -456,7 +457,11 @@ class Simulation(Spec):
 
 
 class Case(Spec):
-    """Everything one simulation needs (a config's base merged with a case's overrides)."""
+    """Everything one simulation needs (a config's base merged with a case's overrides).
+
+    ``sensors`` (:class:`~hybrid_impedance.sensors.SensorSpec`) is what stands
+    between the plant and the controller: ideal by default.
+    """
 
     name: str = "case"
     robot: Robot
@@ -466,12 +471,21 @@ class Case(Spec):
     simulation: Simulation
     plant: PlantChoice = PlantChoice()
     compensator: CompensatorSpec = NoCompensation()
+    sensors: SensorSpec = SensorSpec()
     seed: Seed = 0
 
     @field_validator("compensator", mode="before")
     @classmethod
     def _default_compensator(cls, v: Any) -> Any:
         return _default_type(v)
+
+    @model_serializer(mode="wrap")
+    def _omit_ideal_sensors(self, handler: Any) -> Any:
+        # ideal sensors and estimator leave the resolved config (and its hash) as before
+        d = handler(self)
+        if self.sensors == SensorSpec() and isinstance(d, dict):
+            d.pop("sensors", None)
+        return d
 
     @property
     def serialisable(self) -> bool:

@@ -42,8 +42,11 @@ def config_keys() -> dict[str, bool]:
     out: dict[str, bool] = {}
 
     def walk(model: Any, prefix: str) -> None:
+        # a core dataclass's annotations are strings (postponed): resolve them
+        hints = {} if hasattr(model, "model_fields") else typing.get_type_hints(model)
         fields = getattr(model, "model_fields", None) or {
-            f.name: pydantic.fields.FieldInfo(annotation=f.type)  # type: ignore[arg-type]
+            f.name: pydantic.fields.FieldInfo(
+                annotation=hints.get(f.name, f.type))
             for f in dataclasses.fields(model)}
         for fname, f in fields.items():
             if not prefix and fname == "name":
