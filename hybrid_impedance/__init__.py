@@ -15,11 +15,18 @@ Python (see ``docs/api.md``); their names are re-exported here::
 
 __version__ = "0.1.0"
 
-from .compensators import Compensator, NetworkWeights, NeuralCompensator, NoCompensator  # noqa: E402
+from .compensators import (  # noqa: E402
+    Compensator,
+    LearningRule,
+    NetworkWeights,
+    NeuralCompensator,
+    NoCompensator,
+)
 from .contact import ContactExperiment  # noqa: E402
 from .controller import SingularityDamping  # noqa: E402
 from .environment import Environment, FreeSpace, KelvinVoigtWall, MillsLockhorstWall  # noqa: E402
 from .errors import HybridImpedanceError, SimulationFault  # noqa: E402
+from .estimators import AccelerationSpec  # noqa: E402
 from .experiment import CaseRun, ExperimentRun, Scenario  # noqa: E402
 from .io.run_folder import write_run_folder  # noqa: E402
 from .limits import JointLimits, Limits  # noqa: E402
@@ -33,13 +40,15 @@ from .plants import (  # noqa: E402
     check_integration_step,
 )
 from .references import ForceReference, Hold, Line, Pose, PoseReference, Ramp  # noqa: E402
+from .sensors import EncoderSpec, ForceSensorSpec, SensorSpec  # noqa: E402
 from .spec import HybridTask, NeuralNetwork, NoCompensation, Nullspace, Perturbation  # noqa: E402
 
 __all__ = [
+    "AccelerationSpec", "EncoderSpec", "ForceSensorSpec", "SensorSpec",
     "CaseRun", "Compensator", "ContactExperiment", "Environment", "ExperimentRun",
     "ForceReference", "FreeSpace", "Friction", "Hold", "HybridImpedanceError", "HybridTask",
-    "JointLimits", "KelvinVoigtWall", "Limits", "Line", "Measurement", "MillsLockhorstWall",
-    "MujocoOptions", "NetworkWeights", "NeuralCompensator", "NeuralNetwork",
+    "JointLimits", "KelvinVoigtWall", "LearningRule", "Limits", "Line", "Measurement",
+    "MillsLockhorstWall", "MujocoOptions", "NetworkWeights", "NeuralCompensator", "NeuralNetwork",
     "NoCompensation", "NoCompensator", "Nullspace", "Perturbation", "Pose", "PoseReference",
     "PinocchioPlant", "Plant", "PlantStep",
     "Ramp", "RobotModel", "Scenario", "SimulationFault", "SingularityDamping",

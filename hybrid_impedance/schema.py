@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
+import dataclasses
 import difflib
 import math
 import typing
@@ -145,18 +146,31 @@ def _pick(errors: Sequence[Any]) -> Any:
     return max(same, key=lambda e: len(_clean_loc(e["loc"])))
 
 
-def _models_of(annotation: Any) -> list[type[BaseModel]]:
-    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+def _models_of(annotation: Any) -> list[type]:
+    """The sections (pydantic models, or the core's dataclasses) an annotation admits."""
+    if isinstance(annotation, type) and (issubclass(annotation, BaseModel)
+                                         or dataclasses.is_dataclass(annotation)):
         return [annotation]
     return [m for arg in typing.get_args(annotation) for m in _models_of(arg)]
+
+
+def _fields(node: type) -> dict[str, Any]:
+    """Key → annotation of a section's fields (a model's, or a dataclass's init fields)."""
+    if issubclass(node, BaseModel):
+        return {k: f.annotation for k, f in node.model_fields.items() if not f.exclude}
+    try:
+        hints = typing.get_type_hints(node)
+    except (NameError, TypeError):  # an annotation that does not resolve: names only
+        hints = {}
+    return {f.name: hints.get(f.name) for f in dataclasses.fields(typing.cast(Any, node)) if f.init}
 
 
 def _valid_keys(root: type | None, names: list[str]) -> list[str]:
     nodes: list = [root] if root is not None else []
     for part in names:
-        fields = [getattr(n, "model_fields", {}).get(part) for n in nodes]
-        nodes = [m for f in fields if f is not None for m in _models_of(f.annotation)]
-    keys = [k for n in nodes for k, f in n.model_fields.items() if not f.exclude]
+        anns = [_fields(n).get(part) for n in nodes]
+        nodes = [m for a in anns if a is not None for m in _models_of(a)]
+    keys = [k for n in nodes for k in _fields(n)]
     return list(dict.fromkeys(keys))
 
 
@@ -178,7 +192,8 @@ def error_message(exc: ValidationError, prefix: str = "", root: type | None = No
             key = f"{key}.{sub}" if key else sub
         msg = getattr(cause, "message", None) or (cause if cause is not None else err["msg"])
         return f"{key}: {msg}"
-    if err["type"] == "extra_forbidden":
+    # an unknown key of a section (``unexpected_keyword_argument``: of a core dataclass)
+    if err["type"] in ("extra_forbidden", "unexpected_keyword_argument"):
         names = [p for p in loc if isinstance(p, str)]
         valid = _valid_keys(root, names[:-1])
         close = difflib.get_close_matches(names[-1], valid, n=1) if valid else []

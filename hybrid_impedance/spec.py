@@ -21,8 +21,9 @@ from pathlib import Path
 from typing import Annotated, Any, ClassVar, Literal
 
 import numpy as np
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, field_validator, model_serializer, model_validator
 
+from .compensators import LearningRule
 from .controller import SingularityDamping
 from .environment import Environment, KelvinVoigtWall, MillsLockhorstWall
 from .errors import ConfigError, ParameterError
@@ -32,6 +33,7 @@ from .plants.base import Plant
 from .plants.options import MujocoOptions
 from .references import ForceReference, Motion, PoseReference, Ramp, Start
 from .schema import Finite, Int, KeyedValueError, NonNegFloat, Num, PosFloat, Seed, Spec, Vec3
+from .sensors import SensorSpec
 from .task import AXIS_NAMES
 
 MAX_SUBSTEPS = 1000
@@ -133,6 +135,9 @@ class NeuralNetwork(Spec):
         init: ``offline`` (trained on the uncompensated run of the same
             experiment, ``epochs`` passes), ``random`` (seeded, σ = ``scale``)
             or ``file`` (an ``.npz`` written by an earlier run).
+        learning: the on-line update rule (default the paper's backpropagation;
+            :class:`~hybrid_impedance.compensators.LearningRule` for the bounded
+            ones; YAML ``compensator.learning``).
     """
 
     _key: ClassVar[str] = "compensator"
@@ -141,6 +146,23 @@ class NeuralNetwork(Spec):
     eta: PosFloat = 0.08
     alpha: Annotated[Num, Field(ge=0, lt=1)] = 0.8
     init: NetworkInit = NetworkInit()
+    learning: LearningRule = LearningRule()
+
+    @model_validator(mode="after")
+    def _leakage(self) -> NeuralNetwork:
+        try:
+            self.learning.check_leakage(self.eta, self.alpha)
+        except ParameterError as exc:
+            raise KeyedValueError(f"learning.{exc.key}", exc.message) from None
+        return self
+
+    @model_serializer(mode="wrap")
+    def _omit_default_learning(self, handler: Any) -> Any:
+        # the paper's rule leaves the resolved config (and its SHA-256) as before
+        d = handler(self)
+        if self.learning == LearningRule() and isinstance(d, dict):
+            d.pop("learning", None)
+        return d
 
     @model_validator(mode="before")
     @classmethod
@@ -434,7 +456,11 @@ class Simulation(Spec):
 
 
 class Case(Spec):
-    """Everything one simulation needs (a config's base merged with a case's overrides)."""
+    """Everything one simulation needs (a config's base merged with a case's overrides).
+
+    ``sensors`` (:class:`~hybrid_impedance.sensors.SensorSpec`) is what stands
+    between the plant and the controller: ideal by default.
+    """
 
     name: str = "case"
     robot: Robot
@@ -444,12 +470,21 @@ class Case(Spec):
     simulation: Simulation
     plant: PlantChoice = PlantChoice()
     compensator: CompensatorSpec = NoCompensation()
+    sensors: SensorSpec = SensorSpec()
     seed: Seed = 0
 
     @field_validator("compensator", mode="before")
     @classmethod
     def _default_compensator(cls, v: Any) -> Any:
         return _default_type(v)
+
+    @model_serializer(mode="wrap")
+    def _omit_ideal_sensors(self, handler: Any) -> Any:
+        # ideal sensors and estimator leave the resolved config (and its hash) as before
+        d = handler(self)
+        if self.sensors == SensorSpec() and isinstance(d, dict):
+            d.pop("sensors", None)
+        return d
 
     @property
     def serialisable(self) -> bool:
