@@ -14,7 +14,7 @@ import yaml
 
 from hybrid_impedance.cli import main
 from hybrid_impedance.environment import FreeSpace, KelvinVoigtWall
-from hybrid_impedance.errors import ConfigError
+from hybrid_impedance.errors import ConfigError, ParameterError
 from hybrid_impedance.experiment import run_case
 from hybrid_impedance.io.config import parse_config
 from hybrid_impedance.model import Friction, load_urdf
@@ -148,9 +148,19 @@ def test_mujoco_contact_is_the_kelvin_voigt_law(puma):
 
 
 def test_pinocchio_plant_refuses_surface_friction(puma):
+    from hybrid_impedance.build import build_scenario
+
+    from .conftest import short_case
+
     wall = KelvinVoigtWall([0.4, 0, 0], [-1, 0, 0], 1e4, 100.0, friction=0.3)
-    with pytest.raises(ConfigError, match="wall.friction"):
+    # the core names its own parameter, the builder the config key
+    with pytest.raises(ParameterError, match="friction") as exc:
         PinocchioPlant(puma, Friction.none(2), wall)
+    assert exc.value.key == "friction"
+    case = short_case(PAPER_MUJOCO, "with_nn", 0.01, plant={"engine": "pinocchio"},
+                      wall={"friction": 0.3})
+    with pytest.raises(ConfigError, match="wall.friction"):
+        build_scenario(case)
 
 
 # ------------------------------------------------------------ the user's own plant
