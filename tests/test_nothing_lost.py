@@ -268,3 +268,23 @@ def test_sigterm_handler_is_restored_after_main(tmp_path):
     # main() turns SIGTERM into a clean interruption only while it runs
     assert main([str(tmp_path / "none.yaml")]) == 2
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+
+
+def test_an_interrupt_a_library_wrapped_is_still_an_interrupt(capsys):
+    """pydantic wraps a Ctrl-C that lands in a serializer in its own error: exit 130, not 1."""
+    from hybrid_impedance.cli.guard import guarded_main
+
+    def wrapped(argv):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as ki:
+            raise RuntimeError("Error calling function `_omit_ideal_sensors`") from ki
+
+    assert guarded_main("hic-run", wrapped, [], "interrupted") == 130
+    assert capsys.readouterr().err.strip() == "hic-run: interrupted"
+
+    def bug(argv):
+        raise RuntimeError("a bug")
+
+    assert guarded_main("hic-run", bug, [], "interrupted") == 1
+    assert "internal error: RuntimeError: a bug" in capsys.readouterr().err

@@ -35,7 +35,10 @@ def listening_sockets(pid: int) -> list[tuple[str, int]]:
     """(address, port) of every TCP socket process ``pid`` listens on."""
     inodes = set()
     for fd in Path(f"/proc/{pid}/fd").iterdir():
-        target = os.readlink(fd)
+        try:
+            target = os.readlink(fd)
+        except FileNotFoundError:  # closed since the listing: not a socket we look for
+            continue
         if target.startswith("socket:["):
             inodes.add(target[8:-1])
     out = []

@@ -51,14 +51,35 @@ def guarded_main(prog: str, run_fn: Callable[[list[str] | None], int],
     except KeyboardInterrupt:
         print(f"{prog}: {interrupted}", file=sys.stderr)
         code = 130
-    except Exception as exc:  # an internal bug, not the user's mistake
-        msg = " ".join(f"{type(exc).__name__}: {exc}".split())  # one line
-        print(f"{prog}: internal error: {msg}; {REPORT}{_save_traceback(prog)}",
-              file=sys.stderr)
-        code = 1
+    except Exception as exc:
+        if _interrupted(exc):  # Ctrl-C/SIGTERM inside a library callback that wrapped it
+            print(f"{prog}: {interrupted}", file=sys.stderr)
+            code = 130
+        else:  # an internal bug, not the user's mistake
+            msg = " ".join(f"{type(exc).__name__}: {exc}".split())  # one line
+            print(f"{prog}: internal error: {msg}; {REPORT}{_save_traceback(prog)}",
+                  file=sys.stderr)
+            code = 1
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
     return code
+
+
+def _interrupted(exc: BaseException) -> bool:
+    """Whether exc was caused by a KeyboardInterrupt.
+
+    pydantic turns an exception raised in a serializer (a Ctrl-C landing
+    while a config is dumped) into a ``PydanticSerializationError`` whose
+    cause is the interrupt: still an interrupt, not a bug.
+    """
+    seen = set()
+    cur: BaseException | None = exc
+    while cur is not None and id(cur) not in seen:
+        if isinstance(cur, KeyboardInterrupt):
+            return True
+        seen.add(id(cur))
+        cur = cur.__cause__ or cur.__context__
+    return False
 
 
