@@ -496,7 +496,9 @@ class Case(Spec):
 
     def uncompensated_key(self) -> str:
         """The same case without compensation, as a key (its run is shared)."""
-        d = self.model_dump(mode="json", exclude={"name", "compensator"})
+        # a live object (a plant factory, an environment) stands for itself
+        d = self.model_dump(mode="json", exclude={"name", "compensator"},
+                            fallback=lambda v: f"<{type(v).__qualname__} {id(v):x}>")
         return json.dumps(d, sort_keys=True)
 
 

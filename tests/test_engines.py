@@ -342,8 +342,21 @@ def test_resolved_config_records_the_engine(tmp_path):
 
 
 def test_options_refuse_bad_values_in_the_api():
-    with pytest.raises(ConfigError, match="plant.mujoco.timestep"):
+    from hybrid_impedance.build import build_scenario
+    from hybrid_impedance.spec import PlantChoice
+
+    from .conftest import short_case
+
+    # the core names its own parameter; the schema and the builder the config key
+    with pytest.raises(ParameterError, match="timestep") as exc:
         MujocoOptions(timestep=0.0)
+    assert exc.value.key == "timestep"
     with pytest.raises(ConfigError, match="plant.mujoco.timestep"):
+        PlantChoice(engine="mujoco", mujoco={"timestep": 0.0})
+    with pytest.raises(ParameterError, match="timestep") as exc:
         MujocoOptions(timestep=3e-4).steps_per_period(1e-3)
+    assert exc.value.key == "timestep"
+    case = short_case(PAPER_MUJOCO, "with_nn", 0.01, plant={"mujoco": {"timestep": 3e-4}})
+    with pytest.raises(ConfigError, match="plant.mujoco.timestep"):
+        build_scenario(case)
     assert MujocoOptions(timestep=2.5e-4).steps_per_period(1e-3) == 4

@@ -237,7 +237,7 @@ def _layout(view: CaseView, model: pin.Model, style: Style) -> _Layout:
     right = np.cross(-d, up)
     right = right / np.linalg.norm(right) if np.linalg.norm(right) > 1e-6 else u
     up_cam = np.cross(right, -d)
-    rel = pts - target
+    rel = allp - target
     tan_h = 0.8 * math.tan(math.radians(37.5))
     lateral = np.maximum(np.abs(rel @ right), np.abs(rel @ up_cam))
     dist = float(np.max(rel @ d + lateral / tan_h)) + 0.05 * radius
