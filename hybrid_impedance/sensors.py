@@ -288,12 +288,10 @@ class Sensors:
             lowpass_sos(f.filter, f.cutoff, dt, f.order), 6)
         self._bias = np.concatenate([np.asarray(f.bias, float), np.zeros(3)])
         self._sigma_w = np.array([f.noise] * 3 + [f.torque_noise] * 3)
+        #: True when the controller is given exactly what the plant senses. The spec
+        #: is frozen, so this is decided once, not in every control period.
+        self.ideal: bool = spec.ideal
         self.reset()
-
-    @property
-    def ideal(self) -> bool:
-        """True when the controller is given exactly what the plant senses."""
-        return self.spec.ideal
 
     def reset(self) -> None:
         """Start a run: fresh random stream, filter and delay line."""
@@ -309,7 +307,7 @@ class Sensors:
         Call once per sample, in order (k = 0, 1, ...; k names the sample, the
         filters and the delay line keep the past).
         """
-        if self.spec.ideal:
+        if self.ideal:
             return SensorReading(q, dq, w_e)
         enc, rng = self.spec.encoder, self.rng
         dQ = enc.quantum
