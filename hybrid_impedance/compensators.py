@@ -14,9 +14,8 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-from scipy.special import expit as _expit
-
 from .errors import ParameterError
+from .kernels import network as _kn
 
 
 class Compensator(ABC):
@@ -36,6 +35,14 @@ class Compensator(ABC):
     def update(self, eps: np.ndarray) -> None:
         """Learn from ε (m,), the error of the last output's control interval."""
 
+    def kernel_state(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(S, hp) of :mod:`hybrid_impedance.kernels.network` for the compiled control step.
+
+        None (the default) for a compensator written in Python: the controller
+        then calls :meth:`update` and :meth:`output` between its two kernels.
+        """
+        return None
+
 
 class NoCompensator(Compensator):
     """Φ = 0: the plain hybrid impedance controller."""
@@ -50,6 +57,10 @@ class NoCompensator(Compensator):
     def output(self, x_t: np.ndarray) -> np.ndarray:
         """Φ = 0."""
         return self._zero
+
+    def kernel_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """No network: empty S (the compiled step sets Φ = 0)."""
+        return np.zeros(0), np.zeros(8)
 
 
 @dataclass
@@ -243,14 +254,6 @@ def leakage_gain(eta: float, alpha: float, sigma: float, tol: float = 1e-14) -> 
     return total
 
 
-def _logsig(z: np.ndarray) -> np.ndarray:
-    """Log-sigmoid 1 / (1 + e^−z).
-
-    scipy's expit: one ufunc that saturates to 0 and 1 without overflow warnings.
-    """
-    return _expit(z)
-
-
 class NeuralCompensator(Compensator):
     """The paper's network: a log-sigmoid layer and a linear layer (§4.2).
 
@@ -278,22 +281,26 @@ class NeuralCompensator(Compensator):
         self.learning = learning if learning is not None else LearningRule()
         self.learning.check_leakage(self.eta, self.alpha)
         self.initial_weights = weights.copy()
+        lr = self.learning
+        #: hp of :mod:`hybrid_impedance.kernels.network`: [H, m, rule, α, η, σ, ν, R]
+        self._hp = np.array([H, self.m, _kn.RULES[lr.rule], self.alpha, self.eta,
+                             lr.sigma, lr.nu, lr.radius], dtype=float)
         self._load(weights)
-        self._X = np.zeros(n_in)
-        self._A1 = np.zeros(H)
-        self._phi = np.zeros(self.m)
 
     def _load(self, weights: NetworkWeights) -> None:
-        """Copy weights into one flat parameter vector θ with its momentum Δθ.
+        """Copy weights into the kernels' flat state S (θ, Δθ, g, θ₀, X, A1, Φ).
 
-        ``self.w`` and ``dW1 … dB2`` are views into θ and Δθ, so eq 22–25 is one
-        vector update per step instead of twelve array operations.
+        ``self.w``, ``dW1 … dB2`` and the private buffers are views into S, so the
+        compiled kernels and the Python attributes see the same numbers.
         """
         parts = (weights.W1, weights.B1, weights.W2, weights.B2)
-        self._theta = np.concatenate([np.ravel(a) for a in parts]).astype(float)
-        self._dtheta = np.zeros_like(self._theta)
-        self._grad = np.zeros_like(self._theta)
-        self._theta0 = self._theta.copy()  # θ₀ of the bounded rules
+        lay = _kn.layout(self.m, self.hidden)
+        self._S = S = np.zeros(lay["phi"].stop)
+        self._theta, self._dtheta, self._grad, self._theta0 = (
+            S[lay[k]] for k in ("theta", "dtheta", "grad", "theta0"))
+        self._theta[:] = np.concatenate([np.ravel(a) for a in parts])
+        self._theta0[:] = self._theta  # θ₀ of the bounded rules
+        self._X, self._A1, self._phi = S[lay["X"]], S[lay["A1"]], S[lay["phi"]]
 
         def views(flat):
             out, i = [], 0
@@ -304,30 +311,31 @@ class NeuralCompensator(Compensator):
 
         self.w = NetworkWeights(*views(self._theta))
         self.dW1, self.dB1, self.dW2, self.dB2 = views(self._dtheta)
-        self._gW1, self._gB1, self._gW2, self._gB2 = views(self._grad)
-
-    def _zero_momentum(self) -> None:
-        self._dtheta[:] = 0.0
 
     def reset(self, x_t0: np.ndarray) -> None:
         """Back to the initial weights, the delay line filled with x_t0 (m,)."""
         self._load(self.initial_weights)
-        self._X = np.tile(np.asarray(x_t0, float), 3)
+        self._X[:] = np.tile(np.asarray(x_t0, float), 3)
+
+    def kernel_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(S, hp): the network's flat state and parameters (valid until the next reset)."""
+        return self._S, self._hp
 
     def forward(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(A1, Φ) for an input X (3m,) or a batch (N, 3m)."""
-        w = self.w
-        A1 = _logsig(X @ w.W1.T + w.B1)
-        return A1, A1 @ w.W2.T + w.B2
+        X = np.ascontiguousarray(X, dtype=float)
+        H, m = self.hidden, self.m
+        if X.ndim == 1:
+            A1, phi = np.empty(H), np.empty(m)
+            _kn.forward(self._theta, H, m, X, A1, phi)
+        else:
+            A1, phi = np.empty((len(X), H)), np.empty((len(X), m))
+            _kn.batch_forward(self._theta, H, m, X, A1, phi)
+        return A1, phi
 
     def output(self, x_t: np.ndarray) -> np.ndarray:
         """Φ (m,): shift x_t (m,) into the tapped delay line and run the network (§4.2)."""
-        m = self.m
-        X = self._X
-        X[2 * m:] = X[m:2 * m]  # shift the tapped delay line: t-1 -> t-2, t -> t-1
-        X[m:2 * m] = X[:m]
-        X[:m] = x_t
-        self._A1, self._phi = self.forward(X)
+        _kn.output(self._S, self._hp, np.asarray(x_t, dtype=float))
         return self._phi
 
     @staticmethod
@@ -342,8 +350,8 @@ class NeuralCompensator(Compensator):
         return np.hstack([x_t, prev1, prev2])
 
     def update(self, eps: np.ndarray) -> None:
-        """One step of eq 22–26 on the training signal ε (m,) of the last interval."""
-        self._backprop(self._X, self._A1, np.asarray(eps, float), self.learning)
+        """One step of eq 22–26 (or the bounded rule) on ε (m,) of the last interval."""
+        _kn.update(self._S, self._hp, np.asarray(eps, dtype=float))
 
     @property
     def theta(self) -> np.ndarray:
@@ -358,49 +366,12 @@ class NeuralCompensator(Compensator):
         """‖θ − θ₀‖₂: distance from the run's initial weights (what the bounded rules bound)."""
         return float(np.linalg.norm(self._theta - self._theta0))
 
-    def _backprop(self, X: np.ndarray, A1: np.ndarray, eps: np.ndarray,
-                  learning: LearningRule | None = None) -> None:
-        # The error gradients −∂L/∂w of L = ½‖ε‖², written into the flat buffer
-        # (D1 with W2 before this step's update):
-        D1 = A1 * (1.0 - A1) * (self.w.W2.T @ eps)      # eq 26
-        np.outer(D1, X, out=self._gW1)                   # D1 Xᵀ (eq 22)
-        self._gB1[:] = D1                                # eq 23
-        np.outer(eps, A1, out=self._gW2)                 # ε A1ᵀ (eq 24)
-        self._gB2[:] = eps                               # eq 25
-        if learning is not None and learning.rule != "backprop":
-            self._bounded_step(eps, learning)
-            return
-        # eq 22–25 at once: Δθ = α Δθ + (1 − α) η g;  θ += Δθ
-        self._dtheta *= self.alpha
-        self._dtheta += ((1.0 - self.alpha) * self.eta) * self._grad
-        self._theta += self._dtheta
-
-    def _bounded_step(self, eps: np.ndarray, learning: LearningRule) -> None:
-        """Eq S1–S3 of :class:`LearningRule` on the gradient just written to ``_grad``."""
-        c = (1.0 - self.alpha) * self.eta
-        dev = self._theta - self._theta0
-        if learning.rule == "sigma_modification":     # eq S1
-            self._grad -= learning.sigma * dev
-        elif learning.rule == "e_modification":       # eq S2
-            self._grad -= (learning.nu * float(np.linalg.norm(eps))) * dev
-        self._dtheta *= self.alpha
-        self._dtheta += c * self._grad
-        if learning.rule != "projection":
-            self._theta += self._dtheta
-            return
-        new = dev + self._dtheta                      # eq S3: θ' − θ₀
-        r = float(np.linalg.norm(new))
-        if r > learning.radius:
-            new *= learning.radius / r
-        self._dtheta[:] = new - dev                   # the step actually taken
-        self._theta[:] = self._theta0 + new
-
     # logsig's exp overflows harmlessly to 1/(1 + inf) = 0 for large negative
     # inputs; a diverging fit shows as non-finite weights, which callers check.
     @np.errstate(all="ignore")
     def fit(self, X: np.ndarray, target: np.ndarray, epochs: int,
             rng: np.random.Generator) -> np.ndarray:
-        """Off-line pattern learning: the same rule, eq 22–26, over recorded samples.
+        """Off-line pattern learning: the paper's rule, eq 22–26, over recorded samples.
 
         Each epoch visits the N samples in a random order (from rng) and, for
         each, steps with ε = target − Φ. The result becomes the initial
@@ -414,14 +385,12 @@ class NeuralCompensator(Compensator):
         Returns:
             (epochs,) mean squared error ½‖target − Φ‖² before each epoch.
         """
+        X = np.ascontiguousarray(X, dtype=float)
+        target = np.ascontiguousarray(target, dtype=float)
+        order = np.empty((epochs, len(X)), dtype=np.int64)
+        for e in range(epochs):  # the same draws, in the same order, as one per epoch
+            order[e] = rng.permutation(len(X))
         losses = np.empty(epochs)
-        self._zero_momentum()
-        for e in range(epochs):
-            _, phi = self.forward(X)
-            losses[e] = 0.5 * np.mean(np.sum((target - phi) ** 2, axis=1))
-            for i in rng.permutation(len(X)):
-                A1, phi_i = self.forward(X[i])
-                self._backprop(X[i], A1, target[i] - phi_i)
-        self._zero_momentum()
+        _kn.fit(self._S, self._hp, X, target, order, losses)
         self.initial_weights = self.w.copy()
         return losses

@@ -9,13 +9,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg.lapack import dgesdd as _dgesdd
-from scipy.linalg.lapack import dpotrf as _dpotrf
-from scipy.linalg.lapack import dpotrs as _dpotrs
-
 from .compensators import Compensator
 from .errors import ParameterError, TaskError
-from .estimators import AccelerationEstimator, IdealAcceleration, TaskSample
+from .estimators import AccelerationEstimator, FiniteDifference, IdealAcceleration, TaskSample
+from .kernels import control as _kc
 from .model import KinematicState, RobotModel
 from .task import TaskSpace
 
@@ -105,9 +102,8 @@ class SingularityDamping:
 
     def lambda2(self, sigma: float) -> float:
         """λ² for a singular value σ (0 at and above the threshold)."""
-        if sigma >= self.sigma_threshold:
-            return 0.0
-        return self.max_damping**2 * (1.0 - (sigma / self.sigma_threshold) ** 2)
+        return float(_kc.lambda2(float(sigma), float(self.sigma_threshold),
+                                 float(self.max_damping)))
 
 
 @dataclass(frozen=True)
@@ -122,11 +118,13 @@ class TaskInverse:
     Undamped (λ² = 0), J_t J̄ = I, N̂ is idempotent, J_t N̂ = 0 and
     J_t M̂⁻¹ N̂ᵀ = 0: torques N̂ᵀ τ_0 cause no task acceleration.
 
-    Λ̂ is kept as the Cholesky factor of A + D (LAPACK ``dpotrf``): a control
-    step solves with it instead of forming the inverse.
+    Λ̂ is kept as the lower Cholesky factor of A + D: a control step solves
+    with it instead of forming the inverse
+    (:func:`hybrid_impedance.kernels.control.task_inverse`, which the control
+    step calls too).
 
     Attributes:
-        chol: (m, m) upper Cholesky factor of A + D.
+        chol: (m, m) lower Cholesky factor L of A + D (L Lᵀ = A + D).
         M_inv_Jt: (n, m) M̂⁻¹ J_tᵀ.
         sigma_min: smallest singular value of J_t.
         damping: λ² of the smallest singular direction (0 away from singularities).
@@ -139,7 +137,11 @@ class TaskInverse:
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         """Λ̂ b for b (m,) or (m, k)."""
-        return _dpotrs(self.chol, b)[0]
+        b = np.asarray(b, dtype=float)
+        cols = b.reshape(len(b), -1).T.copy()  # one right-hand side per row
+        for col in cols:
+            _kc.cholesky_solve(self.chol, col, col)
+        return cols.T.reshape(b.shape)
 
     @property
     def Lambda(self) -> np.ndarray:
@@ -160,35 +162,27 @@ class TaskInverse:
         return tau0 - J_t.T @ self.solve(self.M_inv_Jt.T @ tau0)
 
 
-def task_inverse(J_t: np.ndarray, M: np.ndarray, damping: SingularityDamping,
-                 M_inv: np.ndarray | None = None) -> TaskInverse:
+def task_inverse(J_t: np.ndarray, M: np.ndarray, damping: SingularityDamping) -> TaskInverse:
     """The damped, dynamically consistent inverse of J_t (m × n) under inertia M (n × n).
-
-    Args:
-        M_inv: M⁻¹ when already known (:attr:`KinematicState.M_inv`).
 
     Raises:
         TaskError: J_t is singular and the damping is off.
     """
-    if M_inv is None:
-        M_inv = np.linalg.inv(M)
-    # LAPACK directly: numpy's wrappers cost several µs a call on these tiny matrices
-    sigma = float(_dgesdd(J_t, compute_uv=0)[1][-1])
-    MJt = M_inv @ J_t.T
-    A = J_t @ MJt
-    lam2 = damping.lambda2(sigma)
-    if lam2:
-        # the directions to damp (rare: only below the threshold is the full SVD needed)
-        U, s, Vt = np.linalg.svd(J_t, full_matrices=False)
-        for i in np.flatnonzero(s < damping.sigma_threshold):
-            c = Vt[i] @ M_inv @ Vt[i]
-            A += damping.lambda2(s[i]) * c * np.outer(U[:, i], U[:, i])
-    chol, info = _dpotrf(A)
-    if info != 0:
-        raise TaskError(f"the task Jacobian is singular (smallest singular value {sigma:.3g}) "
-                        "and the singularity damping is off; set task.singularity."
-                        "max_damping > 0")
-    return TaskInverse(chol, MJt, sigma, lam2)
+    J_t = np.ascontiguousarray(J_t, dtype=float)
+    m, n = J_t.shape
+    LM, MJt, LA = np.empty((n, n)), np.empty((n, m)), np.empty((m, m))
+    sigma, lam2, ok = _kc.task_inverse(J_t, np.asarray(M, dtype=float),
+                                       damping.sigma_threshold, damping.max_damping,
+                                       LM, MJt, LA)
+    if not ok:
+        raise _singular(sigma)
+    return TaskInverse(LA, MJt, sigma, lam2)
+
+
+def _singular(sigma: float) -> TaskError:
+    return TaskError(f"the task Jacobian is singular (smallest singular value {sigma:.3g}) "
+                     "and the singularity damping is off; set task.singularity."
+                     "max_damping > 0")
 
 
 @dataclass
@@ -271,24 +265,43 @@ class HybridImpedanceController:
         self.nullspace = nullspace
         self.damping = damping or SingularityDamping()
         self.acceleration = acceleration or IdealAcceleration(dt)
-        self._force = task.force_mask
-        self._imp = ~self._force
-        self._Md_inv = 1.0 / gains.Md
-        self._Fm = self._force.astype(float)
-        self._MdI = gains.Md * self._imp
-        self._BdI = gains.Bd * self._imp
-        self._KdI = gains.Kd * self._imp
-        self._started = False
+        n = model.n
+        force = task.force_mask.astype(float)
+        imp = 1.0 - force
+        o = _kc.cslots(n, m)
+        self._o = o
+        # the kernels' workspace (kernels.control): parameters, then the state
+        W = self._W = np.zeros(o[-1])
+        kind = type(self.acceleration)
+        self._kernel_fd = (kind is FiniteDifference, kind is IdealAcceleration)
+        W[:_kc.CHEADER] = (n, m, nullspace is not None, 0.0, self.dt, 0.0,
+                           self.damping.sigma_threshold, self.damping.max_damping)
+        W[o[0]:o[1]] = task.P.ravel()
+        W[o[1]:o[2]] = np.array([1.0 / gains.Md, force, gains.Md * imp, gains.Bd * imp,
+                                 gains.Kd * imp, gains.Bd]).ravel()
+        W[o[2]:o[3]] = task.p_world_task
+        if nullspace is not None:
+            W[o[3]:o[4]] = nullspace.K
+            W[o[4]:o[5]] = nullspace.B
+        self._dq_ns = W[o[5]:o[6]]
+        self._x_t, self._xdd_prev, self._eps = W[o[6]:o[7]], W[o[8]:o[9]], W[o[10]:o[11]]
+        self._rot = W[o[12]:o[13]]
+        self._width = n + 8 * m + 2
 
     def reset(self, state: KinematicState) -> None:
         """Start a run at the given state: x_t = x, ẋ_t = ẋ, compensator reset."""
-        task = self.task
-        self._x_t = task.coordinates(state.p_world_tool, state.R_world_tool)
-        self._dx_t = task.project(state.v_world_tool)
-        self._xdd_prev = np.zeros(task.m)
-        self.compensator.reset(self._x_t)
-        self._started = False
-        self.last_eps = np.zeros(task.m)
+        task, o, W = self.task, self._o, self._W
+        W[o[6]:o[11]] = 0.0
+        W[5] = 0.0  # not started
+        W[o[6]:o[7]] = task.coordinates(state.p_world_tool, state.R_world_tool)
+        W[o[7]:o[8]] = task.project(state.v_world_tool)
+        self.compensator.reset(W[o[6]:o[7]].copy())
+        self._compiled = self.compensator.kernel_state()
+
+    @property
+    def last_eps(self) -> np.ndarray:
+        """(m,) ε of the last interval that ended (zero before the second step)."""
+        return self._eps.copy()
 
     def measured_eps(self, sample: TaskSample) -> np.ndarray:
         """ε of the interval that ends now (eq 18, 20): ẍ_t − ẍ.
@@ -296,7 +309,13 @@ class HybridImpedanceController:
         ẍ comes from the acceleration estimator (the ideal one: the finite
         difference of the true task velocity over the interval, its exact mean).
         """
-        return self._xdd_prev - self.acceleration.update(sample)
+        m, o, W = self.task.m, self._o, self._W
+        if W[3] == 1.0:  # the kernel's own estimate (see step_into)
+            a = np.empty(m)
+            _kc.finite_difference(np.asarray(sample.dx, float), W[o[9]:o[10]], self.dt, a)
+        else:
+            a = self.acceleration.update(sample)
+        return self._xdd_prev - a
 
     def step(self, state: KinematicState, p_ref: np.ndarray, R_ref: np.ndarray,
              v_ref: np.ndarray, a_ref: np.ndarray, f_d: np.ndarray,
@@ -313,51 +332,72 @@ class HybridImpedanceController:
             dx_true: (m,) the true task velocity, for the ideal acceleration
                 oracle only (None: the measured one is the true one).
         """
-        task, g = self.task, self.gains
-        J_t = task.project(state.J)
-        dx = J_t @ state.dq
-        x = task.coordinates(state.p_world_tool, state.R_world_tool)
-        e = task.error(state.p_world_tool, state.R_world_tool, p_ref, R_ref)
-        v_t = task.project(v_ref)
-        de = v_t - dx
-        f_e = task.project(w_e)
+        out = np.empty(self._width)
+        ref = np.concatenate([p_ref, v_ref, a_ref, f_d]).astype(float)
+        self.step_into(out, state, ref, R_ref, np.asarray(w_e, dtype=float), dx_true)
+        return self.record(out)
 
-        # eq 11 on force rows, M_d ẍ + B_d ẋ = f_d − f_e, and eq 13 on impedance
-        # rows, ẍ_d + M_d⁻¹ (B_d ė + K_d e), as one masked expression (no fancy
-        # indexing in the hot path): M_d ẍ_t = −B_d ẋ + F (f_d − f_e) + I (M_d ẍ_d
-        # + B_d ẋ_d + K_d e), with F, I the 0/1 masks of the two subspaces.
-        xdd_t = self._Md_inv * (self._Fm * (f_d - f_e) + self._MdI * task.project(a_ref)
-                                + self._BdI * v_t + self._KdI * e - g.Bd * dx)
-        comp = self.compensator
-        sample = TaskSample(x, dx, dx if dx_true is None else dx_true)
-        if self._started:
-            eps = self.measured_eps(sample)  # eq 21, for the interval just ended
-            comp.update(eps)              # eq 22–26
-            self.last_eps = eps
-            # x_t: double integral of ẍ_t over the interval just ended
-            # (dt * dt, not dt**2: a float's ** raises OverflowError for a huge dt)
-            self._x_t = self._x_t + self.dt * self._dx_t \
-                + 0.5 * (self.dt * self.dt) * self._xdd_prev
-            self._dx_t = self._dx_t + self.dt * self._xdd_prev
+    def record(self, out: np.ndarray) -> ControlOutput:
+        """The :class:`ControlOutput` of a step's record (copies)."""
+        n, m = self.model.n, self.task.m
+        f = {name: out[n + i * m:n + (i + 1) * m].copy()
+             for i, name in enumerate(_kc.OUT_FIELDS)}
+        return ControlOutput(tau=out[:n].copy(), sigma_min=float(out[-2]),
+                             damping=float(out[-1]), **f)
+
+    def step_into(self, out: np.ndarray, state: KinematicState, ref: np.ndarray,
+                  R_ref: np.ndarray, w_e: np.ndarray,
+                  dx_true: np.ndarray | None = None) -> None:
+        """One control step, written into ``out`` (the simulation loop's form of :meth:`step`).
+
+        The built-in compensators run inside the compiled step
+        (:func:`~hybrid_impedance.kernels.control.control_step`); a compensator or
+        an acceleration estimator written in Python is called between the
+        outer law and the inverse dynamics.
+
+        Args:
+            out: (n + 8m + 2,) the record: τ, then x, ẋ, e, ė, ẍ_t, Φ, x_t, f_e,
+                σ_min, λ² (:data:`hybrid_impedance.kernels.control.OUT_FIELDS`).
+            ref: (15 + m,) [p_ref; v_ref; a_ref; f_d], world (see :meth:`step`).
+            R_ref: (3, 3) the reference orientation (used on rotational axes).
+            w_e, dx_true: as in :meth:`step`.
+
+        Raises:
+            TaskError: the task Jacobian is singular and the damping is off.
+        """
+        task, W = self.task, self._W
+        fd, oracle = self._kernel_fd
+        W[3] = 1.0 if fd or (oracle and dx_true is None) else 0.0
+        if task._has_rot:
+            task.rotations(state.R_world_tool, R_ref, self._rot)
+        if self.nullspace is not None:
+            self._dq_ns[:] = self.model.difference(state.q, self.nullspace.q_posture)
+        compiled = self._compiled
+        if compiled is not None and W[3] == 1.0:
+            ok = _kc.control_step(W, compiled[0], compiled[1], state.J, state.Jdot_dq,
+                                  state.M, state.h, state.p_world_tool, state.dq, ref, w_e,
+                                  out)
         else:
-            self.acceleration.reset(sample)
-        self._started = True
-        phi = comp.output(self._x_t)
+            ok = self._python_step(out, state, ref, w_e, dx_true)
+        if not ok:
+            raise _singular(float(out[-2]))
 
-        tau, sigma, lam2 = self._inverse_dynamics(state, J_t, xdd_t + phi, w_e)
-        self._xdd_prev = xdd_t
-        return ControlOutput(tau=tau, x=x, dx=dx, e=e, de=de, xdd_t=xdd_t, phi=phi.copy(),
-                             x_t=self._x_t.copy(), f_e=f_e, sigma_min=sigma, damping=lam2)
-
-    def _inverse_dynamics(self, state: KinematicState, J_t: np.ndarray,
-                          xdd_star: np.ndarray, w_e: np.ndarray):
-        """Eq 15 in joint space with a damped, dynamically consistent inverse."""
-        inv = task_inverse(J_t, state.M, self.damping, state.M_inv)
-        F_task = inv.solve(xdd_star - self.task.project(state.Jdot_dq))
-        tau = J_t.T @ F_task + state.h + state.J.T @ w_e
-        ns = self.nullspace
-        if ns is not None:
-            tau0 = ns.K * self.model.difference(state.q, ns.q_posture) - ns.B * state.dq
-            # N̂ᵀ τ_0: no effect on the task acceleration
-            tau += inv.nullspace_torque(J_t, tau0)
-        return tau, inv.sigma_min, inv.damping
+    def _python_step(self, out, state, ref, w_e, dx_true) -> bool:
+        """The step with a Python compensator or estimator between the two kernels."""
+        n, m, W = self.model.n, self.task.m, self._W
+        started = W[5] != 0.0
+        _kc.outer_law(W, state.J, state.dq, state.p_world_tool, ref, w_e, out)
+        if W[3] == 0.0:  # a Python estimator (or the oracle's true velocity)
+            dx = out[n + m:n + 2 * m]
+            sample = TaskSample(out[n:n + m].copy(), dx.copy(),
+                                dx.copy() if dx_true is None else dx_true)
+            if started:
+                self._eps[:] = self._xdd_prev - self.acceleration.update(sample)
+            else:
+                self.acceleration.reset(sample)
+        comp = self.compensator
+        if started:
+            comp.update(self._eps.copy())  # eq 22–26
+        out[n + 5 * m:n + 6 * m] = comp.output(out[n + 6 * m:n + 7 * m].copy())
+        return bool(_kc.inverse_dynamics(W, state.M, state.h, state.J, state.Jdot_dq,
+                                         state.dq, w_e, out))

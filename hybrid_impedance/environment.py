@@ -9,6 +9,7 @@ from typing import ClassVar
 import numpy as np
 
 from .errors import ParameterError
+from .kernels import plant as _k
 
 #: The force of an environment that does not touch the tool: shared and
 #: read-only, so the integrator can skip the Jacobian-transpose product.
@@ -32,6 +33,14 @@ class Environment(ABC):
     def initial_state(self) -> np.ndarray:
         """Internal state at the start of a run, (n_states,)."""
         return np.zeros(self.n_states)
+
+    def kernel_params(self) -> np.ndarray | None:
+        """The compiled wall's parameter vector (:func:`~hybrid_impedance.kernels.plant.wall_force`).
+
+        None (the default) for an environment written in Python: the plant then
+        calls :meth:`force_and_rate` in every integrator stage (slower, same loop).
+        """
+        return None
 
     @abstractmethod
     def force_and_rate(self, p_world: np.ndarray, v_world: np.ndarray,
@@ -59,6 +68,19 @@ class FreeSpace(Environment):
     def force_and_rate(self, p_world, v_world, s):
         """No contact: no force, no internal state."""
         return NO_FORCE, np.zeros(0)
+
+    def kernel_params(self) -> np.ndarray:
+        """Nothing to touch: the compiled plant skips the force."""
+        return np.array([_k.FREE, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+
+
+def _compiled_force(env: np.ndarray, p_world, v_world, s, n_states: int):
+    """F and ṡ of a compiled wall, with the shared ``NO_FORCE`` out of contact."""
+    F, ds = np.empty(3), np.zeros(n_states)
+    v = np.zeros(3) if v_world is None else np.asarray(v_world, dtype=float)
+    touch = _k.wall_force(env, np.asarray(p_world, dtype=float), v,
+                          np.asarray(s, dtype=float), F, ds)
+    return (F if touch else NO_FORCE), ds
 
 
 @dataclass
@@ -96,9 +118,13 @@ class MillsLockhorstWall(Environment):
         for name in ("Ke1", "Ke2", "Be"):
             if not getattr(self, name) > 0:
                 raise ParameterError(name, f"must be positive, got {getattr(self, name)}")
-        self._rate = self.Ke2 / self.Be
-        self._Ksum = self.Ke1 + self.Ke2
         self._n_dot_point = float(self.normal @ self.point)
+        self._env = np.array([_k.MILLS_LOCKHORST, *self.normal, self._n_dot_point,
+                              self.Ke1 + self.Ke2, self.Ke2, self.Ke2 / self.Be])
+
+    def kernel_params(self) -> np.ndarray:
+        """[code, n, n·point, K_e1 + K_e2, K_e2, K_e2 / B_e] for the compiled plant."""
+        return self._env
 
     def penetration(self, p_world: np.ndarray) -> float:
         """Signed depth of p behind the plane, m (negative in free space)."""
@@ -106,19 +132,12 @@ class MillsLockhorstWall(Environment):
 
     def normal_force(self, p_world: np.ndarray, s: np.ndarray) -> float:
         """Magnitude of the contact force, N (≥ 0)."""
-        delta = max(self.penetration(p_world), 0.0)
-        return max(self._Ksum * delta - self.Ke2 * s[0], 0.0)
+        F, _ = self.force_and_rate(p_world, None, s)
+        return float(np.sqrt(F @ F))
 
     def force_and_rate(self, p_world, v_world, s):
         """The wall force along the normal (eq 8) and the rate of its inner state (eq 9)."""
-        # plain floats: this runs in every integrator stage
-        delta = self._n_dot_point - float(self.normal @ p_world)
-        x_i = float(s[0])
-        if delta <= 0.0:
-            return NO_FORCE, np.array([-self._rate * x_i])
-        f = self._Ksum * delta - self.Ke2 * x_i                  # eq 8
-        ds = np.array([self._rate * (delta - x_i)])              # eq 9
-        return (f * self.normal if f > 0.0 else NO_FORCE), ds
+        return _compiled_force(self._env, p_world, v_world, s, 1)
 
 
 def _unit_normal(normal) -> np.ndarray:
@@ -175,19 +194,17 @@ class KelvinVoigtWall(Environment):
         if not self.friction >= 0:
             raise ParameterError("friction", f"must be >= 0, got {self.friction}")
         self._n_dot_point = float(self.normal @ self.point)
+        self._env = np.array([_k.KELVIN_VOIGT, *self.normal, self._n_dot_point,
+                              self.K, self.B, self.offset])
+
+    def kernel_params(self) -> np.ndarray:
+        """[code, n, n·point, K, B, offset] for the compiled plant."""
+        return self._env
 
     def penetration(self, p_world: np.ndarray) -> float:
         """Signed depth of p behind the plane, m (negative in free space)."""
         return self._n_dot_point - float(self.normal @ p_world)
 
     def force_and_rate(self, p_world, v_world, s):
-        """The spring-damper force along the normal; no internal state."""
-        d = self._n_dot_point - float(self.normal @ p_world) + self.offset
-        if d <= 0.0:
-            return NO_FORCE, _NO_STATE
-        f = self.K * d - self.B * float(self.normal @ v_world)  # ḋ = −n·v
-        return (f * self.normal if f > 0.0 else NO_FORCE), _NO_STATE
-
-
-_NO_STATE = np.zeros(0)
-_NO_STATE.flags.writeable = False
+        """The spring-damper force along the normal (ḋ = −n·v); no internal state."""
+        return _compiled_force(self._env, p_world, v_world, s, 0)

@@ -30,6 +30,7 @@ from typing import Literal
 import numpy as np
 from scipy import signal
 
+from .kernels import control as _kc
 from .errors import ParameterError
 
 ESTIMATORS = ("ideal", "finite_difference", "filtered", "kalman")
@@ -84,8 +85,9 @@ class FiniteDifference(AccelerationEstimator):
 
     def update(self, sample: TaskSample) -> np.ndarray:
         """The acceleration estimate (m,) after the next sample."""
-        v = getattr(sample, self._velocity)
-        a = (v - self._prev) / self.dt
+        v = np.asarray(getattr(sample, self._velocity), dtype=float)
+        a = np.empty(v.size)
+        _kc.finite_difference(v, np.asarray(self._prev, dtype=float), self.dt, a)
         self._prev = v
         return a
 

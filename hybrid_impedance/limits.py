@@ -25,6 +25,7 @@ from typing import Literal
 
 import numpy as np
 
+from .kernels import limits as _kl
 from .errors import ParameterError, SimulationFault
 
 TorqueMode = Literal["none", "saturate", "stop"]
@@ -70,9 +71,6 @@ class JointLimits:
     # Cached in __post_init__ and on the first state check, not arguments:
     _tau_ok: np.ndarray = field(init=False, repr=False, compare=False)
     _tau_sat: np.ndarray = field(init=False, repr=False, compare=False)
-    _n_state: int | None = field(init=False, repr=False, compare=False)
-    _lo: np.ndarray = field(init=False, repr=False, compare=False)
-    _hi: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         n = len(self.joint_names)
@@ -94,7 +92,6 @@ class JointLimits:
             if self.torque_mode == "stop" else self.tau_max
         object.__setattr__(self, "_tau_ok", ok)
         object.__setattr__(self, "_tau_sat", _finite(self.tau_limit, _BIG))
-        object.__setattr__(self, "_n_state", None)  # bounds on [q, dq, s], made on first use
 
     @property
     def n(self) -> int:
@@ -175,27 +172,19 @@ class JointLimits:
     def check_state(self, t: float, q: np.ndarray, dq: np.ndarray,
                     s: np.ndarray) -> SimulationFault | None:
         """A fault if the measured state is non-finite or out of bounds, else None."""
-        x = np.concatenate((q, dq, s))
-        if self._n_state != x.size:
-            ns = x.size - 2 * self.n
-            object.__setattr__(self, "_lo", np.concatenate(
-                (self.q_lower, -self.dq_max, np.full(ns, -_BIG))))
-            object.__setattr__(self, "_hi", np.concatenate(
-                (self.q_upper, self.dq_max, np.full(ns, _BIG))))
-            object.__setattr__(self, "_n_state", x.size)
-        if ((x >= self._lo) & (x <= self._hi)).all():
+        if _kl.state_ok(q, dq, s, self.q_lower, self.q_upper, self.dq_max):
             return None
         return self._state_fault(float(t), q, dq, s)
 
     def command(self, t: float, tau_cmd: np.ndarray
                 ) -> tuple[np.ndarray, bool, SimulationFault | None]:
         """(applied torque, saturated?, fault or None) for a commanded torque (n,)."""
-        a = np.abs(tau_cmd)
-        if not (a <= self._tau_ok).all():
+        tau = np.empty(len(tau_cmd))
+        code = _kl.torque_check(tau_cmd, self._tau_ok, self._tau_sat,
+                                self.torque_mode == "saturate", tau)
+        if code == 2:
             return tau_cmd, False, self._torque_fault(float(t), tau_cmd)
-        if self.torque_mode == "saturate" and not (a <= self._tau_sat).all():
-            return np.clip(tau_cmd, -self._tau_sat, self._tau_sat), True, None
-        return tau_cmd, False, None
+        return tau, code == 1, None
 
     # -- diagnosis (only after a violation) -------------------------------------
 

@@ -25,6 +25,7 @@ from .errors import (
     ParameterError,
     URDFError,
 )
+from .kernels import plant as _kplant
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -55,10 +56,26 @@ class Friction:
             raise ParameterError("smoothing_velocity",
                                  f"must be positive, got {self.smoothing_velocity}")
 
+    def coefficients(self, n: int) -> np.ndarray:
+        """(3, n) [b; f_c; v_s] for the compiled kernels (v_s in every column)."""
+        cache = self.__dict__.get("_coef")
+        if cache is None or cache.shape[1] != n:
+            cache = np.empty((3, n))
+            cache[0] = np.broadcast_to(np.asarray(self.viscous, float), (n,))
+            cache[1] = np.broadcast_to(np.asarray(self.coulomb, float), (n,))
+            cache[2] = float(self.smoothing_velocity)
+            object.__setattr__(self, "_coef", cache)
+        return cache
+
     def torque(self, dq: np.ndarray) -> np.ndarray:
         """Friction torque d(q̇), (n,) N·m, that opposes the joint velocity dq (n,)."""
-        tau = self.viscous * dq + self.coulomb * np.tanh(dq / self.smoothing_velocity)
-        return tau  # type: ignore[return-value]  # an array: dq is one
+        dq = np.asarray(dq, dtype=float)
+        n = dq.shape[-1] if dq.ndim else 1
+        fr, rows = self.coefficients(n), np.ascontiguousarray(dq).reshape(-1, n)
+        out = np.empty_like(rows)
+        for v, d in zip(rows, out):  # one row unless a batch (N, n) is given
+            _kplant.friction(fr[0], fr[1], fr[2, 0], v, d)
+        return out.reshape(dq.shape)
 
     def torque_and_slope(self, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(d(q̇), ∂d/∂q̇ per joint), each (n,): N·m and N·m·s/rad.
@@ -66,9 +83,10 @@ class Friction:
         The slope b + (f_c/v_s) sech²(q̇/v_s) is steepest at q̇ = 0 (the implicit
         step's Newton matrix).
         """
-        b, c = np.asarray(self.viscous, float), np.asarray(self.coulomb, float)
-        t = np.tanh(dq / self.smoothing_velocity)
-        return b * dq + c * t, b + (c / self.smoothing_velocity) * (1.0 - t * t)
+        dq = np.asarray(dq, dtype=float)
+        fr, d, g = self.coefficients(dq.size), np.empty(dq.size), np.empty(dq.size)
+        _kplant.friction_and_slope(fr[0], fr[1], fr[2, 0], dq, d, g)
+        return d, g
 
     @classmethod
     def none(cls, n: int) -> Friction:
@@ -83,8 +101,7 @@ class KinematicState:
     Attributes:
         q: (n,) joint positions, rad.
         dq: (n,) joint velocities, rad/s.
-        M: (n, n) joint-space inertia matrix.
-        M_inv: (n, n) its inverse (Pinocchio's ``computeMinverse``).
+        M: (n, n) joint-space inertia matrix (its inverse: :attr:`M_inv`).
         h: (n,) C(q, q̇) q̇ + g(q), N·m.
         J: (6, n) tool Jacobian, world axes at the tool origin.
         Jdot_dq: (6,) J̇ q̇, the tool's classical acceleration at q̈ = 0.
@@ -95,12 +112,16 @@ class KinematicState:
     q: np.ndarray
     dq: np.ndarray
     M: np.ndarray
-    M_inv: np.ndarray
     h: np.ndarray
     J: np.ndarray
     Jdot_dq: np.ndarray
     p_world_tool: np.ndarray
     R_world_tool: np.ndarray
+
+    @property
+    def M_inv(self) -> np.ndarray:
+        """(n, n) M⁻¹, computed when asked for (the control step solves with M instead)."""
+        return np.linalg.inv(self.M)
 
     @property
     def v_world_tool(self) -> np.ndarray:
@@ -157,6 +178,10 @@ class RobotModel:
         self.tool_frame = tool_frame
         self.tool_id = _frame_id(model, tool_frame)
         self.source = source
+
+    def __getstate__(self) -> dict:
+        # the cached views point into this process's pin.Data: never copied or pickled
+        return {k: v for k, v in self.__dict__.items() if k != "_views"}
 
     @property
     def n(self) -> int:
@@ -236,27 +261,33 @@ class RobotModel:
         hi[self._bounded_v] = self.model.upperPositionLimit[self._bounded_q]
         return lo, hi
 
-    def state(self, q: np.ndarray, dq: np.ndarray) -> KinematicState:
-        """Compute M, C q̇ + g, J and J̇ q̇ at (q, dq) (eq 1–7 ingredients)."""
+    def state(self, q: np.ndarray, dq: np.ndarray, *, copy: bool = True) -> KinematicState:
+        """Compute M, C q̇ + g, J and J̇ q̇ at (q, dq) (eq 1–7 ingredients).
+
+        Args:
+            q, dq: (nq,) configuration and (n,) velocity.
+            copy: False gives M, h and the tool pose as live views into this
+                model's ``pin.Data`` (and q, dq as passed): valid until the next
+                Pinocchio call on this model, which saves the copies in a
+                control loop that uses the state at once.
+        """
         model, data, fid = self.model, self.data, self.tool_id
         pin.computeAllTerms(model, data, q, dq)
         pin.updateFramePlacement(model, data, fid)
         J = pin.getFrameJacobian(model, data, fid, _LWA)
         # computeAllTerms runs forward kinematics with q̈ = 0, so the classical
         # acceleration of the frame is exactly J̇ q̇.
-        a = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
-        oMf = data.oMf[fid]
-        return KinematicState(
-            q=q.copy(),
-            dq=dq.copy(),
-            M=data.M.copy(),
-            M_inv=pin.computeMinverse(model, data, q).copy(),
-            h=data.nle.copy(),
-            J=J.copy(),
-            Jdot_dq=a.copy(),
-            p_world_tool=oMf.translation.copy(),
-            R_world_tool=oMf.rotation.copy(),
-        )
+        # (a copy: the vector is a view into a temporary Motion)
+        a = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector.copy()
+        views = self.__dict__.get("_views")
+        if views is None:  # Pinocchio's data members are live views: fetched once
+            oMf = data.oMf[fid]
+            views = self._views = (data.M, data.nle, oMf.translation, oMf.rotation)
+        M, h, p, R = views
+        if copy:
+            return KinematicState(q.copy(), dq.copy(), M.copy(), h.copy(), J, a,
+                                  p.copy(), R.copy())
+        return KinematicState(q, dq, M, h, J, a, p, R)
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """(n, n) joint-space inertia M(q), symmetric (Pinocchio's CRBA fills one triangle)."""

@@ -17,6 +17,9 @@ import pinocchio as pin
 from .controller import HybridImpedanceController
 from .errors import SimulationFault, TaskError
 from .estimators import TaskSample
+from .events import Event, logged_events, surface_side_event
+from .fastloop import compiled_loop as _compiled_loop
+from .kernels import control as _kc
 from .limits import JointLimits
 from .model import RobotModel
 from .plants import Plant
@@ -24,27 +27,6 @@ from .sensors import Sensors, SensorSpec, true_task
 from .task import SampledReference, TaskSpace
 
 __all__ = ["Event", "SimulationResult", "simulate"]
-
-
-@dataclass(frozen=True)
-class Event:
-    """Something that happened during a run.
-
-    Attributes:
-        t: time, s.
-        kind: ``contact_lost``, ``contact_made``, ``surface_faces_away`` (a
-            warning: the surface's normal points away from the arm's base side),
-            ``singularity_damping_on``,
-            ``singularity_damping_off``, ``torque_saturated`` (a saturation
-            episode starts), ``torque_saturation_ended``, or a fault kind
-            (``non_finite``, ``position_limit``, ``velocity_limit``,
-            ``torque_limit``, ``torque_divergence``, ``numerical_failure``).
-        values: context (numbers, names).
-    """
-
-    t: float
-    kind: str
-    values: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -112,33 +94,6 @@ class SimulationResult:
         return SimulationResult(**out)  # type: ignore[arg-type]
 
 
-def surface_side_event(robot: RobotModel, task: TaskSpace, q: np.ndarray,
-                       t: float = 0.0) -> Event | None:
-    """A ``surface_faces_away`` warning when the surface faces away from the arm.
-
-    The task frame's z axis points into the surface from its origin on it; when
-    the arm's shoulder (the origin of its second joint, or first on a one-joint
-    arm) at configuration q lies behind the surface, the tool pushes towards
-    the base (a table normal flipped to −z pushes up against a ceiling).
-
-    Returns:
-        The event, or None when the shoulder is in front of the surface.
-    """
-    model, data = robot.model, robot.data
-    pin.forwardKinematics(model, data, q)
-    shoulder = data.oMi[2 if model.njoints > 2 else 1].translation.copy()
-    normal = -task.R_world_task[:, 2]  # outward, towards free space
-    side = float(normal @ (shoulder - task.p_world_task))
-    if side >= 0.0:
-        return None
-    return Event(float(t), "surface_faces_away", {
-        "message": f"wall.normal {np.round(normal, 4).tolist()} points away from the arm: "
-                   f"its shoulder at {np.round(shoulder, 4).tolist()} m is {-side * 1e3:.1f} mm "
-                   "behind the surface, so the tool pushes towards the base (e.g. up against "
-                   "a ceiling); flip wall.normal if the arm stands in front of the surface",
-        "shoulder": shoulder.tolist(), "distance_behind": -side})
-
-
 # Non-finite values are checked for explicitly, every cycle; numpy's overflow
 # warnings would only add noise on stderr.
 @np.errstate(all="ignore")
@@ -180,6 +135,7 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
     # The plant protocol speaks joint angles (n,); Pinocchio's model takes a
     # configuration (nq,) where the arm has continuous joints.
     config = est.configuration
+    flat = est.flat
     q = np.array(config(q0), dtype=float)
     dq = np.zeros(n) if dq0 is None else np.array(dq0, dtype=float)
     if limits is None:
@@ -188,19 +144,20 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
                                        torque_limit, "none" if torque_limit is None
                                        else "saturate")
 
-    # Per-sample records are kept as references in a list (cheaper than row
-    # writes into preallocated arrays from Python) and stacked once at the end.
+    # The controller writes its record of step k into row k of `ctrl` (τ, x, ẋ, e,
+    # ė, ẍ_t, Φ, x_t, f_e, σ_min, λ²); the plant's readings are kept as references
+    # in a list and stacked once at the end (cheaper than row writes from Python).
+    ctrl = np.full((N, n + 8 * m + 2), np.nan)
+    eps = np.full((N, m), np.nan)
+    p_tool = np.full((N, 3), np.nan)
+    ref = np.hstack([reference.p, reference.v, reference.a, reference.f_d]).astype(float)
     rows: list[tuple] = []
-    eps_rows: list[np.ndarray] = []
     events: list[Event] = []
     fault = None
-    in_contact = None
-    damped = False
-    saturated = 0  # samples in the current saturation episode
 
     # The reference's own task coordinates (x + e only on translational axes: the
     # rotational error is a log map, not a difference of coordinates).
-    x_ref = np.array([task.coordinates(p, R) for p, R in zip(reference.p, reference.R)])
+    x_ref = task.coordinates_batch(reference.p, reference.R)
     side = surface_side_event(est, task, q, float(reference.t[0]))
     if side is not None:
         events.append(side)
@@ -209,96 +166,44 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
     if sensors is None:
         sensors = Sensors(SensorSpec(), n, dt)
     sensors.reset()
-    k = 0
-    for k in range(N):
-        t = reference.t[k]
-        # The sensors at this instant: joint state and the wrist wrench f_e.
-        meas = plant.sense()
-        q, dq = meas.q, meas.dq
-        # Every cycle, like a real robot's controller: the measured state
-        # within its bounds (and finite) before it is used ...
-        fault = limits.check_state(t, q, dq, meas.env_state)
-        if fault is not None:
-            events.append(Event(float(t), fault.kind, fault.values))
-            break
-        # What the controller is given (the very arrays with ideal sensors); with
-        # other sensors the true task signals are logged beside (model kinematics).
-        sensed = sensors.measure(k, q, dq, meas.wrench)
-        truth = None if sensors.ideal else true_task(est, task, config(q), dq, meas.wrench,
-                                                     reference, k)
-        state = est.state(config(sensed.q), sensed.dq)
-        try:
-            out = controller.step(state, reference.p[k], reference.R[k], reference.v[k],
-                                  reference.a[k], reference.f_d[k], sensed.w_e,
-                                  None if truth is None else truth.dx)
-        except (np.linalg.LinAlgError, ArithmeticError, TaskError) as exc:
-            # singular (undamped) or overflowed: a fault of this run, its samples kept
-            fault = SimulationFault("numerical_failure", float(t), f"the controller failed "
-                                    f"({exc}); the arm is at a singularity (raise "
-                                    "task.singularity.max_damping) or the state blew up",
-                                    {"q": q.tolist(), "dq": dq.tolist()})
-            events.append(Event(float(t), fault.kind, fault.values))
-            break
-        # ... and the torque command within its bounds (saturated if so configured).
-        tau, sat, fault = limits.command(t, out.tau)
-        if fault is not None:
-            events.append(Event(float(t), fault.kind, dict(fault.values, q=q.tolist(),
-                                                           dq=dq.tolist())))
-            break
-        if sat:
-            if not saturated:
-                over = np.flatnonzero(tau != out.tau)
-                events.append(Event(float(t), "torque_saturated", {
-                    "joints": [limits.joint_names[i] for i in over],
-                    "tau_command": out.tau.tolist(), "limit": limits.tau_limit.tolist()}))
-            saturated += 1
-        elif saturated:
-            events.append(Event(float(t), "torque_saturation_ended", {"samples": saturated}))
-            saturated = 0
-
-        f_n = meas.f_contact
-        contact = f_n > 0.0
-        if in_contact is not None and contact != in_contact:
-            events.append(Event(float(t), "contact_made" if contact else "contact_lost",
-                                {"f_contact": f_n}))
-        in_contact = contact
-        if (out.damping > 0) != damped:
-            damped = out.damping > 0
-            # where: the tool position and the task direction that lost mobility
-            U = np.linalg.svd(task.project(state.J))[0]
-            events.append(Event(float(t), "singularity_damping_on" if damped
-                                else "singularity_damping_off",
-                                {"sigma_min": out.sigma_min, "q": q.tolist(),
-                                 "p_world": state.p_world_tool.tolist(),
-                                 "direction": dict(zip(task.axes, U[:, -1].tolist()))}))
-
-        # Hold tau over [t_k, t_k+1]; row k: state at t_k, and the plant's exact
-        # q̈(t_k) under the torque actually applied.
-        step = plant.advance(tau, dt)
-        rows.append((q, dq, step.ddq, tau, step.tau_friction, out.tau, meas.tau_contact,
-                     state.p_world_tool if truth is None else truth.p_world, out, f_n,
-                     meas.penetration, meas.env_state, None if truth is None else (truth, sensed)))
-        if k > 0:
-            eps_rows.append(controller.last_eps)
+    ideal = sensors.ideal
+    fast = _compiled_loop(plant, controller, ideal)
+    if fast is not None:
+        k, fault, q_sensed = fast(reference.t, reference.R, ref, ctrl, eps, p_tool, rows,
+                                  limits)
     else:
+        k, fault, q_sensed = _loop(plant, controller, sensors, reference, ref, ctrl, eps,
+                                   p_tool, rows, limits)
+    if fault is None:
         k = N
         # ε of the last interval, from the final velocity.
         last = plant.sense()
-        if sensors.ideal:
+        if ideal:
             final = est.state(config(last.q), last.dq)
             dx = task.project(final.J) @ final.dq
             x = task.coordinates(final.p_world_tool, final.R_world_tool)
-            eps_rows.append(controller.measured_eps(TaskSample(x, dx, dx)))
+            eps[N - 1] = controller.measured_eps(TaskSample(x, dx, dx))
         else:
             sensed = sensors.measure(N, last.q, last.dq, last.wrench)
             truth = true_task(est, task, config(last.q), last.dq, last.wrench, reference, N - 1)
             final = est.state(config(sensed.q), sensed.dq)
-            eps_rows.append(controller.measured_eps(TaskSample(
+            eps[N - 1] = controller.measured_eps(TaskSample(
                 task.coordinates(final.p_world_tool, final.R_world_tool),
-                task.project(final.J) @ final.dq, truth.dx)))
+                task.project(final.J) @ final.dq, truth.dx))
 
-    log = _stack_rows(rows, eps_rows, N, n, m, plant.n_env_states)
+    log = _stack_rows(rows, ctrl, eps, p_tool, n, m, plant.n_env_states)
     log["x_ref"] = x_ref
+    j = len(rows)
+
+    def kinematics(i):  # where the singularity damping switched: the controller's view
+        st = est.state(config(q_sensed[i]), log["dq_meas" if not ideal else "dq"][i])
+        return task.project(st.J), st.p_world_tool, log["q"][i], task.axes
+
+    events += logged_events(reference.t[:j], log["f_contact"][:j], log["tau"][:j],
+                            log["tau_cmd"][:j], log["damping"][:j], log["sigma_min"][:j],
+                            limits.joint_names, limits.tau_limit, kinematics)
+    if fault is not None:
+        events.append(Event(fault.t, fault.kind, fault.values))
     for i in est.continuous_dofs:  # continuous angles, not wrapped at ±π
         log["q"][:len(rows), i] = np.unwrap(log["q"][:len(rows), i])
     result = SimulationResult(axes=task.axes, force_mask=task.force_mask, t=reference.t.copy(),
@@ -307,48 +212,105 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
     return result if fault is None else result.truncated(k)
 
 
-def _stack_rows(rows: list[tuple], eps_rows: list, N: int, n: int, m: int,
-                n_states: int) -> dict:
+def _loop(plant: Plant, controller: HybridImpedanceController, sensors: Sensors,
+          reference: SampledReference, ref: np.ndarray, ctrl: np.ndarray, eps: np.ndarray,
+          p_tool: np.ndarray, rows: list, limits: JointLimits):
+    """The closed loop through the plant protocol: any plant, sensors, estimator, compensator.
+
+    Returns:
+        (the sample reached, the fault or None, the joint angles the controller used per row).
+    """
+    est, task, dt, n = controller.model, controller.task, controller.dt, plant.n
+    config, ideal = est.configuration, sensors.ideal
+    used: list[np.ndarray] = []
+    for k in range(len(reference.t)):
+        t = reference.t[k]
+        # The sensors at this instant: joint state and the wrist wrench f_e.
+        meas = plant.sense()
+        q, dq = meas.q, meas.dq
+        # Every cycle, like a real robot's controller: the measured state
+        # within its bounds (and finite) before it is used ...
+        fault = limits.check_state(t, q, dq, meas.env_state)
+        if fault is not None:
+            return k, fault, used
+        # What the controller is given (the very arrays with ideal sensors); with
+        # other sensors the true task signals are logged beside (model kinematics).
+        if ideal:
+            truth, sensed, q_c, w_e = None, None, q, meas.wrench
+            state = est.state(config(q), dq, copy=False)
+        else:
+            sensed = sensors.measure(k, q, dq, meas.wrench)
+            truth = true_task(est, task, config(q), dq, meas.wrench, reference, k)
+            q_c, w_e = sensed.q, sensed.w_e
+            state = est.state(config(sensed.q), sensed.dq, copy=False)
+        out = ctrl[k]
+        try:
+            controller.step_into(out, state, ref[k], reference.R[k], w_e,
+                                 None if truth is None else truth.dx)
+        except (np.linalg.LinAlgError, ArithmeticError, TaskError) as exc:
+            return k, _numerical_failure(t, exc, q, dq), used
+        p_tool[k] = state.p_world_tool if truth is None else truth.p_world
+        if k > 0:
+            eps[k - 1] = controller._eps
+        # ... and the torque command within its bounds (saturated if so configured).
+        tau, _, fault = limits.command(t, out[:n])
+        if fault is not None:
+            fault.values.update(q=q.tolist(), dq=dq.tolist())
+            return k, fault, used
+        # Hold tau over [t_k, t_k+1]; row k: state at t_k, and the plant's exact
+        # q̈(t_k) under the torque actually applied.
+        rows.append((meas, plant.advance(tau, dt), tau,
+                     None if truth is None else (truth, sensed)))
+        used.append(q_c)
+    return len(reference.t), None, used
+
+
+def _numerical_failure(t: float, exc: Exception, q: np.ndarray, dq: np.ndarray) -> SimulationFault:
+    """The controller failed: singular (undamped) or overflowed; the run's samples are kept."""
+    return SimulationFault("numerical_failure", float(t), f"the controller failed ({exc}); the "
+                           "arm is at a singularity (raise task.singularity.max_damping) or "
+                           "the state blew up", {"q": np.asarray(q).tolist(),
+                                                 "dq": np.asarray(dq).tolist()})
+
+
+def _stack_rows(rows: list[tuple], ctrl: np.ndarray, eps: np.ndarray, p_tool: np.ndarray,
+                n: int, m: int, n_states: int) -> dict:
     """The simulate loop's per-sample records as (N, ...) arrays.
 
     Rows not reached (after a fault) stay NaN.
     """
+    N = len(ctrl)
+
     def full(*shape):
         return np.full((N, *shape), np.nan)
 
     k = len(rows)
     log = dict(q=full(n), dq=full(n), ddq=full(n), tau=full(n), tau_friction=full(n),
-               tau_cmd=full(n), tau_contact=full(n), p_world=full(3), x=full(m), dx=full(m),
-               e=full(m), de=full(m), dx_ref=full(m), xdd_t=full(m), phi=full(m),
-               eps=full(m), x_t=full(m), f_e=full(m), f_contact=full(), penetration=full(),
-               env_state=full(n_states), sigma_min=full(), damping=full())
+               tau_contact=full(n), f_contact=full(), penetration=full(),
+               env_state=full(n_states), p_world=p_tool, eps=eps, tau_cmd=ctrl[:, :n].copy())
+    for i, name in enumerate(_kc.OUT_FIELDS):
+        log[name] = ctrl[:, n + i * m:n + (i + 1) * m].copy()
+    log["sigma_min"], log["damping"] = ctrl[:, -2].copy(), ctrl[:, -1].copy()
     if k:
-        cols = list(zip(*rows))
-        for name, col in zip(("q", "dq", "ddq", "tau", "tau_friction", "tau_cmd",
-                              "tau_contact", "p_world"), cols[:8]):
-            log[name][:k] = col
-        outs = cols[8]
-        for name in ("x", "dx", "e", "de", "xdd_t", "phi", "x_t", "f_e"):
-            log[name][:k] = [getattr(o, name) for o in outs]
+        meas, steps, taus, pairs = zip(*rows)
+        # one np.array of equal-shape arrays: cheaper than a slice assignment from a list
+        for name in ("q", "dq", "tau_contact") + (("env_state",) if n_states else ()):
+            log[name][:k] = np.array([getattr(r, name) for r in meas])
+        log["f_contact"][:k] = np.fromiter((r.f_contact for r in meas), float, k)
+        log["penetration"][:k] = np.fromiter((r.penetration for r in meas), float, k)
+        log["ddq"][:k] = np.array([s.ddq for s in steps])
+        log["tau_friction"][:k] = np.array([s.tau_friction for s in steps])
+        log["tau"][:k] = np.array(taus)
+    log["dx_ref"] = log["dx"] + log["de"]
+    if k and pairs[0] is not None:
+        # Non-ideal sensors: the logged state is the true one, and the
+        # measured one (what the controller used) gets its own arrays.
+        for name in ("x", "dx", "f_e"):
+            log[f"{name}_meas"] = log[name].copy()
+        for name in ("x", "dx", "e", "de", "f_e"):
+            log[name][:k] = [getattr(tr, name) for tr, _ in pairs]
         log["dx_ref"][:k] = log["dx"][:k] + log["de"][:k]
-        log["sigma_min"][:k] = [o.sigma_min for o in outs]
-        log["damping"][:k] = [o.damping for o in outs]
-        log["f_contact"][:k] = cols[9]
-        log["penetration"][:k] = cols[10]
-        if n_states:
-            log["env_state"][:k] = cols[11]
-        if cols[12][0] is not None:
-            # Non-ideal sensors: the logged state is the true one, and the
-            # measured one (what the controller used) gets its own arrays.
-            pairs = cols[12]
-            for name in ("x", "dx", "f_e"):
-                log[f"{name}_meas"] = log[name].copy()
-            for name in ("x", "dx", "e", "de", "f_e"):
-                log[name][:k] = [getattr(tr, name) for tr, _ in pairs]
-            log["dx_ref"][:k] = log["dx"][:k] + log["de"][:k]
-            log["q_meas"], log["dq_meas"] = full(n), full(n)
-            log["q_meas"][:k] = [ms.q for _, ms in pairs]
-            log["dq_meas"][:k] = [ms.dq for _, ms in pairs]
-    if eps_rows:
-        log["eps"][:len(eps_rows)] = eps_rows
+        log["q_meas"], log["dq_meas"] = full(n), full(n)
+        log["q_meas"][:k] = [ms.q for _, ms in pairs]
+        log["dq_meas"][:k] = [ms.dq for _, ms in pairs]
     return log

@@ -15,6 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import TaskError, UnknownNameError
+from .kernels import control as _kc
 
 AXIS_NAMES = ("x", "y", "z", "rx", "ry", "rz")
 
@@ -88,9 +89,7 @@ class TaskSpace:
     force_axes: tuple[str, ...]
     impedance_axes: tuple[str, ...]
     P: np.ndarray = field(init=False, repr=False)
-    # Cached in __post_init__ (projections of the selected rows), not arguments:
-    _P_lin: np.ndarray = field(init=False, repr=False, compare=False)
-    _P_rot: np.ndarray = field(init=False, repr=False, compare=False)
+    # Cached in __post_init__, not an argument:
     _has_rot: bool = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
@@ -116,9 +115,7 @@ class TaskSpace:
         idx = [AXIS_NAMES.index(a) for a in axes]
         P = E[idx]
         object.__setattr__(self, "P", P)
-        # the two halves, so a step skips the SO(3) log when no rotational axis is used
-        object.__setattr__(self, "_P_lin", np.ascontiguousarray(P[:, :3]))
-        object.__setattr__(self, "_P_rot", np.ascontiguousarray(P[:, 3:]))
+        # a step skips the SO(3) log when no rotational axis is used
         object.__setattr__(self, "_has_rot", any(a.startswith("r") for a in axes))
 
     @property
@@ -140,6 +137,21 @@ class TaskSpace:
         """Task-frame components (m,) or (m, k) of a world 6-vector or 6×k matrix."""
         return self.P @ vec6_world
 
+    def rotations(self, R_world: np.ndarray, R_ref: np.ndarray | None = None,
+                  out: np.ndarray | None = None) -> np.ndarray:
+        """(6,) the rotation vectors the task's rotational rows use, world axes.
+
+        [R_world_task log(R_world_taskᵀ R) (the coordinates); log(R_ref Rᵀ) (the
+        error)], both on SO(3) by Pinocchio's ``log3``; zeros when the task has
+        no rotational axis (or, for the second, no R_ref).
+        """
+        rot = np.zeros(6) if out is None else out
+        if self._has_rot:
+            rot[:3] = self.R_world_task @ pin.log3(self.R_world_task.T @ R_world)
+            if R_ref is not None:
+                rot[3:] = pin.log3(R_ref @ R_world.T)
+        return rot
+
     def error(self, p_world: np.ndarray, R_world: np.ndarray,
               p_ref: np.ndarray, R_ref: np.ndarray) -> np.ndarray:
         """E = x_d − x on every task axis (m,), m and rad.
@@ -148,9 +160,9 @@ class TaskSpace:
         axes; rotational rows are the rotation vector log(R_ref Rᵀ), taken on
         SO(3) (no Euler angles), in task axes.
         """
-        e = self._P_lin @ (p_ref - p_world)
-        if self._has_rot:
-            e += self._P_rot @ pin.log3(R_ref @ R_world.T)
+        e = np.empty(self.m)
+        _kc.task_error(self.P, np.asarray(p_ref, float), np.asarray(p_world, float),
+                       self.rotations(R_world, R_ref)[3:], e)
         return e
 
     def coordinates(self, p_world: np.ndarray, R_world: np.ndarray) -> np.ndarray:
@@ -159,9 +171,21 @@ class TaskSpace:
         Position relative to the task origin in task axes; orientation as the
         rotation vector log(R_world_taskᵀ R) in task axes.
         """
-        x = self._P_lin @ (p_world - self.p_world_task)
+        x = np.empty(self.m)
+        _kc.task_coordinates(self.P, self.p_world_task, np.asarray(p_world, float),
+                             self.rotations(R_world)[:3], x)
+        return x
+
+
+    def coordinates_batch(self, p_world: np.ndarray, R_world: np.ndarray) -> np.ndarray:
+        """Task coordinates (N, m) of N poses: p_world (N, 3), R_world (N, 3, 3)."""
+        p_world = np.ascontiguousarray(p_world, dtype=float)
+        rot = np.zeros((len(p_world), 3))
         if self._has_rot:
-            x += self._P_rot @ (self.R_world_task @ pin.log3(self.R_world_task.T @ R_world))
+            for k, R in enumerate(R_world):
+                rot[k] = self.rotations(R)[:3]
+        x = np.empty((len(p_world), self.m))
+        _kc.task_coordinates_batch(self.P, self.p_world_task, p_world, rot, x)
         return x
 
 

@@ -21,8 +21,8 @@ from ..integrators import (
     implicit_joints,
     linear_terms,
     manifold_retract,
-    rk4_step,
 )
+from ..kernels import plant as _kp
 from ..model import Friction, RobotModel
 from .base import Measurement, Plant, PlantStep
 
@@ -35,7 +35,12 @@ class PinocchioPlant(Plant):
     """The true arm with joint friction, in contact with an environment.
 
     Computes the right-hand side of eq 1: M q̈ = τ − C q̇ − g − d(q̇) + J_linᵀ F,
-    where F is the force of the environment on the tool (= −f_e).
+    where F is the force of the environment on the tool (= −f_e). Per
+    integrator stage, Pinocchio computes the tool Jacobian and ``aba``; the
+    friction, the wall and the stage arithmetic are compiled kernels
+    (:mod:`hybrid_impedance.kernels.plant`). An environment written in Python
+    (no :meth:`~hybrid_impedance.environment.Environment.kernel_params`) is
+    called in every stage instead of the compiled wall.
 
     Args:
         robot: the true arm.
@@ -61,106 +66,199 @@ class PinocchioPlant(Plant):
         self.environment = environment
         self.substeps = int(substeps)
         self.integrator = integrator
-        self.n = robot.n
+        self.n = n = robot.n
         self.nq = robot.nq  # > n with continuous joints: q is then not a vector of angles
         self.retract = flat_retract if robot.flat else manifold_retract(
             robot.nq, robot.n, lambda q, v, h: pin.integrate(robot.model, q, h * v))
         self.joint_names = tuple(robot.joint_names)
-        self.n_env_states = environment.n_states
+        self.n_env_states = ns = environment.n_states
+        env = environment.kernel_params()
+        self._python_env = env is None
         self._penetration = getattr(environment, "penetration", None)
-        self._y = np.zeros(self.nq + self.n + self.n_env_states)
-        self._sensed: tuple | None = None
+        self._setup_workspace(env, friction.coefficients(n))
+
+    def _setup_workspace(self, env: np.ndarray | None, fr: np.ndarray) -> None:
+        """The kernels' workspace W (:mod:`hybrid_impedance.kernels.plant`) and views into it."""
+        n, nq, ns = self.n, self.nq, self.n_env_states
+        o = _kp.slots(n, nq, ns)
+        ny = nq + n + ns
+        W = self._W = np.zeros(o[-1])
+        W[:_kp.HEADER] = (n, nq, ns, 1 if self.integrator == "euler" else 0, 0.0,
+                          0.0 if self._python_env else 1.0)
+        W[o[0]:o[1]] = (_kp.PYTHON, 0, 0, 0, 0, 0, 0, 0) if env is None else env
+        W[o[1]:o[2]] = fr.ravel()
+        self._env, self._fr = W[o[0]:o[1]], W[o[1]:o[2]].reshape(3, n)
+        self._F, self._ds = W[o[2]:o[3]], W[o[3]:o[4]]
+        self._out = W[o[4]:o[5]]
+        self._tau_net, self._d = self._out[:n], self._out[n:]
+        self._inc, self._K = W[o[5]:o[6]], W[o[6]:o[7]].reshape(4, 2 * n + ns)
+        self._y = W[o[7]:o[7] + ny]                   # the state [q; q̇; s]
+        self._ys = ys = W[o[8]:o[8] + ny]             # the stage state
+        self._q, self._v = ys[:nq], ys[nq:nq + n]
+        self._q_next, self._tau = W[o[9]:o[10]], W[o[10]:o[11]]
+        self._ddq0 = np.zeros(n)  # stage 0 has no stage before it to close
+        # Pinocchio's data members are live views: the tool position is read through
+        # this one, valid after every computeFrameJacobian on robot.data.
+        self._p_tool = self.robot.data.oMf[self.robot.tool_id].translation
+        self._J: np.ndarray | None = None  # the tool Jacobian at the sensed state
+
+    def __getstate__(self) -> dict:
+        # the tool position is a live view into this process's pin.Data: re-fetched
+        return {k: v for k, v in self.__dict__.items() if k != "_p_tool"}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._p_tool = self.robot.data.oMf[self.robot.tool_id].translation
 
     # ---- the protocol
 
     def reset(self, q0: np.ndarray, dq0: np.ndarray) -> None:
         """Put the arm at (q0, dq0) with its environment at rest."""
-        self._y = np.concatenate([self.robot.configuration(np.asarray(q0, dtype=float)),
-                                  np.asarray(dq0, dtype=float),
-                                  self.environment.initial_state()])
-        self._sensed = None
+        nq, n = self.nq, self.n
+        self._y[:nq] = self.robot.configuration(np.asarray(q0, dtype=float))
+        self._y[nq:nq + n] = np.asarray(dq0, dtype=float)
+        self._y[nq + n:] = self.environment.initial_state()
+        self._J = None
 
     def sense(self) -> Measurement:
         """The sensors' reading at the current instant."""
-        n, nq, y = self.n, self.nq, self._y
-        q, dq, s = y[:nq], y[nq:nq + n], y[nq + n:]
-        F, ds, Jl = self.contact(q, dq, s)
-        self._sensed = (F, ds, Jl)  # reused by advance(): k1 of the integrator
-        wrench = np.zeros(6)
-        wrench[:3] = -F  # f_e: force of the end-effector on the environment
-        f_n = 0.0 if F is NO_FORCE else float(np.sqrt(F @ F))
-        pen = np.nan if self._penetration is None else \
-            self._penetration(self.robot.data.oMf[self.robot.tool_id].translation)
-        return Measurement(self.robot.angles(q), dq, wrench, Jl.T @ F, f_n, pen, s)
+        n, nq, ns = self.n, self.nq, self.n_env_states
+        ny = nq + n + ns
+        J = self._jacobian(self._y)
+        mv = np.empty(ny + 8 + n)
+        _kp.plant_sense(self._W, J, self._p_tool, mv)
+        pen = float(mv[-1])
+        if self._python_env:
+            pen = np.nan if self._penetration is None else self._penetration(self._p_tool)
+        self._J = J  # reused by advance(): the integrator's first stage
+        q = mv[:nq] if self.robot.flat else self.robot.angles(mv[:nq])
+        return Measurement(q, mv[nq:nq + n], mv[ny:ny + 6], mv[ny + 6:ny + 6 + n],
+                           float(mv[-2]), pen, mv[nq + n:ny])
 
     def advance(self, tau: np.ndarray, dt: float) -> PlantStep:
         """Hold tau over one control period dt; the ground truth at its start."""
-        n, nq, y = self.n, self.nq, self._y
-        q, dq, s = y[:nq], y[nq:nq + n], y[nq + n:]
-        F, ds, Jl = self._sensed if self._sensed is not None else self.contact(q, dq, s)
-        # exact q̈(t_k) under the torque applied: also the integrator's first stage
-        ddq, d = self.accel(q, dq, tau, F, Jl)
-        self._y = integrate_stacked(self, y, tau, dt, self.substeps, self.integrator,
-                                    k1=np.concatenate([dq, ddq, ds]))
-        self._sensed = None
-        return PlantStep(ddq, d)
+        self._tau[:] = tau
+        h = dt / self.substeps
+        J, first = self._J, None
+        for _ in range(self.substeps):
+            start = INTEGRATORS[self.integrator](self, h, J)
+            first = first or start
+            J = None
+        self._J = None
+        return first  # type: ignore[return-value]  # substeps >= 1
 
     # ---- the dynamics
+
+    def _jacobian(self, y: np.ndarray) -> np.ndarray:
+        """(6, n) tool Jacobian at y; a Python environment's force into _F, _ds."""
+        robot = self.robot
+        J = pin.computeFrameJacobian(robot.model, robot.data, y[:self.nq], robot.tool_id, _LWA)
+        if self._python_env:
+            self._python_force(J, y)
+        return J
+
+    def _python_force(self, J: np.ndarray, y: np.ndarray) -> None:
+        """A user's environment, called from Python in every stage: F, ṡ into _F, _ds."""
+        env, nq, n = self.environment, self.nq, self.n
+        v = J[:3] @ y[nq:nq + n] if env.uses_velocity else None
+        F, ds = env.force_and_rate(self._p_tool.copy(), v, y[nq + n:])
+        self._F[:] = F
+        self._ds[:] = ds
+
+    def _explicit(self, h: float, J: np.ndarray | None) -> PlantStep:
+        """One RK4 or Euler step of the state, tau held; the truth at its start.
+
+        Per stage: the compiled forces (:func:`~hybrid_impedance.kernels.plant.plant_stage`,
+        which also closes the stage before and gives the next configuration),
+        ``aba``, and Pinocchio's frame Jacobian at the next configuration.
+        """
+        robot = self.robot
+        model, data, fid = robot.model, robot.data, robot.tool_id
+        W, p, q, v, tau_net, q_next = (self._W, self._p_tool, self._q, self._v,
+                                       self._tau_net, self._q_next)
+        W[4] = h
+        flat, python_env = robot.flat, self._python_env
+        if J is None:
+            J = self._jacobian(self._y)
+        last = 0 if self.integrator == "euler" else 3
+        ddq = self._ddq0
+        first = None
+        for i in range(last + 1):
+            if python_env and i:  # the stage state first, for the Python environment
+                _kp.plant_close(W, ddq, i - 1)
+                self._python_force(J, self._ys)
+            _kp.plant_stage(W, J, p, ddq, i)
+            ddq = pin.aba(model, data, q, v, tau_net)
+            if first is None:
+                first = PlantStep(ddq, self._d.copy())
+            if i < last:
+                if not flat:
+                    q_next[:] = pin.integrate(model, self._y[:self.nq], self._inc)
+                J = pin.computeFrameJacobian(model, data, q_next, fid, _LWA)
+        _kp.plant_close(W, ddq, last)
+        if not flat:
+            self._y[:self.nq] = pin.integrate(model, self._y[:self.nq], self._inc)
+        return first  # type: ignore[return-value]  # one stage at least
 
     def contact(self, q, dq, s):
         """(F_world (3,), ṡ, J_lin (3, n)): the environment's force on the tool at a state.
 
         F is the environment's ``NO_FORCE`` when nothing touches the tool.
         """
-        model, data, fid = self.robot.model, self.robot.data, self.robot.tool_id
-        Jl = pin.computeFrameJacobian(model, data, q, fid, _LWA)[:3]  # also places the frame
-        env = self.environment
-        F, ds = env.force_and_rate(data.oMf[fid].translation,
-                                   Jl @ dq if env.uses_velocity else None, s)
-        return F, ds, Jl
+        J = self.derivative_at(np.concatenate([q, dq, s]), np.zeros(self.n))[1]
+        F = self._F.copy() if self._F.any() else NO_FORCE
+        return F, self._ds.copy(), J[:3].copy()
 
-    def accel(self, q, dq, tau, F, Jl):
-        """q̈ (n,) and d(q̇) (n,) under torque tau and contact force F (eq 1)."""
-        d = self.friction.torque(dq)
-        tau_net = tau - d
-        if F is not NO_FORCE:
-            tau_net += Jl.T @ F
-        return pin.aba(self.robot.model, self.robot.data, q, dq, tau_net), d
+    def derivative_at(self, y: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(ẏ (2n + n_s,), the tool Jacobian (6, n)) at any stacked state y under tau (eq 1).
 
-    def derivative(self, y: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """ẏ for the stacked state y = [q; q̇; s] (2n + n_s,) under torque tau.
-
-        It is :meth:`contact` then :meth:`accel`, the integrator's right-hand side.
+        Leaves the plant's own state alone.
         """
         n, nq = self.n, self.nq
-        q, dq, s = y[:nq], y[nq:nq + n], y[nq + n:]
-        F, ds, Jl = self.contact(q, dq, s)
-        out = np.empty(len(y) - nq + n)  # a tangent vector: velocities, not configurations
-        out[:n] = dq
-        out[n:2 * n] = self.accel(q, dq, tau, F, Jl)[0]
-        out[2 * n:] = ds
-        return out
+        y = np.asarray(y, dtype=float)
+        J = self._jacobian(y)
+        _kp.forces(self._env, self._fr, J, self._p_tool, y, nq,
+                   np.ascontiguousarray(tau, dtype=float), self._F, self._ds, self._out)
+        out = np.empty(len(y) - nq + n)
+        out[:n] = y[nq:nq + n]
+        out[n:2 * n] = pin.aba(self.robot.model, self.robot.data, y[:nq], y[nq:nq + n],
+                               self._tau_net)
+        out[2 * n:] = self._ds
+        return out, J
+
+    def derivative(self, y: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """ẏ for the stacked state y = [q; q̇; s] (2n + n_s,) under torque tau (eq 1).
+
+        A tangent vector [q̇; q̈; ṡ]: velocities, not configurations.
+        """
+        return self.derivative_at(y, tau)[0]
 
 
-def _rk4(plant: PinocchioPlant, y, tau, h, k1=None):
-    return rk4_step(lambda x: plant.derivative(x, tau), y, h, plant.retract, k1)
+def _rk4(plant: PinocchioPlant, h, J=None):
+    return plant._explicit(h, J)
 
 
-def _euler(plant: PinocchioPlant, y, tau, h, k1=None):
-    return plant.retract(y, h, plant.derivative(y, tau) if k1 is None else k1)
+def _euler(plant: PinocchioPlant, h, J=None):
+    return plant._explicit(h, J)
 
 
-def _imex(plant: PinocchioPlant, y, tau, h, k1=None):
+def _imex(plant: PinocchioPlant, h, J=None):
     # integrators.imex_step (ARS(3,4,3)), the friction implicit on the joints that
     # implicit_joints picks at the first step (the start posture)
+    y = plant._y
     split = plant.__dict__.get("_split")
     if split is None or split[0] != h:
         split = plant.__dict__["_split"] = _split_plants(plant, y, h)
     _, free, law = split
     if free is None:  # no stiff joint: RK4 exactly
-        return _rk4(plant, y, tau, h, k1)
-    return imex_step(lambda x: free.derivative(x, tau), y, h, plant.nq, plant.n,
-                     plant.robot.mass_matrix, law, plant.retract)
+        return _rk4(plant, h, J)
+    # the truth at the start: q̈ and d(q̇) of the whole plant under tau
+    tau = plant._tau.copy()
+    k = plant.derivative(y, tau)
+    first = PlantStep(k[plant.n:2 * plant.n], plant._d.copy())
+    plant._y[:] = imex_step(lambda x: free.derivative(x, tau), y.copy(), h, plant.nq, plant.n,
+                            plant.robot.mass_matrix, law, plant.retract)
+    return first
 
 
 def _split_plants(plant: PinocchioPlant, y, h):
@@ -185,15 +283,18 @@ INTEGRATORS = {"rk4": _rk4, "euler": _euler, "imex": _imex}
 
 
 def integrate_stacked(plant: PinocchioPlant, y: np.ndarray, tau: np.ndarray, dt: float,
-                      substeps: int = 1, method: str = "rk4",
-                      k1: np.ndarray | None = None) -> np.ndarray:
-    """Advance the stacked state y = [q; q̇; s] over dt with tau held.
+                      substeps: int = 1, method: str = "rk4") -> np.ndarray:
+    """Advance the stacked state y = [q; q̇; s] over dt with tau held, in ``substeps`` steps.
 
-    In ``substeps`` fixed steps; k1 is ẏ at the start when already known.
+    The plant's own state is left as it was.
     """
     step = INTEGRATORS[method]
-    h = dt / substeps
-    for _ in range(substeps):
-        y = step(plant, y, tau, h, k1)
-        k1 = None
-    return y
+    saved = plant._y.copy()
+    try:
+        plant._y[:] = y
+        plant._tau[:] = tau
+        for _ in range(substeps):
+            step(plant, dt / substeps, None)
+        return plant._y.copy()
+    finally:
+        plant._y[:] = saved

@@ -1,0 +1,130 @@
+"""The closed loop for the built-in pieces: Pinocchio and the compiled kernels only.
+
+When the plant is our :class:`~hybrid_impedance.plants.PinocchioPlant` (RK4 or
+Euler, a built-in wall, joints without continuous ones), the compensator and the
+acceleration estimator are built in and the sensors ideal,
+:func:`~hybrid_impedance.simulation.simulate` runs this loop instead of the one
+through the plant protocol: the same equations (the same kernels, in the same
+order), without the protocol's records. Per control period it calls Pinocchio
+for what only Pinocchio computes and three fused kernels of
+:mod:`hybrid_impedance.kernels.loop` around the plant's integrator stages.
+Everything else (a user's plant, environment, compensator or estimator, or
+non-ideal sensors) takes the general loop, slower and otherwise the same.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import pinocchio as pin
+
+from .compensators import NoCompensator, NeuralCompensator
+from .controller import HybridImpedanceController
+from .errors import SimulationFault
+from .kernels import loop as _kloop
+from .limits import JointLimits
+from .plants import Plant, PinocchioPlant
+from .plants.base import Measurement
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def compiled_loop(plant: Plant, controller: HybridImpedanceController,
+                  ideal_sensors: bool) -> Callable | None:
+    """The compiled loop for this plant and controller, or None when one piece is the user's."""
+    est = controller.model
+    if not (type(plant) is PinocchioPlant and plant.integrator in ("rk4", "euler")
+            and not plant._python_env and plant.robot.flat and est.flat and ideal_sensors
+            and type(controller.compensator) in (NoCompensator, NeuralCompensator)
+            and controller._kernel_fd != (False, False)):
+        return None
+
+    def run(t: np.ndarray, R_ref: np.ndarray, ref: np.ndarray, ctrl: np.ndarray,
+            eps: np.ndarray, p_tool: np.ndarray, rows: list, limits: JointLimits):
+        return _run(plant, controller, t, R_ref, ref, ctrl, eps, p_tool, rows, limits)
+
+    return run
+
+
+def _run(plant: PinocchioPlant, controller: HybridImpedanceController, t: np.ndarray,
+         R_ref: np.ndarray, ref: np.ndarray, ctrl: np.ndarray, eps: np.ndarray, p_tool: np.ndarray,
+         rows: list, limits: JointLimits):
+    """The loop; returns (the sample reached, the fault or None, the angles used per row)."""
+    n, ns = plant.n, plant.n_env_states
+    ny = 2 * n + ns
+    dt = controller.dt
+    robot, est = plant.robot, controller.model
+    mp, dp, fid = robot.model, robot.data, robot.tool_id
+    me, de, fe = est.model, est.data, est.tool_id
+    Wp, Wc, p_plant = plant._W, controller._W, plant._p_tool
+    S, hp = controller._compiled
+    est.state(plant._y[:n], plant._y[n:2 * n])  # fetches the estimate's live views once
+    M, h, p_est, R_est = est._views
+    task, rot = controller.task, controller._rot
+    has_rot = task._has_rot
+    posture = None if controller.nullspace is None else controller.nullspace.q_posture
+    dq_ns = controller._dq_ns
+    q, dq = plant._y[:n], plant._y[n:2 * n]       # views: the plant's state in place
+    Wc[3] = 1.0  # ε from the kernel's finite difference (the ideal estimator's formula)
+    lim = np.concatenate([limits.q_lower, limits.q_upper, limits.dq_max, limits._tau_ok,
+                          limits._tau_sat, [1.0 if limits.torque_mode == "saturate" else 0.0]])
+    eps_view = controller._eps
+    cfj, cat, ufp = pin.computeFrameJacobian, pin.computeAllTerms, pin.updateFramePlacement
+    gfj, gfca = pin.getFrameJacobian, pin.getFrameClassicalAcceleration
+    sense, control = _kloop.period_sense, _kloop.period_control
+    advance = plant._explicit
+    tau = plant._tau
+    N = len(t)
+    mv = np.empty((N, ny + 8 + n))
+    taus = np.empty((N, n))
+    for k in range(N):
+        J_plant = cfj(mp, dp, q, fid, _LWA)
+        row = mv[k]
+        if not sense(Wp, J_plant, p_plant, row, lim):
+            return k, limits.check_state(t[k], q.copy(), dq.copy(), plant._y[2 * n:].copy()), \
+                _angles(rows)
+        cat(me, de, q, dq)
+        ufp(me, de, fe)
+        J = gfj(me, de, fe, _LWA)
+        jdq = gfca(me, de, fe, _LWA).vector.copy()
+        if has_rot:
+            task.rotations(R_est, R_ref[k], rot)
+        if posture is not None:
+            dq_ns[:] = est.difference(q, posture)
+        out = ctrl[k]
+        code = control(Wc, S, hp, J, jdq, M, h, p_est, dq, ref[k], row[ny:ny + 6], out, lim,
+                       taus[k], tau)
+        p_tool[k] = p_est
+        if k:
+            eps[k - 1] = eps_view
+        if code < 0:
+            return k, _failure(code, controller, limits, t[k], out, q, dq), _angles(rows)
+        step = advance(dt, J_plant)
+        rows.append((_measurement(row, n, ns), step, taus[k], None))
+    return N, None, _angles(rows)
+
+
+def _measurement(row: np.ndarray, n: int, ns: int) -> Measurement:
+    ny = 2 * n + ns
+    return Measurement(row[:n], row[n:2 * n], row[ny:ny + 6], row[ny + 6:ny + 6 + n],
+                       float(row[-2]), float(row[-1]), row[2 * n:ny])
+
+
+def _angles(rows: list) -> list:
+    return [r[0].q for r in rows]
+
+
+def _failure(code: int, controller: HybridImpedanceController, limits: JointLimits,
+             t: float, out: np.ndarray, q: np.ndarray, dq: np.ndarray) -> SimulationFault:
+    """The fault a negative code of :func:`~hybrid_impedance.kernels.loop.period_control` means."""
+    from .controller import _singular
+    from .simulation import _numerical_failure
+
+    n = controller.model.n
+    if code == _kloop.SINGULAR:
+        return _numerical_failure(t, _singular(float(out[-2])), q, dq)
+    fault = limits.command(t, out[:n].copy())[2]
+    assert fault is not None  # the kernel and limits.command apply the same test
+    fault.values.update(q=q.tolist(), dq=dq.tolist())
+    return fault

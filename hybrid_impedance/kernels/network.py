@@ -1,0 +1,175 @@
+"""Kernels of the paper's network (§4.2, eq 16–26) and its bounded learning rules.
+
+The network's whole state lives in one flat vector S (:func:`layout`):
+
+    S = [θ (P) | Δθ (P) | g (P) | θ₀ (P) | X (3m) | A1 (H) | Φ (m)],
+
+θ = [W1 (H × 3m, row-major) | B1 (H) | W2 (m × H) | B2 (m)], P = 3mH + H + mH + m;
+g is the last gradient −∂L/∂θ of L = ½‖ε‖², X the tapped delay line
+[x_t(t); x_t(t−1); x_t(t−2)], A1 the log-sigmoid layer's output.
+Its parameters are hp = [H, m, rule, α, η, σ, ν, R] (rule codes: :data:`RULES`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import kernel
+
+#: Codes of the on-line learning rules in hp[2].
+RULES = {"backprop": 0.0, "sigma_modification": 1.0, "e_modification": 2.0, "projection": 3.0}
+
+
+def layout(m: int, H: int) -> dict[str, slice]:
+    """The slices of S: ``theta``, ``dtheta``, ``grad``, ``theta0``, ``X``, ``A1``, ``phi``."""
+    P = 3 * m * H + H + m * H + m
+    sizes = (("theta", P), ("dtheta", P), ("grad", P), ("theta0", P), ("X", 3 * m),
+             ("A1", H), ("phi", m))
+    out, i = {}, 0
+    for name, size in sizes:
+        out[name] = slice(i, i + size)
+        i += size
+    return out
+
+
+@kernel
+def forward(theta, H, m, X, A1, phi):  # pragma: no cover - compiled
+    """A1 = logsig(W1 X + B1), Φ = W2 A1 + B2 (Figure 4) for one input X (3m,)."""
+    n_in = 3 * m
+    b1 = n_in * H
+    w2 = b1 + H
+    b2 = w2 + m * H
+    for j in range(H):
+        z = 0.0
+        for k in range(n_in):
+            z += theta[j * n_in + k] * X[k]
+        A1[j] = 1.0 / (1.0 + np.exp(-(z + theta[b1 + j])))   # log-sigmoid
+    for i in range(m):
+        o = 0.0
+        for j in range(H):
+            o += theta[w2 + i * H + j] * A1[j]
+        phi[i] = o + theta[b2 + i]
+
+
+@kernel
+def update(S, hp, eps):  # pragma: no cover - compiled
+    """One on-line step on ε (m,) for the last output's X and A1 (eq 22–26, S1–S3).
+
+    The gradient g = −∂L/∂θ (eq 22–26, with W2 before this step), then the rule
+    of hp[2]: backprop Δθ ← α Δθ + (1 − α) η g, θ ← θ + Δθ (eq 22–25); σ- and
+    e-modification subtract σ (θ − θ₀), ν ‖ε‖ (θ − θ₀) from g (eq S1, S2);
+    projection keeps ‖θ − θ₀‖ ≤ R with Δθ the step taken (eq S3).
+    """
+    H, m = int(hp[0]), int(hp[1])
+    rule, alpha, eta = hp[2], hp[3], hp[4]
+    n_in = 3 * m
+    P = n_in * H + H + m * H + m
+    theta, dtheta, g, theta0 = S[:P], S[P:2 * P], S[2 * P:3 * P], S[3 * P:4 * P]
+    X = S[4 * P:4 * P + n_in]
+    A1 = S[4 * P + n_in:4 * P + n_in + H]
+    b1 = n_in * H
+    w2 = b1 + H
+    b2 = w2 + m * H
+    for j in range(H):
+        back = 0.0
+        for i in range(m):
+            back += theta[w2 + i * H + j] * eps[i]
+        d1 = A1[j] * (1.0 - A1[j]) * back                   # eq 26
+        for k in range(n_in):
+            g[j * n_in + k] = d1 * X[k]                      # D1 Xᵀ (eq 22)
+        g[b1 + j] = d1                                       # eq 23
+    for i in range(m):
+        for j in range(H):
+            g[w2 + i * H + j] = eps[i] * A1[j]               # ε A1ᵀ (eq 24)
+        g[b2 + i] = eps[i]                                   # eq 25
+    c = (1.0 - alpha) * eta
+    if rule == 0.0:                                          # eq 22–25 at once
+        for p in range(P):
+            dtheta[p] = alpha * dtheta[p] + c * g[p]
+            theta[p] += dtheta[p]
+        return
+    if rule == 1.0 or rule == 2.0:                           # eq S1, S2
+        lam = hp[5]
+        if rule == 2.0:
+            lam = hp[6] * np.sqrt(np.sum(eps * eps))
+        for p in range(P):
+            g[p] -= lam * (theta[p] - theta0[p])
+    for p in range(P):
+        dtheta[p] = alpha * dtheta[p] + c * g[p]
+    if rule != 3.0:
+        for p in range(P):
+            theta[p] += dtheta[p]
+        return
+    r2 = 0.0                                                 # eq S3
+    for p in range(P):
+        t = theta[p] - theta0[p] + dtheta[p]
+        r2 += t * t
+    r = np.sqrt(r2)
+    scale = hp[7] / r if r > hp[7] else 1.0
+    for p in range(P):
+        dev = theta[p] - theta0[p]
+        new = (dev + dtheta[p]) * scale
+        dtheta[p] = new - dev
+        theta[p] = theta0[p] + new
+
+
+@kernel
+def output(S, hp, x_t):  # pragma: no cover - compiled
+    """Shift x_t (m,) into the delay line and run the network: Φ in S's phi (§4.2)."""
+    H, m = int(hp[0]), int(hp[1])
+    n_in = 3 * m
+    P = n_in * H + H + m * H + m
+    X = S[4 * P:4 * P + n_in]
+    for i in range(m):  # t−1 -> t−2, t -> t−1, then the new x_t
+        X[2 * m + i] = X[m + i]
+        X[m + i] = X[i]
+        X[i] = x_t[i]
+    A1 = S[4 * P + n_in:4 * P + n_in + H]
+    phi = S[4 * P + n_in + H:4 * P + n_in + H + m]
+    forward(S[:P], H, m, X, A1, phi)
+
+
+@kernel
+def batch_forward(theta, H, m, X, A1, phi):  # pragma: no cover - compiled
+    """:func:`forward` on every row of X (N, 3m) into A1 (N, H) and Φ (N, m)."""
+    for r in range(X.shape[0]):
+        forward(theta, H, m, X[r], A1[r], phi[r])
+
+
+@kernel
+def fit(S, hp, X, target, order, losses):  # pragma: no cover - compiled
+    """Off-line pattern learning with the paper's rule (eq 22–26) over recorded samples.
+
+    Args:
+        S, hp: the network (hp's rule is ignored: backprop); Δθ is zeroed before and after.
+        X: (N, 3m) inputs; target: (N, m) what Φ should output.
+        order: (epochs, N) the samples' order in each epoch.
+        losses: (epochs,) out, ½ mean ‖target − Φ‖² before each epoch.
+    """
+    H, m = int(hp[0]), int(hp[1])
+    n_in = 3 * m
+    P = n_in * H + H + m * H + m
+    theta = S[:P]
+    Xs = S[4 * P:4 * P + n_in]
+    A1 = S[4 * P + n_in:4 * P + n_in + H]
+    phi = np.empty(m)
+    eps = np.empty(m)
+    paper = hp.copy()
+    paper[2] = 0.0
+    S[P:2 * P] = 0.0
+    N = X.shape[0]
+    for e in range(order.shape[0]):
+        total = 0.0
+        for r in range(N):
+            forward(theta, H, m, X[r], A1, phi)
+            for i in range(m):
+                d = target[r, i] - phi[i]
+                total += d * d
+        losses[e] = 0.5 * total / N
+        for r in order[e]:
+            Xs[:] = X[r]
+            forward(theta, H, m, Xs, A1, phi)
+            for i in range(m):
+                eps[i] = target[r, i] - phi[i]
+            update(S, paper, eps)
+    S[P:2 * P] = 0.0

@@ -1,0 +1,279 @@
+"""Kernels of the plant: joint friction, the walls, one integrator stage (eq 1, 8–9).
+
+The stacked state is y = [q (nq); v (n); s (ns)] and its tangent
+k = [v (n); v̇ (n); ṡ (ns)] (see :mod:`hybrid_impedance.integrators`).
+Pinocchio's ``computeFrameJacobian`` and ``aba`` run between these kernels.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import kernel
+
+#: Environment codes of :func:`wall_force`'s parameter vector (entry 0).
+FREE, MILLS_LOCKHORST, KELVIN_VOIGT, PYTHON = 0.0, 1.0, 2.0, -1.0
+
+#: RK4's stage weights: stage i's state is y0 + c_i h k_i (eq of classical RK4).
+_RK4_C = (0.5, 0.5, 1.0)
+
+
+@kernel
+def friction(viscous, coulomb, v_s, dq, out):  # pragma: no cover - compiled
+    """d(q̇) = b ⊙ q̇ + f_c ⊙ tanh(q̇ / v_s) into out (n,), N·m (eq 1's friction)."""
+    for i in range(dq.size):
+        out[i] = viscous[i] * dq[i] + coulomb[i] * np.tanh(dq[i] / v_s)
+
+
+@kernel
+def friction_and_slope(viscous, coulomb, v_s, dq, d, slope):  # pragma: no cover
+    """d(q̇) into d and ∂d/∂q̇ = b + (f_c / v_s) sech²(q̇ / v_s) into slope, each (n,)."""
+    for i in range(dq.size):
+        t = np.tanh(dq[i] / v_s)
+        d[i] = viscous[i] * dq[i] + coulomb[i] * t
+        slope[i] = viscous[i] + (coulomb[i] / v_s) * (1.0 - t * t)
+
+
+@kernel
+def wall_force(env, p, v, s, F, ds):  # pragma: no cover - compiled
+    """The force F (3,) of a wall on the tool and its inner state's rate ds.
+
+    env = [code, n_x, n_y, n_z, n·point, a, b, c] with the outward normal n:
+    Mills–Lockhorst (eq 8–9) a = K_e1 + K_e2, b = K_e2, c = K_e2 / B_e;
+    Kelvin–Voigt a = K, b = B, c = contact offset; FREE: no force.
+
+    Args:
+        p: (3,) tool position, m; v: (3,) its velocity, m/s (Kelvin–Voigt only).
+        s: (ns,) the wall's inner state.
+
+    Returns:
+        True when the wall pushes on the tool (F is zero otherwise).
+    """
+    F[0] = F[1] = F[2] = 0.0
+    code = env[0]
+    if code == FREE:
+        return False
+    delta = env[4] - (env[1] * p[0] + env[2] * p[1] + env[3] * p[2])  # depth behind the plane
+    if code == MILLS_LOCKHORST:
+        x_i = s[0]
+        if delta <= 0.0:
+            ds[0] = -env[7] * x_i                    # out of contact: relaxes to zero
+            return False
+        f = env[5] * delta - env[6] * x_i            # eq 8
+        ds[0] = env[7] * (delta - x_i)               # eq 9
+    else:
+        d = delta + env[7]
+        if d <= 0.0:
+            return False
+        f = env[5] * d - env[6] * (env[1] * v[0] + env[2] * v[1] + env[3] * v[2])
+    if f <= 0.0:  # unilateral: the wall only pushes
+        return False
+    F[0], F[1], F[2] = f * env[1], f * env[2], f * env[3]
+    return True
+
+
+@kernel
+def forces(env, fr, J, p, ys, nq, tau, F, ds, out):  # pragma: no cover - compiled
+    """τ − d(q̇) + J_linᵀ F and d(q̇) into out (2n,) at the stage state ys; True in contact."""
+    n = tau.size
+    v = ys[nq:nq + n]
+    if env[0] == PYTHON:
+        contact = F[0] != 0.0 or F[1] != 0.0 or F[2] != 0.0
+    else:
+        vt = np.zeros(3)
+        if env[0] == KELVIN_VOIGT:
+            for r in range(3):
+                acc = 0.0
+                for j in range(n):
+                    acc += J[r, j] * v[j]
+                vt[r] = acc
+        contact = wall_force(env, p, vt, ys[nq + n:], F, ds)
+    d = out[n:]
+    friction(fr[0], fr[1], fr[2, 0], v, d)
+    for i in range(n):
+        t = tau[i] - d[i]
+        if contact:
+            t += J[0, i] * F[0] + J[1, i] * F[1] + J[2, i] * F[2]
+        out[i] = t
+    return contact
+
+
+@kernel
+def complete_stage(scheme, i, y0, K, ddq, h, nq, ys, dq_inc):  # pragma: no cover
+    """Close stage i with its q̈ and form the velocity and inner state that follow.
+
+    k_i = [v_i; q̈_i; ṡ_i] (v_i and ṡ_i stored by :func:`stage_forces`). RK4
+    (scheme 0): after stage i = 0, 1, 2 the next stage's state is y0 + c_i h k_i
+    (c = ½, ½, 1), after stage 3 the step's result y0 + h/6 (k1 + 2 (k2 + k3) +
+    k4); Euler (scheme 1): y0 + h k1 after stage 0. Here only the velocity and
+    inner-state parts are written, except for the result, whose configuration
+    is written too where nq == n (and its tangent increment into dq_inc for
+    ``pin.integrate`` otherwise).
+
+    Returns:
+        True when ys is the step's result.
+    """
+    n = ddq.size
+    k = K[i]
+    for j in range(n):
+        k[n + j] = ddq[j]
+    done = scheme == 1 or i == 3
+    if not done:
+        c = _RK4_C[i] * h
+        for j in range(K.shape[1] - n):
+            ys[nq + j] = y0[nq + j] + c * k[n + j]
+        return False
+    c = h if scheme == 1 else h / 6.0
+    inc = K[0].copy() if scheme == 1 else np.empty(K.shape[1])
+    if scheme == 0:
+        for j in range(inc.size):
+            inc[j] = K[0, j] + 2.0 * (K[1, j] + K[2, j]) + K[3, j]
+    for j in range(n):
+        dq_inc[j] = c * inc[j]
+    if nq == n:
+        for j in range(n):
+            ys[j] = y0[j] + dq_inc[j]
+    for j in range(inc.size - n):
+        ys[nq + j] = y0[nq + j] + c * inc[n + j]
+    return True
+
+
+# ------------------------------------------------------------- the plant's workspace
+#
+# One flat vector W holds everything a step of the Pinocchio plant keeps between
+# kernels, so that each kernel call passes a handful of arguments (numba's call
+# overhead is per argument). Its slots, in order (:func:`slots`):
+#
+#   header [n, nq, ns, scheme (0 RK4, 1 Euler), h, complete]   6
+#   env (8)   fr [b; f_c; v_s] (3n)   F (3)   ds (ns)   out [τ_net; d] (2n)
+#   inc (n)   K (4 × (2n + ns))   y (ny: the state)   ys (ny: the stage state)
+#   q_next (nq)   tau (n)                                     with ny = nq + n + ns
+
+HEADER = 6
+
+
+@kernel
+def slots(n, nq, ns):  # pragma: no cover - compiled
+    """Start offsets of W's slots: env, fr, F, ds, out, inc, K, y, ys, q_next, tau, end."""
+    ny = nq + n + ns
+    env = HEADER
+    fr = env + 8
+    F = fr + 3 * n
+    ds = F + 3
+    out = ds + ns
+    inc = out + 2 * n
+    K = inc + n
+    y = K + 4 * (2 * n + ns)
+    ys = y + ny
+    qn = ys + ny
+    tau = qn + nq
+    return env, fr, F, ds, out, inc, K, y, ys, qn, tau, tau + n
+
+
+@kernel
+def _unpack(W):  # pragma: no cover - compiled
+    n, nq, ns = int(W[0]), int(W[1]), int(W[2])
+    o = slots(n, nq, ns)
+    ny = nq + n + ns
+    return (n, nq, ns, W[o[0]:o[1]], W[o[1]:o[2]].reshape((3, n)), W[o[2]:o[3]],
+            W[o[3]:o[4]], W[o[4]:o[5]], W[o[5]:o[6]],
+            W[o[6]:o[7]].reshape((4, 2 * n + ns)), W[o[7]:o[7] + ny], W[o[8]:o[8] + ny],
+            W[o[9]:o[10]], W[o[10]:o[11]])
+
+
+@kernel
+def plant_sense(W, J, p, mv):  # pragma: no cover - compiled
+    """The sensors at the state y: the wall, then mv = [q; q̇; s; f_e (6); Jᵀ F (n); |F|; depth].
+
+    Args:
+        W: the plant's workspace (its F and ds are written; code PYTHON: F given).
+        J: (6, n) tool Jacobian at y; p: (3,) tool position, m.
+        mv: (nq + n + ns + 6 + n + 2,) out; f_e = [−F; 0] is the tool's wrench on
+            the environment, the depth is the tool point's behind the wall, m
+            (NaN without a wall).
+    """
+    n, nq, ns, env, fr, F, ds, out, inc, K, y, ys, qn, tau = _unpack(W)
+    ny = nq + n + ns
+    if env[0] == PYTHON:
+        contact = F[0] != 0.0 or F[1] != 0.0 or F[2] != 0.0
+    else:
+        vt = np.zeros(3)
+        if env[0] == KELVIN_VOIGT:
+            for r in range(3):
+                acc = 0.0
+                for j in range(n):
+                    acc += J[r, j] * y[nq + j]
+                vt[r] = acc
+        contact = wall_force(env, p, vt, y[nq + n:], F, ds)
+    for j in range(ny):
+        mv[j] = y[j]
+    for r in range(3):
+        mv[ny + r] = -F[r]
+        mv[ny + 3 + r] = 0.0
+    for i in range(n):
+        mv[ny + 6 + i] = (J[0, i] * F[0] + J[1, i] * F[1] + J[2, i] * F[2]) if contact else 0.0
+    mv[ny + 6 + n] = np.sqrt(F[0] * F[0] + F[1] * F[1] + F[2] * F[2]) if contact else 0.0
+    mv[ny + 7 + n] = np.nan
+    if env[0] == MILLS_LOCKHORST or env[0] == KELVIN_VOIGT:
+        mv[ny + 7 + n] = env[4] - (env[1] * p[0] + env[2] * p[1] + env[3] * p[2])
+
+
+@kernel
+def plant_close(W, ddq, i):  # pragma: no cover - compiled
+    """Close stage i with its q̈ (:func:`complete_stage`); the result goes into y.
+
+    Returns:
+        True when the step is complete (y is the new state).
+    """
+    n, nq, ns, env, fr, F, ds, out, inc, K, y, ys, qn, tau = _unpack(W)
+    scheme, h = int(W[3]), W[4]
+    done = scheme == 1 or i == 3
+    if done:
+        return complete_stage(scheme, i, y, K, ddq, h, nq, y, inc)
+    complete_stage(scheme, i, y, K, ddq, h, nq, ys, inc)
+    for j in range(nq):
+        ys[j] = qn[j]
+    return False
+
+
+@kernel
+def plant_stage(W, J, p, ddq_prev, i):  # pragma: no cover - compiled
+    """One integrator stage up to ``aba``: eq 1's torque τ − d(q̇) + J_linᵀ F at stage i.
+
+    Stage 0 starts from the state y. A later stage first closes the one before
+    with its q̈, ddq_prev (when W's ``complete`` flag is set; otherwise Python
+    did, with :func:`plant_close`, to call its environment at the stage state).
+    Then the wall, the friction and the torque at the stage state ys (into
+    ``out``); v_i and ṡ_i into K[i]; and the configuration of stage i + 1,
+    y + c_i h v_i, into q_next where nq == n (its tangent increment into inc
+    always), so that Python computes the next Jacobian while ``aba`` runs.
+
+    Args:
+        W: the plant's workspace (tau and the header set by Python).
+        J: (6, n) tool Jacobian at the stage's configuration; p: (3,) tool position.
+        ddq_prev: (n,) q̈ of stage i − 1 (ignored for i = 0); i: the stage, 0 … 3.
+
+    Returns:
+        True when the environment pushes on the tool.
+    """
+    n, nq, ns, env, fr, F, ds, out, inc, K, y, ys, qn, tau = _unpack(W)
+    scheme, h = int(W[3]), W[4]
+    if i == 0:
+        for j in range(ys.size):
+            ys[j] = y[j]
+    elif W[5] != 0.0:
+        plant_close(W, ddq_prev, i - 1)
+    contact = forces(env, fr, J, p, ys, nq, tau, F, ds, out)
+    k = K[i]
+    for j in range(n):
+        k[j] = ys[nq + j]
+    for j in range(ns):
+        k[2 * n + j] = ds[j]
+    if scheme == 0 and i < 3:
+        c = _RK4_C[i] * h
+        for j in range(n):
+            inc[j] = c * k[j]
+        if nq == n:
+            for j in range(n):
+                qn[j] = y[j] + inc[j]
+    return contact
