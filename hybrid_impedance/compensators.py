@@ -43,6 +43,11 @@ class Compensator(ABC):
         """
         return None
 
+    def _compiled(self, base: type) -> bool:
+        """True unless how Φ is made was changed (a subclass of ``base`` or a patch)."""
+        own = _BUILTIN[base]
+        return all(getattr(type(self), name) is f for name, f in own.items())
+
 
 class NoCompensator(Compensator):
     """Φ = 0: the plain hybrid impedance controller."""
@@ -58,9 +63,9 @@ class NoCompensator(Compensator):
         """Φ = 0."""
         return self._zero
 
-    def kernel_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """No network: empty S (the compiled step sets Φ = 0)."""
-        return np.zeros(0), np.zeros(8)
+    def kernel_state(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """No network: empty S (the compiled step sets Φ = 0); None for a subclass."""
+        return (np.zeros(0), np.zeros(8)) if self._compiled(NoCompensator) else None
 
 
 @dataclass
@@ -317,9 +322,12 @@ class NeuralCompensator(Compensator):
         self._load(self.initial_weights)
         self._X[:] = np.tile(np.asarray(x_t0, float), 3)
 
-    def kernel_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """(S, hp): the network's flat state and parameters (valid until the next reset)."""
-        return self._S, self._hp
+    def kernel_state(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(S, hp): the network's flat state and parameters (valid until the next reset).
+
+        None for a subclass that changes how Φ is made (it runs from Python).
+        """
+        return (self._S, self._hp) if self._compiled(NeuralCompensator) else None
 
     def forward(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(A1, Φ) for an input X (3m,) or a batch (N, 3m)."""
@@ -394,3 +402,10 @@ class NeuralCompensator(Compensator):
         _kn.fit(self._S, self._hp, X, target, order, losses)
         self.initial_weights = self.w.copy()
         return losses
+
+
+#: The built-in compensators' own methods, as defined here: a subclass or a patch that
+#: replaces one of them makes that compensator run from Python, through its methods.
+_BUILTIN = {cls: {name: getattr(cls, name) for name in ("reset", "output", "update",
+                                                         "kernel_state")}
+            for cls in (NoCompensator, NeuralCompensator)}

@@ -19,7 +19,6 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
-from .compensators import NoCompensator, NeuralCompensator
 from .controller import HybridImpedanceController
 from .errors import SimulationFault
 from .kernels import loop as _kloop
@@ -36,7 +35,7 @@ def compiled_loop(plant: Plant, controller: HybridImpedanceController,
     est = controller.model
     if not (type(plant) is PinocchioPlant and plant.integrator in ("rk4", "euler")
             and not plant._python_env and plant.robot.flat and est.flat and ideal_sensors
-            and type(controller.compensator) in (NoCompensator, NeuralCompensator)
+            and controller.compensator.kernel_state() is not None
             and controller._kernel_fd != (False, False)):
         return None
 
@@ -73,7 +72,7 @@ def _run(plant: PinocchioPlant, controller: HybridImpedanceController, t: np.nda
     cfj, cat, ufp = pin.computeFrameJacobian, pin.computeAllTerms, pin.updateFramePlacement
     gfj, gfca = pin.getFrameJacobian, pin.getFrameClassicalAcceleration
     sense, control = _kloop.period_sense, _kloop.period_control
-    advance = plant._explicit
+    advance, scheme = plant._explicit, 1 if plant.integrator == "euler" else 0
     tau = plant._tau
     N = len(t)
     mv = np.empty((N, ny + 8 + n))
@@ -82,8 +81,8 @@ def _run(plant: PinocchioPlant, controller: HybridImpedanceController, t: np.nda
         J_plant = cfj(mp, dp, q, fid, _LWA)
         row = mv[k]
         if not sense(Wp, J_plant, p_plant, row, lim):
-            return k, limits.check_state(t[k], q.copy(), dq.copy(), plant._y[2 * n:].copy()), \
-                _angles(rows)
+            fault = limits.check_state(t[k], q.copy(), dq.copy(), plant._y[2 * n:].copy())
+            return k, fault, fault.values, _angles(rows)
         cat(me, de, q, dq)
         ufp(me, de, fe)
         J = gfj(me, de, fe, _LWA)
@@ -99,10 +98,10 @@ def _run(plant: PinocchioPlant, controller: HybridImpedanceController, t: np.nda
         if k:
             eps[k - 1] = eps_view
         if code < 0:
-            return k, _failure(code, controller, limits, t[k], out, q, dq), _angles(rows)
-        step = advance(dt, J_plant)
+            return (k, *_failure(code, controller, limits, t[k], out, q, dq), _angles(rows))
+        step = advance(dt, J_plant, scheme)
         rows.append((_measurement(row, n, ns), step, taus[k], None))
-    return N, None, _angles(rows)
+    return N, None, None, _angles(rows)
 
 
 def _measurement(row: np.ndarray, n: int, ns: int) -> Measurement:
@@ -116,15 +115,18 @@ def _angles(rows: list) -> list:
 
 
 def _failure(code: int, controller: HybridImpedanceController, limits: JointLimits,
-             t: float, out: np.ndarray, q: np.ndarray, dq: np.ndarray) -> SimulationFault:
-    """The fault a negative code of :func:`~hybrid_impedance.kernels.loop.period_control` means."""
+             t: float, out: np.ndarray, q: np.ndarray, dq: np.ndarray
+             ) -> tuple[SimulationFault, dict]:
+    """The fault a negative code of :func:`~hybrid_impedance.kernels.loop.period_control`
+    means, and its event's values."""
     from .controller import _singular
     from .simulation import _numerical_failure
 
     n = controller.model.n
     if code == _kloop.SINGULAR:
-        return _numerical_failure(t, _singular(float(out[-2])), q, dq)
+        fault = _numerical_failure(t, _singular(float(out[-2])), q, dq)
+        return fault, fault.values
     fault = limits.command(t, out[:n].copy())[2]
-    assert fault is not None  # the kernel and limits.command apply the same test
-    fault.values.update(q=q.tolist(), dq=dq.tolist())
-    return fault
+    if fault is None:  # the kernel and limits.command apply the same test
+        raise RuntimeError("the compiled torque check and JointLimits.command disagree")
+    return fault, dict(fault.values, q=q.tolist(), dq=dq.tolist())

@@ -169,11 +169,11 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
     ideal = sensors.ideal
     fast = _compiled_loop(plant, controller, ideal)
     if fast is not None:
-        k, fault, q_sensed = fast(reference.t, reference.R, ref, ctrl, eps, p_tool, rows,
-                                  limits)
+        k, fault, fault_values, q_sensed = fast(reference.t, reference.R, ref, ctrl, eps,
+                                                p_tool, rows, limits)
     else:
-        k, fault, q_sensed = _loop(plant, controller, sensors, reference, ref, ctrl, eps,
-                                   p_tool, rows, limits)
+        k, fault, fault_values, q_sensed = _loop(plant, controller, sensors, reference, ref,
+                                                 ctrl, eps, p_tool, rows, limits)
     if fault is None:
         k = N
         # ε of the last interval, from the final velocity.
@@ -203,7 +203,7 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
                             log["tau_cmd"][:j], log["damping"][:j], log["sigma_min"][:j],
                             limits.joint_names, limits.tau_limit, kinematics)
     if fault is not None:
-        events.append(Event(fault.t, fault.kind, fault.values))
+        events.append(Event(float(fault.time), fault.kind, fault_values))
     for i in est.continuous_dofs:  # continuous angles, not wrapped at ±π
         log["q"][:len(rows), i] = np.unwrap(log["q"][:len(rows), i])
     result = SimulationResult(axes=task.axes, force_mask=task.force_mask, t=reference.t.copy(),
@@ -218,7 +218,8 @@ def _loop(plant: Plant, controller: HybridImpedanceController, sensors: Sensors,
     """The closed loop through the plant protocol: any plant, sensors, estimator, compensator.
 
     Returns:
-        (the sample reached, the fault or None, the joint angles the controller used per row).
+        (the sample reached, the fault or None, its event's values, the joint angles the
+        controller used per row).
     """
     est, task, dt, n = controller.model, controller.task, controller.dt, plant.n
     config, ideal = est.configuration, sensors.ideal
@@ -232,7 +233,7 @@ def _loop(plant: Plant, controller: HybridImpedanceController, sensors: Sensors,
         # within its bounds (and finite) before it is used ...
         fault = limits.check_state(t, q, dq, meas.env_state)
         if fault is not None:
-            return k, fault, used
+            return k, fault, fault.values, used
         # What the controller is given (the very arrays with ideal sensors); with
         # other sensors the true task signals are logged beside (model kinematics).
         if ideal:
@@ -248,21 +249,21 @@ def _loop(plant: Plant, controller: HybridImpedanceController, sensors: Sensors,
             controller.step_into(out, state, ref[k], reference.R[k], w_e,
                                  None if truth is None else truth.dx)
         except (np.linalg.LinAlgError, ArithmeticError, TaskError) as exc:
-            return k, _numerical_failure(t, exc, q, dq), used
+            fault = _numerical_failure(t, exc, q, dq)
+            return k, fault, fault.values, used
         p_tool[k] = state.p_world_tool if truth is None else truth.p_world
         if k > 0:
             eps[k - 1] = controller._eps
         # ... and the torque command within its bounds (saturated if so configured).
         tau, _, fault = limits.command(t, out[:n])
         if fault is not None:
-            fault.values.update(q=q.tolist(), dq=dq.tolist())
-            return k, fault, used
+            return k, fault, dict(fault.values, q=q.tolist(), dq=dq.tolist()), used
         # Hold tau over [t_k, t_k+1]; row k: state at t_k, and the plant's exact
         # q̈(t_k) under the torque actually applied.
         rows.append((meas, plant.advance(tau, dt), tau,
                      None if truth is None else (truth, sensed)))
         used.append(q_c)
-    return len(reference.t), None, used
+    return len(reference.t), None, None, used
 
 
 def _numerical_failure(t: float, exc: Exception, q: np.ndarray, dq: np.ndarray) -> SimulationFault:

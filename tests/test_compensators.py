@@ -20,7 +20,8 @@ def test_backprop_step_is_gradient_descent(m, hidden, rng):
     X, target = rng.normal(size=3 * m), rng.normal(size=m)
     A1, phi = nn.forward(X)
     before = nn.w.copy()
-    nn._backprop(X, A1, target - phi)
+    nn._X[:], nn._A1[:] = X, A1
+    nn.update(target - phi)
     h = 1e-6
     for name in ("W1", "B1", "W2", "B2"):
         W = getattr(before, name)

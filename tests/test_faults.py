@@ -10,7 +10,6 @@ import yaml
 from hybrid_impedance import compensators
 from hybrid_impedance.cli import main
 from hybrid_impedance.compensators import NoCompensator
-from hybrid_impedance.controller import HybridImpedanceController
 from hybrid_impedance.experiment import build_scenario, run_case
 from hybrid_impedance.io.config import parse_config
 from hybrid_impedance.limits import JointLimits
@@ -172,18 +171,22 @@ def test_fault_on_the_first_sample_leaves_a_valid_empty_log(tmp_path, capsys):
     assert (out / "figures" / "sse_summary.png").is_file()
 
 
-def test_singular_linear_algebra_is_a_numerical_failure(monkeypatch):
-    real = HybridImpedanceController.step
-    calls = {"n": 0}
+class SingularAfter(NoCompensator):
+    """Φ = 0 for 10 samples, then a LinAlgError inside the control step."""
 
-    def step(self, *args):
-        calls["n"] += 1
-        if calls["n"] > 10:
+    def __init__(self, m):
+        super().__init__(m)
+        self.calls = 0
+
+    def output(self, x_t):
+        self.calls += 1
+        if self.calls > 10:
             raise np.linalg.LinAlgError("Singular matrix")
-        return real(self, *args)
+        return self._zero
 
-    monkeypatch.setattr(HybridImpedanceController, "step", step)
-    r = build_scenario(case(paper())).run(NoCompensator(2))
+
+def test_singular_linear_algebra_is_a_numerical_failure():
+    r = build_scenario(case(paper())).run(SingularAfter(2))
     assert r.fault.kind == "numerical_failure" and len(r) == 10
     assert "Singular matrix" in str(r.fault) and r.events[-1].kind == "numerical_failure"
 

@@ -111,7 +111,7 @@ def test_modified_step_is_gradient_of_the_modified_cost(rule, rng):
     eps = target - phi
     s = k if rule == "sigma_modification" else k * np.linalg.norm(eps)
     before = nn.theta
-    nn._X[:], nn._A1 = X, A1
+    nn._X[:], nn._A1[:] = X, A1
     nn.update(eps)
     step = nn.theta - before
 
@@ -141,7 +141,7 @@ def test_projection_is_the_nearest_point_of_the_ball(rng):
             nn.reset(np.zeros(2))
             nn.output(X[:2])
             nn._X[:] = X
-            nn._A1 = nn.forward(X)[0]
+            nn._A1[:] = nn.forward(X)[0]
             nn.update(eps)
             ends[R, learning.rule] = nn.theta - nn._theta0
     plain = ends[1e-3, "backprop"]

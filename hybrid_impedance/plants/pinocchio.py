@@ -83,8 +83,7 @@ class PinocchioPlant(Plant):
         o = _kp.slots(n, nq, ns)
         ny = nq + n + ns
         W = self._W = np.zeros(o[-1])
-        W[:_kp.HEADER] = (n, nq, ns, 1 if self.integrator == "euler" else 0, 0.0,
-                          0.0 if self._python_env else 1.0)
+        W[:_kp.HEADER] = (n, nq, ns, 0.0, 0.0, 0.0 if self._python_env else 1.0)
         W[o[0]:o[1]] = (_kp.PYTHON, 0, 0, 0, 0, 0, 0, 0) if env is None else env
         W[o[1]:o[2]] = fr.ravel()
         self._env, self._fr = W[o[0]:o[1]], W[o[1]:o[2]].reshape(3, n)
@@ -165,7 +164,7 @@ class PinocchioPlant(Plant):
         self._F[:] = F
         self._ds[:] = ds
 
-    def _explicit(self, h: float, J: np.ndarray | None) -> PlantStep:
+    def _explicit(self, h: float, J: np.ndarray | None, scheme: int) -> PlantStep:
         """One RK4 or Euler step of the state, tau held; the truth at its start.
 
         Per stage: the compiled forces (:func:`~hybrid_impedance.kernels.plant.plant_stage`,
@@ -176,11 +175,11 @@ class PinocchioPlant(Plant):
         model, data, fid = robot.model, robot.data, robot.tool_id
         W, p, q, v, tau_net, q_next = (self._W, self._p_tool, self._q, self._v,
                                        self._tau_net, self._q_next)
-        W[4] = h
+        W[3], W[4] = scheme, h
         flat, python_env = robot.flat, self._python_env
         if J is None:
             J = self._jacobian(self._y)
-        last = 0 if self.integrator == "euler" else 3
+        last = 0 if scheme == 1 else 3
         ddq = self._ddq0
         first = None
         for i in range(last + 1):
@@ -235,11 +234,11 @@ class PinocchioPlant(Plant):
 
 
 def _rk4(plant: PinocchioPlant, h, J=None):
-    return plant._explicit(h, J)
+    return plant._explicit(h, J, 0)
 
 
 def _euler(plant: PinocchioPlant, h, J=None):
-    return plant._explicit(h, J)
+    return plant._explicit(h, J, 1)
 
 
 def _imex(plant: PinocchioPlant, h, J=None):
