@@ -143,7 +143,7 @@ def _sim_point(paper_cfg, Ke, ratio, scale):
 
     from hybrid_impedance.experiment import run_case
     from hybrid_impedance.io.config import parse_config
-    from hybrid_impedance.stability_config import case_stability
+    from hybrid_impedance.studies.stability import case_stability
 
     from .conftest import PAPER, PUMA
 
@@ -167,7 +167,22 @@ def _sim_point(paper_cfg, Ke, ratio, scale):
     (1e5, 1.0, 1.0, True), (1e5, 10.0, 1.0, False),   # the upper one: κ B_d dt / M_d ≈ 2
 ])
 def test_margin_sign_agrees_with_simulation(paper_cfg, Ke, ratio, scale, stable):
-    from hybrid_impedance.stability_map import classify
+    from hybrid_impedance.studies.stability_map import classify
 
     pred, m = _sim_point(paper_cfg, Ke, ratio, scale)
     assert (pred.margin > 0) == stable == classify(m)
+
+
+def test_the_old_module_paths_warn_and_give_the_same_functions():
+    """stability_config and stability_map moved to studies/; the old paths stay one release."""
+    import importlib
+    import sys
+
+    from hybrid_impedance.studies import stability, stability_map
+
+    for old, new, name in (("hybrid_impedance.stability_config", stability, "case_stability"),
+                           ("hybrid_impedance.stability_map", stability_map, "classify")):
+        sys.modules.pop(old, None)
+        with pytest.warns(DeprecationWarning, match="hybrid_impedance.studies"):
+            mod = importlib.import_module(old)
+        assert getattr(mod, name) is getattr(new, name)
