@@ -273,10 +273,12 @@ def _sensors(case: Case) -> SensorSpec:
     return sp if sp.seed is not None else replace(sp, seed=case.seed)
 
 
-#: Where a plant's parameter comes from in a case.
+#: Where a plant's parameter comes from in a case (anything else: ``plant.<key>``).
 _PLANT_KEYS = {"engine": "plant.engine", "integrator": "simulation.integrator",
                "substeps": "simulation.integration_step", "friction": "wall.friction",
-               "timestep": "plant.mujoco.timestep"}
+               "timestep": "plant.mujoco.timestep", "environment": "wall.model",
+               "robot": "plant.engine", "urdf": "robot.urdf",
+               "locked_joints": "robot.locked_joints"}
 
 
 def _plant(case: Case, robot: RobotModel, friction: Friction, wall: Environment) -> Plant:

@@ -314,6 +314,25 @@ def test_mills_lockhorst_wall_on_mujoco_is_refused(tmp_path, capsys):
     _bad(tmp_path, capsys, raw, "wall.model: MillsLockhorstWall is not a MuJoCo contact")
 
 
+def test_mujoco_plant_names_its_own_parameter_and_the_builder_the_config_key(puma):
+    """The core raises ParameterError on its argument; build_scenario says the key."""
+    from hybrid_impedance.build import build_scenario
+    from hybrid_impedance.environment import MillsLockhorstWall
+
+    from .conftest import short_case
+
+    wall = MillsLockhorstWall([0.4, 0, 0], [-1, 0, 0], 1e4, 1e4, 100.0)
+    with pytest.raises(ParameterError, match="^environment: MillsLockhorstWall is not a "
+                       "MuJoCo contact; use wall.model: kelvin_voigt") as exc:
+        MujocoPlant(puma, Friction.none(2), wall)
+    assert exc.value.key == "environment"
+    case = short_case(CONFIGS / "paper.yaml", "with_nn", 0.01, plant={"engine": "mujoco"})
+    with pytest.raises(ConfigError, match="^wall.model: MillsLockhorstWall is not a MuJoCo "
+                       "contact") as cexc:
+        build_scenario(case)
+    assert cexc.value.key == "wall.model"
+
+
 def test_mesh_mujoco_cannot_decode_is_one_line_exit_2(tmp_path, capsys):
     text = PUMA.read_text()
     (tmp_path / "broken.stl").write_bytes(b"this is not a mesh")
@@ -327,6 +346,10 @@ def test_mesh_mujoco_cannot_decode_is_one_line_exit_2(tmp_path, capsys):
     raw = _paper_mujoco(tmp_path)
     raw["robot"]["urdf"] = str(urdf)
     _bad(tmp_path, capsys, raw, "plant.engine: MuJoCo cannot compile puma.urdf")
+    # the plant itself names its argument
+    with pytest.raises(ParameterError, match="^robot: MuJoCo cannot compile puma.urdf") as exc:
+        MujocoPlant(load_urdf(urdf, "tool"), Friction.none(2), FreeSpace())
+    assert exc.value.key == "robot"
 
 
 def test_resolved_config_records_the_engine(tmp_path):

@@ -53,8 +53,8 @@ def make_plant(engine: str | Callable[..., Plant], robot: RobotModel, friction: 
 
     Raises:
         ParameterError: on ``engine`` (unknown, or a callable that returned
-            something that is not a :class:`Plant`) or an engine's own parameters.
-        ConfigError: MuJoCo cannot load or compile the arm (with the config key).
+            something that is not a :class:`Plant`) or an engine's own
+            parameters (MuJoCo cannot load or compile the arm: ``urdf``, ``robot``).
     """
     if callable(engine):
         plant = engine(robot, friction, environment, control_period)

@@ -26,7 +26,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..environment import Environment, FreeSpace, KelvinVoigtWall
-from ..errors import ConfigError, URDFError
+from ..errors import ParameterError, URDFError
 from ..model import Friction, RobotModel, UrdfSource, example_robot_data_dir
 from .base import Measurement, Plant, PlantStep
 from .options import MujocoOptions
@@ -121,8 +121,8 @@ def _lock_joints(spec: mujoco.MjSpec, source: UrdfSource) -> None:
         elif j.type == mujoco.mjtJoint.mjJNT_SLIDE:
             body.pos = np.asarray(body.pos, float) + R @ (axis / np.linalg.norm(axis) * value)
         else:
-            raise ConfigError("robot.locked_joints", f"joint '{name}' is neither revolute "
-                              "nor prismatic")
+            raise ParameterError("locked_joints", f"joint '{name}' is neither revolute "
+                                 "nor prismatic")
         spec.delete(j)
 
 
@@ -145,8 +145,12 @@ class MujocoPlant(Plant):
         control_period: s; a whole number of ``options.timestep``.
 
     Raises:
-        ConfigError: a wall MuJoCo does not model, a period that is not a
-            whole number of steps, a URDF or mesh MuJoCo cannot load.
+        ParameterError: naming the plant's own parameter: ``environment`` (a
+            wall MuJoCo does not model), ``timestep`` (a period that is not
+            a whole number of steps), ``urdf`` (a URDF MuJoCo cannot read),
+            ``locked_joints`` (a locked joint it cannot weld), ``robot`` (an
+            arm without a URDF, or one MuJoCo cannot compile or orders
+            differently). The builder attaches the config key.
     """
 
     def __init__(self, robot: RobotModel, friction: Friction, environment: Environment,
@@ -155,10 +159,11 @@ class MujocoPlant(Plant):
         self.options = options
         self.steps = options.steps_per_period(control_period)
         if not isinstance(environment, KelvinVoigtWall | FreeSpace):
-            raise ConfigError("wall.model", f"{type(environment).__name__} is not a MuJoCo "
-                              "contact; use wall.model: kelvin_voigt with plant.engine: mujoco")
+            raise ParameterError("environment", f"{type(environment).__name__} is not a "
+                                 "MuJoCo contact; use wall.model: kelvin_voigt with "
+                                 "plant.engine: mujoco")
         if robot.source is None:
-            raise ConfigError("plant.engine", "mujoco needs a robot loaded from a URDF file")
+            raise ParameterError("robot", "mujoco needs a robot loaded from a URDF file")
         self.robot, self.friction, self.environment = robot, friction, environment
         self.n = robot.n
         self.joint_names = tuple(robot.joint_names)
@@ -175,9 +180,9 @@ class MujocoPlant(Plant):
             options.integrator, lambda: mujoco.mj_implicit(m, self.data))
         if not (np.array_equal(self._qadr, np.arange(self.n))
                 and np.array_equal(self._vadr, np.arange(self.n))):
-            raise ConfigError("plant.engine", f"MuJoCo orders the joints of "
-                              f"{robot.source.path.name} differently from Pinocchio "
-                              f"{list(self.joint_names)}")
+            raise ParameterError("robot", f"MuJoCo orders the joints of "
+                                 f"{robot.source.path.name} differently from Pinocchio "
+                                 f"{list(self.joint_names)}")
         # views into MjData (fetching them from MjData costs a binding call each time)
         d = self.data
         self._qpos, self._qvel, self._qacc = d.qpos, d.qvel, d.qacc
@@ -193,8 +198,8 @@ class MujocoPlant(Plant):
         try:
             spec = mujoco.MjSpec.from_string(_urdf_text(src))
         except Exception as exc:  # MuJoCo raises bare ValueErrors
-            raise ConfigError("robot.urdf", f"MuJoCo cannot load {src.path}: "
-                              f"{str(exc).splitlines()[0]}") from None
+            raise ParameterError("urdf", f"MuJoCo cannot load {src.path}: "
+                                 f"{str(exc).splitlines()[0]}") from None
         # URDF visuals are dropped by the parser; keep the (non-colliding) geoms added here
         spec.compiler.discardvisual = False
         _lock_joints(spec, src)
@@ -239,11 +244,11 @@ class MujocoPlant(Plant):
         try:
             model = spec.compile()
         except Exception as exc:
-            raise ConfigError("plant.engine", f"MuJoCo cannot compile {src.path.name}: "
-                              f"{str(exc).splitlines()[0]}") from None
+            raise ParameterError("robot", f"MuJoCo cannot compile {src.path.name}: "
+                                 f"{str(exc).splitlines()[0]}") from None
         if model.nv != self.robot.n:
-            raise ConfigError("plant.engine", f"MuJoCo's model of {src.path.name} has {model.nv}"
-                              f" joints, Pinocchio's {self.robot.n}")
+            raise ParameterError("robot", f"MuJoCo's model of {src.path.name} has "
+                                 f"{model.nv} joints, Pinocchio's {self.robot.n}")
         if isinstance(env, KelvinVoigtWall):
             # MuJoCo's contact stiffness and damping are per unit of the tool
             # body's inverse weight, computed by the compiler from the masses
