@@ -1,6 +1,6 @@
 """hybrid-impedance: hybrid impedance control of URDF arms with neural-network compensation.
 
-Data flows one way: URDF → :mod:`model` → controller pieces (:mod:`task`,
+Data flows one way: URDF → :mod:`urdf` → :mod:`model` → controller pieces (:mod:`task`,
 :mod:`controller`, :mod:`compensators`) → :mod:`simulation` (which alone couples
 the arm to an :mod:`environment`) → results (:mod:`metrics`, :mod:`io.run_folder`) →
 :mod:`viz` (figures, scene, HTML, live view; opt-in, never imported by the simulation).
@@ -30,7 +30,7 @@ from .estimators import AccelerationSpec  # noqa: E402
 from .experiment import CaseRun, ExperimentRun, Scenario  # noqa: E402
 from .io.run_folder import write_run_folder  # noqa: E402
 from .limits import JointLimits, Limits  # noqa: E402
-from .model import Friction, RobotModel, example_robot_data_dir, example_robot_data_path, load_urdf  # noqa: E402
+from .model import Friction, RobotModel  # noqa: E402
 from .plants import (  # noqa: E402
     Measurement,
     MujocoOptions,
@@ -42,6 +42,7 @@ from .plants import (  # noqa: E402
 from .references import ForceReference, Hold, Line, Pose, PoseReference, Ramp  # noqa: E402
 from .sensors import EncoderSpec, ForceSensorSpec, SensorSpec  # noqa: E402
 from .spec import HybridTask, NeuralNetwork, NoCompensation, Nullspace, Perturbation  # noqa: E402
+from .urdf import example_robot_data_dir, example_robot_data_path, load_urdf  # noqa: E402
 
 __all__ = [
     "AccelerationSpec", "EncoderSpec", "ForceSensorSpec", "SensorSpec",

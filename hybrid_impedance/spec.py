@@ -215,7 +215,7 @@ class Robot(Spec):
     def load(self) -> RobotModel:
         """The arm (not cached; :func:`hybrid_impedance.experiment.load_robot` caches)."""
         from .errors import FrameNotFoundError, JointNotFoundError
-        from .model import load_urdf
+        from .urdf import load_urdf
 
         try:
             return load_urdf(self.urdf, self.tool_frame, package_dirs=self.package_dirs,

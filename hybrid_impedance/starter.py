@@ -22,8 +22,9 @@ import pinocchio as pin
 
 from .errors import ConfigError, ReachabilityError
 from .ik import check_path_reachable, solve_ik
-from .model import RobotModel, example_robot_data_path, load_urdf
+from .model import RobotModel
 from .task import TaskSpace, frame_from_normal
+from .urdf import example_robot_data_path, load_urdf
 
 ERD_PREFIX = "example-robot-data://"
 Surface = Literal["wall", "table"]

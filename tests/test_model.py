@@ -130,3 +130,15 @@ def test_urdf_with_xml_encoding_declaration_loads():
     assert ur5.read_text().lstrip().startswith("<?xml")
     robot = load_urdf(ur5, "tool0")
     assert robot.n == 6 and robot.joint_names[0] == "shoulder_pan_joint"
+
+
+def test_the_loader_is_importable_from_model_and_urdf():
+    """load_urdf and its helpers live in urdf.py; model re-exports them (docs/api.md)."""
+    import hybrid_impedance as hi
+    from hybrid_impedance import model, urdf
+
+    for name in ("load_urdf", "UrdfSource", "example_robot_data_dir", "example_robot_data_path"):
+        assert getattr(model, name) is getattr(urdf, name)
+    assert hi.load_urdf is urdf.load_urdf
+    with pytest.raises(AttributeError, match="no attribute 'nope'"):
+        model.nope  # noqa: B018

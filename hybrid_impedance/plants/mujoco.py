@@ -27,7 +27,8 @@ import pinocchio as pin
 
 from ..environment import Environment, FreeSpace, KelvinVoigtWall
 from ..errors import ParameterError, URDFError
-from ..model import Friction, RobotModel, UrdfSource, example_robot_data_dir
+from ..model import Friction, RobotModel
+from ..urdf import UrdfSource, example_robot_data_dir
 from .base import Measurement, Plant, PlantStep
 from .options import MujocoOptions
 

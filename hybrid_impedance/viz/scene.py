@@ -12,7 +12,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import HybridImpedanceError, URDFError
-from ..model import RobotModel, example_robot_data_dir
+from ..model import RobotModel
+from ..urdf import example_robot_data_dir
 
 ROOT = "hic"
 """Top meshcat path of everything this module draws (under ``/meshcat``)."""
@@ -54,7 +55,7 @@ class CaseView:
 
     Attributes:
         name: shown in titles.
-        robot: the arm (its :class:`~hybrid_impedance.model.UrdfSource` says
+        robot: the arm (its :class:`~hybrid_impedance.urdf.UrdfSource` says
             where to find the visual geometry).
         t: (N,) sample times, s.
         q: (N, n) joint positions, rad.
