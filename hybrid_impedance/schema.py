@@ -48,6 +48,20 @@ Seed = Annotated[Int, Field(ge=0)]  # numpy's generators take non-negative seeds
 Vec3 = Annotated[list[Finite], Field(min_length=3, max_length=3)]
 
 
+def omit_defaults(dumped: Any, obj: BaseModel, *fields: str) -> Any:
+    """A wrap serializer's output without those ``fields`` where ``obj`` has their default.
+
+    For sections added after configs were saved (``sensors``,
+    ``compensator.learning``): left out at their default, so a resolved
+    config, and its SHA-256, stay byte for byte what they were.
+    """
+    if isinstance(dumped, dict):
+        for name in fields:
+            if getattr(obj, name) == type(obj).model_fields[name].default:
+                dumped.pop(name, None)
+    return dumped
+
+
 # How deep in Spec constructors we are (pydantic calls a custom __init__ for
 # every nested section); only the outermost one turns errors into a ConfigError.
 _DEPTH: contextvars.ContextVar[int] = contextvars.ContextVar("spec_depth", default=0)

@@ -32,7 +32,18 @@ from .model import Friction, RobotModel
 from .plants.base import Plant
 from .plants.options import MujocoOptions
 from .references import ForceReference, Motion, PoseReference, Ramp, Start
-from .schema import Finite, Int, KeyedValueError, NonNegFloat, Num, PosFloat, Seed, Spec, Vec3
+from .schema import (
+    Finite,
+    Int,
+    KeyedValueError,
+    NonNegFloat,
+    Num,
+    PosFloat,
+    Seed,
+    Spec,
+    Vec3,
+    omit_defaults,
+)
 from .sensors import SensorSpec
 from .task import AXIS_NAMES
 
@@ -158,11 +169,7 @@ class NeuralNetwork(Spec):
 
     @model_serializer(mode="wrap")
     def _omit_default_learning(self, handler: Any) -> Any:
-        # the paper's rule leaves the resolved config (and its SHA-256) as before
-        d = handler(self)
-        if self.learning == LearningRule() and isinstance(d, dict):
-            d.pop("learning", None)
-        return d
+        return omit_defaults(handler(self), self, "learning")  # the paper's rule: as before
 
     @model_validator(mode="before")
     @classmethod
@@ -480,11 +487,7 @@ class Case(Spec):
 
     @model_serializer(mode="wrap")
     def _omit_ideal_sensors(self, handler: Any) -> Any:
-        # ideal sensors and estimator leave the resolved config (and its hash) as before
-        d = handler(self)
-        if self.sensors == SensorSpec() and isinstance(d, dict):
-            d.pop("sensors", None)
-        return d
+        return omit_defaults(handler(self), self, "sensors")  # ideal sensors: as before
 
     @property
     def serialisable(self) -> bool:
