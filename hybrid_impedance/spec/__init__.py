@@ -1,0 +1,26 @@
+"""The experiment schema: one set of types for the YAML config and the Python API.
+
+A :class:`Case` is everything one simulation needs, in the layout of a
+``hic-run`` config file; an :class:`Experiment` is a config file (a base
+case, named cases, reference numbers). The sections are the API's own types,
+so YAML is validated into exactly the objects a Python user builds, and a run
+is saved by dumping them. A section may hold a live object instead (a loaded
+estimate model, any environment or reference): such a case runs but has no
+YAML form (:attr:`Case.serialisable`). docs/design.md argues the choice;
+CONTRIBUTING.md says how to add a section (one type, one field on ``Case``).
+
+One module per part of a config file, every name importable from here:
+:mod:`.plant` (``robot``, ``estimate``, ``wall``, ``plant``), :mod:`.task`
+(``task``, its axes, gains and posture impedance), :mod:`.compensator`
+(``compensator``), :mod:`.case` (``simulation``, the :class:`Case` that holds
+them all, and the :class:`Experiment`, a config file).
+"""
+
+from .case import MAX_SUBSTEPS, Case, Experiment, Simulation, per_axis
+from .compensator import CompensatorSpec, NetworkInit, NeuralNetwork, NoCompensation
+from .plant import Perturbation, PlantChoice, Robot, Scale, Wall
+from .task import HybridTask, Nullspace, Task
+
+__all__ = ["MAX_SUBSTEPS", "Case", "CompensatorSpec", "Experiment", "HybridTask", "NetworkInit",
+           "NeuralNetwork", "NoCompensation", "Nullspace", "Perturbation", "PlantChoice",
+           "Robot", "Scale", "Simulation", "Task", "Wall", "per_axis"]

@@ -1,0 +1,157 @@
+"""A case (one simulation: every section) and an experiment (a config file)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from pathlib import Path
+from typing import Annotated, Any, ClassVar, Literal
+
+import numpy as np
+from pydantic import Field, field_validator, model_serializer, model_validator
+
+from ..environment import Environment
+from ..errors import ConfigError
+from ..limits import Limits
+from ..model import RobotModel
+from ..references import Motion, Ramp
+from ..schema import Int, KeyedValueError, PosFloat, Seed, Spec, omit_defaults
+from ..sensors import SensorSpec
+from .compensator import CompensatorSpec, NoCompensation, _default_type
+from .plant import Perturbation, PlantChoice, Robot, Wall
+from .task import Task
+
+MAX_SUBSTEPS = 1000
+
+
+def per_axis(v: Any, n: int, key: str) -> np.ndarray:
+    """(n,) float array from a scalar or n values.
+
+    Raises:
+        ConfigError: on ``key``, when v has neither 1 nor n values.
+    """
+    a = np.atleast_1d(np.asarray(v, dtype=float))
+    if a.size == 1:
+        return np.full(n, float(a[0]))
+    if a.shape != (n,):
+        raise ConfigError(key, f"needs 1 or {n} values, got {a.size}")
+    return a
+
+
+class Simulation(Spec):
+    """Duration, control period, integration and the bounds checked every cycle."""
+
+    _key: ClassVar[str] = "simulation"
+    duration: PosFloat
+    control_period: PosFloat = 0.001
+    integration_step: PosFloat | None = None
+    integrator: Literal["rk4", "euler", "imex"] = "rk4"
+    torque_limit: Literal["none", "saturate", "stop"] = "none"
+    limits: Limits = Limits()
+    max_samples: Annotated[Int, Field(ge=1)] = 1_000_000
+    eps_tolerance: PosFloat = 0.1
+
+    @model_validator(mode="after")
+    def _steps(self) -> Simulation:
+        h = self.integration_step or self.control_period
+        ratio = self.control_period / h
+        if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+            raise KeyedValueError("integration_step", f"control_period {self.control_period:g} "
+                                  f"s is not a whole multiple of integration_step {h:g} s")
+        if ratio > MAX_SUBSTEPS + 0.5:
+            raise KeyedValueError("integration_step", f"{h:g} s gives {ratio:.0f} integration "
+                                  f"steps per control period (at most {MAX_SUBSTEPS})")
+        if self.duration < self.control_period:
+            raise KeyedValueError("duration", f"{self.duration:g} s is shorter than one "
+                                  f"control period ({self.control_period:g} s)")
+        n = self.duration / self.control_period
+        if n > self.max_samples:
+            raise KeyedValueError("duration", f"{self.duration:g} s at a control period of "
+                                  f"{self.control_period:g} s is {n:.3g} samples, more than "
+                                  f"max_samples = {self.max_samples}; raise "
+                                  "simulation.max_samples if you mean it (each sample keeps "
+                                  "about 0.5 kB of log in memory)")
+        return self
+
+    @property
+    def substeps(self) -> int:
+        """Integration steps per control period."""
+        return max(1, round(self.control_period / (self.integration_step or self.control_period)))
+
+    @property
+    def n_samples(self) -> int:
+        """Control samples in the run."""
+        return int(math.floor(self.duration / self.control_period + 1e-9))
+
+
+class Case(Spec):
+    """Everything one simulation needs (a config's base merged with a case's overrides).
+
+    ``sensors`` (:class:`~hybrid_impedance.sensors.SensorSpec`) is what stands
+    between the plant and the controller: ideal by default.
+    """
+
+    name: str = "case"
+    robot: Robot
+    estimate: Perturbation | RobotModel = Perturbation()
+    wall: Wall | Environment
+    task: Task
+    simulation: Simulation
+    plant: PlantChoice = PlantChoice()
+    compensator: CompensatorSpec = NoCompensation()
+    sensors: SensorSpec = SensorSpec()
+    seed: Seed = 0
+
+    @field_validator("compensator", mode="before")
+    @classmethod
+    def _default_compensator(cls, v: Any) -> Any:
+        return _default_type(v)
+
+    @model_serializer(mode="wrap")
+    def _omit_ideal_sensors(self, handler: Any) -> Any:
+        return omit_defaults(handler(self), self, "sensors")  # ideal sensors: as before
+
+    @property
+    def serialisable(self) -> bool:
+        """Whether every section has a YAML form (no live object in it)."""
+        return isinstance(self.estimate, Perturbation) and isinstance(self.wall, Wall) \
+            and isinstance(self.plant.engine, str) \
+            and isinstance(self.task.motion, Motion) and isinstance(self.task.force, Ramp)
+
+    def uncompensated_key(self) -> str:
+        """The same case without compensation, as a key (its run is shared)."""
+        # a live object (a user's plant factory, estimate model) counts by identity
+        d = self.model_dump(mode="json", exclude={"name", "compensator"},
+                            fallback=lambda v: f"<{type(v).__name__} at {id(v):#x}>")
+        return json.dumps(d, sort_keys=True)
+
+
+class Experiment(Spec):
+    """A config file: a base case, named cases and reference numbers to compare with.
+
+    Each case is its overrides merged on the base.
+
+    Attributes:
+        overrides: each case's overrides as given (saved as given, so a saved
+            config reads like the file it came from).
+    """
+
+    name: str
+    base: Case
+    cases: dict[str, Case]
+    overrides: dict[str, dict] = {}
+    compare: dict[str, dict[str, float]] = {}
+    source: Path | None = None
+
+    @property
+    def raw(self) -> dict:
+        """The resolved config as a plain mapping (``config.resolved.yaml``)."""
+        raw = dict(self.base.model_dump(mode="json"), cases=self.overrides,
+                   compare=self.compare)
+        raw["name"] = self.name
+        return raw
+
+    def hash(self) -> str:
+        """SHA-256 of the resolved config (stable key order)."""
+        return hashlib.sha256(json.dumps(self.raw, sort_keys=True).encode()).hexdigest()

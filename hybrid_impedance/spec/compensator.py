@@ -1,0 +1,114 @@
+"""The compensator's section: none, or the paper's network with its init and learning rule."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, ClassVar, Literal
+
+from pydantic import Field, model_serializer, model_validator
+
+from ..compensators import LearningRule
+from ..errors import ParameterError
+from ..schema import Int, KeyedValueError, Num, PosFloat, Seed, Spec, omit_defaults
+
+
+class NoCompensation(Spec):
+    """Φ = 0: the plain hybrid impedance controller."""
+
+    _key: ClassVar[str] = "compensator"
+    type: Literal["none"] = "none"
+
+
+class NetworkInit(Spec):
+    """The network's initial weights.
+
+    ``offline`` (trained on a run without compensation), ``random`` (seeded), or
+    ``file`` (an .npz written by an earlier run).
+    """
+
+    _key: ClassVar[str] = "compensator.init"
+    method: Literal["offline", "random", "file"] = "offline"
+    epochs: Annotated[Int, Field(ge=1)] = 20
+    seed: Seed | None = None  # None: the case's top-level ``seed``
+    scale: PosFloat = 0.1
+    file: str | None = None
+
+    @model_validator(mode="after")
+    def _file(self) -> NetworkInit:
+        if self.method == "file" and not self.file:
+            raise KeyedValueError("file", "init 'file' needs 'file: path/to/weights.npz'")
+        return self
+
+
+_INIT_KEYS = ("epochs", "seed", "scale", "file")
+
+
+class NeuralNetwork(Spec):
+    """The paper's network (§4.2) with backpropagation on ε (eq 22–26).
+
+    ``NeuralNetwork(hidden, eta, alpha, init="offline", epochs=20, seed=None,
+    scale=0.1, file=None)``: the initial-weights keywords may be given flat
+    (as here) or as ``init=NetworkInit(...)`` (the YAML ``compensator.init``).
+
+    Attributes:
+        hidden: log-sigmoid neurons.
+        eta, alpha: learning rate η and momentum α.
+        init: ``offline`` (trained on the uncompensated run of the same
+            experiment, ``epochs`` passes), ``random`` (seeded, σ = ``scale``)
+            or ``file`` (an ``.npz`` written by an earlier run).
+        learning: the on-line update rule (default the paper's backpropagation;
+            :class:`~hybrid_impedance.compensators.LearningRule` for the bounded
+            ones; YAML ``compensator.learning``).
+    """
+
+    _key: ClassVar[str] = "compensator"
+    type: Literal["nn"] = "nn"
+    hidden: Annotated[Int, Field(ge=1)] = 10
+    eta: PosFloat = 0.08
+    alpha: Annotated[Num, Field(ge=0, lt=1)] = 0.8
+    init: NetworkInit = NetworkInit()
+    learning: LearningRule = LearningRule()
+
+    @model_validator(mode="after")
+    def _leakage(self) -> NeuralNetwork:
+        try:
+            self.learning.check_leakage(self.eta, self.alpha)
+        except ParameterError as exc:
+            raise KeyedValueError(f"learning.{exc.key}", exc.message) from None
+        return self
+
+    @model_serializer(mode="wrap")
+    def _omit_default_learning(self, handler: Any) -> Any:
+        return omit_defaults(handler(self), self, "learning")  # the paper's rule: as before
+
+    @model_validator(mode="before")
+    @classmethod
+    def _flat_init(cls, data: Any) -> Any:
+        if isinstance(data, dict) and (isinstance(data.get("init"), str)
+                                       or any(k in data for k in _INIT_KEYS)):
+            data = dict(data)
+            init = {k: data.pop(k) for k in _INIT_KEYS if k in data}
+            if isinstance(data.get("init"), str):
+                init["method"] = data["init"]
+            data["init"] = init
+        return data
+
+    def seed_in(self, case_seed: int) -> int:
+        """The seed of the network's random numbers: ``init.seed``, else the case's."""
+        return case_seed if self.init.seed is None else self.init.seed
+
+
+def _default_type(v: Any) -> Any:
+    """``compensator`` without a ``type`` is ``none``.
+
+    The network's keys beside ``type: none`` are ignored (configs resolved
+    before this release carry them).
+    """
+    if not isinstance(v, dict):
+        return v
+    v = dict(v, type=v.get("type", "none"))
+    if v["type"] == "none":
+        v = {k: x for k, x in v.items() if k not in ("hidden", "eta", "alpha", "init")}
+    return v
+
+
+CompensatorSpec = Annotated[NoCompensation | NeuralNetwork, Field(discriminator="type")]
