@@ -1,10 +1,6 @@
-"""A starter experiment for an arm the project has no config for (``hic-init``).
+"""The starter config: an inspected arm turned into a ``hic-run`` config mapping.
 
-:func:`inspect_arm` reads what a new user needs to know about an arm: its
-joints and limits, masses, the tool frame's pose and axes at a seed posture,
-which tool axis points out of the gripper, and how far the arm reaches.
-:func:`starter_config` turns that into a ``hic-run`` config (a plain mapping):
-a start pose on a wall or a table, within reach, the tool axis into the
+A start pose on a wall or a table, within reach, the tool axis into the
 surface, a slide along it and a force ramp, with gains, friction and the
 singularity threshold scaled to the arm. The rules are in docs/arms.md
 ("Your own arm"); every choice is also returned as a line of text.
@@ -14,189 +10,22 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Literal
 
 import numpy as np
 import pinocchio as pin
 
-from .errors import ConfigError, ReachabilityError
-from .ik import check_path_reachable, solve_ik
-from .model import RobotModel
-from .task import TaskSpace, frame_from_normal
-from .urdf import example_robot_data_path, load_urdf
+from ..errors import ConfigError, ReachabilityError
+from ..ik import check_path_reachable, solve_ik
+from ..task import TaskSpace, frame_from_normal
+from .inspection import _AXES, ERD_PREFIX, ArmInspection, _samples, inspect_arm
 
-ERD_PREFIX = "example-robot-data://"
 Surface = Literal["wall", "table"]
-_AXES = ("x", "y", "z")
 
 #: The paper's levels (N·m·s/rad and N·m) and smoothing (rad/s); see friction_of.
 PAPER_FRICTION, FRICTION_EFFORT_FRACTION, SMOOTHING = 2.0, 0.05, 0.01
 #: Natural frequency of every impedance axis, rad/s (the paper's 250 N/m on 2.5 kg).
 OMEGA_N = 10.0
-
-
-@dataclass(frozen=True)
-class ArmInspection:
-    """What :func:`inspect_arm` found (lengths m, angles rad, masses kg).
-
-    Attributes:
-        urdf: the URDF as given (a path or ``example-robot-data://...``).
-        path: the file.
-        tool_frame: the tool frame's name.
-        locked_joints: joints held fixed.
-        joint_names: the moving joints, in q order.
-        continuous: the continuous (unbounded) joints.
-        lower, upper: (n,) position limits, rad (m); ∓inf on continuous joints.
-        effort: (n,) torque limits, N·m (inf where the URDF gives none).
-        velocity: (n,) velocity limits, rad/s.
-        mass: total moving mass (bodies after the base), kg.
-        seed: (n,) the seed posture (zero, or the middle of a range without zero), rad.
-        p_tool, R_tool: tool position (m) and orientation at the seed, world axes.
-        approach: the tool axis that points out of the gripper, e.g. ``"+z"``.
-        shoulder: (3,) where the arm reaches from (origin of its second joint), m.
-        reach: largest shoulder-to-tool distance over random postures, m.
-    """
-
-    urdf: str
-    path: Path
-    tool_frame: str
-    locked_joints: tuple[str, ...]
-    joint_names: tuple[str, ...]
-    continuous: tuple[str, ...]
-    lower: np.ndarray
-    upper: np.ndarray
-    effort: np.ndarray
-    velocity: np.ndarray
-    mass: float
-    seed: np.ndarray
-    p_tool: np.ndarray
-    R_tool: np.ndarray
-    approach: str
-    shoulder: np.ndarray
-    reach: float
-
-    @property
-    def approach_local(self) -> np.ndarray:
-        """(3,) the approach axis in the tool frame."""
-        a = np.zeros(3)
-        a[_AXES.index(self.approach[1])] = 1.0 if self.approach[0] == "+" else -1.0
-        return a
-
-    def describe(self) -> str:
-        """The inspection as a few lines of text (``hic-init --describe``)."""
-        lines = [f"arm {self.path.name}: {len(self.joint_names)} moving joints, "
-                 f"{self.mass:.3g} kg moving mass, tool frame '{self.tool_frame}'"
-                 + (f", locked {', '.join(self.locked_joints)}" if self.locked_joints else "")]
-        for i, name in enumerate(self.joint_names):
-            rng = "continuous" if name in self.continuous else \
-                f"[{self.lower[i]:.3g}, {self.upper[i]:.3g}] rad"
-            lines.append(f"  {name}: {rng}, effort {self.effort[i]:.3g} N·m, "
-                         f"velocity {self.velocity[i]:.3g} rad/s")
-        ax = "  ".join(f"{a} = {np.round(self.R_tool[:, i], 3).tolist()}"
-                       for i, a in enumerate(_AXES))
-        lines += [f"seed posture {np.round(self.seed, 3).tolist()} rad: tool at "
-                  f"{np.round(self.p_tool, 4).tolist()} m, tool axes in world: {ax}",
-                  f"approach axis (out of the gripper): tool {self.approach} (from the last "
-                  "joint towards the tool origin)",
-                  f"reach: {self.reach:.3g} m from the shoulder at "
-                  f"{np.round(self.shoulder, 3).tolist()} m"]
-        return "\n".join(lines)
-
-
-def resolve_urdf(urdf: str) -> Path:
-    """A URDF path, or a file of example-robot-data.
-
-    ``example-robot-data://rel``, or a relative path that is not a file here
-    but is one there.
-
-    Raises:
-        URDFError: found in neither place (names ``urdf``).
-    """
-    from .errors import URDFError
-
-    if urdf.startswith(ERD_PREFIX):
-        return example_robot_data_path(urdf[len(ERD_PREFIX):])
-    p = Path(urdf).expanduser()
-    if p.is_file():
-        return p.resolve()
-    try:
-        return example_robot_data_path(urdf)
-    except URDFError:
-        raise URDFError(f"URDF '{urdf}' is neither a file nor a file of example-robot-data "
-                        "(e.g. ur_description/urdf/ur5_robot.urdf)") from None
-
-
-def _approach_axis(robot: RobotModel, q: np.ndarray) -> str:
-    """The tool axis out of the gripper.
-
-    The one most aligned with the line from the nearest joint origin (> 1 cm
-    away) to the tool origin.
-    """
-    model, data = robot.model, robot.data
-    pin.framesForwardKinematics(model, data, q)
-    T = data.oMf[robot.tool_id]
-    j = model.frames[robot.tool_id].parentJoint
-    d = None
-    while j > 0:
-        d = T.translation - data.oMi[j].translation
-        if np.linalg.norm(d) > 0.01:
-            break
-        j = model.parents[j]
-    if d is None or np.linalg.norm(d) <= 0.01:
-        return "+z"
-    local = T.rotation.T @ d
-    i = int(np.argmax(np.abs(local)))
-    return ("+" if local[i] > 0 else "-") + _AXES[i]
-
-
-def _samples(robot: RobotModel, lo: np.ndarray, hi: np.ndarray, count: int,
-             rng: np.random.Generator) -> np.ndarray:
-    lo = np.where(np.isfinite(lo), lo, -np.pi)
-    hi = np.where(np.isfinite(hi), hi, np.pi)
-    return lo + (hi - lo) * rng.random((count, robot.n))
-
-
-def inspect_arm(urdf: str, tool_frame: str, *, lock: Sequence[str] = (),
-                samples: int = 2000, seed: int = 0) -> tuple[RobotModel, ArmInspection]:
-    """Load an arm and inspect it (see :class:`ArmInspection`).
-
-    Args:
-        urdf: a URDF path or an example-robot-data relative path.
-        tool_frame: the tool frame.
-        lock: joints to hold fixed at zero (grippers, fingers).
-        samples: random postures for the reach (seeded).
-
-    Raises:
-        URDFError, FrameNotFoundError, JointNotFoundError: as :func:`load_urdf`.
-    """
-    path = resolve_urdf(urdf)
-    robot = load_urdf(path, tool_frame, locked_joints=list(lock))
-    model = robot.model
-    lo, hi = robot.position_limits
-    bounded = np.isfinite(lo) & np.isfinite(hi)
-    mid = np.where(bounded, 0.5 * (np.where(bounded, lo, 0) + np.where(bounded, hi, 0)), 0.0)
-    seed_q = np.where((lo <= 0) & (hi >= 0), 0.0, mid)
-    q = robot.configuration(seed_q)
-    T = robot.tool_pose(q)
-    approach = _approach_axis(robot, q)
-    j2 = 2 if model.njoints > 2 else 1
-    pin.forwardKinematics(model, robot.data, q)
-    shoulder = robot.data.oMi[j2].translation.copy()
-    rng = np.random.default_rng(seed)
-    reach = 0.0
-    for a in _samples(robot, lo, hi, samples, rng):
-        reach = max(reach, float(np.linalg.norm(
-            robot.tool_pose(robot.configuration(a)).translation - shoulder)))
-    mass = float(sum(model.inertias[i].mass for i in range(1, model.njoints)))
-    names = tuple(robot.joint_names)
-    shown = urdf if urdf.startswith(ERD_PREFIX) or Path(urdf).expanduser().is_file() \
-        else ERD_PREFIX + urdf
-    return robot, ArmInspection(
-        shown, path, tool_frame, tuple(lock), names,
-        tuple(names[i] for i in robot.continuous_dofs), lo, hi, robot.effort_limit,
-        robot.velocity_limit, mass, seed_q, T.translation.copy(), T.rotation.copy(),
-        approach, shoulder, reach)
 
 
 @dataclass
@@ -279,29 +108,14 @@ def _task_axes(n: int, J6: np.ndarray) -> tuple[list[str], list[str]]:
     return ["z"], ["x", "y", *axes]
 
 
-def starter_config(urdf: str, tool_frame: str, surface: Surface, *, lock: Sequence[str] = (),
-                   seed: int = 0, candidates: int = 3000, duration: float = 3.0,
-                   name: str | None = None) -> StarterConfig:
-    """A ``hic-run`` config for a new arm (see the module docstring and docs/arms.md).
-
-    Args:
-        urdf: a URDF path or an example-robot-data relative path.
-        tool_frame: the tool frame.
-        surface: ``wall`` (a vertical plane ahead of the arm, normal −x) or
-            ``table`` (a horizontal plane below the tool, normal +z).
-        lock: joints held fixed (grippers, fingers).
-        seed: of the random postures searched.
-        candidates: how many postures are searched for the start.
-        duration: of the run, s.
+def _start_posture(robot, ins: ArmInspection, surface: Surface, into: np.ndarray,
+                   candidates: int, seed: int, tool_frame: str) -> np.ndarray:
+    """The best conditioned random posture with the tool axis into the surface, in reach.
 
     Raises:
-        ReachabilityError: no posture puts the tool axis into the surface.
+        ReachabilityError: none of ``candidates`` postures qualifies.
     """
-    robot, ins = inspect_arm(urdf, tool_frame, lock=lock, seed=seed)
-    n, notes = robot.n, []
-    normal, slides = _surface(surface)
-    into = -normal
-    a_loc = ins.approach_local
+    n, a_loc = robot.n, ins.approach_local
     lo, hi = ins.lower, ins.upper
     span = np.where(np.isfinite(hi - lo), hi - lo, np.inf)
     rng = np.random.default_rng(seed + 1)
@@ -334,22 +148,27 @@ def starter_config(urdf: str, tool_frame: str, surface: Surface, *, lock: Sequen
             f"hic-init: no posture of {candidates} searched puts the tool's {ins.approach} axis "
             f"(robot.tool_frame '{tool_frame}') into a {surface} within 25° and "
             "0.4-0.75 of the reach; try the other surface or another tool frame")
-    q = robot.configuration(best)
-    T = robot.tool_pose(q)
-    R0 = _align(T.rotation, a_loc, into)
-    p0 = T.translation.copy()
-    R_wt = frame_from_normal(normal, slides[0])
-    J6 = np.vstack([R_wt.T @ robot.tool_jacobian(q)[:3], R_wt.T @ robot.tool_jacobian(q)[3:]])
-    fa, ia = _task_axes(n, J6)
-    # IK on every axis except, for arms with fewer than 6 joints, the ones left free
+    return best
+
+
+def _slide(robot, normal: np.ndarray, slides: np.ndarray, p0: np.ndarray, R0: np.ndarray,
+           best: np.ndarray, axes: tuple[list[str], list[str]], duration: float, L: float,
+           surface: Surface):
+    """(direction, task, q0, σ_min, R_start): the reachable slide of length L best conditioned.
+
+    IK on every axis except, for arms with fewer than 6 joints, the ones left free.
+
+    Raises:
+        ReachabilityError: no slide direction is reachable along its whole path.
+    """
+    fa, ia = axes
     chosen = None
-    L = 0.15 * ins.reach
     for d in slides:
         task = TaskSpace(frame_from_normal(normal, d), p0, tuple(fa), tuple(ia))
         try:
             q0 = solve_ik(robot, task, p0, R0, best, what="the start pose")
             T0 = robot.tool_pose(q0)
-            R_start = R0 if n >= 6 else T0.rotation
+            R_start = R0 if robot.n >= 6 else T0.rotation
             t = np.linspace(0.0, duration, 61)
             s_ = 0.5 * (1 - np.cos(np.pi * t / duration))
             p = p0 + s_[:, None] * L * d
@@ -368,9 +187,16 @@ def starter_config(urdf: str, tool_frame: str, surface: Surface, *, lock: Sequen
     if chosen is None:
         raise ReachabilityError(f"hic-init: the {surface} start {np.round(p0, 3).tolist()} m is "
                                 f"reachable but no {L * 1e3:.0f} mm slide along it is")
-    d, task, q0, sig_min, R_start = chosen
-    # joint speeds along the slide: a cycloid peaks at 2 L / T, so the peak joint
-    # speed is max |dq/ds| · 2 / T; keep it within 30 % of every URDF velocity limit
+    return chosen
+
+
+def _speed_factor(robot, ins: ArmInspection, task: TaskSpace, q0, p0, d, R_start,
+                  L: float, duration: float) -> float:
+    """The factor that keeps the joints' peak speed along the slide within 30 % of their limits.
+
+    A cycloid peaks at 2 L / T, so the peak joint speed is max |dq/ds| · 2 / T
+    (below 1: shorten the slide by it).
+    """
     qs, qk = [robot.angles(q0)], q0
     ss = np.linspace(0.0, 1.0, 11)
     for sk in ss[1:]:
@@ -380,20 +206,70 @@ def starter_config(urdf: str, tool_frame: str, surface: Surface, *, lock: Sequen
     peak = dq_ds * 2.0 / duration
     shrink = float(np.min(np.where(peak > 0, 0.3 * ins.velocity / np.maximum(peak, 1e-12),
                                    np.inf)))
+    return shrink
+
+
+def _force_ramp(robot, ins: ArmInspection, normal: np.ndarray, q0) -> tuple[float, float, float]:
+    """(f_start, f_end, capacity) N: well within the weakest joint's torque after gravity.
+
+    Raises:
+        ReachabilityError: gravity alone already exceeds a joint's effort limit.
+    """
+    g = pin.computeGeneralizedGravity(robot.model, robot.data, q0)
+    Jn = np.abs(normal @ robot.tool_jacobian(q0)[:3])
+    cap = np.where(Jn > 1e-9, (ins.effort - np.abs(g)) / np.maximum(Jn, 1e-9), np.inf)
+    f_cap = float(np.min(cap))
+    f_end = float(min(10.0, 0.2 * f_cap)) if np.isfinite(f_cap) else 10.0
+    f_end = round(f_end, 2) if f_end < 10 else 10.0
+    if not f_end > 0:
+        raise ReachabilityError(f"hic-init: at the start the arm's gravity torque already "
+                                f"exceeds a joint's effort limit (force capacity {f_cap:.3g} N)")
+    return round(0.1 * f_end, 3), f_end, f_cap
+
+
+def starter_config(urdf: str, tool_frame: str, surface: Surface, *, lock: Sequence[str] = (),
+                   seed: int = 0, candidates: int = 3000, duration: float = 3.0,
+                   name: str | None = None) -> StarterConfig:
+    """A ``hic-run`` config for a new arm (see the module docstring and docs/arms.md).
+
+    Args:
+        urdf: a URDF path or an example-robot-data relative path.
+        tool_frame: the tool frame.
+        surface: ``wall`` (a vertical plane ahead of the arm, normal −x) or
+            ``table`` (a horizontal plane below the tool, normal +z).
+        lock: joints held fixed (grippers, fingers).
+        seed: of the random postures searched.
+        candidates: how many postures are searched for the start.
+        duration: of the run, s.
+
+    Raises:
+        ReachabilityError: no posture puts the tool axis into the surface.
+    """
+    robot, ins = inspect_arm(urdf, tool_frame, lock=lock, seed=seed)
+    n, notes = robot.n, []
+    normal, slides = _surface(surface)
+    best = _start_posture(robot, ins, surface, -normal, candidates, seed, tool_frame)
+    T = robot.tool_pose(robot.configuration(best))
+    R0 = _align(T.rotation, ins.approach_local, -normal)
+    p0 = T.translation.copy()
+    R_wt = frame_from_normal(normal, slides[0])
+    J = robot.tool_jacobian(robot.configuration(best))
+    fa, ia = _task_axes(n, np.vstack([R_wt.T @ J[:3], R_wt.T @ J[3:]]))
+    L = 0.15 * ins.reach
+    d, task, q0, sig_min, R_start = _slide(robot, normal, slides, p0, R0, best, (fa, ia),
+                                           duration, L, surface)
+    shrink = _speed_factor(robot, ins, task, q0, p0, d, R_start, L, duration)
     if shrink < 1.0:
         L *= shrink
         notes.append(f"slide shortened to {L * 1e3:.0f} mm: the joints' peak speed stays "
                      "within 30 % of their URDF velocity limits")
-    seed_angles = robot.angles(q0)
-    T0 = robot.tool_pose(q0)
-    p0 = T0.translation.copy()
+    p0 = robot.tool_pose(q0).translation.copy()
     notes.append(f"{surface} through {np.round(p0, 4).tolist()} m, outward normal "
                  f"{normal.tolist()}; tool {ins.approach} axis into it (the axis from the last "
                  "joint to the tool origin)")
     notes.append(f"start {np.linalg.norm(p0 - ins.shoulder):.3g} m from the shoulder (reach "
                  f"{ins.reach:.3g} m), best conditioned of {candidates} random postures; slide "
                  f"{L * 1e3:.0f} mm along {d.tolist()} (0.15 × reach at most) in {duration:g} s")
-    m = len(fa) + len(ia)
     notes.append(f"task: force on {fa}, impedance on {ia}" +
                  ("" if n >= 6 else f" ({n} joints: the rotations left free are not "
                   "controlled)"))
@@ -410,17 +286,7 @@ def starter_config(urdf: str, tool_frame: str, surface: Surface, *, lock: Sequen
     notes.append(f"friction (plant only): viscous = Coulomb = {np.round(fr, 3).tolist()} "
                  f"(min(2, 0.05 × effort)), smoothing {SMOOTHING} rad/s, integrated "
                  "implicitly (simulation.integrator: imex)")
-    # force: well within the weakest joint's torque at the start, after gravity
-    g = pin.computeGeneralizedGravity(robot.model, robot.data, q0)
-    Jn = np.abs(normal @ robot.tool_jacobian(q0)[:3])
-    cap = np.where(Jn > 1e-9, (ins.effort - np.abs(g)) / np.maximum(Jn, 1e-9), np.inf)
-    f_cap = float(np.min(cap))
-    f_end = float(min(10.0, 0.2 * f_cap)) if np.isfinite(f_cap) else 10.0
-    f_end = round(f_end, 2) if f_end < 10 else 10.0
-    if not f_end > 0:
-        raise ReachabilityError(f"hic-init: at the start the arm's gravity torque already "
-                                f"exceeds a joint's effort limit (force capacity {f_cap:.3g} N)")
-    f_start = round(0.1 * f_end, 3)
+    f_start, f_end, f_cap = _force_ramp(robot, ins, normal, q0)
     notes.append(f"force: {f_start:g} → {f_end:g} N (the paper's 10 N, or 0.2 × the "
                  f"{f_cap:.3g} N the weakest joint can push after gravity; a 10 % preload "
                  "so the tool starts pressing)")
@@ -429,6 +295,19 @@ def starter_config(urdf: str, tool_frame: str, surface: Surface, *, lock: Sequen
         thr = round(0.5 * sig_min, 4)
     notes.append(f"singularity threshold {thr:g} (0.06 × reach, at most half the smallest "
                  f"σ_min {sig_min:.3g} along the path)")
+    config = _mapping(ins, tool_frame, lock, name, surface, duration, fr,
+                      p0, normal, d, L, R_start, robot.angles(q0),
+                      dict(force_axes=fa, impedance_axes=ia, Md=Md, Kd=Kd),
+                      (f_start, f_end), thr)
+    return StarterConfig(config, notes, ins, sig_min)
+
+
+def _mapping(ins: ArmInspection, tool_frame: str, lock: Sequence[str], name: str | None,
+             surface: Surface, duration: float, fr: np.ndarray, p0: np.ndarray,
+             normal: np.ndarray, d: np.ndarray, L: float, R_start: np.ndarray,
+             seed_angles: np.ndarray, axes: dict, force: tuple[float, float],
+             thr: float) -> dict:
+    """The config mapping of the choices made (plain values, rounded to 1e-6)."""
     rpy = pin.rpy.matrixToRpy(R_start).tolist()
     p_end = (p0 + L * d).tolist()
     r = lambda v: [round(float(x), 6) for x in v]  # noqa: E731
@@ -439,19 +318,19 @@ def starter_config(urdf: str, tool_frame: str, surface: Surface, *, lock: Sequen
         robot_cfg["locked_joints"] = list(lock)
     robot_cfg["friction"] = {"viscous": r(fr), "coulomb": r(fr),
                              "smoothing_velocity": SMOOTHING}
-    config = {
+    return {
         "name": name or f"{ins.path.stem}_{surface}",
         "robot": robot_cfg,
         "estimate": {"mass_scale": 1.2, "com_scale": 1.2, "inertia_scale": 1.2},
         "wall": {"point": r(p0), "normal": r(normal), "tangent": r(d),
                  "Ke1": 10000.0, "Ke2": 10000.0, "Be": 100.0},
-        "task": {"force_axes": fa, "impedance_axes": ia, "Md": r(Md), "Kd": r(Kd),
-                 "Bd": "critical",
+        "task": {"force_axes": axes["force_axes"], "impedance_axes": axes["impedance_axes"],
+                 "Md": r(axes["Md"]), "Kd": r(axes["Kd"]), "Bd": "critical",
                  "start": {"position": r(p0), "rpy": r(rpy)},
                  "seed_posture": r(seed_angles),
                  "motion": {"end": {"position": r(p_end), "rpy": r(rpy)},
                             "duration": float(duration), "profile": "cycloidal"},
-                 "force": {"start": f_start, "end": f_end, "duration": float(duration),
+                 "force": {"start": force[0], "end": force[1], "duration": float(duration),
                            "profile": "cycloidal"},
                  "singularity": {"sigma_threshold": thr, "max_damping": thr}},
         "simulation": {"duration": float(duration), "control_period": 0.001,
@@ -463,5 +342,3 @@ def starter_config(urdf: str, tool_frame: str, surface: Surface, *, lock: Sequen
                                                                      "epochs": 20,
                                                                      "seed": 0}}}},
     }
-    _ = m
-    return StarterConfig(config, notes, ins, sig_min)

@@ -1,0 +1,184 @@
+"""What a new user needs to know about an arm (``hic-init --describe``).
+
+:func:`inspect_arm` loads the arm and reads its joints and limits, masses,
+the tool frame's pose and axes at a seed posture, which tool axis points out
+of the gripper, and how far the arm reaches (:class:`ArmInspection`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ..model import RobotModel
+from ..urdf import example_robot_data_path, load_urdf
+
+ERD_PREFIX = "example-robot-data://"
+_AXES = ("x", "y", "z")
+
+
+@dataclass(frozen=True)
+class ArmInspection:
+    """What :func:`inspect_arm` found (lengths m, angles rad, masses kg).
+
+    Attributes:
+        urdf: the URDF as given (a path or ``example-robot-data://...``).
+        path: the file.
+        tool_frame: the tool frame's name.
+        locked_joints: joints held fixed.
+        joint_names: the moving joints, in q order.
+        continuous: the continuous (unbounded) joints.
+        lower, upper: (n,) position limits, rad (m); ∓inf on continuous joints.
+        effort: (n,) torque limits, N·m (inf where the URDF gives none).
+        velocity: (n,) velocity limits, rad/s.
+        mass: total moving mass (bodies after the base), kg.
+        seed: (n,) the seed posture (zero, or the middle of a range without zero), rad.
+        p_tool, R_tool: tool position (m) and orientation at the seed, world axes.
+        approach: the tool axis that points out of the gripper, e.g. ``"+z"``.
+        shoulder: (3,) where the arm reaches from (origin of its second joint), m.
+        reach: largest shoulder-to-tool distance over random postures, m.
+    """
+
+    urdf: str
+    path: Path
+    tool_frame: str
+    locked_joints: tuple[str, ...]
+    joint_names: tuple[str, ...]
+    continuous: tuple[str, ...]
+    lower: np.ndarray
+    upper: np.ndarray
+    effort: np.ndarray
+    velocity: np.ndarray
+    mass: float
+    seed: np.ndarray
+    p_tool: np.ndarray
+    R_tool: np.ndarray
+    approach: str
+    shoulder: np.ndarray
+    reach: float
+
+    @property
+    def approach_local(self) -> np.ndarray:
+        """(3,) the approach axis in the tool frame."""
+        a = np.zeros(3)
+        a[_AXES.index(self.approach[1])] = 1.0 if self.approach[0] == "+" else -1.0
+        return a
+
+    def describe(self) -> str:
+        """The inspection as a few lines of text (``hic-init --describe``)."""
+        lines = [f"arm {self.path.name}: {len(self.joint_names)} moving joints, "
+                 f"{self.mass:.3g} kg moving mass, tool frame '{self.tool_frame}'"
+                 + (f", locked {', '.join(self.locked_joints)}" if self.locked_joints else "")]
+        for i, name in enumerate(self.joint_names):
+            rng = "continuous" if name in self.continuous else \
+                f"[{self.lower[i]:.3g}, {self.upper[i]:.3g}] rad"
+            lines.append(f"  {name}: {rng}, effort {self.effort[i]:.3g} N·m, "
+                         f"velocity {self.velocity[i]:.3g} rad/s")
+        ax = "  ".join(f"{a} = {np.round(self.R_tool[:, i], 3).tolist()}"
+                       for i, a in enumerate(_AXES))
+        lines += [f"seed posture {np.round(self.seed, 3).tolist()} rad: tool at "
+                  f"{np.round(self.p_tool, 4).tolist()} m, tool axes in world: {ax}",
+                  f"approach axis (out of the gripper): tool {self.approach} (from the last "
+                  "joint towards the tool origin)",
+                  f"reach: {self.reach:.3g} m from the shoulder at "
+                  f"{np.round(self.shoulder, 3).tolist()} m"]
+        return "\n".join(lines)
+
+
+def resolve_urdf(urdf: str) -> Path:
+    """A URDF path, or a file of example-robot-data.
+
+    ``example-robot-data://rel``, or a relative path that is not a file here
+    but is one there.
+
+    Raises:
+        URDFError: found in neither place (names ``urdf``).
+    """
+    from ..errors import URDFError
+
+    if urdf.startswith(ERD_PREFIX):
+        return example_robot_data_path(urdf[len(ERD_PREFIX):])
+    p = Path(urdf).expanduser()
+    if p.is_file():
+        return p.resolve()
+    try:
+        return example_robot_data_path(urdf)
+    except URDFError:
+        raise URDFError(f"URDF '{urdf}' is neither a file nor a file of example-robot-data "
+                        "(e.g. ur_description/urdf/ur5_robot.urdf)") from None
+
+
+def _approach_axis(robot: RobotModel, q: np.ndarray) -> str:
+    """The tool axis out of the gripper.
+
+    The one most aligned with the line from the nearest joint origin (> 1 cm
+    away) to the tool origin.
+    """
+    model, data = robot.model, robot.data
+    pin.framesForwardKinematics(model, data, q)
+    T = data.oMf[robot.tool_id]
+    j = model.frames[robot.tool_id].parentJoint
+    d = None
+    while j > 0:
+        d = T.translation - data.oMi[j].translation
+        if np.linalg.norm(d) > 0.01:
+            break
+        j = model.parents[j]
+    if d is None or np.linalg.norm(d) <= 0.01:
+        return "+z"
+    local = T.rotation.T @ d
+    i = int(np.argmax(np.abs(local)))
+    return ("+" if local[i] > 0 else "-") + _AXES[i]
+
+
+def _samples(robot: RobotModel, lo: np.ndarray, hi: np.ndarray, count: int,
+             rng: np.random.Generator) -> np.ndarray:
+    lo = np.where(np.isfinite(lo), lo, -np.pi)
+    hi = np.where(np.isfinite(hi), hi, np.pi)
+    return lo + (hi - lo) * rng.random((count, robot.n))
+
+
+def inspect_arm(urdf: str, tool_frame: str, *, lock: Sequence[str] = (),
+                samples: int = 2000, seed: int = 0) -> tuple[RobotModel, ArmInspection]:
+    """Load an arm and inspect it (see :class:`ArmInspection`).
+
+    Args:
+        urdf: a URDF path or an example-robot-data relative path.
+        tool_frame: the tool frame.
+        lock: joints to hold fixed at zero (grippers, fingers).
+        samples: random postures for the reach (seeded).
+
+    Raises:
+        URDFError, FrameNotFoundError, JointNotFoundError: as :func:`load_urdf`.
+    """
+    path = resolve_urdf(urdf)
+    robot = load_urdf(path, tool_frame, locked_joints=list(lock))
+    model = robot.model
+    lo, hi = robot.position_limits
+    bounded = np.isfinite(lo) & np.isfinite(hi)
+    mid = np.where(bounded, 0.5 * (np.where(bounded, lo, 0) + np.where(bounded, hi, 0)), 0.0)
+    seed_q = np.where((lo <= 0) & (hi >= 0), 0.0, mid)
+    q = robot.configuration(seed_q)
+    T = robot.tool_pose(q)
+    approach = _approach_axis(robot, q)
+    j2 = 2 if model.njoints > 2 else 1
+    pin.forwardKinematics(model, robot.data, q)
+    shoulder = robot.data.oMi[j2].translation.copy()
+    rng = np.random.default_rng(seed)
+    reach = 0.0
+    for a in _samples(robot, lo, hi, samples, rng):
+        reach = max(reach, float(np.linalg.norm(
+            robot.tool_pose(robot.configuration(a)).translation - shoulder)))
+    mass = float(sum(model.inertias[i].mass for i in range(1, model.njoints)))
+    names = tuple(robot.joint_names)
+    shown = urdf if urdf.startswith(ERD_PREFIX) or Path(urdf).expanduser().is_file() \
+        else ERD_PREFIX + urdf
+    return robot, ArmInspection(
+        shown, path, tool_frame, tuple(lock), names,
+        tuple(names[i] for i in robot.continuous_dofs), lo, hi, robot.effort_limit,
+        robot.velocity_limit, mass, seed_q, T.translation.copy(), T.rotation.copy(),
+        approach, shoulder, reach)
