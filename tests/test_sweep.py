@@ -304,3 +304,47 @@ def test_error_rows_keep_a_multiline_message_on_one_line():
     assert row["error"] == ("Error during deserialization. This frequently occurs if the "
                             "environments differ.")
     assert row["error_type"] == "RuntimeError" and row["point"] == 3 and row["case"] == "c"
+
+
+def test_a_sweep_over_a_text_value_draws_categorical_x(tmp_path):
+    """summary.x naming a text parameter (the estimator): the figure's x axis is its values."""
+    spec = {
+        "name": "by_estimator",
+        "config": str(PAPER),
+        "cases": ["without_nn"],
+        "overrides": {"simulation.duration": 0.05},
+        "parameters": [{"name": "estimator", "key": "sensors.acceleration.estimator",
+                        "values": ["kalman", "ideal", "finite_difference"]}],
+        "summary": {"x": "estimator", "metrics": ["sse_pos", "sse_fe"]},
+    }
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(spec))
+    out = tmp_path / "out"
+    assert main([str(tmp_path / "s.yaml"), "--out", str(out), "--workers", "1",
+                 "--no-progress"]) == 0
+    assert (out / "summary.png").stat().st_size > 0
+    rows = _read_csv(out / "results.csv")
+    assert [r["estimator"] for r in rows] == ["kalman", "ideal", "finite_difference"]
+    assert all(r["status"] == "ok" for r in rows)
+
+
+def test_sweep_figure_places_text_values_in_the_order_of_the_points(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from hybrid_impedance.viz import summary
+
+    rows = [{"point": p, "case": "c", "status": "ok", "rule": v, "m": 1.0 + p}
+            for p, v in ((2, "projection"), (0, "sigma_modification"), (1, "backprop"),
+                         (3, "backprop"))]
+    seen = {}
+    real_save = summary._save
+    summary._save = lambda fig, path: seen.setdefault("fig", fig) and path
+    try:
+        summary.sweep_figure(rows, "rule", ["m"], ["c"], tmp_path / "f.png")
+    finally:
+        summary._save = real_save
+    ax = seen["fig"].axes[0]
+    assert [t.get_text() for t in ax.get_xticklabels()] == [
+        "sigma_modification", "backprop", "projection"]
+    xs = ax.lines[0].get_xdata()
+    assert sorted(xs.tolist()) == [0.0, 1.0, 1.0, 2.0]

@@ -103,6 +103,20 @@ def summary_figure(metrics: Mapping[str, dict], outdir: str | os.PathLike,
         return _save(fig, Path(outdir) / "sse_summary.png")
 
 
+def _categories(rows: Sequence[Mapping], x: str | None) -> list[str] | None:
+    """The x values as tick labels in the order of the sweep's points; None if all are numbers.
+
+    A sweep over text values (an estimator, a learning rule) or lists plots
+    them as categories, one tick each, at 0, 1, 2, ...
+    """
+    if x is None:
+        return None
+    values = [r.get(x) for r in sorted(rows, key=lambda r: r["point"])]
+    if all(isinstance(v, int | float) and not isinstance(v, bool) for v in values):
+        return None
+    return list(dict.fromkeys(str(v) for v in values))
+
+
 def sweep_figure(rows: Sequence[Mapping], x: str | None, metrics: Sequence[str],
                  cases: Sequence[str], path: str | os.PathLike, *, log_y: bool = True,
                  title: str = "") -> Path:
@@ -111,24 +125,30 @@ def sweep_figure(rows: Sequence[Mapping], x: str | None, metrics: Sequence[str],
     Every completed row is a marker; where several rows share an x value (a
     grid over more than one parameter, or repeated seeds) a line joins the
     medians. Rows that failed are counted in the title, not drawn. With
-    ``x=None`` the point index is the abscissa.
+    ``x=None`` the point index is the abscissa; a parameter with text values
+    is drawn as categories, in the order of the sweep's points.
 
     Args:
         rows: table rows ({column: value}) with ``point``, ``case``, ``status``.
-        x: parameter column for the abscissa (numeric), or None.
+        x: parameter column for the abscissa (numbers or text), or None.
         metrics: metric columns, one panel each.
         cases: cases to draw, in order.
         path: PNG to write.
     """
     ok = [r for r in rows if r.get("status") in ("ok", "fault")]
+    labels = _categories(rows, x)
+
+    def abscissa(r: Mapping) -> float:
+        v = r[x] if x else r["point"]
+        return float(labels.index(str(v)) if labels is not None else v)
+
     n_failed = sum(r.get("status") not in ("ok", "fault") for r in rows)
     fig, axs = plt.subplots(len(metrics), 1, figsize=(7, 2.4 * len(metrics) + 0.6),
                             sharex=True, squeeze=False)
     for j, metric in enumerate(metrics):
         ax = axs[j, 0]
         for k, case in enumerate(cases):
-            pts = [(float(r[x] if x else r["point"]), r.get(metric)) for r in ok
-                   if r["case"] == case]
+            pts = [(abscissa(r), r.get(metric)) for r in ok if r["case"] == case]
             pts = [(a, float(b)) for a, b in pts if isinstance(b, int | float)
                    and np.isfinite(b) and (b > 0 or not log_y)]
             if not pts:
@@ -149,6 +169,8 @@ def sweep_figure(rows: Sequence[Mapping], x: str | None, metrics: Sequence[str],
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=8)
     axs[-1, 0].set_xlabel(x or "point")
+    if labels is not None:
+        axs[-1, 0].set_xticks(range(len(labels)), labels, rotation=20 if len(labels) > 3 else 0)
     note = f" ({n_failed} failed row(s) not shown)" if n_failed else ""
     fig.suptitle(f"{title}{note}", fontsize=10)
     return _save(fig, Path(path))
