@@ -46,8 +46,7 @@ def _start_viz(args, cfg):
     return start_live_view(args.viz_port, args.viz_host or "127.0.0.1")
 
 
-def run(argv: list[str] | None = None) -> int:
-    """``hic-run``'s work, given its arguments; returns the exit code."""
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hic-run", description="Run a hybrid impedance control experiment from a YAML config.")
     parser.add_argument("config", help="experiment config (YAML)")
@@ -58,7 +57,24 @@ def run(argv: list[str] | None = None) -> int:
                         help="replace an existing run folder")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     _add_viz_arguments(parser)
-    args = parser.parse_args(argv)
+    return parser
+
+
+def _fault_exit(runs: dict, out: Path) -> int:
+    """Say which case faulted first (the samples are kept); the exit code, 0 without one."""
+    faults = [(name, r.result.fault) for name, r in runs.items() if r.result.fault is not None]
+    if not faults:
+        return 0
+    name, fault = faults[0]
+    more = f" (and {len(faults) - 1} more faulted case(s))" if len(faults) > 1 else ""
+    print(f"hic-run: error: case {name} stopped at {fault}{more}; the samples before it "
+          f"and {name}_events.json are in {out}/", file=sys.stderr)
+    return fault.exit_code
+
+
+def run(argv: list[str] | None = None) -> int:
+    """``hic-run``'s work, given its arguments; returns the exit code."""
+    args = _parser().parse_args(argv)
 
     from .. import experiment
     from ..io.config import load_config
@@ -99,14 +115,7 @@ def run(argv: list[str] | None = None) -> int:
         from ..viz import play_cases
 
         play_cases(live, runs.values(), args.speed or 1.0)
-    faults = [(name, r.result.fault) for name, r in runs.items() if r.result.fault is not None]
-    if faults:
-        name, fault = faults[0]
-        more = f" (and {len(faults) - 1} more faulted case(s))" if len(faults) > 1 else ""
-        print(f"hic-run: error: case {name} stopped at {fault}{more}; the samples before it "
-              f"and {name}_events.json are in {out}/", file=sys.stderr)
-        return fault.exit_code
-    return 0
+    return _fault_exit(runs, out)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -108,6 +108,27 @@ def _start(args, sweep):
     return out, partial, client
 
 
+def _dry_run(sweep) -> int:
+    """``--dry-run``: the points and the count of runs, nothing run; the exit code."""
+    from ..sweep import point_table
+
+    print(point_table(sweep))
+    print(f"\n{len(sweep.points)} point(s) × {len(sweep.cases)} case(s) "
+          f"({', '.join(sweep.cases)}) = {len(sweep.points) * len(sweep.cases)} run(s)")
+    return 0
+
+
+def _announce(sweep, scheduler: str | None, workers: int | None) -> None:
+    """Say on stderr where the sweep runs, and warn of the points that cannot."""
+    where = f"Dask scheduler {scheduler}" if scheduler else f"{workers} local process(es)"
+    print(f"hic-sweep: {len(sweep.points)} point(s) × {len(sweep.cases)} case(s) on {where}",
+          file=sys.stderr, flush=True)
+    if sweep.invalid:
+        print(f"hic-sweep: warning: {len(sweep.invalid)} point(s) have an invalid config and "
+              f"are recorded as failed; first: point {min(sweep.invalid)}: "
+              f"{sweep.invalid[min(sweep.invalid)][1]}", file=sys.stderr, flush=True)
+
+
 def run(argv: list[str] | None = None) -> int:
     """``hic-sweep``'s work, given its arguments; returns the exit code."""
     args = _parser().parse_args(argv)
@@ -123,14 +144,8 @@ def run(argv: list[str] | None = None) -> int:
     )
 
     sweep = load_sweep(args.sweep)
-    n_rows = len(sweep.points) * len(sweep.cases)
     if args.dry_run:
-        from ..sweep import point_table
-
-        print(point_table(sweep))
-        print(f"\n{len(sweep.points)} point(s) × {len(sweep.cases)} case(s) "
-              f"({', '.join(sweep.cases)}) = {n_rows} run(s)")
-        return 0
+        return _dry_run(sweep)
     out, partial, client = _start(args, sweep)
     log = open(partial / "rows.jsonl", "a")  # noqa: SIM115 (closed below)
     finished: list[int] = []
@@ -141,14 +156,7 @@ def run(argv: list[str] | None = None) -> int:
         finished.append(i)
 
     workers = None if args.scheduler else (args.workers or default_workers())
-    where = f"Dask scheduler {args.scheduler}" if args.scheduler else \
-        f"{workers} local process(es)"
-    print(f"hic-sweep: {len(sweep.points)} point(s) × {len(sweep.cases)} case(s) on {where}",
-          file=sys.stderr, flush=True)
-    if sweep.invalid:
-        print(f"hic-sweep: warning: {len(sweep.invalid)} point(s) have an invalid config and "
-              f"are recorded as failed; first: point {min(sweep.invalid)}: "
-              f"{sweep.invalid[min(sweep.invalid)][1]}", file=sys.stderr, flush=True)
+    _announce(sweep, args.scheduler, workers)
     t0 = time.perf_counter()
     try:
         rows = run_sweep(sweep, workers=workers, scheduler=client,

@@ -217,7 +217,26 @@ class MujocoPlant(Plant):
         spec.option.integrator = _INTEGRATORS[opt.integrator]
         spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
         spec.option.gravity = [0.0, 0.0, -9.81]
+        self._add_contact(spec)
+        try:
+            model = spec.compile()
+        except Exception as exc:
+            raise ParameterError("robot", f"MuJoCo cannot compile {src.path.name}: "
+                                 f"{str(exc).splitlines()[0]}") from None
+        if model.nv != self.robot.n:
+            raise ParameterError("robot", f"MuJoCo's model of {src.path.name} has "
+                                 f"{model.nv} joints, Pinocchio's {self.robot.n}")
+        if isinstance(env, KelvinVoigtWall):
+            # MuJoCo's contact stiffness and damping are per unit of the tool
+            # body's inverse weight, computed by the compiler from the masses
+            w = float(model.body_invweight0[model.geom_bodyid[model.geom(_TOOL_GEOM).id], 0])
+            i = opt.impedance
+            model.pair_solref[0] = [-env.K * (1 - i) * w, -env.B * (1 - i) * w]
+        return model
 
+    def _add_contact(self, spec: mujoco.MjSpec) -> None:
+        """The only contact pair: a sphere at the tool frame and the wall's plane."""
+        opt, env = self.options, self.environment
         # the tool: a site and a massless sphere at the tool frame, on the body
         # that carries the tool frame's parent joint
         pm = self.robot.model
@@ -242,21 +261,6 @@ class MujocoPlant(Plant):
                           condim=3 if mu > 0 else 1, margin=0.0,
                           friction=[mu, mu, 0.005, 1e-4, 1e-4],
                           solimp=[opt.impedance, opt.impedance, 0.001, 0.5, 2])
-        try:
-            model = spec.compile()
-        except Exception as exc:
-            raise ParameterError("robot", f"MuJoCo cannot compile {src.path.name}: "
-                                 f"{str(exc).splitlines()[0]}") from None
-        if model.nv != self.robot.n:
-            raise ParameterError("robot", f"MuJoCo's model of {src.path.name} has "
-                                 f"{model.nv} joints, Pinocchio's {self.robot.n}")
-        if isinstance(env, KelvinVoigtWall):
-            # MuJoCo's contact stiffness and damping are per unit of the tool
-            # body's inverse weight, computed by the compiler from the masses
-            w = float(model.body_invweight0[model.geom_bodyid[model.geom(_TOOL_GEOM).id], 0])
-            i = opt.impedance
-            model.pair_solref[0] = [-env.K * (1 - i) * w, -env.B * (1 - i) * w]
-        return model
 
     # ---- the protocol
 

@@ -336,6 +336,20 @@ def parse_sweep(data: Any, base_dir: str | os.PathLike = ".", source: Path | Non
             hint = f" (did you mean '{close[0]}'?)" if close else ""
             raise ConfigError("cases", f"no case '{c}' in {config_path.name}{hint}; "
                               f"cases: {', '.join(all_cases)}")
+    _check_keys(spec, all_cases)
+    points = make_points(spec)
+    sweep = Sweep(name=spec.name or name or "sweep", spec=spec, source=source,
+                  config_path=config_path, config_data=config_data, cases=cases, points=points)
+    _check_points(sweep)
+    return sweep
+
+
+def _check_keys(spec: SweepSpec, all_cases: list[str]) -> None:
+    """Every dotted key exists and is set once; columns are unique; summary.x is one.
+
+    Raises:
+        ConfigError: naming the sweep file's key.
+    """
     seen: dict[str, str] = {}
     for k in spec.overrides:
         check_key(k, all_cases, f"overrides.{k}")
@@ -359,22 +373,27 @@ def parse_sweep(data: Any, base_dir: str | os.PathLike = ".", source: Path | Non
         hint = f" (did you mean '{close[0]}'?)" if close else ""
         raise ConfigError("summary.x", f"no parameter '{spec.summary.x}'{hint}; "
                           f"parameters: {', '.join(sorted(columns))}")
-    points = make_points(spec)
-    sweep = Sweep(name=spec.name or name or "sweep", spec=spec, source=source,
-                  config_path=config_path, config_data=config_data, cases=cases, points=points)
-    # Structural errors (an index out of range) are the sweep file's fault: raise.
-    # A value the config rejects at some points only fails those points.
-    for i in builtin_range(len(points)):
+
+
+def _check_points(sweep: Sweep) -> None:
+    """Validate the config at every point; record the points it rejects in ``sweep.invalid``.
+
+    Structural errors (an index out of range) are the sweep file's fault: raised.
+    A value the config rejects at some points only fails those points.
+
+    Raises:
+        ConfigError: a structural error, or no point gives a valid config.
+    """
+    for i in builtin_range(len(sweep.points)):
         try:
-            parse_config(sweep.point_config(i), config_path.parent, name=sweep.name)
+            parse_config(sweep.point_config(i), sweep.config_path.parent, name=sweep.name)
         except ConfigError as exc:
             if exc.key.startswith(("parameters", "overrides")):
                 raise
             sweep.invalid[i] = ("ConfigError", str(exc))
-    if len(sweep.invalid) == len(points):
+    if len(sweep.invalid) == len(sweep.points):
         first = sweep.invalid[0][1]
         raise ConfigError("", f"no point of the sweep gives a valid config; point 0: {first}")
-    return sweep
 
 
 def load_sweep(path: str | os.PathLike) -> Sweep:
