@@ -21,11 +21,20 @@ In one process, side by side:
 * the floor: only the Pinocchio calls one control period needs (the
   controller's ``computeAllTerms`` + frame placement, Jacobian and J̇q̇; the
   plant's four RK4 right-hand sides, each a frame Jacobian and ``aba``),
-  timed in a loop with nothing else, and the ratio of a full step to it.
+  timed in a loop with nothing else. Step and floor are timed INTERLEAVED:
+  repetitions alternate (a block of steps, then a block of floor calls on the
+  same states) in one process, and the ratio is the median of the
+  per-repetition ratios, printed with its range, so that a burst of load on
+  the machine lands on both sides of a ratio;
+* the cold start: ``hic-run configs/paper.yaml`` as a fresh process with an
+  empty numba cache (it compiles the kernels), then with the warm cache, with
+  and without its figures.
 
 ``--json FILE`` writes ``paper_realtime_factor`` {case: ×},
 ``controller_step_us`` {arm: {median, p99}}, ``floor_ratio`` {case: ×},
-``plant_period_us`` {plant: {contact, all}} and the other figures.
+``plant_period_us`` {plant: {contact, all}} and the other figures, among them
+``floor_ratio_range``, ``controller_floor_ratio_range``, ``setup_s`` {case: s}
+and ``cold_start_s`` {empty_cache, warm_cache, warm_cache_no_figures}.
 ``--quick`` runs a few iterations only (a smoke test, not a measurement).
 ``--profile FILE`` profiles one with-NN run with pyinstrument and writes the
 functions with the most own time. Targets are printed beside
@@ -77,8 +86,9 @@ from hybrid_impedance.task import (  # noqa: E402
 PAPER = ROOT / "configs" / "paper.yaml"
 PAPER_MUJOCO = ROOT / "configs" / "paper_mujoco.yaml"
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-TARGETS = {"realtime_with_nn": 30.0, "step_us": {"paper_2dof": 15.0, "panda": 30.0},
-           "floor_ratio": 2.5}
+#: Issue 9's targets (ratios to the Pinocchio floor, and times of whole processes).
+TARGETS = {"floor_ratio_with_nn": 2.0, "controller_floor_ratio": 2.0, "setup_with_nn_s": 0.1,
+           "hic_run_warm_s": 6.0, "hic_run_warm_no_figures_s": 3.0}
 
 
 def percentiles(samples_ns: np.ndarray) -> dict:
@@ -115,29 +125,34 @@ class Bench:
             F, _, _ = plant.contact(log.q[k], log.dq[k], log.env_state[k])
             w_e = np.zeros(6)
             w_e[:3] = -F
-            self.refs.append((reference.p[k], reference.R[k], reference.v[k], reference.a[k],
-                              reference.f_d[k], w_e))
+            self.refs.append((np.concatenate([reference.p[k], reference.v[k], reference.a[k],
+                                              reference.f_d[k]]), reference.R[k], w_e))
         self.tau = log.tau
         self.contact_fraction = float(np.mean(log.f_contact > 0))
 
-    def controller_step(self, iters: int) -> np.ndarray:
-        """ns per step: state (controller's model) + controller.step, NN learning."""
+    def controller_step(self, iters: int, start: int = 0) -> np.ndarray:
+        """ns per step: state (controller's model) + the control step, NN learning.
+
+        The step as the simulation loop takes it: ``state(q, q̇, copy=False)`` and
+        ``step_into`` its record (``step()`` adds a ControlOutput record of copies).
+        """
         c, est = self.controller, self.controller.model
         qs, dqs, refs, k = self.q, self.dq, self.refs, len(self.q)
         out = np.empty(iters, dtype=np.int64)
+        rec = np.empty(c._width)
         clock = time.perf_counter_ns
-        for i in range(iters):
+        for i in range(start, start + iters):
             j = i % k
             if j == 0:  # replay from the start (not timed)
                 c.reset(est.state(qs[0], dqs[0]))
             q, dq = qs[j], dqs[j]
-            p, R, v, a, f_d, w_e = refs[j]
+            ref, R, w_e = refs[j]
             t0 = clock()
-            c.step(est.state(q, dq), p, R, v, a, f_d, w_e)
-            out[i] = clock() - t0
+            c.step_into(rec, est.state(q, dq, copy=False), ref, R, w_e)
+            out[i - start] = clock() - t0
         return out
 
-    def floor(self, iters: int) -> dict:
+    def floor(self, iters: int, start: int = 0) -> dict:
         """ns per loop of the bare Pinocchio calls of one control step and one RK4 step."""
         model, fid = self.robot.model, self.robot.tool_id
         d_est, d_plant = model.createData(), model.createData()
@@ -146,7 +161,7 @@ class Bench:
         ctrl = np.empty(iters, dtype=np.int64)
         rk4 = np.empty(iters, dtype=np.int64)
         both = np.empty(iters, dtype=np.int64)
-        for i in range(iters):
+        for i in range(start, start + iters):
             q, dq, tau = qs[i % k], dqs[i % k], taus[i % k]
             t0 = clock()
             pin.computeAllTerms(model, d_est, q, dq)
@@ -158,8 +173,42 @@ class Bench:
                 pin.computeFrameJacobian(model, d_plant, q, fid, LWA)
                 pin.aba(model, d_plant, q, dq, tau)
             t2 = clock()
-            ctrl[i], rk4[i], both[i] = t1 - t0, t2 - t1, t2 - t0
+            ctrl[i - start], rk4[i - start], both[i - start] = t1 - t0, t2 - t1, t2 - t0
         return {"control": ctrl, "rk4": rk4, "step": both}
+
+    def interleaved(self, reps: int, block: int) -> tuple[np.ndarray, dict, np.ndarray]:
+        """Controller steps and floor calls in alternating blocks of the same states.
+
+        Returns:
+            (all step ns, all floor ns by part, the per-block ratio of median step
+            to median controller floor).
+        """
+        steps, floors, ratios = [], {"control": [], "rk4": [], "step": []}, []
+        for r in range(reps):
+            s = self.controller_step(block, r * block)
+            f = self.floor(block, r * block)
+            steps.append(s)
+            for key, v in f.items():
+                floors[key].append(v)
+            ratios.append(np.median(s) / np.median(f["control"]))
+        return (np.concatenate(steps), {k: np.concatenate(v) for k, v in floors.items()},
+                np.array(ratios))
+
+
+def loop_floor(sc, log) -> float:
+    """s for the floor of every control period of a logged run (Bench.floor's calls)."""
+    model, fid = sc.plant.robot.model, sc.plant.robot.tool_id
+    d_est, d_plant = model.createData(), model.createData()
+    t0 = time.perf_counter()
+    for q, dq, tau in zip(log.q, log.dq, log.tau):
+        pin.computeAllTerms(model, d_est, q, dq)
+        pin.updateFramePlacement(model, d_est, fid)
+        pin.getFrameJacobian(model, d_est, fid, LWA)
+        pin.getFrameClassicalAcceleration(model, d_est, fid, LWA)
+        for _ in range(4):
+            pin.computeFrameJacobian(model, d_plant, q, fid, LWA)
+            pin.aba(model, d_plant, q, dq, tau)
+    return time.perf_counter() - t0
 
 
 def paper_bench(duration: float | None) -> Bench:
@@ -268,7 +317,8 @@ def plant_periods(duration: float | None, repeats: int) -> dict:
 
 def paper_cases(duration: float | None, repeats: int) -> dict:
     """Wall times of each case of configs/paper.yaml: set-up apart, the closed loop
-    (simulate with logging) as the best of `repeats` runs."""
+    (simulate with logging) as the best of `repeats` runs, each followed by the
+    floor of its own control periods (the ratio per run, then the median)."""
     data = yaml.safe_load(PAPER.read_text())
     if duration is not None:
         data["simulation"]["duration"] = duration
@@ -282,18 +332,24 @@ def paper_cases(duration: float | None, repeats: int) -> dict:
                                       lambda sc=sc: sc.run(NoCompensator(sc.task.m)),
                                       cc.seed)
         t2 = time.perf_counter()
-        runs, cpu = [], []
-        for _ in range(repeats):
+        res = sc.run(comp)  # warm-up (kernels loaded)
+        runs, cpu, floors, ratios = [], [], [], []
+        for _ in range(repeats):  # the run and its floor, interleaved
             ta, ca = time.perf_counter(), time.process_time()
             res = sc.run(comp)
             runs.append(time.perf_counter() - ta)
             cpu.append(time.process_time() - ca)
+            floors.append(loop_floor(sc, res))
+            ratios.append(runs[-1] / floors[-1])
         sim_s = len(res.t) * sc.dt
         best = min(runs)
         out[name] = {"simulated_s": sim_s, "steps": len(res.t), "build_s": t1 - t0,
                      "prepare_s": t2 - t1, "run_s": best, "runs_s": runs,
                      "cpu_share": cpu[runs.index(best)] / best,
                      "realtime_factor": sim_s / best, "step_us": best / len(res.t) * 1e6,
+                     "floor_us": float(np.median(floors)) / len(res.t) * 1e6,
+                     "floor_ratio": float(np.median(ratios)),
+                     "floor_ratio_range": [float(min(ratios)), float(max(ratios))],
                      "completed": bool(res.completed)}
     return out
 
@@ -334,6 +390,37 @@ def profile_with_nn(path: Path, duration: float | None, top: int = 15) -> list[d
     return table
 
 
+def cold_start(quick: bool) -> dict:
+    """s for ``hic-run configs/paper.yaml`` as a fresh process: empty numba cache, warm cache.
+
+    The empty cache is a fresh NUMBA_CACHE_DIR (so the kernels compile); the
+    warm runs reuse it. With the figures and with ``--no-figures``.
+    """
+    import subprocess
+    import tempfile
+
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / "numba"), PYTHONPATH=str(ROOT))
+        cfg = PAPER
+        if quick:
+            data = yaml.safe_load(PAPER.read_text())
+            data["simulation"]["duration"] = 0.2
+            cfg = Path(tmp) / "paper.yaml"
+            cfg.write_text(yaml.safe_dump(data).replace("../urdf", str(ROOT / "urdf")))
+        runs = (("empty_cache", []), ("warm_cache", []), ("warm_cache_no_figures",
+                                                          ["--no-figures"]))
+        for name, extra in runs:
+            t0 = time.perf_counter()
+            proc = subprocess.run([sys.executable, "-m", "hybrid_impedance.cli.run", str(cfg),
+                                   "--out", str(Path(tmp) / name), *extra], env=env,
+                                  capture_output=True, text=True, cwd=tmp)
+            out[name] = time.perf_counter() - t0
+            if proc.returncode != 0:
+                raise RuntimeError(f"hic-run failed in the cold-start benchmark: {proc.stderr}")
+    return out
+
+
 # --- main ---------------------------------------------------------------------------
 
 
@@ -351,18 +438,20 @@ def main(argv: list[str] | None = None) -> int:
     load0 = os.getloadavg()
 
     benches = [paper_bench(duration), panda_bench(rng, 0.3 if args.quick else 1.0)]
-    step, floor = {}, {}
+    step, floor, ctrl_ratio = {}, {}, {}
     gc.collect()
+    reps, block = (3, 100) if args.quick else (10, iters // 10)
     for b in benches:
         b.controller_step(min(iters, 500))  # warm up
         ta, ca = time.perf_counter(), time.process_time()
-        step[b.name] = percentiles(b.controller_step(iters))
+        s_ns, f_ns, ratios = b.interleaved(reps, block)
+        step[b.name] = percentiles(s_ns)
         step[b.name]["cpu_share"] = (time.process_time() - ca) / (time.perf_counter() - ta)
-        f = b.floor(iters)
-        floor[b.name] = {k: percentiles(v) for k, v in f.items()}
+        floor[b.name] = {k: percentiles(v) for k, v in f_ns.items()}
+        ctrl_ratio[b.name] = ratios
     cases = paper_cases(duration, repeats)
     plants = plant_periods(duration, repeats)
-    paper_floor = floor["paper_2dof"]["step"]["median"]
+    starts = cold_start(args.quick)
     load1 = os.getloadavg()
 
     print(f"hybrid-impedance benchmark ({'quick, not a measurement' if args.quick else 'full'})"
@@ -372,15 +461,18 @@ def main(argv: list[str] | None = None) -> int:
     print("controller step: model terms + outer law + inverse dynamics + NN forward and "
           "update, µs")
     print(f"{'arm':<12}{'n':>3}{'m':>3}{'median':>9}{'p99':>9}{'floor':>9}{'ratio':>8}"
-          f"{'target':>9}  met{'cpu/wall':>10}")
+          f"{'range':>13}{'target':>8}  met{'cpu/wall':>10}")
+    tgt = TARGETS["controller_floor_ratio"]
     for b in benches:
-        s, fl = step[b.name], floor[b.name]["control"]["median"]
-        tgt = TARGETS["step_us"][b.name]
+        s, fl, r = step[b.name], floor[b.name]["control"]["median"], ctrl_ratio[b.name]
+        med = float(np.median(r))
         print(f"{b.name:<12}{b.robot.n:>3}{b.controller.task.m:>3}{s['median']:>9.1f}"
-              f"{s['p99']:>9.1f}{fl:>9.1f}{s['median'] / fl:>8.1f}{'≤' + str(tgt):>9}  "
-              f"{'yes' if s['median'] <= tgt else 'no ':<3}{s['cpu_share']:>10.2f}")
+              f"{s['p99']:>9.1f}{fl:>9.1f}{med:>8.2f}{f'{r.min():.2f}–{r.max():.2f}':>13}"
+              f"{'≤' + str(tgt):>8}  {'yes' if med <= tgt else 'no ':<3}"
+              f"{s['cpu_share']:>10.2f}")
     print("  floor: computeAllTerms + updateFramePlacement + getFrameJacobian + "
-          "getFrameClassicalAcceleration only\n")
+          "getFrameClassicalAcceleration only; ratio: median of the per-block ratios of "
+          "interleaved blocks (range beside)\n")
 
     print("the floor of one control period: those calls + 4 × (computeFrameJacobian + aba), µs")
     print(f"{'arm':<12}{'control':>9}{'rk4':>9}{'step':>9}")
@@ -393,20 +485,31 @@ def main(argv: list[str] | None = None) -> int:
     print(f"paper experiment (configs/paper.yaml, {sim:g} s simulated, best of {repeats}; "
           "closed loop with logging, no figures)")
     print(f"{'case':<12}{'loop s':>8}{'cpu/wall':>9}{'realtime':>10}{'step µs':>9}"
-          f"{'floor µs':>9}{'ratio':>7}{'set-up s':>10}  targets (≥30× with NN, ratio ≤2.5)")
+          f"{'floor µs':>9}{'ratio':>7}{'range':>12}{'set-up s':>10}  targets (with NN: "
+          f"ratio ≤{TARGETS['floor_ratio_with_nn']}, set-up ≤{TARGETS['setup_with_nn_s']} s)")
     for name, c in cases.items():
-        ratio = c["step_us"] / paper_floor
-        met = []
-        if name == "with_nn":
-            met.append(f"realtime {'met' if c['realtime_factor'] >= 30 else 'not met'}")
-        met.append(f"ratio {'met' if ratio <= 2.5 else 'not met'}")
+        lo, hi = c["floor_ratio_range"]
+        setup = c["build_s"] + c["prepare_s"]
+        met = "" if name != "with_nn" else (
+            f"ratio {'met' if c['floor_ratio'] <= TARGETS['floor_ratio_with_nn'] else 'not met'}"
+            f", set-up {'met' if setup <= TARGETS['setup_with_nn_s'] else 'not met'}")
         print(f"{name:<12}{c['run_s']:>8.3f}{c['cpu_share']:>9.2f}"
               f"{c['realtime_factor']:>9.1f}×{c['step_us']:>9.1f}"
-              f"{paper_floor:>9.1f}{ratio:>7.1f}{c['build_s'] + c['prepare_s']:>10.3f}  "
-              f"{', '.join(met)}")
-    print("  set-up: scenario (IK, references) and, for with_nn, the off-line training "
-          "(an uncompensated run + 20 epochs)\n  cpu/wall: CPU time of this process over "
-          "wall time; well below 1 means other processes took the cores")
+              f"{c['floor_us']:>9.1f}{c['floor_ratio']:>7.2f}{f'{lo:.2f}–{hi:.2f}':>12}"
+              f"{setup:>10.3f}  {met}")
+    print("  ratio: each run over the floor of its own periods timed right after it; the "
+          "median of the runs (range beside)\n  set-up: scenario (IK, references) and, for "
+          "with_nn, the off-line training (an uncompensated run + 20 epochs)\n  cpu/wall: "
+          "CPU time of this process over wall time; well below 1 means other processes "
+          "took the cores")
+    print("\nhic-run configs/paper.yaml as a fresh process, s"
+          f"{' (0.2 s simulated: --quick)' if args.quick else ''}")
+    for name, v in starts.items():
+        tgt = {"warm_cache": TARGETS["hic_run_warm_s"],
+               "warm_cache_no_figures": TARGETS["hic_run_warm_no_figures_s"]}.get(name)
+        print(f"  {name:<24}{v:>8.2f}" + (f"   target ≤{tgt} s: "
+                                          f"{'met' if v <= tgt else 'not met'}" if tgt else
+                                          "   (compiles the kernels)"))
 
     print("\nplants: one control period (sense + advance) on configs/paper_mujoco.yaml's task, "
           "replaying one run's torques; median µs")
@@ -425,12 +528,16 @@ def main(argv: list[str] | None = None) -> int:
             "paper_realtime_factor": {n: c["realtime_factor"] for n, c in cases.items()},
             "controller_step_us": {n: {"median": s["median"], "p99": s["p99"]}
                                    for n, s in step.items()},
-            "floor_ratio": {n: c["step_us"] / paper_floor for n, c in cases.items()},
+            "floor_ratio": {n: c["floor_ratio"] for n, c in cases.items()},
+            "floor_ratio_range": {n: c["floor_ratio_range"] for n, c in cases.items()},
+            "setup_s": {n: c["build_s"] + c["prepare_s"] for n, c in cases.items()},
+            "cold_start_s": starts,
+            "controller_floor_ratio_range": {n: [float(r.min()), float(r.max())]
+                                             for n, r in ctrl_ratio.items()},
             "full_step_us": {n: c["step_us"] for n, c in cases.items()},
             "floor_us": {n: {k: v["median"] for k, v in f.items()} for n, f in floor.items()},
             "controller_step_cpu_share": {n: s["cpu_share"] for n, s in step.items()},
-            "controller_floor_ratio": {n: step[n]["median"] / floor[n]["control"]["median"]
-                                       for n in step},
+            "controller_floor_ratio": {n: float(np.median(r)) for n, r in ctrl_ratio.items()},
             "paper_cases": cases,
             "plant_period_us": plants,
             "targets": TARGETS,

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
+
 from .errors import ParameterError
 from .kernels import network as _kn
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from .compensators import Compensator
 from .errors import ParameterError, TaskError
 from .estimators import AccelerationEstimator, FiniteDifference, IdealAcceleration, TaskSample

@@ -35,7 +35,7 @@ class Environment(ABC):
         return np.zeros(self.n_states)
 
     def kernel_params(self) -> np.ndarray | None:
-        """The compiled wall's parameter vector (:func:`~hybrid_impedance.kernels.plant.wall_force`).
+        """The wall's parameters for the compiled plant (:func:`.kernels.plant.wall_force`).
 
         None (the default) for an environment written in Python: the plant then
         calls :meth:`force_and_rate` in every integrator stage (slower, same loop).

@@ -28,10 +28,9 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from scipy import signal
 
-from .kernels import control as _kc
 from .errors import ParameterError
+from .kernels import control as _kc
 
 ESTIMATORS = ("ideal", "finite_difference", "filtered", "kalman")
 FILTER_METHODS = ("butterworth", "savgol")
@@ -135,6 +134,8 @@ class FilteredDifference(AccelerationEstimator):
                                      f"({window!r}) must be a whole number above polyorder "
                                      f"({polyorder!r}) >= 1")
             # coefficients for a dot product with the window, oldest sample first
+            from scipy import signal  # on first use: importing scipy.signal costs ~2 s
+
             self._coef = signal.savgol_coeffs(window, polyorder, deriv=1, delta=dt,
                                               pos=window - 1, use="dot")
             self.window = window

@@ -23,7 +23,7 @@ from .controller import HybridImpedanceController
 from .errors import SimulationFault
 from .kernels import loop as _kloop
 from .limits import JointLimits
-from .plants import Plant, PinocchioPlant
+from .plants import PinocchioPlant, Plant
 from .plants.base import Measurement
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -117,8 +117,7 @@ def _angles(rows: list) -> list:
 def _failure(code: int, controller: HybridImpedanceController, limits: JointLimits,
              t: float, out: np.ndarray, q: np.ndarray, dq: np.ndarray
              ) -> tuple[SimulationFault, dict]:
-    """The fault a negative code of :func:`~hybrid_impedance.kernels.loop.period_control`
-    means, and its event's values."""
+    """The fault of a negative code of ``period_control``, and its event's values."""
     from .controller import _singular
     from .simulation import _numerical_failure
 

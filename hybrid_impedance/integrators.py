@@ -46,10 +46,11 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg.lapack import dposv
 
 
 def _posv(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, int]:
+    from scipy.linalg.lapack import dposv  # on first use: scipy.linalg costs ~0.4 s to import
+
     return dposv(A, b)[1:]
 
 Derivative = Callable[[np.ndarray], np.ndarray]

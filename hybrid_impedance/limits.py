@@ -25,8 +25,8 @@ from typing import Literal
 
 import numpy as np
 
-from .kernels import limits as _kl
 from .errors import ParameterError, SimulationFault
+from .kernels import limits as _kl
 
 TorqueMode = Literal["none", "saturate", "stop"]
 _BIG = float(np.finfo(float).max)

@@ -39,7 +39,6 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
-from scipy import signal
 
 from .errors import ParameterError
 from .estimators import AccelerationSpec
@@ -222,6 +221,8 @@ def lowpass_sos(kind: str, cutoff: float, dt: float, order: int = 2) -> np.ndarr
     the exact zero-order-hold discretisation of 1 / (1 + s/ω_c) (unit DC gain).
     ``butterworth``: :func:`scipy.signal.butter` (bilinear, pre-warped) of ``order``.
     """
+    from scipy import signal  # on first use: importing scipy.signal costs ~2 s
+
     if kind == "first_order":
         a = -np.expm1(-2.0 * np.pi * cutoff * dt)
         return signal.tf2sos([a, 0.0], [1.0, a - 1.0])
@@ -244,6 +245,8 @@ class SOSFilter:
     def __init__(self, sos: np.ndarray, width: int):
         self.sos = np.asarray(sos, dtype=float)
         self.width = width
+        from scipy import signal  # on first use: importing scipy.signal costs ~2 s
+
         self._zi0 = signal.sosfilt_zi(self.sos)  # (k, 2) steady state for a unit input
         self.z: np.ndarray | None = None
 

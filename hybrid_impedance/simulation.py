@@ -9,10 +9,9 @@ control samples (zero-order hold).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
 from .controller import HybridImpedanceController
 from .errors import SimulationFault, TaskError
@@ -21,10 +20,9 @@ from .events import Event, logged_events, surface_side_event
 from .fastloop import compiled_loop as _compiled_loop
 from .kernels import control as _kc
 from .limits import JointLimits
-from .model import RobotModel
 from .plants import Plant
 from .sensors import Sensors, SensorSpec, true_task
-from .task import SampledReference, TaskSpace
+from .task import SampledReference
 
 __all__ = ["Event", "SimulationResult", "simulate"]
 
@@ -135,7 +133,6 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
     # The plant protocol speaks joint angles (n,); Pinocchio's model takes a
     # configuration (nq,) where the arm has continuous joints.
     config = est.configuration
-    flat = est.flat
     q = np.array(config(q0), dtype=float)
     dq = np.zeros(n) if dq0 is None else np.array(dq0, dtype=float)
     if limits is None:

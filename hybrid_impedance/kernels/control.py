@@ -138,8 +138,7 @@ CHEADER = 8
 
 @kernel
 def cslots(n, m):  # pragma: no cover - compiled
-    """Offsets of Wc's slots: P, G, p_task, K_ns, B_ns, dq_ns, x_t, dx_t, xdd, dx_prev, eps,
-    J_t, rot, end."""
+    """Offsets of Wc's slots (see the layout above), and its end."""
     P = CHEADER
     G = P + 6 * m
     pt = G + 6 * m

@@ -99,11 +99,18 @@ def row_svd(A, U, s, Vt):  # pragma: no cover - compiled
             break
     norms = np.empty(m)
     for i in range(m):
-        norms[i] = np.sqrt(np.sum(W[i] * W[i]))
-    order = np.argsort(-norms)
+        acc = 0.0
+        for k in range(n):
+            acc += W[i, k] * W[i, k]
+        norms[i] = np.sqrt(acc)
     U0 = U.copy()
-    for r in range(m):
-        i = order[r]
+    taken = np.zeros(m, dtype=np.bool_)
+    for r in range(m):  # descending order by selection (m ≤ 6)
+        i = -1
+        for j in range(m):
+            if not taken[j] and (i < 0 or norms[j] > norms[i]):
+                i = j
+        taken[i] = True
         s[r] = norms[i]
         for k in range(m):
             U[k, r] = U0[k, i]

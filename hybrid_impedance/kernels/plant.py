@@ -102,7 +102,7 @@ def forces(env, fr, J, p, ys, nq, tau, F, ds, out):  # pragma: no cover - compil
 def complete_stage(scheme, i, y0, K, ddq, h, nq, ys, dq_inc):  # pragma: no cover
     """Close stage i with its q̈ and form the velocity and inner state that follow.
 
-    k_i = [v_i; q̈_i; ṡ_i] (v_i and ṡ_i stored by :func:`stage_forces`). RK4
+    k_i = [v_i; q̈_i; ṡ_i] (v_i and ṡ_i stored by :func:`plant_stage`). RK4
     (scheme 0): after stage i = 0, 1, 2 the next stage's state is y0 + c_i h k_i
     (c = ½, ½, 1), after stage 3 the step's result y0 + h/6 (k1 + 2 (k2 + k3) +
     k4); Euler (scheme 1): y0 + h k1 after stage 0. Here only the velocity and

@@ -71,7 +71,7 @@ class PinocchioPlant(Plant):
         self.retract = flat_retract if robot.flat else manifold_retract(
             robot.nq, robot.n, lambda q, v, h: pin.integrate(robot.model, q, h * v))
         self.joint_names = tuple(robot.joint_names)
-        self.n_env_states = ns = environment.n_states
+        self.n_env_states = environment.n_states
         env = environment.kernel_params()
         self._python_env = env is None
         self._penetration = getattr(environment, "penetration", None)

@@ -1,0 +1,276 @@
+"""The compiled kernels against independent plain computations of the same equations.
+
+Pinocchio's own algorithms (``rnea``, ``aba``), numpy's LAPACK (SVD, Cholesky,
+solve) and a plain numpy RK4 are the references; the compiled loop is checked
+against the loop through the plant protocol, and the kernels run as plain
+Python (``NUMBA_DISABLE_JIT=1``) against their compiled selves.
+"""
+
+import copy
+import json
+import os
+import pickle
+import subprocess
+import sys
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from hybrid_impedance.build import build_scenario
+from hybrid_impedance.compensators import NetworkWeights, NeuralCompensator, NoCompensator
+from hybrid_impedance.controller import (
+    HybridImpedanceController,
+    ImpedanceGains,
+    NullspaceGains,
+)
+from hybrid_impedance.environment import KelvinVoigtWall, MillsLockhorstWall
+from hybrid_impedance.kernels import linalg as kl
+from hybrid_impedance.model import Friction
+from hybrid_impedance.plants import PinocchioPlant, integrate_stacked
+from hybrid_impedance.task import TaskSpace, frame_from_normal
+
+from .conftest import PAPER, ROOT, short_case
+
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+# -- small linear algebra ---------------------------------------------------------
+
+
+def test_jacobi_svd_matches_lapack(rng):
+    for trial in range(200):
+        m = int(rng.integers(1, 7))
+        n = int(rng.integers(m, 13))
+        A = rng.normal(size=(m, n))
+        if trial % 4 == 0 and m > 1:  # nearly rank-deficient
+            A[-1] = 2.0 * A[0] + 1e-10 * rng.normal(size=n)
+        U, s, Vt = np.empty((m, m)), np.empty(m), np.empty((m, n))
+        kl.row_svd(A, U, s, Vt)
+        ref = np.linalg.svd(A, compute_uv=False)
+        assert np.allclose(s, ref, rtol=1e-12, atol=1e-13 * ref[0])
+        assert np.allclose(U @ np.diag(s) @ Vt, A, atol=1e-13 * ref[0])
+        assert np.allclose(U.T @ U, np.eye(m), atol=1e-13)
+        big = s > 1e-8 * ref[0]
+        assert np.allclose(Vt[big] @ Vt[big].T, np.eye(int(big.sum())), atol=1e-12)
+
+
+def test_cholesky_and_its_solve_match_numpy(rng):
+    for n in (1, 2, 5, 12):
+        B = rng.normal(size=(n, n))
+        A = B @ B.T + n * np.eye(n)
+        L = np.empty((n, n))
+        assert kl.cholesky(A, L)
+        assert np.allclose(L, np.linalg.cholesky(A), rtol=1e-13, atol=1e-13)
+        b = rng.normal(size=n)
+        x = np.empty(n)
+        kl.cholesky_solve(L, b, x)
+        assert np.allclose(x, np.linalg.solve(A, b), rtol=1e-12, atol=1e-13)
+    assert not kl.cholesky(np.array([[1.0, 2.0], [2.0, 1.0]]), np.empty((2, 2)))
+
+
+# -- the plant --------------------------------------------------------------------
+
+
+def test_friction_kernel_is_the_closed_form(rng):
+    b, c, vs = np.array([0.5, 2.0, 0.0]), np.array([0.3, 0.0, 1.5]), 0.02
+    f = Friction(b, c, vs)
+    for _ in range(20):
+        v = rng.normal(scale=0.1, size=3)
+        assert np.allclose(f.torque(v), b * v + c * np.tanh(v / vs), rtol=1e-14, atol=0)
+        d, g = f.torque_and_slope(v)
+        assert np.allclose(g, b + c / vs / np.cosh(v / vs) ** 2, rtol=1e-12)
+
+
+def _numpy_rk4(plant: PinocchioPlant, y, tau, h):
+    """A plain RK4 of eq 1: aba with τ − d + J_linᵀ F, the wall's eq 8–9, all in numpy."""
+    robot, wall, fr = plant.robot, plant.environment, plant.friction
+    n = robot.n
+
+    def f(y):
+        q, v, s = y[:n], y[n:2 * n], y[2 * n:]
+        J = pin.computeFrameJacobian(robot.model, robot.data, q, robot.tool_id, LWA)[:3]
+        p = robot.data.oMf[robot.tool_id].translation
+        delta = float(wall.normal @ wall.point - wall.normal @ p)
+        F, ds = np.zeros(3), np.array([-wall.Ke2 / wall.Be * s[0]])
+        if delta > 0:
+            fn = (wall.Ke1 + wall.Ke2) * delta - wall.Ke2 * s[0]
+            ds = np.array([wall.Ke2 / wall.Be * (delta - s[0])])
+            F = max(fn, 0.0) * wall.normal
+        d = np.asarray(fr.viscous) * v + np.asarray(fr.coulomb) * np.tanh(v / fr.smoothing_velocity)
+        a = pin.aba(robot.model, robot.data, q, v, tau - d + J.T @ F)
+        return np.concatenate([v, a, ds])
+
+    k1 = f(y)
+    k2 = f(y + 0.5 * h * k1)
+    k3 = f(y + 0.5 * h * k2)
+    k4 = f(y + h * k3)
+    return y + h / 6.0 * (k1 + 2 * (k2 + k3) + k4)
+
+
+def test_compiled_rk4_step_matches_a_plain_numpy_rk4(puma, rng):
+    wall = MillsLockhorstWall(np.array([0.0, 0.0, 0.3]), np.array([0.0, 0.0, -1.0]),
+                              1e4, 1e4, 100.0)
+    plant = PinocchioPlant(puma, Friction([0.4, 0.3], [0.5, 0.2], 0.05), wall)
+    for _ in range(20):
+        q = rng.uniform(-1.5, 1.5, 2)
+        y = np.concatenate([q, rng.normal(size=2), [rng.uniform(0, 1e-3)]])
+        tau = rng.normal(scale=5.0, size=2)
+        got = integrate_stacked(plant, y, tau, 1e-3, 1, "rk4")
+        ref = _numpy_rk4(plant, y, tau, 1e-3)
+        assert np.allclose(got, ref, rtol=1e-12, atol=1e-15)
+        got_euler = integrate_stacked(plant, y, tau, 1e-3, 1, "euler")
+        assert not np.allclose(got_euler, ref, rtol=1e-12, atol=1e-15)
+
+
+def test_kelvin_voigt_wall_kernel_is_the_closed_form():
+    wall = KelvinVoigtWall(np.zeros(3), np.array([1.0, 0.0, 0.0]), K=1e4, B=50.0, offset=0.002)
+    F, ds = wall.force_and_rate(np.array([-0.001, 0.2, 0.1]), np.array([-0.3, 1.0, 0.0]),
+                                np.zeros(0))
+    assert ds.size == 0
+    assert np.allclose(F, [1e4 * 0.003 + 50.0 * 0.3, 0, 0], rtol=1e-14)
+
+
+# -- the controller -----------------------------------------------------------------
+
+
+def _controller(robot, axes, nullspace=False):
+    est = robot.perturbed(1.2, 1.1, 0.9)
+    task = TaskSpace(frame_from_normal([0.0, 0.0, 1.0], [1.0, 0.0, 0.0]), np.zeros(3),
+                     axes[:1], axes[1:])
+    m = task.m
+    gains = ImpedanceGains(np.full(m, 2.0), np.full(m, 60.0), np.full(m, 400.0))
+    ns = NullspaceGains(pin.neutral(robot.model), np.full(robot.n, 10.0),
+                        np.full(robot.n, 2.0)) if nullspace else None
+    return HybridImpedanceController(est, task, gains, NoCompensator(m), 1e-3, nullspace=ns)
+
+
+@pytest.mark.parametrize("arm_name,axes", [("ur5", ("z", "x", "y", "rx", "ry", "rz")),
+                                           ("panda", ("z", "x", "y", "rx", "ry", "rz"))])
+def test_commanded_torque_gives_the_commanded_task_acceleration(arm_name, axes, request, rng):
+    """Forward dynamics of the estimate (pin.aba) under the step's τ − Jᵀw_e reaches
+    J_t q̈ + J̇_t q̇ = ẍ_t + Φ; on the square arm τ equals pin.rnea of that q̈; on the
+    redundant one the posture torque adds no task acceleration."""
+    robot = request.getfixturevalue(arm_name)
+    c = _controller(robot, axes, nullspace=robot.n > len(axes))
+    est, task = c.model, c.task
+    checked = 0
+    while checked < 10:
+        q = pin.randomConfiguration(est.model) * 0.5
+        dq = rng.normal(scale=0.3, size=est.n)
+        st = est.state(q, dq)
+        c.reset(st)
+        w_e = np.concatenate([rng.normal(size=3), np.zeros(3)])
+        T = pin.SE3.Random()
+        out = c.step(st, T.translation, T.rotation, rng.normal(size=6), rng.normal(size=6),
+                     rng.normal(size=task.m), w_e)
+        if out.damping > 0:  # near a singularity the damped inverse trades accuracy
+            continue
+        checked += 1
+        J_t = task.project(st.J)
+        ddq = pin.aba(est.model, est.data, q, dq, out.tau - st.J.T @ w_e)
+        assert np.allclose(J_t @ ddq + task.project(st.Jdot_dq), out.xdd_t + out.phi,
+                           rtol=1e-8, atol=1e-8)
+        if robot.n == task.m:
+            rnea = pin.rnea(est.model, est.data, q, dq, ddq) + st.J.T @ w_e
+            assert np.allclose(out.tau, rnea, rtol=1e-9, atol=1e-9)
+
+
+def test_network_fit_matches_per_sample_steps(rng):
+    """The compiled off-line fit is the on-line update visited in the same order."""
+    w = NetworkWeights.random(2, 6, rng)
+    X, target = rng.normal(size=(50, 6)), rng.normal(size=(50, 2))
+    fitted = NeuralCompensator(w, 0.05, 0.7)
+    losses = fitted.fit(X, target, 3, np.random.default_rng(9))
+    manual = NeuralCompensator(w, 0.05, 0.7)
+    order = np.random.default_rng(9)
+    for e in range(3):
+        phi = manual.forward(X)[1]
+        assert losses[e] == pytest.approx(0.5 * np.mean(np.sum((target - phi) ** 2, 1)),
+                                          rel=1e-12)
+        for i in order.permutation(50):
+            A1, phi_i = manual.forward(X[i])
+            manual._X[:], manual._A1[:] = X[i], A1
+            manual.update(target[i] - phi_i)
+    assert np.allclose(fitted.theta, manual.theta, rtol=1e-13, atol=1e-15)
+
+
+# -- live views of pin.Data --------------------------------------------------------
+
+
+def test_live_views_follow_pinocchio_and_are_never_copied(puma):
+    st = puma.state(np.array([0.3, 0.5]), np.array([0.1, -0.2]), copy=False)
+    p_then = st.p_world_tool.copy()
+    puma.state(np.array([1.0, -0.4]), np.zeros(2), copy=False)
+    assert not np.allclose(st.p_world_tool, p_then)  # a live view moved with the data
+    assert np.array_equal(st.p_world_tool, puma.data.oMf[puma.tool_id].translation)
+    for clone in (copy.deepcopy(puma), pickle.loads(pickle.dumps(puma))):
+        q = np.array([0.7, 0.1])
+        a, b = clone.state(q, np.zeros(2)), puma.state(q, np.zeros(2))
+        assert np.array_equal(a.p_world_tool, b.p_world_tool) and np.array_equal(a.M, b.M)
+    wall = MillsLockhorstWall(np.zeros(3), np.array([0.0, 0.0, 1.0]), 1e4, 1e4, 100.0)
+    plant = PinocchioPlant(puma, Friction.none(2), wall)
+    twin = pickle.loads(pickle.dumps(plant))
+    for p in (plant, twin):
+        p.reset(np.array([0.2, 0.9]), np.zeros(2))
+    assert np.array_equal(plant.sense().penetration, twin.sense().penetration)
+
+
+# -- the loops ----------------------------------------------------------------------
+
+
+class PythonNetwork(NeuralCompensator):
+    """The built-in network, run from Python: forces the loop through the plant protocol."""
+
+    def output(self, x_t):
+        return super().output(x_t)
+
+
+def _case_runs(path, case, duration):
+    from hybrid_impedance.experiment import make_compensator
+
+    cc = short_case(path, case, duration)
+    sc = build_scenario(cc)
+    nn, _, _ = make_compensator(cc.compensator, sc.task.m,
+                                lambda: sc.run(NoCompensator(sc.task.m)), cc.seed)
+    slow = PythonNetwork(nn.initial_weights, nn.eta, nn.alpha, nn.learning)
+    return sc.run(nn), sc.run(slow)
+
+
+@pytest.mark.parametrize("path", [PAPER, ROOT / "configs" / "panda_wall.yaml"])
+def test_compiled_loop_equals_the_protocol_loop(path):
+    fast, slow = _case_runs(path, "with_nn", 0.4)
+    assert fast.completed and slow.completed
+    for name in ("q", "dq", "ddq", "tau", "f_e", "x_t", "phi", "eps", "sigma_min",
+                 "env_state", "tau_contact", "penetration"):
+        assert np.allclose(getattr(fast, name), getattr(slow, name), rtol=1e-12, atol=1e-12,
+                           equal_nan=True), name
+    assert [(e.t, e.kind) for e in fast.events] == [(e.t, e.kind) for e in slow.events]
+
+
+_NOJIT = """
+import json, sys
+import numpy as np
+sys.path.insert(0, {root!r})
+from tests.conftest import short_case, PAPER
+from hybrid_impedance.build import build_scenario
+from hybrid_impedance.compensators import NetworkWeights, NeuralCompensator
+sc = build_scenario(short_case(PAPER, "with_nn", 0.15))
+nn = NeuralCompensator(NetworkWeights.random(2, 10, np.random.default_rng(3)), 0.08, 0.8)
+r = sc.run(nn)
+print(json.dumps({{"q": r.q.tolist(), "tau": r.tau.tolist(), "f_e": r.f_e.tolist()}}))
+"""
+
+
+def test_kernels_as_plain_python_give_the_compiled_physics(tmp_path):
+    """NUMBA_DISABLE_JIT=1 runs every kernel as Python: the same run, to rounding."""
+    script = _NOJIT.format(root=str(ROOT))
+    runs = {}
+    for jit in ("0", "1"):
+        env = dict(os.environ, NUMBA_DISABLE_JIT=jit)
+        proc = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True,
+                              text=True, timeout=600, cwd=tmp_path)
+        assert proc.returncode == 0, proc.stderr
+        runs[jit] = json.loads(proc.stdout)
+    for key in ("q", "tau", "f_e"):
+        assert np.allclose(runs["0"][key], runs["1"][key], rtol=1e-10, atol=1e-10), key
