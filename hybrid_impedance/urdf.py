@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from .cache import cache_root
 from .errors import JointNotFoundError, URDFError
 from .model import RobotModel, _check_inertia
 
@@ -171,7 +172,42 @@ def _parse_urdf(path: Path, text: str):
         raise URDFError(f"cannot parse URDF {path}: {msg}") from exc
 
 
+def _validated_marker(text: str) -> Path:
+    """The marker file of a URDF text that passed :func:`_validate_urdf_links` before.
+
+    The checks are a function of the text alone, so a text that passed once
+    passes again: later processes skip them (and yourdfpy's 3 s import, which
+    loads trimesh and scipy.spatial). Kept beside the compiled kernels' cache;
+    None when that place cannot be written (the checks then always run).
+    """
+    import hashlib
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        tag = version("yourdfpy")
+    except PackageNotFoundError:
+        tag = "?"
+    digest = hashlib.sha256(f"{_CHECKS_VERSION}\0{tag}\0{text}".encode()).hexdigest()
+    return cache_root() / "urdf-checked" / digest
+
+
+#: Bump when the checks of _validate_urdf_links change: older markers stop counting.
+_CHECKS_VERSION = 1
+
+
 def _validate_urdf_links(path: Path, text: str) -> None:
+    marker = _validated_marker(text)
+    if marker.exists():
+        return
+    _check_urdf_links(path, text)
+    try:
+        marker.parent.mkdir(parents=True, exist_ok=True)
+        marker.touch()
+    except OSError:
+        pass  # a read-only home: the checks run again next time
+
+
+def _check_urdf_links(path: Path, text: str) -> None:
     urdf = _parse_urdf(path, text)
     if urdf.robot is None or not urdf.robot.joints:
         raise URDFError(f"URDF {path} has no joints")

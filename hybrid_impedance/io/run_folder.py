@@ -373,14 +373,10 @@ class RunFolder:
 
             write_case_html(runs.values(), partial)
         if figures:
-            from ..viz.figures import case_figures, comparison_figures
-            from ..viz.summary import summary_figure
+            from ..viz.figures import write_figures
 
-            for case, r in runs.items():
-                case_figures(r.result, case, partial / "figures")
-            if len(runs) > 1:
-                comparison_figures({c: r.result for c, r in runs.items()}, partial / "figures")
-            summary_figure(metrics, partial / "figures", compare or {})
+            write_figures({c: r.result for c, r in runs.items()}, metrics, partial / "figures",
+                          compare)
         (partial / "PARTIAL").unlink()
         replace_dir(partial, out)
         return out

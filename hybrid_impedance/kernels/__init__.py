@@ -31,6 +31,8 @@ from typing import Any, TypeVar
 
 import numba
 
+from ..cache import cache_root
+
 
 def _cache_dir() -> str:
     """Where the compiled kernels are cached (see the module docstring)."""
@@ -39,8 +41,7 @@ def _cache_dir() -> str:
     digest = hashlib.sha256(numba.__version__.encode())
     for f in sorted(Path(__file__).parent.glob("*.py")):
         digest.update(f.name.encode() + f.read_bytes())
-    root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return str(root / "hybrid-impedance" / f"numba-{digest.hexdigest()[:16]}")
+    return str(cache_root() / f"numba-{digest.hexdigest()[:16]}")
 
 
 numba.config.CACHE_DIR = CACHE_DIR = _cache_dir()

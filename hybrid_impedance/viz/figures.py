@@ -61,7 +61,7 @@ def _unit(axis: str, kind: str) -> str:
 def _save(fig, path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=150, bbox_inches="tight")
+    fig.savefig(tmp, dpi=150)
     os.replace(tmp, path)
     plt.close(fig)
     return path
@@ -275,6 +275,46 @@ def comparison_figures(results: Mapping[str, SimulationResult],
     skipped = [n for n, r in items if r.axes != axes0]
     with plt.rc_context(_RC):  # type: ignore[arg-type]
         return [_compare_grid(same, out, skipped), _compare_log(same, out, skipped)]
+
+
+def write_figures(results: Mapping[str, SimulationResult], metrics: Mapping[str, dict],
+                  outdir: str | os.PathLike, compare: Mapping[str, dict] | None = None,
+                  jobs: int | None = None) -> None:
+    """Every figure of a run folder: :func:`case_figures` per case,
+    :func:`comparison_figures` (two cases or more) and the SSE summary.
+
+    The figures are independent, so they are drawn by ``jobs`` processes
+    (default: one per core; forked, where the platform forks) in about
+    1/jobs of the time; each is the same file as when drawn alone.
+    """
+    from ..viz.summary import summary_figure
+
+    out = Path(outdir)
+    tasks: list[tuple] = [(fn, r, name, out) for name, r in results.items()
+                          for fn in (_positions, _eps_phi, _force_torque, _errors)]
+    items = list(results.items())
+    if len(items) > 1:
+        same = [(n, r) for n, r in items if r.axes == items[0][1].axes]
+        skipped = [n for n, r in items if r.axes != items[0][1].axes]
+        tasks += [(_compare_grid, same, out, skipped), (_compare_log, same, out, skipped)]
+    tasks.append((summary_figure, dict(metrics), out, dict(compare or {})))
+    jobs = min(len(tasks), jobs or os.cpu_count() or 1)
+    import multiprocessing as mp
+
+    if jobs > 1 and "fork" in mp.get_all_start_methods():
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork")) as pool:
+            for f in [pool.submit(_draw, *task) for task in tasks]:
+                f.result()  # re-raises a figure's error here
+    else:
+        for task in tasks:
+            _draw(*task)
+
+
+def _draw(fn, *args) -> Path:
+    with plt.rc_context(_RC):  # type: ignore[arg-type]
+        return fn(*args)
 
 
 def _compare_grid(items, out: Path, skipped) -> Path:
