@@ -11,7 +11,7 @@ import os
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -44,7 +44,7 @@ class Compensator(ABC):
         """
         return None
 
-    def _compiled(self, base: type) -> bool:
+    def _compiled(self, base: type[Compensator]) -> bool:
         """True unless how Φ is made was changed (a subclass of ``base`` or a patch)."""
         own = _BUILTIN[base]
         return all(getattr(type(self), name) is f for name, f in own.items())
@@ -407,6 +407,6 @@ class NeuralCompensator(Compensator):
 
 #: The built-in compensators' own methods, as defined here: a subclass or a patch that
 #: replaces one of them makes that compensator run from Python, through its methods.
-_BUILTIN = {cls: {name: getattr(cls, name) for name in ("reset", "output", "update",
+_BUILTIN: dict[type[Compensator], dict[str, Any]] = {cls: {name: getattr(cls, name) for name in ("reset", "output", "update",
                                                          "kernel_state")}
             for cls in (NoCompensator, NeuralCompensator)}

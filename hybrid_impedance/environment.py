@@ -43,7 +43,7 @@ class Environment(ABC):
         return None
 
     @abstractmethod
-    def force_and_rate(self, p_world: np.ndarray, v_world: np.ndarray,
+    def force_and_rate(self, p_world: np.ndarray, v_world: np.ndarray | None,
                        s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Force on the tool and the internal state's rate.
 

@@ -87,10 +87,10 @@ def logged_events(t: np.ndarray, f_contact: np.ndarray, tau: np.ndarray,
             called only where the damping switches.
     """
     k = len(f_contact)
-    out: list[tuple[int, int, Event]] = []
+    out: list[tuple[int, int, Event]] = []  # (sample, order within a sample, event)
     sat = np.any(tau != tau_cmd, axis=1) if k else np.zeros(0, bool)
     start = 0
-    for j in np.flatnonzero(np.diff(np.concatenate([[False], sat, [False]]).astype(int))):
+    for j in np.flatnonzero(np.diff(np.concatenate([[False], sat, [False]]).astype(int))).tolist():
         if j < k and sat[j]:
             over = np.flatnonzero(tau[j] != tau_cmd[j])
             out.append((j, 0, Event(float(t[j]), "torque_saturated", {
@@ -101,11 +101,11 @@ def logged_events(t: np.ndarray, f_contact: np.ndarray, tau: np.ndarray,
             out.append((j, 0, Event(float(t[j]), "torque_saturation_ended",
                                     {"samples": int(j - start)})))
     contact = f_contact > 0.0
-    for j in np.flatnonzero(contact[1:] != contact[:-1]) + 1:
+    for j in (np.flatnonzero(contact[1:] != contact[:-1]) + 1).tolist():
         out.append((j, 1, Event(float(t[j]), "contact_made" if contact[j] else "contact_lost",
                                 {"f_contact": float(f_contact[j])})))
     on = damping > 0
-    for j in np.flatnonzero(np.diff(np.concatenate([[False], on]).astype(int))):
+    for j in np.flatnonzero(np.diff(np.concatenate([[False], on]).astype(int))).tolist():
         J_task, p, q, axes = kinematics(j)
         U = np.linalg.svd(J_task)[0]
         out.append((j, 2, Event(float(t[j]), "singularity_damping_on" if on[j]

@@ -57,7 +57,10 @@ def _run(plant: PinocchioPlant, controller: HybridImpedanceController, t: np.nda
     mp, dp, fid = robot.model, robot.data, robot.tool_id
     me, de, fe = est.model, est.data, est.tool_id
     Wp, Wc, p_plant = plant._W, controller._W, plant._p_tool
-    S, hp = controller._compiled
+    compiled = controller.compensator.kernel_state()
+    if compiled is None:  # compiled_loop checked it
+        raise RuntimeError("the compiled loop needs a built-in compensator")
+    S, hp = compiled
     est.state(plant._y[:n], plant._y[n:2 * n])  # fetches the estimate's live views once
     M, h, p_est, R_est = est._views
     task, rot = controller.task, controller._rot
@@ -82,6 +85,8 @@ def _run(plant: PinocchioPlant, controller: HybridImpedanceController, t: np.nda
         row = mv[k]
         if not sense(Wp, J_plant, p_plant, row, lim):
             fault = limits.check_state(t[k], q.copy(), dq.copy(), plant._y[2 * n:].copy())
+            if fault is None:  # the kernel and JointLimits.check_state apply the same test
+                raise RuntimeError("the compiled state check and JointLimits disagree")
             return k, fault, fault.values, _angles(rows)
         cat(me, de, q, dq)
         ufp(me, de, fe)
@@ -125,7 +130,7 @@ def _failure(code: int, controller: HybridImpedanceController, limits: JointLimi
     if code == _kloop.SINGULAR:
         fault = _numerical_failure(t, _singular(float(out[-2])), q, dq)
         return fault, fault.values
-    fault = limits.command(t, out[:n].copy())[2]
-    if fault is None:  # the kernel and limits.command apply the same test
+    torque_fault = limits.command(t, out[:n].copy())[2]
+    if torque_fault is None:  # the kernel and limits.command apply the same test
         raise RuntimeError("the compiled torque check and JointLimits.command disagree")
-    return fault, dict(fault.values, q=q.tolist(), dq=dq.tolist())
+    return torque_fault, dict(torque_fault.values, q=q.tolist(), dq=dq.tolist())

@@ -44,7 +44,8 @@ def _cache_dir() -> str:
     return str(cache_root() / f"numba-{digest.hexdigest()[:16]}")
 
 
-numba.config.CACHE_DIR = CACHE_DIR = _cache_dir()
+CACHE_DIR = _cache_dir()
+numba.config.CACHE_DIR = CACHE_DIR  # type: ignore[attr-defined]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -55,4 +56,4 @@ def kernel(fn: F) -> F:
     ``error_model="numpy"``: a division by zero gives inf or NaN, as in numpy, which
     the loop's finiteness checks report, instead of raising inside a kernel.
     """
-    return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)  # type: ignore[no-any-return]
+    return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)  # type: ignore[return-value]

@@ -280,10 +280,10 @@ def comparison_figures(results: Mapping[str, SimulationResult],
 def write_figures(results: Mapping[str, SimulationResult], metrics: Mapping[str, dict],
                   outdir: str | os.PathLike, compare: Mapping[str, dict] | None = None,
                   jobs: int | None = None) -> None:
-    """Every figure of a run folder: :func:`case_figures` per case,
-    :func:`comparison_figures` (two cases or more) and the SSE summary.
+    """Every figure of a run folder, drawn in parallel.
 
-    The figures are independent, so they are drawn by ``jobs`` processes
+    :func:`case_figures` per case, :func:`comparison_figures` (two cases or
+    more) and the SSE summary. The figures are independent, so they are drawn by ``jobs`` processes
     (default: one per core; forked, where the platform forks) in about
     1/jobs of the time; each is the same file as when drawn alone.
     """
