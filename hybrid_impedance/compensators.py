@@ -407,6 +407,7 @@ class NeuralCompensator(Compensator):
 
 #: The built-in compensators' own methods, as defined here: a subclass or a patch that
 #: replaces one of them makes that compensator run from Python, through its methods.
-_BUILTIN: dict[type[Compensator], dict[str, Any]] = {cls: {name: getattr(cls, name) for name in ("reset", "output", "update",
-                                                         "kernel_state")}
-            for cls in (NoCompensator, NeuralCompensator)}
+_METHODS = ("reset", "output", "update", "kernel_state")
+_BUILTIN: dict[type[Compensator], dict[str, Any]] = {
+    cls: {name: getattr(cls, name) for name in _METHODS}
+    for cls in (NoCompensator, NeuralCompensator)}
