@@ -131,5 +131,10 @@ class SimulationFault(HybridImpedanceError):
     def __init__(self, kind: str, time: float, message: str, values: dict | None = None):
         self.kind = kind
         self.time = time
+        self.message = message
         self.values = values or {}
         super().__init__(f"t = {time:.4f} s: {kind}: {message}")
+
+    def __reduce__(self):
+        # pickled with the run's logs (figure workers, sweep workers)
+        return type(self), (self.kind, self.time, self.message, self.values)

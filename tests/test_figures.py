@@ -82,3 +82,25 @@ def test_comparison_skips_cases_of_another_task(tmp_path, rng):
     runs = {"a": _synthetic(rng), "b": _synthetic(rng, axes=("z", "x"), force=(True, False))}
     paths = figures.comparison_figures(runs, tmp_path)
     assert [p.name for p in paths] == ["compare_cases.png", "compare_errors_log.png"]
+
+
+def test_figures_drawn_in_parallel_are_the_files_drawn_one_by_one(tmp_path, rng):
+    """write_figures with two processes writes exactly the serial files (and a faulted run's
+    logs, whose SimulationFault pickles, go through)."""
+    import pickle
+
+    from hybrid_impedance.errors import SimulationFault
+
+    fault = SimulationFault("torque_limit", 0.25, "over the limit", {"joint": "j1"})
+    back = pickle.loads(pickle.dumps(fault))
+    assert (back.kind, back.time, back.values, str(back)) == \
+        (fault.kind, fault.time, fault.values, str(fault))
+    runs = {"a": _synthetic(rng), "b": _synthetic(rng)}
+    runs["b"].fault = fault
+    metrics = {c: {"sse_pos": 1.0 + i, "sse_vel": 2.0, "sse_fe": 3.0} for i, c in enumerate(runs)}
+    files = {}
+    for jobs in (1, 2):
+        out = tmp_path / f"jobs{jobs}"
+        figures.write_figures(runs, metrics, out, jobs=jobs)
+        files[jobs] = {p.name: p.read_bytes() for p in sorted(out.iterdir())}
+    assert len(files[1]) == 11 and files[1] == files[2]

@@ -118,3 +118,4 @@ def row_svd(A, U, s, Vt):  # pragma: no cover - compiled
             Vt[r, k] = W[i, k] / norms[i] if norms[i] > 0.0 else 0.0
 
 
+

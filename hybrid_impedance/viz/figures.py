@@ -304,17 +304,30 @@ def write_figures(results: Mapping[str, SimulationResult], metrics: Mapping[str,
     if jobs > 1 and "fork" in mp.get_all_start_methods():
         from concurrent.futures import ProcessPoolExecutor
 
-        with ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork")) as pool:
-            for f in [pool.submit(_draw, *task) for task in tasks]:
-                f.result()  # re-raises a figure's error here
+        # the forked workers find the tasks (the logs) in their copy of this module's
+        # memory: only an index is sent to them
+        _TASKS[:] = tasks
+        try:
+            with ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork")) as pool:
+                for f in [pool.submit(_draw_task, i) for i in range(len(tasks))]:
+                    f.result()  # re-raises a figure's error here
+        finally:
+            _TASKS.clear()
     else:
         for task in tasks:
             _draw(*task)
 
 
-def _draw(fn, *args) -> Path:
+_TASKS: list[tuple] = []
+
+
+def _draw_task(i: int) -> None:
+    _draw(*_TASKS[i])
+
+
+def _draw(fn, *args) -> None:
     with plt.rc_context(_RC):  # type: ignore[arg-type]
-        return fn(*args)
+        fn(*args)
 
 
 def _compare_grid(items, out: Path, skipped) -> Path:
