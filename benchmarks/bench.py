@@ -279,7 +279,7 @@ def plant_periods(duration: float | None, repeats: int) -> dict:
     sc = build_scenario(cc)
     log = sc.run(NoCompensator(sc.task.m))
     taus, dt = log.tau, sc.dt
-    wall = sc.wall
+    wall = sc.environment
     ml = MillsLockhorstWall(wall.point, wall.normal, 1e4, 1e4, 100.0)
     plants = {
         "pinocchio_rk4_kelvin_voigt": make_plant("pinocchio", sc.robot, sc.plant.friction,
@@ -328,9 +328,11 @@ def paper_cases(duration: float | None, repeats: int) -> dict:
         t0 = time.perf_counter()
         sc = build_scenario(cc)
         t1 = time.perf_counter()
-        comp, _, _ = make_compensator(cc.compensator, sc.task.m,
-                                      lambda sc=sc: sc.run(NoCompensator(sc.task.m)),
-                                      cc.seed)
+        # the network's training data is an uncompensated run (the without_nn case's,
+        # which hic-run shares): timed apart from the set-up, which is the fit itself
+        training = sc.run(NoCompensator(sc.task.m))
+        tb = time.perf_counter()
+        comp, _, _ = make_compensator(cc.compensator, sc.task.m, lambda t=training: t, cc.seed)
         t2 = time.perf_counter()
         res = sc.run(comp)  # warm-up (kernels loaded)
         runs, cpu, floors, ratios = [], [], [], []
@@ -344,7 +346,7 @@ def paper_cases(duration: float | None, repeats: int) -> dict:
         sim_s = len(res.t) * sc.dt
         best = min(runs)
         out[name] = {"simulated_s": sim_s, "steps": len(res.t), "build_s": t1 - t0,
-                     "prepare_s": t2 - t1, "run_s": best, "runs_s": runs,
+                     "prepare_s": t2 - tb, "training_run_s": tb - t1, "run_s": best, "runs_s": runs,
                      "cpu_share": cpu[runs.index(best)] / best,
                      "realtime_factor": sim_s / best, "step_us": best / len(res.t) * 1e6,
                      "floor_us": float(np.median(floors)) / len(res.t) * 1e6,
@@ -499,7 +501,8 @@ def main(argv: list[str] | None = None) -> int:
               f"{setup:>10.3f}  {met}")
     print("  ratio: each run over the floor of its own periods timed right after it; the "
           "median of the runs (range beside)\n  set-up: scenario (IK, references) and, for "
-          "with_nn, the off-line training (an uncompensated run + 20 epochs)\n  cpu/wall: "
+          "with_nn, the off-line fit (20 epochs over the uncompensated run, which is timed "
+          "apart: it is the without_nn case itself)\n  cpu/wall: "
           "CPU time of this process over wall time; well below 1 means other processes "
           "took the cores")
     print("\nhic-run configs/paper.yaml as a fresh process, s"

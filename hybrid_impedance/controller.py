@@ -287,6 +287,7 @@ class HybridImpedanceController:
         self._dq_ns = W[o[5]:o[6]]
         self._x_t, self._xdd_prev, self._eps = W[o[6]:o[7]], W[o[8]:o[9]], W[o[10]:o[11]]
         self._rot = W[o[12]:o[13]]
+        W[o[13]:o[14]] = task.R_world_task.ravel()
         self._width = n + 8 * m + 2
 
     def reset(self, state: KinematicState) -> None:

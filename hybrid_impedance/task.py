@@ -91,6 +91,7 @@ class TaskSpace:
     P: np.ndarray = field(init=False, repr=False)
     # Cached in __post_init__, not an argument:
     _has_rot: bool = field(init=False, repr=False, compare=False)
+    _pair: tuple = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         axes = tuple(self.force_axes) + tuple(self.impedance_axes)
@@ -117,6 +118,7 @@ class TaskSpace:
         object.__setattr__(self, "P", P)
         # a step skips the SO(3) log when no rotational axis is used
         object.__setattr__(self, "_has_rot", any(a.startswith("r") for a in axes))
+        object.__setattr__(self, "_pair", (np.empty((3, 3)), np.empty((3, 3))))
 
     @property
     def axes(self) -> tuple[str, ...]:
@@ -139,17 +141,20 @@ class TaskSpace:
 
     def rotations(self, R_world: np.ndarray, R_ref: np.ndarray | None = None,
                   out: np.ndarray | None = None) -> np.ndarray:
-        """(6,) the rotation vectors the task's rotational rows use, world axes.
+        """(6,) the rotation vectors the task's rotational rows use.
 
-        [R_world_task log(R_world_taskᵀ R) (the coordinates); log(R_ref Rᵀ) (the
-        error)], both on SO(3) by Pinocchio's ``log3``; zeros when the task has
-        no rotational axis (or, for the second, no R_ref).
+        [log(R_world_taskᵀ R) (the coordinates, task axes); log(R_ref Rᵀ) (the
+        error, world axes)], both on SO(3) by Pinocchio's ``log3``; zeros when the
+        task has no rotational axis (or, for the second, no R_ref).
         """
         rot = np.zeros(6) if out is None else out
         if self._has_rot:
-            rot[:3] = self.R_world_task @ pin.log3(self.R_world_task.T @ R_world)
+            A, B = self._pair
+            _kc.rotation_pair(self.R_world_task, R_world, R_world if R_ref is None else R_ref,
+                              A, B)
+            rot[:3] = pin.log3(A)
             if R_ref is not None:
-                rot[3:] = pin.log3(R_ref @ R_world.T)
+                rot[3:] = pin.log3(B)
         return rot
 
     def error(self, p_world: np.ndarray, R_world: np.ndarray,
@@ -172,8 +177,8 @@ class TaskSpace:
         rotation vector log(R_world_taskᵀ R) in task axes.
         """
         x = np.empty(self.m)
-        _kc.task_coordinates(self.P, self.p_world_task, np.asarray(p_world, float),
-                             self.rotations(R_world)[:3], x)
+        _kc.task_coordinates(self.P, self.p_world_task, self.R_world_task,
+                             np.asarray(p_world, float), self.rotations(R_world)[:3], x)
         return x
 
 
@@ -185,7 +190,8 @@ class TaskSpace:
             for k, R in enumerate(R_world):
                 rot[k] = self.rotations(R)[:3]
         x = np.empty((len(p_world), self.m))
-        _kc.task_coordinates_batch(self.P, self.p_world_task, p_world, rot, x)
+        _kc.task_coordinates_batch(self.P, self.p_world_task, self.R_world_task, p_world, rot,
+                                   x)
         return x
 
 

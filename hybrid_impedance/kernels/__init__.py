@@ -23,28 +23,14 @@ period is fused into a few kernels with packed arguments.
 
 from __future__ import annotations
 
-import hashlib
-import os
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any, TypeVar
 
 import numba
 
-from ..cache import cache_root
+from ..cache import kernel_cache_dir
 
-
-def _cache_dir() -> str:
-    """Where the compiled kernels are cached (see the module docstring)."""
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        return os.environ["NUMBA_CACHE_DIR"]
-    digest = hashlib.sha256(numba.__version__.encode())
-    for f in sorted(Path(__file__).parent.glob("*.py")):
-        digest.update(f.name.encode() + f.read_bytes())
-    return str(cache_root() / f"numba-{digest.hexdigest()[:16]}")
-
-
-CACHE_DIR = _cache_dir()
+CACHE_DIR = kernel_cache_dir()
 numba.config.CACHE_DIR = CACHE_DIR  # type: ignore[attr-defined]
 
 F = TypeVar("F", bound=Callable[..., Any])

@@ -80,22 +80,34 @@ def task_inverse(Jt, M, threshold, max_damping, LM, MJt, LA):  # pragma: no cove
 
 
 @kernel
-def task_coordinates(P, p_task, p, rot, x):  # pragma: no cover - compiled
-    """Task coordinates x (m,): P_lin (p − p_task) + P_rot rot (rot: R_task log(R_taskᵀ R))."""
+def task_coordinates(P, p_task, R_task, p, rot, x):  # pragma: no cover - compiled
+    """Task coordinates x (m,): P_lin (p − p_task) + P_rot R_task rot, rot = log(R_taskᵀ R)."""
+    w = np.empty(3)
+    for r in range(3):
+        w[r] = R_task[r, 0] * rot[0] + R_task[r, 1] * rot[1] + R_task[r, 2] * rot[2]
     for i in range(P.shape[0]):
         a = 0.0
         for r in range(3):
             a += P[i, r] * (p[r] - p_task[r])
         for r in range(3):
-            a += P[i, 3 + r] * rot[r]
+            a += P[i, 3 + r] * w[r]
         x[i] = a
 
 
 @kernel
-def task_coordinates_batch(P, p_task, p, rot, x):  # pragma: no cover - compiled
+def task_coordinates_batch(P, p_task, R_task, p, rot, x):  # pragma: no cover - compiled
     """:func:`task_coordinates` of every row: p (N, 3), rot (N, 3) into x (N, m)."""
     for k in range(p.shape[0]):
-        task_coordinates(P, p_task, p[k], rot[k], x[k])
+        task_coordinates(P, p_task, R_task, p[k], rot[k], x[k])
+
+
+@kernel
+def rotation_pair(R_task, R, R_ref, A, B):  # pragma: no cover - compiled
+    """A = R_taskᵀ R and B = R_ref Rᵀ (3, 3): the rotations whose logs the task's rows use."""
+    for i in range(3):
+        for j in range(3):
+            A[i, j] = R_task[0, i] * R[0, j] + R_task[1, i] * R[1, j] + R_task[2, i] * R[2, j]
+            B[i, j] = R_ref[i, 0] * R[j, 0] + R_ref[i, 1] * R[j, 1] + R_ref[i, 2] * R[j, 2]
 
 
 @kernel
@@ -125,10 +137,10 @@ def finite_difference(v, v_prev, dt, a):  # pragma: no cover - compiled
 #   header [n, m, nullspace, estimate, dt, started, σ threshold, λ_max]   8
 #   P (m × 6)  G (6 × m: [1/M_d, F, M_d I, B_d I, K_d I, B_d])  p_task (3)
 #   K_ns (n)  B_ns (n)  q_posture ⊖ q (n)
-#   x_t (m)  ẋ_t (m)  ẍ_t(prev) (m)  ẋ(prev) (m)  ε (m)  J_t (m × n)  rot (6)
+#   x_t (m)  ẋ_t (m)  ẍ_t(prev) (m)  ẋ(prev) (m)  ε (m)  J_t (m × n)  rot (6)  R_task (9)
 #
 # ``estimate`` 1: ε from the finite difference of the measured ẋ (eq 21), in the
-# kernel; 0: a Python estimator wrote ε. ``rot`` = [R_task log(R_taskᵀ R);
+# kernel; 0: a Python estimator wrote ε. ``rot`` = [log(R_taskᵀ R);
 # log(R_ref Rᵀ)], written by Python (Pinocchio's log3) when the task has a
 # rotational axis, zero otherwise. A reference row is [p_ref (3); v_ref (6);
 # a_ref (6); f_d (m)], world axes.
@@ -152,7 +164,8 @@ def cslots(n, m):  # pragma: no cover - compiled
     eps = dxp + m
     Jt = eps + m
     rot = Jt + m * n
-    return P, G, pt, K, B, dqn, xt, dxt, xdd, dxp, eps, Jt, rot, rot + 6
+    Rt = rot + 6
+    return P, G, pt, K, B, dqn, xt, dxt, xdd, dxp, eps, Jt, rot, Rt, Rt + 9
 
 
 @kernel
@@ -190,7 +203,7 @@ def outer_law(Wc, J, dq, p, ref, w_e, out):  # pragma: no cover - compiled
             for r in range(6):
                 acc += P[i, r] * J[r, j]
             Jt[i, j] = acc
-    task_coordinates(P, Wc[o[2]:o[3]], p, rot[:3], x)
+    task_coordinates(P, Wc[o[2]:o[3]], Wc[o[13]:o[14]].reshape((3, 3)), p, rot[:3], x)
     task_error(P, ref[:3], p, rot[3:], e)
     for i in range(m):
         v = 0.0
@@ -203,6 +216,7 @@ def outer_law(Wc, J, dq, p, ref, w_e, out):  # pragma: no cover - compiled
             at += P[i, r] * ref[9 + r]
             fe += P[i, r] * w_e[r]
         de[i], f_e[i] = vt - v, fe
+        # eq 11 (force rows) and eq 13 (impedance rows), in the task order of eq 14
         xdd[i] = G[0, i] * (G[1, i] * (ref[15 + i] - fe) + G[2, i] * at + G[3, i] * vt
                             + G[4, i] * e[i] - G[5, i] * v)
     CS = Wc[o[6]:o[11] + m]  # x_t, ẋ_t, ẍ_t(prev), ẋ(prev), ε
@@ -265,7 +279,7 @@ def inverse_dynamics(Wc, M, h, J, jdq, dq, w_e, out):  # pragma: no cover - comp
         w = 0.0
         for r in range(6):
             w += J[r, j] * w_e[r]
-        tau[j] = t + h[j] + w
+        tau[j] = t + h[j] + w                     # eq 15 in joint space
     if Wc[2] != 0.0:
         Kn, Bn, dqn = Wc[o[3]:o[4]], Wc[o[4]:o[5]], Wc[o[5]:o[6]]
         tau0 = np.empty(n)

@@ -84,6 +84,13 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
+def _kernels_cached() -> bool:
+    """True when the compiled loop's kernels are in the on-disk cache already."""
+    from ..cache import kernel_cache_dir  # (without importing numba here)
+
+    return any(Path(kernel_cache_dir()).glob("**/loop.period_control-*.nbi"))
+
+
 def _run_local(payloads: list[dict], workers: int, done: Done) -> None:
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -258,7 +265,14 @@ def run_sweep(sweep: Sweep, *, workers: int | None = None, scheduler=None,
             elif scheduler is not None:
                 _run_dask(payloads, scheduler, done)
             else:
-                _run_local(payloads, workers or default_workers(), done)
+                n = workers or default_workers()
+                if n > 1 and len(payloads) > 1 and not _kernels_cached():
+                    # An empty kernel cache: the first point runs here and compiles the
+                    # kernels once, so that the workers load them instead of each
+                    # compiling the same code at the same time.
+                    first = payloads.pop(0)
+                    done(first["point"], run_point(first))
+                _run_local(payloads, n, done)
     finally:
         bar.close()
     return [r for i in sorted(results) for r in results[i]]
