@@ -195,9 +195,9 @@ class Bench:
                 np.array(ratios))
 
 
-def loop_floor(sc, log) -> float:
+def loop_floor(robot, log) -> float:
     """s for the floor of every control period of a logged run (Bench.floor's calls)."""
-    model, fid = sc.plant.robot.model, sc.plant.robot.tool_id
+    model, fid = robot.model, robot.tool_id
     d_est, d_plant = model.createData(), model.createData()
     t0 = time.perf_counter()
     for q, dq, tau in zip(log.q, log.dq, log.tau):
@@ -341,7 +341,7 @@ def paper_cases(duration: float | None, repeats: int) -> dict:
             res = sc.run(comp)
             runs.append(time.perf_counter() - ta)
             cpu.append(time.process_time() - ca)
-            floors.append(loop_floor(sc, res))
+            floors.append(loop_floor(sc.plant.robot, res))
             ratios.append(runs[-1] / floors[-1])
         sim_s = len(res.t) * sc.dt
         best = min(runs)

@@ -23,7 +23,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -40,7 +39,8 @@ from hybrid_impedance.plants import PinocchioPlant  # noqa: E402
 from hybrid_impedance.simulation import simulate  # noqa: E402
 from hybrid_impedance.task import SampledReference, TaskSpace, pose_trajectory  # noqa: E402
 
-LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from bench import loop_floor  # noqa: E402  (the floor the main benchmark times)
 
 
 def chain_urdf(n: int) -> str:
@@ -110,21 +110,6 @@ def scenario(robot, q0, axes, steps: int, rng):
     return plant, ctrl, ref
 
 
-def floor_s(robot, log) -> float:
-    model, fid = robot.model, robot.tool_id
-    de, dp = model.createData(), model.createData()
-    t0 = time.perf_counter()
-    for q, dq, tau in zip(log.q, log.dq, log.tau):
-        pin.computeAllTerms(model, de, q, dq)
-        pin.updateFramePlacement(model, de, fid)
-        pin.getFrameJacobian(model, de, fid, LWA)
-        pin.getFrameClassicalAcceleration(model, de, fid, LWA)
-        for _ in range(4):
-            pin.computeFrameJacobian(model, dp, q, fid, LWA)
-            pin.aba(model, dp, q, dq, tau)
-    return time.perf_counter() - t0
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=1500)
@@ -144,7 +129,7 @@ def main(argv=None) -> int:
                 t0 = time.perf_counter()
                 log = simulate(plant, ctrl, ref, q0)
                 runs.append(time.perf_counter() - t0)
-                floors.append(floor_s(robot, log))
+                floors.append(loop_floor(robot, log))
             k = len(log.t)
             ratios = np.array(runs) / np.array(floors)
             out[name] = {"n": robot.n, "m": ctrl.task.m, "period_us": np.median(runs) / k * 1e6,

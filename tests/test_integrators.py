@@ -11,18 +11,16 @@ import hybrid_impedance as hi
 from hybrid_impedance.environment import FreeSpace
 from hybrid_impedance.errors import ParameterError
 from hybrid_impedance.integrators import (
-    check_integration_step,
     flat_retract,
     friction_substep,
-    friction_terms,
     implicit_friction_velocity,
     rk4_step,
     split_step,
-    step_limit,
 )
 from hybrid_impedance.model import Friction, example_robot_data_path, load_urdf
 from hybrid_impedance.plants import PinocchioPlant as Plant
 from hybrid_impedance.plants import integrate_stacked
+from hybrid_impedance.step_check import check_integration_step, friction_terms, step_limit
 
 from .conftest import PUMA
 
@@ -132,7 +130,7 @@ def test_step_limit_of_a_damper_and_a_spring_is_the_closed_form(method, limit):
     M = np.array([[0.5]])
     lim = step_limit(M, friction_terms(["j"], np.array([4.0]), np.array([0.0]), 0.01), method)
     assert lim.h_max == pytest.approx(limit * 0.5 / 4.0, rel=2e-3)
-    spring = hi.integrators.LinearTerm("spring", None, stiffness=np.array([[200.0]]))
+    spring = hi.step_check.LinearTerm("spring", None, stiffness=np.array([[200.0]]))
     lim = step_limit(M, [spring], "rk4")
     assert lim.h_max == pytest.approx(2.828 / 20.0, rel=2e-3)        # ω = 20 rad/s
     # friction integrated implicitly is not checked; the spring still is

@@ -80,18 +80,25 @@ def task_inverse(Jt, M, threshold, max_damping, LM, MJt, LA):  # pragma: no cove
 
 
 @kernel
-def task_coordinates(P, p_task, R_task, p, rot, x):  # pragma: no cover - compiled
-    """Task coordinates x (m,): P_lin (p − p_task) + P_rot R_task rot, rot = log(R_taskᵀ R)."""
-    w = np.empty(3)
-    for r in range(3):
-        w[r] = R_task[r, 0] * rot[0] + R_task[r, 1] * rot[1] + R_task[r, 2] * rot[2]
+def task_rows(P, lin, ang, out):  # pragma: no cover - compiled
+    """Out (m,) = P_lin lin + P_rot ang: a world 6-vector [lin; ang] on the task's rows."""
     for i in range(P.shape[0]):
         a = 0.0
         for r in range(3):
-            a += P[i, r] * (p[r] - p_task[r])
+            a += P[i, r] * lin[r]
         for r in range(3):
-            a += P[i, 3 + r] * w[r]
-        x[i] = a
+            a += P[i, 3 + r] * ang[r]
+        out[i] = a
+
+
+@kernel
+def task_coordinates(P, p_task, R_task, p, rot, x):  # pragma: no cover - compiled
+    """Task coordinates x (m,): P_lin (p − p_task) + P_rot R_task rot, rot = log(R_taskᵀ R)."""
+    d, w = np.empty(3), np.empty(3)
+    for r in range(3):
+        d[r] = p[r] - p_task[r]
+        w[r] = R_task[r, 0] * rot[0] + R_task[r, 1] * rot[1] + R_task[r, 2] * rot[2]
+    task_rows(P, d, w, x)
 
 
 @kernel
@@ -113,13 +120,10 @@ def rotation_pair(R_task, R, R_ref, A, B):  # pragma: no cover - compiled
 @kernel
 def task_error(P, p_ref, p, rot, e):  # pragma: no cover - compiled
     """E = x_d − x (m,): P_lin (p_ref − p) + P_rot rot (rot: log(R_ref Rᵀ), eq 12)."""
-    for i in range(P.shape[0]):
-        a = 0.0
-        for r in range(3):
-            a += P[i, r] * (p_ref[r] - p[r])
-        for r in range(3):
-            a += P[i, 3 + r] * rot[r]
-        e[i] = a
+    d = np.empty(3)
+    for r in range(3):
+        d[r] = p_ref[r] - p[r]
+    task_rows(P, d, rot, e)
 
 
 @kernel

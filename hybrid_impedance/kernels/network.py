@@ -33,12 +33,19 @@ def layout(m: int, H: int) -> dict[str, slice]:
 
 
 @kernel
-def forward(theta, H, m, X, A1, phi):  # pragma: no cover - compiled
-    """A1 = logsig(W1 X + B1), Φ = W2 A1 + B2 (Figure 4) for one input X (3m,)."""
+def offsets(H, m):  # pragma: no cover - compiled
+    """(inputs 3m, start of B1, of W2, of B2, P) in θ for H hidden units and m outputs."""
     n_in = 3 * m
     b1 = n_in * H
     w2 = b1 + H
     b2 = w2 + m * H
+    return n_in, b1, w2, b2, b2 + m
+
+
+@kernel
+def forward(theta, H, m, X, A1, phi):  # pragma: no cover - compiled
+    """A1 = logsig(W1 X + B1), Φ = W2 A1 + B2 (Figure 4) for one input X (3m,)."""
+    n_in, b1, w2, b2, _ = offsets(H, m)
     for j in range(H):
         z = 0.0
         for k in range(n_in):
@@ -62,14 +69,10 @@ def update(S, hp, eps):  # pragma: no cover - compiled
     """
     H, m = int(hp[0]), int(hp[1])
     rule, alpha, eta = hp[2], hp[3], hp[4]
-    n_in = 3 * m
-    P = n_in * H + H + m * H + m
+    n_in, b1, w2, b2, P = offsets(H, m)
     theta, dtheta, g, theta0 = S[:P], S[P:2 * P], S[2 * P:3 * P], S[3 * P:4 * P]
     X = S[4 * P:4 * P + n_in]
     A1 = S[4 * P + n_in:4 * P + n_in + H]
-    b1 = n_in * H
-    w2 = b1 + H
-    b2 = w2 + m * H
     for j in range(H):
         back = 0.0
         for i in range(m):
@@ -117,8 +120,7 @@ def update(S, hp, eps):  # pragma: no cover - compiled
 def output(S, hp, x_t):  # pragma: no cover - compiled
     """Shift x_t (m,) into the delay line and run the network: Φ in S's phi (§4.2)."""
     H, m = int(hp[0]), int(hp[1])
-    n_in = 3 * m
-    P = n_in * H + H + m * H + m
+    n_in, _, _, _, P = offsets(H, m)
     X = S[4 * P:4 * P + n_in]
     for i in range(m):  # t−1 -> t−2, t -> t−1, then the new x_t
         X[2 * m + i] = X[m + i]
@@ -147,8 +149,7 @@ def fit(S, hp, X, target, order, losses):  # pragma: no cover - compiled
         losses: (epochs,) out, ½ mean ‖target − Φ‖² before each epoch.
     """
     H, m = int(hp[0]), int(hp[1])
-    n_in = 3 * m
-    P = n_in * H + H + m * H + m
+    n_in, _, _, _, P = offsets(H, m)
     theta = S[:P]
     Xs = S[4 * P:4 * P + n_in]
     A1 = S[4 * P + n_in:4 * P + n_in + H]

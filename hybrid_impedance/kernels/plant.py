@@ -73,21 +73,30 @@ def wall_force(env, p, v, s, F, ds):  # pragma: no cover - compiled
 
 
 @kernel
+def wall_at(env, J, p, y, nq, n, F, ds):  # pragma: no cover - compiled
+    """The wall's force F and state rate ds at the stacked state y; True in contact.
+
+    The tool's velocity J_lin q̇ is formed only for a wall that uses it; with
+    code PYTHON, F and ds were computed by a Python environment already.
+    """
+    if env[0] == PYTHON:
+        return F[0] != 0.0 or F[1] != 0.0 or F[2] != 0.0
+    vt = np.zeros(3)
+    if env[0] == KELVIN_VOIGT:
+        for r in range(3):
+            acc = 0.0
+            for j in range(n):
+                acc += J[r, j] * y[nq + j]
+            vt[r] = acc
+    return wall_force(env, p, vt, y[nq + n:], F, ds)
+
+
+@kernel
 def forces(env, fr, J, p, ys, nq, tau, F, ds, out):  # pragma: no cover - compiled
     """τ − d(q̇) + J_linᵀ F and d(q̇) into out (2n,) at the stage state ys; True in contact."""
     n = tau.size
     v = ys[nq:nq + n]
-    if env[0] == PYTHON:
-        contact = F[0] != 0.0 or F[1] != 0.0 or F[2] != 0.0
-    else:
-        vt = np.zeros(3)
-        if env[0] == KELVIN_VOIGT:
-            for r in range(3):
-                acc = 0.0
-                for j in range(n):
-                    acc += J[r, j] * v[j]
-                vt[r] = acc
-        contact = wall_force(env, p, vt, ys[nq + n:], F, ds)
+    contact = wall_at(env, J, p, ys, nq, n, F, ds)
     d = out[n:]
     friction(fr[0], fr[1], fr[2, 0], v, d)
     for i in range(n):
@@ -194,17 +203,7 @@ def plant_sense(W, J, p, mv):  # pragma: no cover - compiled
     """
     n, nq, ns, env, fr, F, ds, out, inc, K, y, ys, qn, tau = _unpack(W)
     ny = nq + n + ns
-    if env[0] == PYTHON:
-        contact = F[0] != 0.0 or F[1] != 0.0 or F[2] != 0.0
-    else:
-        vt = np.zeros(3)
-        if env[0] == KELVIN_VOIGT:
-            for r in range(3):
-                acc = 0.0
-                for j in range(n):
-                    acc += J[r, j] * y[nq + j]
-                vt[r] = acc
-        contact = wall_force(env, p, vt, y[nq + n:], F, ds)
+    contact = wall_at(env, J, p, y, nq, n, F, ds)
     for j in range(ny):
         mv[j] = y[j]
     for r in range(3):

@@ -14,16 +14,10 @@ import pinocchio as pin
 
 from ..environment import NO_FORCE, Environment
 from ..errors import ParameterError
-from ..integrators import (
-    check_integration_step,
-    flat_retract,
-    imex_step,
-    implicit_joints,
-    linear_terms,
-    manifold_retract,
-)
+from ..integrators import flat_retract, imex_step, manifold_retract
 from ..kernels import plant as _kp
 from ..model import Friction, RobotModel
+from ..step_check import check_integration_step, implicit_joints, linear_terms
 from .base import Measurement, Plant, PlantStep
 
 __all__ = ["INTEGRATORS", "PinocchioPlant", "check_integration_step", "integrate_stacked"]
