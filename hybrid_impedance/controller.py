@@ -285,10 +285,12 @@ class HybridImpedanceController:
             W[o[3]:o[4]] = nullspace.K
             W[o[4]:o[5]] = nullspace.B
         self._dq_ns = W[o[5]:o[6]]
-        self._x_t, self._xdd_prev, self._eps = W[o[6]:o[7]], W[o[8]:o[9]], W[o[10]:o[11]]
+        self._xdd_prev, self._eps = W[o[8]:o[9]], W[o[10]:o[11]]
         self._rot = W[o[12]:o[13]]
         W[o[13]:o[14]] = task.R_world_task.ravel()
         self._width = n + 8 * m + 2
+        #: the compensator's compiled state (Compensator.kernel_state), set by reset()
+        self._compiled: tuple[np.ndarray, np.ndarray] | None = compensator.kernel_state()
 
     def reset(self, state: KinematicState) -> None:
         """Start a run at the given state: x_t = x, ẋ_t = ẋ, compensator reset."""
@@ -367,13 +369,8 @@ class HybridImpedanceController:
         Raises:
             TaskError: the task Jacobian is singular and the damping is off.
         """
-        task, W = self.task, self._W
-        fd, oracle = self._kernel_fd
-        W[3] = 1.0 if fd or (oracle and dx_true is None) else 0.0
-        if task._has_rot:
-            task.rotations(state.R_world_tool, R_ref, self._rot)
-        if self.nullspace is not None:
-            self._dq_ns[:] = self.model.difference(state.q, self.nullspace.q_posture)
+        W = self._W
+        self._prepare(state.q, state.R_world_tool, R_ref, dx_true)
         compiled = self._compiled
         if compiled is not None and W[3] == 1.0:
             ok = _kc.control_step(W, compiled[0], compiled[1], state.J, state.Jdot_dq,
@@ -383,6 +380,21 @@ class HybridImpedanceController:
             ok = self._python_step(out, state, ref, w_e, dx_true)
         if not ok:
             raise _singular(float(out[-2]))
+
+    def _prepare(self, q: np.ndarray, R_world_tool: np.ndarray, R_ref: np.ndarray,
+                 dx_true: np.ndarray | None) -> None:
+        """The step's inputs the kernels do not compute, into the workspace.
+
+        Where ε's acceleration comes from (the kernel's finite difference, or a
+        Python estimator), the rotations' logs (Pinocchio's ``log3``) on a task with
+        rotational axes, and the posture error q_posture ⊖ q on a redundant arm.
+        """
+        fd, oracle = self._kernel_fd
+        self._W[3] = 1.0 if fd or (oracle and dx_true is None) else 0.0
+        if self.task._has_rot:
+            self.task.rotations(R_world_tool, R_ref, self._rot)
+        if self.nullspace is not None:
+            self._dq_ns[:] = self.model.difference(q, self.nullspace.q_posture)
 
     def _python_step(self, out, state, ref, w_e, dx_true) -> bool:
         """The step with a Python compensator or estimator between the two kernels."""

@@ -24,7 +24,6 @@ from .errors import SimulationFault
 from .kernels import loop as _kloop
 from .limits import JointLimits
 from .plants import PinocchioPlant, Plant
-from .plants.base import Measurement
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -35,7 +34,7 @@ def compiled_loop(plant: Plant, controller: HybridImpedanceController,
     est = controller.model
     if not (type(plant) is PinocchioPlant and plant.integrator in ("rk4", "euler")
             and not plant._python_env and plant.robot.flat and est.flat and ideal_sensors
-            and controller.compensator.kernel_state() is not None
+            and controller._compiled is not None
             and controller._kernel_fd != (False, False)):
         return None
 
@@ -57,25 +56,20 @@ def _run(plant: PinocchioPlant, controller: HybridImpedanceController, t: np.nda
     mp, dp, fid = robot.model, robot.data, robot.tool_id
     me, de, fe = est.model, est.data, est.tool_id
     Wp, Wc, p_plant = plant._W, controller._W, plant._p_tool
-    compiled = controller.compensator.kernel_state()
+    compiled = controller._compiled
     if compiled is None:  # compiled_loop checked it
         raise RuntimeError("the compiled loop needs a built-in compensator")
     S, hp = compiled
-    est.state(plant._y[:n], plant._y[n:2 * n])  # fetches the estimate's live views once
-    M, h, p_est, R_est = est._views
-    task, rot = controller.task, controller._rot
-    has_rot = task._has_rot
-    posture = None if controller.nullspace is None else controller.nullspace.q_posture
-    dq_ns = controller._dq_ns
+    M, h, p_est, R_est = est.live_views()
+    prepare = controller._prepare
     q, dq = plant._y[:n], plant._y[n:2 * n]       # views: the plant's state in place
-    Wc[3] = 1.0  # ε from the kernel's finite difference (the ideal estimator's formula)
-    lim = np.concatenate([limits.q_lower, limits.q_upper, limits.dq_max, limits._tau_ok,
-                          limits._tau_sat, [1.0 if limits.torque_mode == "saturate" else 0.0]])
+    lim = limits.kernel_bounds()
     eps_view = controller._eps
     cfj, cat, ufp = pin.computeFrameJacobian, pin.computeAllTerms, pin.updateFramePlacement
     gfj, gfca = pin.getFrameJacobian, pin.getFrameClassicalAcceleration
     sense, control = _kloop.period_sense, _kloop.period_control
     advance, scheme = plant._explicit, 1 if plant.integrator == "euler" else 0
+    reading = plant.reading
     tau = plant._tau
     N = len(t)
     mv = np.empty((N, ny + 8 + n))
@@ -92,10 +86,7 @@ def _run(plant: PinocchioPlant, controller: HybridImpedanceController, t: np.nda
         ufp(me, de, fe)
         J = gfj(me, de, fe, _LWA)
         jdq = gfca(me, de, fe, _LWA).vector.copy()
-        if has_rot:
-            task.rotations(R_est, R_ref[k], rot)
-        if posture is not None:
-            dq_ns[:] = est.difference(q, posture)
+        prepare(q, R_est, R_ref[k], None)
         out = ctrl[k]
         code = control(Wc, S, hp, J, jdq, M, h, p_est, dq, ref[k], row[ny:ny + 6], out, lim,
                        taus[k], tau)
@@ -105,14 +96,8 @@ def _run(plant: PinocchioPlant, controller: HybridImpedanceController, t: np.nda
         if code < 0:
             return (k, *_failure(code, controller, limits, t[k], out, q, dq), _angles(rows))
         step = advance(dt, J_plant, scheme)
-        rows.append((_measurement(row, n, ns), step, taus[k], None))
+        rows.append((reading(row), step, taus[k], None))
     return N, None, None, _angles(rows)
-
-
-def _measurement(row: np.ndarray, n: int, ns: int) -> Measurement:
-    ny = 2 * n + ns
-    return Measurement(row[:n], row[n:2 * n], row[ny:ny + 6], row[ny + 6:ny + 6 + n],
-                       float(row[-2]), float(row[-1]), row[2 * n:ny])
 
 
 def _angles(rows: list) -> list:

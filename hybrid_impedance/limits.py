@@ -176,6 +176,16 @@ class JointLimits:
             return None
         return self._state_fault(float(t), q, dq, s)
 
+    def kernel_bounds(self) -> np.ndarray:
+        """The bounds :meth:`check_state` and :meth:`command` apply, packed for a kernel.
+
+        [q_lower (n); q_upper (n); q̇_max (n); τ fault level (n); τ saturation (n);
+        saturate (1)] (:mod:`hybrid_impedance.kernels.loop`).
+        """
+        return np.concatenate([self.q_lower, self.q_upper, self.dq_max, self._tau_ok,
+                               self._tau_sat,
+                               [1.0 if self.torque_mode == "saturate" else 0.0]])
+
     def command(self, t: float, tau_cmd: np.ndarray
                 ) -> tuple[np.ndarray, bool, SimulationFault | None]:
         """(applied torque, saturated?, fault or None) for a commanded torque (n,)."""

@@ -286,15 +286,23 @@ class RobotModel:
         # acceleration of the frame is exactly J̇ q̇.
         # (a copy: the vector is a view into a temporary Motion)
         a = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector.copy()
-        views = self.__dict__.get("_views")
-        if views is None:  # Pinocchio's data members are live views: fetched once
-            oMf = data.oMf[fid]
-            views = self._views = (data.M, data.nle, oMf.translation, oMf.rotation)
-        M, h, p, R = views
+        M, h, p, R = self.live_views()
         if copy:
             return KinematicState(q.copy(), dq.copy(), M.copy(), h.copy(), J, a,
                                   p.copy(), R.copy())
         return KinematicState(q, dq, M, h, J, a, p, R)
+
+    def live_views(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(M, C q̇ + g, tool position, tool rotation): live views into this model's ``pin.Data``.
+
+        Pinocchio's data members are views of C++ memory, fetched once here; each
+        Pinocchio call on this model updates what they show.
+        """
+        views = self.__dict__.get("_views")
+        if views is None:
+            data, oMf = self.data, self.data.oMf[self.tool_id]
+            views = self._views = (data.M, data.nle, oMf.translation, oMf.rotation)
+        return views
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """(n, n) joint-space inertia M(q), symmetric (Pinocchio's CRBA fills one triangle)."""

@@ -150,7 +150,6 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
     ref = np.hstack([reference.p, reference.v, reference.a, reference.f_d]).astype(float)
     rows: list[tuple] = []
     events: list[Event] = []
-    fault = None
 
     # The reference's own task coordinates (x + e only on translational axes: the
     # rotational error is a log map, not a difference of coordinates).
@@ -172,7 +171,6 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
         k, fault, fault_values, q_sensed = _loop(plant, controller, sensors, reference, ref,
                                                  ctrl, eps, p_tool, rows, limits)
     if fault is None:
-        k = N
         # ε of the last interval, from the final velocity.
         last = plant.sense()
         if ideal:

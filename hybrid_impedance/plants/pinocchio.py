@@ -115,15 +115,23 @@ class PinocchioPlant(Plant):
 
     def sense(self) -> Measurement:
         """The sensors' reading at the current instant."""
-        n, nq, ns = self.n, self.nq, self.n_env_states
-        ny = nq + n + ns
         J = self._jacobian(self._y)
-        mv = np.empty(ny + 8 + n)
+        mv = np.empty(self.nq + 2 * self.n + self.n_env_states + 8)
         _kp.plant_sense(self._W, J, self._p_tool, mv)
+        self._J = J  # reused by advance(): the integrator's first stage
+        return self.reading(mv)
+
+    def reading(self, mv: np.ndarray) -> Measurement:
+        """The :class:`Measurement` of a sensing kernel's output mv (views into it).
+
+        mv = [q (nq); q̇; s; f_e (6); Jᵀ F (n); |F|; depth]
+        (:func:`~hybrid_impedance.kernels.plant.plant_sense`).
+        """
+        n, nq = self.n, self.nq
+        ny = nq + n + self.n_env_states
         pen = float(mv[-1])
         if self._python_env:
             pen = np.nan if self._penetration is None else self._penetration(self._p_tool)
-        self._J = J  # reused by advance(): the integrator's first stage
         q = mv[:nq] if self.robot.flat else self.robot.angles(mv[:nq])
         return Measurement(q, mv[nq:nq + n], mv[ny:ny + 6], mv[ny + 6:ny + 6 + n],
                            float(mv[-2]), pen, mv[nq + n:ny])
