@@ -24,7 +24,7 @@ from hybrid_impedance.controller import (
     ImpedanceGains,
     NullspaceGains,
 )
-from hybrid_impedance.environment import KelvinVoigtWall, MillsLockhorstWall
+from hybrid_impedance.environment import NO_FORCE, KelvinVoigtWall, MillsLockhorstWall
 from hybrid_impedance.kernels import linalg as kl
 from hybrid_impedance.model import Friction
 from hybrid_impedance.plants import PinocchioPlant, integrate_stacked
@@ -274,3 +274,30 @@ def test_kernels_as_plain_python_give_the_compiled_physics(tmp_path):
         runs[jit] = json.loads(proc.stdout)
     for key in ("q", "tau", "f_e"):
         assert np.allclose(runs["0"][key], runs["1"][key], rtol=1e-10, atol=1e-10), key
+
+
+class PythonWall(MillsLockhorstWall):
+    """The Mills–Lockhorst wall called from Python in every stage (no compiled parameters)."""
+
+    def kernel_params(self):
+        return None
+
+
+def test_python_environment_gives_the_compiled_walls_physics(puma, rng):
+    """A wall written in Python goes through the plant's Python path (its force at each
+    stage's full state); the RK4 step equals the compiled wall's."""
+    args = (np.array([0.0, 0.0, 0.3]), np.array([0.0, 0.0, -1.0]), 1e4, 1e4, 100.0)
+    fr = Friction([0.4, 0.3], [0.5, 0.2], 0.05)
+    compiled = PinocchioPlant(puma, fr, MillsLockhorstWall(*args))
+    python = PinocchioPlant(puma, fr, PythonWall(*args))
+    assert python._python_env and not compiled._python_env
+    touched = 0
+    for _ in range(20):
+        y = np.concatenate([rng.uniform(-1.5, 1.5, 2), rng.normal(size=2),
+                            [rng.uniform(0, 1e-3)]])
+        tau = rng.normal(scale=5.0, size=2)
+        a = integrate_stacked(compiled, y, tau, 1e-3, 1, "rk4")
+        b = integrate_stacked(python, y, tau, 1e-3, 1, "rk4")
+        assert np.allclose(a, b, rtol=1e-13, atol=1e-15)
+        touched += compiled.contact(y[:2], y[2:4], y[4:])[0] is not NO_FORCE
+    assert touched  # some states are in contact

@@ -153,12 +153,12 @@ def complete_stage(scheme, i, y0, K, ddq, h, nq, ys, dq_inc):  # pragma: no cove
 # kernels, so that each kernel call passes a handful of arguments (numba's call
 # overhead is per argument). Its slots, in order (:func:`slots`):
 #
-#   header [n, nq, ns, scheme (0 RK4, 1 Euler), h, complete]   6
+#   header [n, nq, ns, scheme (0 RK4, 1 Euler), h]   5
 #   env (8)   fr [b; f_c; v_s] (3n)   F (3)   ds (ns)   out [τ_net; d] (2n)
 #   inc (n)   K (4 × (2n + ns))   y (ny: the state)   ys (ny: the stage state)
 #   q_next (nq)   tau (n)                                     with ny = nq + n + ns
 
-HEADER = 6
+HEADER = 5
 
 
 @kernel
@@ -240,7 +240,7 @@ def plant_stage(W, J, p, ddq_prev, i):  # pragma: no cover - compiled
     """One integrator stage up to ``aba``: eq 1's torque τ − d(q̇) + J_linᵀ F at stage i.
 
     Stage 0 starts from the state y. A later stage first closes the one before
-    with its q̈, ddq_prev (when W's ``complete`` flag is set; otherwise Python
+    with its q̈, ddq_prev (unless the wall is a Python environment: then Python
     did, with :func:`plant_close`, to call its environment at the stage state).
     Then the wall, the friction and the torque at the stage state ys (into
     ``out``); v_i and ṡ_i into K[i]; and the configuration of stage i + 1,
@@ -260,7 +260,7 @@ def plant_stage(W, J, p, ddq_prev, i):  # pragma: no cover - compiled
     if i == 0:
         for j in range(ys.size):
             ys[j] = y[j]
-    elif W[5] != 0.0:
+    elif env[0] != PYTHON:
         plant_close(W, ddq_prev, i - 1)
     contact = forces(env, fr, J, p, ys, nq, tau, F, ds, out)
     k = K[i]

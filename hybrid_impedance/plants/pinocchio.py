@@ -77,7 +77,7 @@ class PinocchioPlant(Plant):
         o = _kp.slots(n, nq, ns)
         ny = nq + n + ns
         W = self._W = np.zeros(o[-1])
-        W[:_kp.HEADER] = (n, nq, ns, 0.0, 0.0, 0.0 if self._python_env else 1.0)
+        W[:_kp.HEADER] = (n, nq, ns, 0.0, 0.0)  # scheme and h: set per step
         W[o[0]:o[1]] = (_kp.PYTHON, 0, 0, 0, 0, 0, 0, 0) if env is None else env
         W[o[1]:o[2]] = fr.ravel()
         self._env, self._fr = W[o[0]:o[1]], W[o[1]:o[2]].reshape(3, n)
