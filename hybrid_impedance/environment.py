@@ -118,17 +118,19 @@ class MillsLockhorstWall(Environment):
         for name in ("Ke1", "Ke2", "Be"):
             if not getattr(self, name) > 0:
                 raise ParameterError(name, f"must be positive, got {getattr(self, name)}")
-        self._n_dot_point = float(self.normal @ self.point)
-        self._env = np.array([_k.MILLS_LOCKHORST, *self.normal, self._n_dot_point,
-                              self.Ke1 + self.Ke2, self.Ke2, self.Ke2 / self.Be])
 
-    def kernel_params(self) -> np.ndarray:
+    def kernel_params(self) -> np.ndarray | None:
         """[code, n, n·point, K_e1 + K_e2, K_e2, K_e2 / B_e] for the compiled plant."""
-        return self._env
+        return self._params()
+
+    def _params(self) -> np.ndarray:
+        # from the current attributes: a wall changed after construction stays consistent
+        return np.array([_k.MILLS_LOCKHORST, *self.normal, float(self.normal @ self.point),
+                         self.Ke1 + self.Ke2, self.Ke2, self.Ke2 / self.Be])
 
     def penetration(self, p_world: np.ndarray) -> float:
         """Signed depth of p behind the plane, m (negative in free space)."""
-        return self._n_dot_point - float(self.normal @ p_world)
+        return float(self.normal @ self.point) - float(self.normal @ p_world)
 
     def normal_force(self, p_world: np.ndarray, s: np.ndarray) -> float:
         """Magnitude of the contact force, N (≥ 0)."""
@@ -137,7 +139,7 @@ class MillsLockhorstWall(Environment):
 
     def force_and_rate(self, p_world, v_world, s):
         """The wall force along the normal (eq 8) and the rate of its inner state (eq 9)."""
-        return _compiled_force(self._env, p_world, v_world, s, 1)
+        return _compiled_force(self._params(), p_world, v_world, s, 1)
 
 
 def _unit_normal(normal) -> np.ndarray:
@@ -193,18 +195,20 @@ class KelvinVoigtWall(Environment):
             raise ParameterError("contact_offset", f"must be >= 0 m, got {self.offset}")
         if not self.friction >= 0:
             raise ParameterError("friction", f"must be >= 0, got {self.friction}")
-        self._n_dot_point = float(self.normal @ self.point)
-        self._env = np.array([_k.KELVIN_VOIGT, *self.normal, self._n_dot_point,
-                              self.K, self.B, self.offset])
 
-    def kernel_params(self) -> np.ndarray:
+    def kernel_params(self) -> np.ndarray | None:
         """[code, n, n·point, K, B, offset] for the compiled plant."""
-        return self._env
+        return self._params()
+
+    def _params(self) -> np.ndarray:
+        # from the current attributes: a wall changed after construction stays consistent
+        return np.array([_k.KELVIN_VOIGT, *self.normal, float(self.normal @ self.point),
+                         self.K, self.B, self.offset])
 
     def penetration(self, p_world: np.ndarray) -> float:
         """Signed depth of p behind the plane, m (negative in free space)."""
-        return self._n_dot_point - float(self.normal @ p_world)
+        return float(self.normal @ self.point) - float(self.normal @ p_world)
 
     def force_and_rate(self, p_world, v_world, s):
         """The spring-damper force along the normal (ḋ = −n·v); no internal state."""
-        return _compiled_force(self._env, p_world, v_world, s, 0)
+        return _compiled_force(self._params(), p_world, v_world, s, 0)
