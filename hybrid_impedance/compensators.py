@@ -287,10 +287,6 @@ class NeuralCompensator(Compensator):
         self.learning = learning if learning is not None else LearningRule()
         self.learning.check_leakage(self.eta, self.alpha)
         self.initial_weights = weights.copy()
-        lr = self.learning
-        #: hp of :mod:`hybrid_impedance.kernels.network`: [H, m, rule, α, η, σ, ν, R]
-        self._hp = np.array([H, self.m, _kn.RULES[lr.rule], self.alpha, self.eta,
-                             lr.sigma, lr.nu, lr.radius], dtype=float)
         self._load(weights)
 
     def _load(self, weights: NetworkWeights) -> None:
@@ -299,6 +295,11 @@ class NeuralCompensator(Compensator):
         ``self.w``, ``dW1 … dB2`` and the private buffers are views into S, so the
         compiled kernels and the Python attributes see the same numbers.
         """
+        lr = self.learning
+        #: hp of :mod:`hybrid_impedance.kernels.network`: [H, m, rule, α, η, σ, ν, R],
+        #: from the attributes at each reset (so a changed η or rule takes effect)
+        self._hp = np.array([self.hidden, self.m, _kn.RULES[lr.rule], self.alpha, self.eta,
+                             lr.sigma, lr.nu, lr.radius], dtype=float)
         parts = (weights.W1, weights.B1, weights.W2, weights.B2)
         lay = _kn.layout(self.m, self.hidden)
         self._S = S = np.zeros(lay["phi"].stop)
