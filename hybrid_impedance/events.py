@@ -90,14 +90,14 @@ def logged_events(t: np.ndarray, f_contact: np.ndarray, tau: np.ndarray,
     out: list[tuple[int, int, Event]] = []  # (sample, order within a sample, event)
     sat = np.any(tau != tau_cmd, axis=1) if k else np.zeros(0, bool)
     start = 0
-    for j in np.flatnonzero(np.diff(np.concatenate([[False], sat, [False]]).astype(int))).tolist():
-        if j < k and sat[j]:
+    for j in _switches(sat):
+        if sat[j]:
             over = np.flatnonzero(tau[j] != tau_cmd[j])
             out.append((j, 0, Event(float(t[j]), "torque_saturated", {
                 "joints": [joint_names[i] for i in over],
                 "tau_command": tau_cmd[j].tolist(), "limit": tau_limit.tolist()})))
             start = j
-        elif j < k:
+        else:
             out.append((j, 0, Event(float(t[j]), "torque_saturation_ended",
                                     {"samples": int(j - start)})))
     contact = f_contact > 0.0
@@ -105,7 +105,7 @@ def logged_events(t: np.ndarray, f_contact: np.ndarray, tau: np.ndarray,
         out.append((j, 1, Event(float(t[j]), "contact_made" if contact[j] else "contact_lost",
                                 {"f_contact": float(f_contact[j])})))
     on = damping > 0
-    for j in np.flatnonzero(np.diff(np.concatenate([[False], on]).astype(int))).tolist():
+    for j in _switches(on):
         J_task, p, q, axes = kinematics(j)
         U = np.linalg.svd(J_task)[0]
         out.append((j, 2, Event(float(t[j]), "singularity_damping_on" if on[j]
@@ -114,3 +114,8 @@ def logged_events(t: np.ndarray, f_contact: np.ndarray, tau: np.ndarray,
                                  "p_world": list(map(float, p)),
                                  "direction": dict(zip(axes, U[:, -1].tolist()))})))
     return [e for _, _, e in sorted(out, key=lambda x: (x[0], x[1]))]
+
+
+def _switches(flags: np.ndarray) -> list[int]:
+    """The samples where a boolean series changes, counting a True first sample as one."""
+    return np.flatnonzero(np.diff(np.concatenate([[False], flags]).astype(int))).tolist()
