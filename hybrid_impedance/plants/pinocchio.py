@@ -206,9 +206,10 @@ class PinocchioPlant(Plant):
 
         F is the environment's ``NO_FORCE`` when nothing touches the tool.
         """
-        J = self.derivative_at(np.concatenate([q, dq, s]), np.zeros(self.n))[1]
-        F = self._F.copy() if self._F.any() else NO_FORCE
-        return F, self._ds.copy(), J[:3].copy()
+        y = np.concatenate([q, dq, s]).astype(float)
+        J = self._jacobian(y)
+        touch = _kp.wall_at(self._env, J, self._p_tool, y, self.nq, self.n, self._F, self._ds)
+        return (self._F.copy() if touch else NO_FORCE), self._ds.copy(), J[:3].copy()
 
     def derivative_at(self, y: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(ẏ (2n + n_s,), the tool Jacobian (6, n)) at any stacked state y under tau (eq 1).
