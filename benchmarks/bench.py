@@ -59,29 +59,29 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # benchmark this checkout, not an installed copy
 
-from hybrid_impedance.compensators import (  # noqa: E402
+from hybrid_impedance.control.compensators import (  # noqa: E402
     NetworkWeights,
     NeuralCompensator,
     NoCompensator,
 )
-from hybrid_impedance.controller import (  # noqa: E402
+from hybrid_impedance.control.controller import (  # noqa: E402
     HybridImpedanceController,
     ImpedanceGains,
     NullspaceGains,
 )
-from hybrid_impedance.environment import MillsLockhorstWall  # noqa: E402
-from hybrid_impedance.experiment import build_scenario, make_compensator  # noqa: E402
-from hybrid_impedance.io.config import parse_config  # noqa: E402
-from hybrid_impedance.model import Friction, example_robot_data_dir, load_urdf  # noqa: E402
-from hybrid_impedance.plants import PinocchioPlant  # noqa: E402
-from hybrid_impedance.simulation import simulate  # noqa: E402
-from hybrid_impedance.task import (  # noqa: E402
+from hybrid_impedance.control.task import (  # noqa: E402
     SampledReference,
     TaskSpace,
     frame_from_normal,
     pose_trajectory,
     ramp,
 )
+from hybrid_impedance.experiment.run import build_scenario, make_compensator  # noqa: E402
+from hybrid_impedance.io.config import parse_config  # noqa: E402
+from hybrid_impedance.plants import PinocchioPlant  # noqa: E402
+from hybrid_impedance.plants.environments import MillsLockhorstWall  # noqa: E402
+from hybrid_impedance.robot import Friction, example_robot_data_dir, load_urdf  # noqa: E402
+from hybrid_impedance.simulation.loop import simulate  # noqa: E402
 
 PAPER = ROOT / "configs" / "paper.yaml"
 PAPER_MUJOCO = ROOT / "configs" / "paper_mujoco.yaml"
@@ -269,8 +269,8 @@ def plant_periods(duration: float | None, repeats: int) -> dict:
     """µs per control period (sense + advance) of each plant, replaying the
     torques of the uncompensated MuJoCo run of configs/paper_mujoco.yaml from
     the same start (each plant follows its own, nearly equal, trajectory)."""
-    from hybrid_impedance.environment import MillsLockhorstWall
     from hybrid_impedance.plants import MujocoOptions, make_plant
+    from hybrid_impedance.plants.environments import MillsLockhorstWall
 
     data = yaml.safe_load(PAPER_MUJOCO.read_text())
     if duration is not None:

@@ -15,8 +15,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from hybrid_impedance.compensators import NoCompensator  # noqa: E402
-from hybrid_impedance.experiment import build_scenario  # noqa: E402
+from hybrid_impedance.control.compensators import NoCompensator  # noqa: E402
+from hybrid_impedance.experiment.run import build_scenario  # noqa: E402
 from hybrid_impedance.io.config import load_config  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -25,7 +25,7 @@ import yaml  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from hybrid_impedance.experiment import run_case  # noqa: E402
+from hybrid_impedance.experiment.run import run_case  # noqa: E402
 from hybrid_impedance.io.config import parse_config  # noqa: E402
 
 CONFIGS = ROOT / "configs"

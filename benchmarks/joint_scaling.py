@@ -27,17 +27,17 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from hybrid_impedance.compensators import NetworkWeights, NeuralCompensator  # noqa: E402
-from hybrid_impedance.controller import (  # noqa: E402
+from hybrid_impedance.control.compensators import NetworkWeights, NeuralCompensator  # noqa: E402
+from hybrid_impedance.control.controller import (  # noqa: E402
     HybridImpedanceController,
     ImpedanceGains,
     NullspaceGains,
 )
-from hybrid_impedance.environment import MillsLockhorstWall  # noqa: E402
-from hybrid_impedance.model import Friction, example_robot_data_path, load_urdf  # noqa: E402
+from hybrid_impedance.control.task import SampledReference, TaskSpace, pose_trajectory  # noqa: E402
 from hybrid_impedance.plants import PinocchioPlant  # noqa: E402
-from hybrid_impedance.simulation import simulate  # noqa: E402
-from hybrid_impedance.task import SampledReference, TaskSpace, pose_trajectory  # noqa: E402
+from hybrid_impedance.plants.environments import MillsLockhorstWall  # noqa: E402
+from hybrid_impedance.robot import Friction, example_robot_data_path, load_urdf  # noqa: E402
+from hybrid_impedance.simulation.loop import simulate  # noqa: E402
 
 sys.path.insert(0, str(ROOT / "benchmarks"))
 from bench import loop_floor  # noqa: E402  (the floor the main benchmark times)

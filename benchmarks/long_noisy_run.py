@@ -67,7 +67,7 @@ def _experiments(args):
     import yaml
 
     import hybrid_impedance as hi
-    from hybrid_impedance.build import build_scenario
+    from hybrid_impedance.experiment.build import build_scenario
     from hybrid_impedance.io.config import parse_config
 
     raw = yaml.safe_load((ROOT / "configs" / "paper.yaml").read_text())
@@ -91,8 +91,8 @@ def _run(job):
     args, label = job
     rule, _, radius = label.partition(" R=")
     import hybrid_impedance as hi
-    from hybrid_impedance.compensators import LearningRule, NeuralCompensator, NoCompensator
-    from hybrid_impedance.experiment import make_compensator
+    from hybrid_impedance.control.compensators import LearningRule, NeuralCompensator, NoCompensator
+    from hybrid_impedance.experiment.run import make_compensator
 
     paper, long = _experiments(args)
     learning = LearningRule() if rule == "backprop" else LearningRule("projection",

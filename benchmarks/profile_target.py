@@ -19,8 +19,8 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from hybrid_impedance.compensators import NoCompensator  # noqa: E402
-from hybrid_impedance.experiment import build_scenario, make_compensator  # noqa: E402
+from hybrid_impedance.control.compensators import NoCompensator  # noqa: E402
+from hybrid_impedance.experiment.run import build_scenario, make_compensator  # noqa: E402
 from hybrid_impedance.io.config import parse_config  # noqa: E402
 
 

@@ -16,8 +16,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from hybrid_impedance import compensators  # noqa: E402
-from hybrid_impedance.experiment import run_case  # noqa: E402
+from hybrid_impedance.control import compensators  # noqa: E402
+from hybrid_impedance.experiment.run import run_case  # noqa: E402
 from hybrid_impedance.io.config import load_config  # noqa: E402
 
 

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 import hybrid_impedance as hi
-from hybrid_impedance.task import profile
+from hybrid_impedance.control.task import profile
 
 
 @dataclass(frozen=True)

@@ -15,22 +15,19 @@ Python (see ``docs/api.md``); their names are re-exported here::
 
 __version__ = "0.1.0"
 
-from .compensators import (  # noqa: E402
+from .control.compensators import (  # noqa: E402
     Compensator,
     LearningRule,
     NetworkWeights,
     NeuralCompensator,
     NoCompensator,
 )
-from .contact import ContactExperiment  # noqa: E402
-from .controller import SingularityDamping  # noqa: E402
-from .environment import Environment, FreeSpace, KelvinVoigtWall, MillsLockhorstWall  # noqa: E402
+from .control.controller import SingularityDamping  # noqa: E402
+from .control.estimators import AccelerationSpec  # noqa: E402
 from .errors import HybridImpedanceError, SimulationFault  # noqa: E402
-from .estimators import AccelerationSpec  # noqa: E402
-from .experiment import CaseRun, ExperimentRun, Scenario  # noqa: E402
+from .experiment.api import ContactExperiment  # noqa: E402
+from .experiment.run import CaseRun, ExperimentRun, Scenario  # noqa: E402
 from .io.run_folder import write_run_folder  # noqa: E402
-from .limits import JointLimits, Limits  # noqa: E402
-from .model import Friction, RobotModel  # noqa: E402
 from .plants import (  # noqa: E402
     Measurement,
     MujocoOptions,
@@ -39,10 +36,13 @@ from .plants import (  # noqa: E402
     PlantStep,
     check_integration_step,
 )
-from .references import ForceReference, Hold, Line, Pose, PoseReference, Ramp  # noqa: E402
-from .sensors import EncoderSpec, ForceSensorSpec, SensorSpec  # noqa: E402
+from .plants.environments import Environment, FreeSpace, KelvinVoigtWall, MillsLockhorstWall  # noqa: E402
+from .robot.model import Friction, RobotModel  # noqa: E402
+from .robot.urdf import example_robot_data_dir, example_robot_data_path, load_urdf  # noqa: E402
+from .simulation.limits import JointLimits, Limits  # noqa: E402
+from .simulation.sensors import EncoderSpec, ForceSensorSpec, SensorSpec  # noqa: E402
 from .spec import HybridTask, NeuralNetwork, NoCompensation, Nullspace, Perturbation  # noqa: E402
-from .urdf import example_robot_data_dir, example_robot_data_path, load_urdf  # noqa: E402
+from .spec.references import ForceReference, Hold, Line, Pose, PoseReference, Ramp  # noqa: E402
 
 __all__ = [
     "AccelerationSpec", "EncoderSpec", "ForceSensorSpec", "SensorSpec",

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from hybrid_impedance.io.config import load_config
-from hybrid_impedance.model import load_urdf
+from hybrid_impedance.robot import load_urdf
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "configs" / "paper.yaml"
@@ -34,14 +34,14 @@ PANDA_FINGERS = ["panda_finger_joint1", "panda_finger_joint2"]
 
 @pytest.fixture(scope="session")
 def ur5():
-    from hybrid_impedance.model import example_robot_data_path
+    from hybrid_impedance.robot import example_robot_data_path
 
     return load_urdf(example_robot_data_path("ur_description/urdf/ur5_robot.urdf"), "tool0")
 
 
 @pytest.fixture(scope="session")
 def panda():
-    from hybrid_impedance.model import example_robot_data_path
+    from hybrid_impedance.robot import example_robot_data_path
 
     return load_urdf(example_robot_data_path("panda_description/urdf/panda.urdf"),
                      "panda_hand_tcp", locked_joints=PANDA_FINGERS)

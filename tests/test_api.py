@@ -16,7 +16,7 @@ from hybrid_impedance.errors import (
     RunFolderError,
     RunFolderExistsError,
 )
-from hybrid_impedance.experiment import run_case
+from hybrid_impedance.experiment.run import run_case
 
 from .conftest import ROOT, UR5_WALL, short_case
 

@@ -8,18 +8,18 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from hybrid_impedance.compensators import NoCompensator
-from hybrid_impedance.controller import (
+from hybrid_impedance.control.compensators import NoCompensator
+from hybrid_impedance.control.controller import (
     HybridImpedanceController,
     ImpedanceGains,
     NullspaceGains,
     SingularityDamping,
     task_inverse,
 )
+from hybrid_impedance.control.ik import solve_ik
+from hybrid_impedance.control.task import TaskSpace, frame_from_normal
 from hybrid_impedance.errors import FrameNotFoundError, ReachabilityError, URDFError
-from hybrid_impedance.ik import solve_ik
-from hybrid_impedance.model import example_robot_data_path, load_urdf
-from hybrid_impedance.task import TaskSpace, frame_from_normal
+from hybrid_impedance.robot import example_robot_data_path, load_urdf
 
 ALL6 = ("x", "y", "z", "rx", "ry", "rz")
 

@@ -144,7 +144,7 @@ def test_console_script_installed():
 
 
 def test_simulation_import_loads_no_plotting():
-    code = ("import sys, hybrid_impedance.simulation, hybrid_impedance.experiment; "
+    code = ("import sys, hybrid_impedance.simulation.loop, hybrid_impedance.experiment.run; "
             "print('matplotlib' in sys.modules, 'meshcat' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.stdout.split() == ["False", "False"]

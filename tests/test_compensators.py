@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from hybrid_impedance.compensators import NetworkWeights, NeuralCompensator, NoCompensator
+from hybrid_impedance.control.compensators import NetworkWeights, NeuralCompensator, NoCompensator
 from hybrid_impedance.errors import ParameterError
 
 

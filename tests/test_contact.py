@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 import yaml
 
-from hybrid_impedance.experiment import run_case
+from hybrid_impedance.experiment.run import run_case
 from hybrid_impedance.io.config import parse_config
 
 from .conftest import PAPER, PUMA
@@ -98,7 +98,7 @@ def test_standoff_and_limits_survive_the_api_round_trip():
     import yaml
 
     import hybrid_impedance as hi
-    from hybrid_impedance.experiment import build_scenario
+    from hybrid_impedance.experiment.run import build_scenario
     from hybrid_impedance.io.config import dump_resolved
 
     cfg = standoff_case(True, "without_nn")

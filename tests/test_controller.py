@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from hybrid_impedance.compensators import NoCompensator
-from hybrid_impedance.controller import HybridImpedanceController, ImpedanceGains
-from hybrid_impedance.experiment import build_scenario, run_case
+from hybrid_impedance.control.compensators import NoCompensator
+from hybrid_impedance.control.controller import HybridImpedanceController, ImpedanceGains
+from hybrid_impedance.control.task import TaskSpace, frame_from_normal
+from hybrid_impedance.experiment.run import build_scenario, run_case
 from hybrid_impedance.io.config import parse_config
-from hybrid_impedance.task import TaskSpace, frame_from_normal
 
 
 def _perfect(paper_cfg):
@@ -68,7 +68,7 @@ def test_model_error_breaks_target_dynamics(paper_cfg):
 
 def test_redundant_task_and_nullspace(puma, rng):
     """A 1-D task on a 2-joint arm: ẍ = ẍ* exactly, and null-space torques leave it alone."""
-    from hybrid_impedance.controller import NullspaceGains
+    from hybrid_impedance.control.controller import NullspaceGains
 
     task = TaskSpace(frame_from_normal([-1, 0, 0], [0, 0, 1]), [0.432, 0, 0], ("z",), ())
     gains = ImpedanceGains.critically_damped([2.5], [250])

@@ -4,9 +4,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from hybrid_impedance.environment import FreeSpace, MillsLockhorstWall
-from hybrid_impedance.model import Friction
 from hybrid_impedance.plants import PinocchioPlant, integrate_stacked
+from hybrid_impedance.plants.environments import FreeSpace, MillsLockhorstWall
+from hybrid_impedance.robot.model import Friction
 
 
 def integrate(plant, q, dq, s, tau, dt, method="rk4"):
@@ -98,7 +98,7 @@ def test_wall_is_unilateral():
 
 def test_log_satisfies_equation_of_motion(paper_cfg):
     """On every row: M q̈ + C q̇ + g + d(q̇) = τ − Jᵀ f_e (eq 1) with the true model."""
-    from hybrid_impedance.experiment import run_case
+    from hybrid_impedance.experiment.run import run_case
 
     run = run_case(paper_cfg.cases["without_nn"])
     r, robot = run.result, run.scenario.robot

@@ -13,11 +13,9 @@ import pytest
 import yaml
 
 from hybrid_impedance.cli import main
-from hybrid_impedance.environment import FreeSpace, KelvinVoigtWall
 from hybrid_impedance.errors import ConfigError, ParameterError
-from hybrid_impedance.experiment import run_case
+from hybrid_impedance.experiment.run import run_case
 from hybrid_impedance.io.config import parse_config
-from hybrid_impedance.model import Friction, load_urdf
 from hybrid_impedance.plants import (
     Measurement,
     MujocoOptions,
@@ -26,7 +24,9 @@ from hybrid_impedance.plants import (
     PlantStep,
     make_plant,
 )
+from hybrid_impedance.plants.environments import FreeSpace, KelvinVoigtWall
 from hybrid_impedance.plants.mujoco import MujocoPlant
+from hybrid_impedance.robot import Friction, load_urdf
 
 from .conftest import CONFIGS, PANDA_WALL, PUMA, UR5_WALL
 
@@ -89,7 +89,7 @@ def test_model_terms_of_both_engines_agree(arm_name, request, rng):
 
 def test_locked_joints_are_welded_where_pinocchio_locks_them(panda):
     # lock the Panda's first joint at 0.7 rad: both engines must place the tool alike
-    from hybrid_impedance.model import example_robot_data_path
+    from hybrid_impedance.robot import example_robot_data_path
 
     urdf = example_robot_data_path("panda_description/urdf/panda.urdf")
     full = load_urdf(urdf, "panda_hand_tcp")
@@ -148,7 +148,7 @@ def test_mujoco_contact_is_the_kelvin_voigt_law(puma):
 
 
 def test_pinocchio_plant_refuses_surface_friction(puma):
-    from hybrid_impedance.build import build_scenario
+    from hybrid_impedance.experiment.build import build_scenario
 
     from .conftest import short_case
 
@@ -316,8 +316,8 @@ def test_mills_lockhorst_wall_on_mujoco_is_refused(tmp_path, capsys):
 
 def test_mujoco_plant_names_its_own_parameter_and_the_builder_the_config_key(puma):
     """The core raises ParameterError on its argument; build_scenario says the key."""
-    from hybrid_impedance.build import build_scenario
-    from hybrid_impedance.environment import MillsLockhorstWall
+    from hybrid_impedance.experiment.build import build_scenario
+    from hybrid_impedance.plants.environments import MillsLockhorstWall
 
     from .conftest import short_case
 
@@ -373,7 +373,7 @@ def test_resolved_config_records_the_engine(tmp_path):
 
 
 def test_options_refuse_bad_values_in_the_api():
-    from hybrid_impedance.build import build_scenario
+    from hybrid_impedance.experiment.build import build_scenario
     from hybrid_impedance.spec import PlantChoice
 
     from .conftest import short_case

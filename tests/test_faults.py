@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 import yaml
 
-from hybrid_impedance import compensators
+from hybrid_impedance.control import compensators
 from hybrid_impedance.cli import main
-from hybrid_impedance.compensators import NoCompensator
-from hybrid_impedance.experiment import build_scenario, run_case
+from hybrid_impedance.control.compensators import NoCompensator
+from hybrid_impedance.experiment.run import build_scenario, run_case
 from hybrid_impedance.io.config import parse_config
-from hybrid_impedance.limits import JointLimits
-from hybrid_impedance.metrics import compute_metrics
+from hybrid_impedance.simulation.limits import JointLimits
+from hybrid_impedance.simulation.metrics import compute_metrics
 
 from .conftest import PAPER, PUMA
 

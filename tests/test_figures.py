@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from hybrid_impedance.simulation import SimulationResult
+from hybrid_impedance.simulation.loop import SimulationResult
 from hybrid_impedance.viz import figures, summary
 
 

@@ -8,19 +8,19 @@ import pinocchio as pin
 import pytest
 
 import hybrid_impedance as hi
-from hybrid_impedance.environment import FreeSpace
 from hybrid_impedance.errors import ParameterError
-from hybrid_impedance.integrators import (
+from hybrid_impedance.plants import PinocchioPlant as Plant
+from hybrid_impedance.plants import integrate_stacked
+from hybrid_impedance.plants.environments import FreeSpace
+from hybrid_impedance.plants.integrators import (
     flat_retract,
     friction_substep,
     implicit_friction_velocity,
     rk4_step,
     split_step,
 )
-from hybrid_impedance.model import Friction, example_robot_data_path, load_urdf
-from hybrid_impedance.plants import PinocchioPlant as Plant
-from hybrid_impedance.plants import integrate_stacked
-from hybrid_impedance.step_check import check_integration_step, friction_terms, step_limit
+from hybrid_impedance.plants.step_check import check_integration_step, friction_terms, step_limit
+from hybrid_impedance.robot import Friction, example_robot_data_path, load_urdf
 
 from .conftest import PUMA
 
@@ -179,7 +179,7 @@ def test_continuous_joints_integrate_like_the_same_arm_with_revolute_joints(tmp_
 
 
 def test_ars343_tableau_satisfies_the_third_order_conditions():
-    from hybrid_impedance import integrators as ig
+    from hybrid_impedance.plants import integrators as ig
 
     def full(rows, diag=None):
         A = np.zeros((4, 4))

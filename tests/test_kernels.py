@@ -17,18 +17,18 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from hybrid_impedance.build import build_scenario
-from hybrid_impedance.compensators import NetworkWeights, NeuralCompensator, NoCompensator
-from hybrid_impedance.controller import (
+from hybrid_impedance.control.compensators import NetworkWeights, NeuralCompensator, NoCompensator
+from hybrid_impedance.control.controller import (
     HybridImpedanceController,
     ImpedanceGains,
     NullspaceGains,
 )
-from hybrid_impedance.environment import NO_FORCE, KelvinVoigtWall, MillsLockhorstWall
+from hybrid_impedance.control.task import TaskSpace, frame_from_normal
+from hybrid_impedance.experiment.build import build_scenario
 from hybrid_impedance.kernels import linalg as kl
-from hybrid_impedance.model import Friction
 from hybrid_impedance.plants import PinocchioPlant, integrate_stacked
-from hybrid_impedance.task import TaskSpace, frame_from_normal
+from hybrid_impedance.plants.environments import NO_FORCE, KelvinVoigtWall, MillsLockhorstWall
+from hybrid_impedance.robot.model import Friction
 
 from .conftest import PAPER, ROOT, short_case
 
@@ -227,7 +227,7 @@ class PythonNetwork(NeuralCompensator):
 
 
 def _case_runs(path, case, duration):
-    from hybrid_impedance.experiment import make_compensator
+    from hybrid_impedance.experiment.run import make_compensator
 
     cc = short_case(path, case, duration)
     sc = build_scenario(cc)
@@ -253,8 +253,8 @@ import json, sys
 import numpy as np
 sys.path.insert(0, {root!r})
 from tests.conftest import short_case, PAPER
-from hybrid_impedance.build import build_scenario
-from hybrid_impedance.compensators import NetworkWeights, NeuralCompensator
+from hybrid_impedance.experiment.build import build_scenario
+from hybrid_impedance.control.compensators import NetworkWeights, NeuralCompensator
 sc = build_scenario(short_case(PAPER, "with_nn", 0.15))
 nn = NeuralCompensator(NetworkWeights.random(2, 10, np.random.default_rng(3)), 0.08, 0.8)
 r = sc.run(nn)

@@ -12,7 +12,7 @@ import pytest
 import yaml
 
 from hybrid_impedance.cli import main
-from hybrid_impedance.compensators import (
+from hybrid_impedance.control.compensators import (
     LearningRule,
     NetworkWeights,
     NeuralCompensator,
@@ -232,7 +232,7 @@ def test_bad_learning_config_is_one_line_exit_2(tmp_path, capsys, learning, expe
 
 
 def test_config_learning_reaches_the_compensator(tmp_path):
-    from hybrid_impedance.experiment import make_compensator
+    from hybrid_impedance.experiment.run import make_compensator
     from hybrid_impedance.io.config import load_config
 
     cfg = yaml.safe_load(PAPER.read_text())

@@ -5,7 +5,7 @@ import pinocchio as pin
 import pytest
 
 from hybrid_impedance.errors import FrameNotFoundError, InertiaError, URDFError
-from hybrid_impedance.model import Friction, load_urdf
+from hybrid_impedance.robot import Friction, load_urdf
 
 from .conftest import PUMA
 
@@ -123,7 +123,7 @@ def test_unparsable_urdf(tmp_path):
 
 def test_urdf_with_xml_encoding_declaration_loads():
     # example-robot-data's URDFs start with <?xml version="1.0" encoding="utf-8"?>
-    from hybrid_impedance.model import example_robot_data_dir
+    from hybrid_impedance.robot import example_robot_data_dir
 
     share = example_robot_data_dir()
     ur5 = share / "example-robot-data" / "robots" / "ur_description" / "urdf" / "ur5_robot.urdf"
@@ -132,13 +132,13 @@ def test_urdf_with_xml_encoding_declaration_loads():
     assert robot.n == 6 and robot.joint_names[0] == "shoulder_pan_joint"
 
 
-def test_the_loader_is_importable_from_model_and_urdf():
-    """load_urdf and its helpers live in urdf.py; model re-exports them (docs/api.md)."""
+def test_the_loader_is_importable_from_the_robot_package():
+    """load_urdf and its helpers live in robot/urdf.py; the robot package and the top level export them."""
     import hybrid_impedance as hi
-    from hybrid_impedance import model, urdf
+    from hybrid_impedance import robot
+    from hybrid_impedance.robot import model, urdf
 
     for name in ("load_urdf", "UrdfSource", "example_robot_data_dir", "example_robot_data_path"):
-        assert getattr(model, name) is getattr(urdf, name)
+        assert getattr(robot, name) is getattr(urdf, name)
+        assert not hasattr(model, name)  # the model never imports its loader
     assert hi.load_urdf is urdf.load_urdf
-    with pytest.raises(AttributeError, match="no attribute 'nope'"):
-        model.nope  # noqa: B018

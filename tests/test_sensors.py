@@ -7,8 +7,7 @@ from scipy import signal
 
 import hybrid_impedance as hi
 from hybrid_impedance.cli import main
-from hybrid_impedance.errors import ParameterError
-from hybrid_impedance.estimators import (
+from hybrid_impedance.control.estimators import (
     AccelerationSpec,
     FilteredDifference,
     FiniteDifference,
@@ -16,8 +15,9 @@ from hybrid_impedance.estimators import (
     KinematicKalman,
     TaskSample,
 )
+from hybrid_impedance.errors import ParameterError
 from hybrid_impedance.io.run_folder import write_case_csv
-from hybrid_impedance.sensors import (
+from hybrid_impedance.simulation.sensors import (
     EncoderSpec,
     ForceSensorSpec,
     Sensors,

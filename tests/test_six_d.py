@@ -5,7 +5,7 @@ import pinocchio as pin
 import pytest
 
 import hybrid_impedance as hi
-from hybrid_impedance.experiment import run_case
+from hybrid_impedance.experiment.run import run_case
 
 from .conftest import PANDA_WALL, UR5_WALL, short_case
 

@@ -1,4 +1,4 @@
-"""The linear stability analysis of the sampled loop (hybrid_impedance.stability).
+"""The linear stability analysis of the sampled loop (hybrid_impedance.studies.margin).
 
 The closed-form characteristic polynomial (eq ST1) is checked against the
 eigenvalues of the ZOH model built independently with scipy.signal.cont2discrete,
@@ -15,7 +15,7 @@ import pytest
 import scipy.signal
 
 from hybrid_impedance.errors import ParameterError
-from hybrid_impedance.stability import (
+from hybrid_impedance.studies.margin import (
     ForceAxis,
     ImpedanceAxis,
     MillsLockhorstContact,
@@ -141,7 +141,7 @@ def _sim_point(paper_cfg, Ke, ratio, scale):
     B_d = ratio · 2√(M_d K_e1) and the model scaled by ``scale`` (as sweep_stability.yaml)."""
     import copy
 
-    from hybrid_impedance.experiment import run_case
+    from hybrid_impedance.experiment.run import run_case
     from hybrid_impedance.io.config import parse_config
     from hybrid_impedance.studies.stability import case_stability
 

@@ -71,7 +71,7 @@ def test_hic_init_then_hic_run_at_1_ms(arm, tmp_path, capsys):
 
 
 def test_starter_start_pose_is_on_the_surface_with_the_tool_axis_into_it():
-    from hybrid_impedance.build import build_scenario
+    from hybrid_impedance.experiment.build import build_scenario
     from hybrid_impedance.io.config import parse_config
 
     sc = starter_config(*ARMS["z1"][:2], "table", lock=ARMS["z1"][2], candidates=1500)

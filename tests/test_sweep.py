@@ -263,7 +263,7 @@ def test_shipped_sweep_and_dry_run(capsys):
 def test_point_with_the_base_values_equals_hic_runs_experiment(local_run):
     """Point 0 sets the base config's own values: its rows must be the plain
     experiment's metrics, exactly (the sweep adds nothing to a run)."""
-    from hybrid_impedance.experiment import run_experiment
+    from hybrid_impedance.experiment.run import run_experiment
 
     raw = yaml.safe_load(PAPER.read_text())
     raw["simulation"]["duration"] = 0.3

@@ -4,8 +4,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from hybrid_impedance.control.task import (
+    TaskSpace,
+    frame_from_normal,
+    pose_trajectory,
+    profile,
+    ramp,
+)
 from hybrid_impedance.errors import TaskError, UnknownNameError
-from hybrid_impedance.task import TaskSpace, frame_from_normal, pose_trajectory, profile, ramp
 
 
 def test_frame_from_normal_points_into_the_surface():

@@ -24,9 +24,9 @@ import yaml
 from hybrid_impedance import viz
 from hybrid_impedance.cli import main
 from hybrid_impedance.errors import URDFError
-from hybrid_impedance.experiment import run_experiment
+from hybrid_impedance.experiment.run import run_experiment
 from hybrid_impedance.io.config import load_config
-from hybrid_impedance.model import example_robot_data_dir, load_urdf
+from hybrid_impedance.robot import example_robot_data_dir, load_urdf
 
 from .conftest import PAPER, PUMA
 
@@ -310,7 +310,7 @@ def test_example_robot_data_arms_drawn_with_meshes(urdf, tool, locked, nmesh):
 
 
 def test_cli_import_loads_no_visualization():
-    code = ("import sys, hybrid_impedance.cli, hybrid_impedance.experiment; "
+    code = ("import sys, hybrid_impedance.cli, hybrid_impedance.experiment.run; "
             "print('meshcat' in sys.modules, 'matplotlib' in sys.modules, "
             "'hybrid_impedance.viz' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

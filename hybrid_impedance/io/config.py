@@ -19,8 +19,8 @@ from typing import Any
 from pydantic import ValidationError
 
 from ..errors import ConfigError
-from ..schema import error_message, validating
 from ..spec import Case, Experiment
+from ..spec.base import error_message, validating
 from .yaml import dump_yaml, load_yaml
 
 ERD_PREFIX = "example-robot-data://"
@@ -43,7 +43,7 @@ def _resolve(p: Any, base_dir: Path, key: str = "robot.urdf") -> Any:
         return p
     if p.startswith(ERD_PREFIX):
         from ..errors import URDFError
-        from ..urdf import example_robot_data_path
+        from ..robot.urdf import example_robot_data_path
 
         try:
             return str(example_robot_data_path(p[len(ERD_PREFIX):]))
@@ -51,7 +51,7 @@ def _resolve(p: Any, base_dir: Path, key: str = "robot.urdf") -> Any:
             exc.args = (f"{key}: {exc}",)
             raise
     if p == "example-robot-data":
-        from ..urdf import example_robot_data_dir
+        from ..robot.urdf import example_robot_data_dir
 
         return str(example_robot_data_dir())
     return str((base_dir / os.path.expanduser(p)).resolve()) if not os.path.isabs(p) else p

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from ..simulation import SimulationResult
+from ..simulation.loop import SimulationResult
 
 
 def _umask() -> int:

@@ -9,8 +9,8 @@ where the digest covers the source of every kernel module and numba's
 version: numba checks only a kernel's own file for changes, and the kernels
 call each other across files, so a change anywhere here starts a fresh cache.
 
-The classes of the core (:class:`~hybrid_impedance.model.Friction`,
-the walls, :class:`~hybrid_impedance.compensators.NeuralCompensator`, the
+The classes of the core (:class:`~hybrid_impedance.robot.model.Friction`,
+the walls, :class:`~hybrid_impedance.control.compensators.NeuralCompensator`, the
 controller, the Pinocchio plant) call these kernels; there is no second numpy
 copy of an equation. ``NUMBA_DISABLE_JIT=1`` runs the same functions as plain
 Python (debugging, coverage; the test suite runs one physics test that way).

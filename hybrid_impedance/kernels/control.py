@@ -1,7 +1,7 @@
 """Kernels of the controller: the outer hybrid impedance law and the inner inverse dynamics.
 
 Eq 10–15 of the paper, with the dynamically consistent, damped task inverse
-of :class:`~hybrid_impedance.controller.TaskInverse`. Shapes: n joints, m task
+of :class:`~hybrid_impedance.control.controller.TaskInverse`. Shapes: n joints, m task
 axes; J (6, n) the tool Jacobian in world axes at the tool; P (m, 6) the
 task's selection of the task-frame twist.
 

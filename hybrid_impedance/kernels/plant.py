@@ -1,7 +1,7 @@
 """Kernels of the plant: joint friction, the walls, one integrator stage (eq 1, 8–9).
 
 The stacked state is y = [q (nq); v (n); s (ns)] and its tangent
-k = [v (n); v̇ (n); ṡ (ns)] (see :mod:`hybrid_impedance.integrators`).
+k = [v (n); v̇ (n); ṡ (ns)] (see :mod:`hybrid_impedance.plants.integrators`).
 Pinocchio's ``computeFrameJacobian`` and ``aba`` run between these kernels.
 """
 

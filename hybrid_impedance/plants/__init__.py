@@ -1,12 +1,12 @@
 """Plants: the true arm and what it touches, behind one protocol (:class:`Plant`).
 
 * :class:`PinocchioPlant` — our own: Pinocchio's dynamics, fixed-step RK4 or
-  Euler, the analytic walls of :mod:`hybrid_impedance.environment`.
+  Euler, the analytic walls of :mod:`hybrid_impedance.plants.environments`.
 * :class:`~hybrid_impedance.plants.mujoco.MujocoPlant` — MuJoCo's dynamics and
   contact (imported on first use, so the simulation loop does not load MuJoCo).
 
 Any object implementing :class:`Plant` (another simulator, a real arm's
-driver) can be passed to :func:`~hybrid_impedance.simulation.simulate`.
+driver) can be passed to :func:`~hybrid_impedance.simulation.loop.simulate`.
 """
 
 from __future__ import annotations
@@ -14,10 +14,10 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
-from ..environment import Environment
 from ..errors import ParameterError
-from ..model import Friction, RobotModel
+from ..robot.model import Friction, RobotModel
 from .base import Measurement, Plant, PlantStep
+from .environments import Environment
 from .options import MUJOCO_INTEGRATORS, MujocoOptions
 from .pinocchio import INTEGRATORS, PinocchioPlant, check_integration_step, integrate_stacked
 

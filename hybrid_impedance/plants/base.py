@@ -2,7 +2,7 @@
 
 A plant is the true arm in contact with its environment: another simulator,
 our own Pinocchio integrator, or a real arm's driver. The loop
-(:func:`~hybrid_impedance.simulation.simulate`) uses only this protocol; the
+(:func:`~hybrid_impedance.simulation.loop.simulate`) uses only this protocol; the
 controller keeps its own model estimate and sees only what :meth:`Plant.sense`
 returns.
 """

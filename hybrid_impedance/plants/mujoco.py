@@ -1,7 +1,7 @@
 """The MuJoCo plant: the same URDF arm, MuJoCo's dynamics and contact.
 
 The arm is loaded by MuJoCo's own URDF importer from the file the
-:class:`~hybrid_impedance.model.RobotModel` came from, so the dynamics are
+:class:`~hybrid_impedance.robot.model.RobotModel` came from, so the dynamics are
 computed independently of Pinocchio. To model the same arm as our plant:
 
 * joints locked in the Pinocchio model are welded in MuJoCo at the same value;
@@ -25,11 +25,11 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from ..environment import Environment, FreeSpace, KelvinVoigtWall
 from ..errors import ParameterError, URDFError
-from ..model import Friction, RobotModel
-from ..urdf import UrdfSource, example_robot_data_dir
+from ..robot.model import Friction, RobotModel
+from ..robot.urdf import UrdfSource, example_robot_data_dir
 from .base import Measurement, Plant, PlantStep
+from .environments import Environment, FreeSpace, KelvinVoigtWall
 from .options import MujocoOptions
 
 _INTEGRATORS = {"implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
@@ -140,8 +140,8 @@ class MujocoPlant(Plant):
     Args:
         robot: the arm, loaded from a URDF (its ``source`` names the file).
         friction: the joint friction d(q̇), applied at every MuJoCo step.
-        environment: a :class:`~hybrid_impedance.environment.KelvinVoigtWall`
-            (MuJoCo's contact) or :class:`~hybrid_impedance.environment.FreeSpace`.
+        environment: a :class:`~hybrid_impedance.plants.environments.KelvinVoigtWall`
+            (MuJoCo's contact) or :class:`~hybrid_impedance.plants.environments.FreeSpace`.
         options: MuJoCo's settings.
         control_period: s; a whole number of ``options.timestep``.
 

@@ -3,7 +3,7 @@
 The torque is held over the control period (zero-order hold) while the arm
 and the environment's internal state are integrated together by fixed-step
 fourth-order Runge–Kutta, explicit Euler, or ``imex`` (RK4's explicit part
-with the stiff joints' friction implicit; :mod:`hybrid_impedance.integrators`).
+with the stiff joints' friction implicit; :mod:`hybrid_impedance.plants.integrators`).
 Configurations of continuous joints are integrated with ``pin.integrate``.
 """
 
@@ -12,13 +12,13 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from ..environment import NO_FORCE, Environment
 from ..errors import ParameterError
-from ..integrators import flat_retract, imex_step, manifold_retract
 from ..kernels import plant as _kp
-from ..model import Friction, RobotModel
-from ..step_check import check_integration_step, implicit_joints, linear_terms
+from ..robot.model import Friction, RobotModel
 from .base import Measurement, Plant, PlantStep
+from .environments import NO_FORCE, Environment
+from .integrators import flat_retract, imex_step, manifold_retract
+from .step_check import check_integration_step, implicit_joints, linear_terms
 
 __all__ = ["INTEGRATORS", "PinocchioPlant", "check_integration_step", "integrate_stacked"]
 
@@ -33,7 +33,7 @@ class PinocchioPlant(Plant):
     integrator stage, Pinocchio computes the tool Jacobian and ``aba``; the
     friction, the wall and the stage arithmetic are compiled kernels
     (:mod:`hybrid_impedance.kernels.plant`). An environment written in Python
-    (no :meth:`~hybrid_impedance.environment.Environment.kernel_params`) is
+    (no :meth:`~hybrid_impedance.plants.environments.Environment.kernel_params`) is
     called in every stage instead of the compiled wall.
 
     Args:

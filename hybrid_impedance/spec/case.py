@@ -11,15 +11,15 @@ from typing import Annotated, Any, ClassVar, Literal
 import numpy as np
 from pydantic import Field, field_validator, model_serializer, model_validator
 
-from ..environment import Environment
 from ..errors import ConfigError
-from ..limits import Limits
-from ..model import RobotModel
-from ..references import Motion, Ramp
-from ..schema import Int, KeyedValueError, PosFloat, Seed, Spec, omit_defaults
-from ..sensors import SensorSpec
+from ..plants.environments import Environment
+from ..robot.model import RobotModel
+from ..simulation.limits import Limits
+from ..simulation.sensors import SensorSpec
+from .base import Int, KeyedValueError, PosFloat, Seed, Spec, omit_defaults
 from .compensator import CompensatorSpec, NoCompensation, _default_type
 from .plant import Perturbation, PlantChoice, Robot, Wall
+from .references import Motion, Ramp
 from .task import Task
 
 MAX_SUBSTEPS = 1000
@@ -88,7 +88,7 @@ class Simulation(Spec):
 class Case(Spec):
     """Everything one simulation needs (a config's base merged with a case's overrides).
 
-    ``sensors`` (:class:`~hybrid_impedance.sensors.SensorSpec`) is what stands
+    ``sensors`` (:class:`~hybrid_impedance.simulation.sensors.SensorSpec`) is what stands
     between the plant and the controller: ideal by default.
     """
 

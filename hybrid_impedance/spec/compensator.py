@@ -6,9 +6,9 @@ from typing import Annotated, Any, ClassVar, Literal
 
 from pydantic import Field, model_serializer, model_validator
 
-from ..compensators import LearningRule
+from ..control.compensators import LearningRule
 from ..errors import ParameterError
-from ..schema import Int, KeyedValueError, Num, PosFloat, Seed, Spec, omit_defaults
+from .base import Int, KeyedValueError, Num, PosFloat, Seed, Spec, omit_defaults
 
 
 class NoCompensation(Spec):
@@ -56,7 +56,7 @@ class NeuralNetwork(Spec):
             experiment, ``epochs`` passes), ``random`` (seeded, σ = ``scale``)
             or ``file`` (an ``.npz`` written by an earlier run).
         learning: the on-line update rule (default the paper's backpropagation;
-            :class:`~hybrid_impedance.compensators.LearningRule` for the bounded
+            :class:`~hybrid_impedance.control.compensators.LearningRule` for the bounded
             ones; YAML ``compensator.learning``).
     """
 

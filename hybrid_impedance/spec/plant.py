@@ -8,12 +8,12 @@ from typing import Annotated, ClassVar, Literal
 import numpy as np
 from pydantic import Field, model_validator
 
-from ..environment import KelvinVoigtWall, MillsLockhorstWall
 from ..errors import ConfigError, ParameterError
-from ..model import Friction, RobotModel
 from ..plants.base import Plant
+from ..plants.environments import KelvinVoigtWall, MillsLockhorstWall
 from ..plants.options import MujocoOptions
-from ..schema import Finite, KeyedValueError, NonNegFloat, PosFloat, Spec, Vec3
+from ..robot.model import Friction, RobotModel
+from .base import Finite, KeyedValueError, NonNegFloat, PosFloat, Spec, Vec3
 
 Scale = PosFloat | Annotated[list[PosFloat], Field(min_length=1)]
 
@@ -49,9 +49,9 @@ class Robot(Spec):
     friction: Friction = Friction()
 
     def load(self) -> RobotModel:
-        """The arm (not cached; :func:`hybrid_impedance.experiment.load_robot` caches)."""
+        """The arm (not cached; :func:`hybrid_impedance.experiment.run.load_robot` caches)."""
         from ..errors import FrameNotFoundError, JointNotFoundError
-        from ..urdf import load_urdf
+        from ..robot.urdf import load_urdf
 
         try:
             return load_urdf(self.urdf, self.tool_frame, package_dirs=self.package_dirs,

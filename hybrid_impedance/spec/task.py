@@ -12,10 +12,10 @@ from typing import Any, ClassVar, Literal
 
 from pydantic import field_validator, model_validator
 
-from ..controller import SingularityDamping
-from ..references import ForceReference, Motion, PoseReference, Ramp, Start
-from ..schema import Finite, KeyedValueError, NonNegFloat, Spec, Vec3
-from ..task import AXIS_NAMES
+from ..control.controller import SingularityDamping
+from ..control.task import AXIS_NAMES
+from .base import Finite, KeyedValueError, NonNegFloat, Spec, Vec3
+from .references import ForceReference, Motion, PoseReference, Ramp, Start
 
 
 class Nullspace(Spec):

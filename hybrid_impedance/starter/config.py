@@ -15,9 +15,9 @@ from typing import Literal
 import numpy as np
 import pinocchio as pin
 
+from ..control.ik import check_path_reachable, solve_ik
+from ..control.task import TaskSpace, frame_from_normal
 from ..errors import ConfigError, ReachabilityError
-from ..ik import check_path_reachable, solve_ik
-from ..task import TaskSpace, frame_from_normal
 from .inspection import _AXES, ERD_PREFIX, ArmInspection, _samples, inspect_arm
 
 Surface = Literal["wall", "table"]

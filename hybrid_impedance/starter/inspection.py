@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..model import RobotModel
-from ..urdf import example_robot_data_path, load_urdf
+from ..robot.model import RobotModel
+from ..robot.urdf import example_robot_data_path, load_urdf
 
 ERD_PREFIX = "example-robot-data://"
 _AXES = ("x", "y", "z")

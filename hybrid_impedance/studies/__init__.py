@@ -1,9 +1,9 @@
 """Studies: analyses of whole experiments, at the edge.
 
 A study reads what the edges make (a :class:`~hybrid_impedance.spec.Case`
-built by :func:`~hybrid_impedance.build.build_scenario`, a sweep's run
+built by :func:`~hybrid_impedance.experiment.build.build_scenario`, a sweep's run
 folder) and turns it into the plain arguments of a core analysis, or into a
-report of one. The core analyses themselves (:mod:`hybrid_impedance.stability`)
+report of one. The core analyses themselves (:mod:`hybrid_impedance.studies.margin`)
 take plain numbers and know no config.
 
 * :mod:`.stability` — a case → the linearised axes and the predicted margin

@@ -1,6 +1,6 @@
 """The stability analysis of a case: a case → the plain arguments of the core.
 
-The core is :mod:`~hybrid_impedance.stability`, on plain numbers.
+The core is :mod:`~hybrid_impedance.studies.margin`, on plain numbers.
 
 See docs/stability.md.
 """
@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..build import build_scenario
-from ..environment import MillsLockhorstWall
 from ..errors import ConfigError
+from ..experiment.build import build_scenario
+from ..plants.environments import MillsLockhorstWall
 from ..spec import Case
-from ..stability import (
+from .margin import (
     ForceAxis,
     ImpedanceAxis,
     MillsLockhorstContact,
@@ -29,7 +29,7 @@ def case_axes(case: Case) -> tuple[ForceAxis, ImpedanceAxis | None]:
     The first force axis is closed through the wall (its normal stiffness);
     the first impedance axis, if any, gives the impedance factor. The plant's
     mass and the gain error κ come from the plant's and the controller's
-    inertia at the start posture (:func:`~hybrid_impedance.stability.axis_parameters`).
+    inertia at the start posture (:func:`~hybrid_impedance.studies.margin.axis_parameters`).
 
     Raises:
         ConfigError: the wall is not a Mills–Lockhorst wall, or the task has no force axis.
@@ -67,6 +67,6 @@ def case_axes(case: Case) -> tuple[ForceAxis, ImpedanceAxis | None]:
 def case_stability(case: Case) -> StabilityMargin:
     """The predicted margin of a case.
 
-    :func:`case_axes`, then :func:`~hybrid_impedance.stability.stability_margin`.
+    :func:`case_axes`, then :func:`~hybrid_impedance.studies.margin.stability_margin`.
     """
     return stability_margin(*case_axes(case))

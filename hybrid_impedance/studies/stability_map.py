@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..stability import MillsLockhorstContact, stability_margin
+from .margin import MillsLockhorstContact, stability_margin
 
 #: Growth of the contact force's oscillation (metric ``fe_osc_growth``) above
 #: which a run counts as unstable: a root at |z| = 1.0015 over the 150 samples

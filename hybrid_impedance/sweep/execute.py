@@ -42,7 +42,7 @@ def run_point(payload: dict) -> list[dict]:
     whose simulation stopped on a fault keeps the metrics of the samples it
     has, with status ``fault``.
     """
-    from ..experiment import run_case
+    from ..experiment.run import run_case
 
     t0 = time.perf_counter()
     try:

@@ -23,8 +23,8 @@ from pydantic import ValidationError
 from ..errors import ConfigError
 from ..io.config import merge, parse_config
 from ..io.yaml import load_yaml
-from ..schema import _models_of, error_message
 from ..spec import Case
+from ..spec.base import _models_of, error_message
 from .spec import _RESERVED, ParameterSpec, SweepSpec, builtin_range
 
 # ---------------------------------------------------------------------------

@@ -10,7 +10,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 ID_COLUMNS = ("point", "case")
 STATUS_COLUMNS = ("status", "error_type", "error")
 TIME_COLUMNS = ("wall_s",)
-#: Metric names of :func:`hybrid_impedance.metrics.compute_metrics` (a parameter
+#: Metric names of :func:`hybrid_impedance.simulation.metrics.compute_metrics` (a parameter
 #: may not be named like a column).
 METRIC_COLUMNS = ("sse_pos", "sse_vel", "sse_rot", "sse_fe", "max_abs_fe_error", "rms_fe_error",
                   "max_abs_pos_error", "eps_settle_time", "eps_final_rms", "samples",

@@ -22,7 +22,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ..simulation import SimulationResult  # noqa: E402
+from ..simulation.loop import SimulationResult  # noqa: E402
 
 CASE_COLORS = ["#c0392b", "#1f5fa8", "#2e8b57", "#8e44ad", "#d68910", "#17a2b8"]
 """Colour of the i-th case in comparison figures."""
@@ -287,7 +287,7 @@ def write_figures(results: Mapping[str, SimulationResult], metrics: Mapping[str,
     (default: one per core; forked, where the platform forks) in about
     1/jobs of the time; each is the same file as when drawn alone.
     """
-    from ..viz.summary import summary_figure
+    from .summary import summary_figure
 
     out = Path(outdir)
     tasks: list[tuple] = [(fn, r, name, out) for name, r in results.items()

@@ -179,7 +179,7 @@ def check_visuals(cfg, cases: Sequence[str] | None = None) -> None:
     Raises:
         URDFError: a mesh file is missing (named).
     """
-    from ..urdf import load_urdf
+    from ..robot.urdf import load_urdf
 
     seen = set()
     for name in (list(cfg.cases) if cases is None else cases):

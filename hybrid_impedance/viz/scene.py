@@ -12,8 +12,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import HybridImpedanceError, URDFError
-from ..model import RobotModel
-from ..urdf import example_robot_data_dir
+from ..robot.model import RobotModel
+from ..robot.urdf import example_robot_data_dir
 
 ROOT = "hic"
 """Top meshcat path of everything this module draws (under ``/meshcat``)."""
@@ -55,7 +55,7 @@ class CaseView:
 
     Attributes:
         name: shown in titles.
-        robot: the arm (its :class:`~hybrid_impedance.urdf.UrdfSource` says
+        robot: the arm (its :class:`~hybrid_impedance.robot.urdf.UrdfSource` says
             where to find the visual geometry).
         t: (N,) sample times, s.
         q: (N, n) joint positions, rad.
@@ -81,7 +81,7 @@ class CaseView:
 
     @classmethod
     def from_case_run(cls, run) -> CaseView:
-        """The view of an :class:`~hybrid_impedance.experiment.CaseRun` on a plane wall.
+        """The view of an :class:`~hybrid_impedance.experiment.run.CaseRun` on a plane wall.
 
         The wall is frictionless, so the force of the tool on it is
         ``f_contact`` along the inward normal.

@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from .model import RobotModel
-from .task import TaskSpace
+from ..control.task import TaskSpace
+from ..robot.model import RobotModel
 
 __all__ = ["Event", "logged_events", "surface_side_event"]
 

@@ -3,7 +3,7 @@
 When the plant is our :class:`~hybrid_impedance.plants.PinocchioPlant` (RK4 or
 Euler, a built-in wall, joints without continuous ones), the compensator and the
 acceleration estimator are built in and the sensors ideal,
-:func:`~hybrid_impedance.simulation.simulate` runs this loop instead of the one
+:func:`~hybrid_impedance.simulation.loop.simulate` runs this loop instead of the one
 through the plant protocol: the same equations (the same kernels, in the same
 order), without the protocol's records. Per control period it calls Pinocchio
 for what only Pinocchio computes and three fused kernels of
@@ -19,11 +19,11 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
-from .controller import HybridImpedanceController
-from .errors import SimulationFault
-from .kernels import loop as _kloop
+from ..control.controller import HybridImpedanceController
+from ..errors import SimulationFault
+from ..kernels import loop as _kloop
+from ..plants import PinocchioPlant, Plant
 from .limits import JointLimits
-from .plants import PinocchioPlant, Plant
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -108,8 +108,8 @@ def _failure(code: int, controller: HybridImpedanceController, limits: JointLimi
              t: float, out: np.ndarray, q: np.ndarray, dq: np.ndarray
              ) -> tuple[SimulationFault, dict]:
     """The fault of a negative code of ``period_control``, and its event's values."""
-    from .controller import _singular
-    from .simulation import _numerical_failure
+    from ..control.controller import _singular
+    from .loop import _numerical_failure
 
     n = controller.model.n
     if code == _kloop.SINGULAR:

@@ -15,24 +15,15 @@ from typing import Literal, cast
 
 import numpy as np
 
-from .compensators import NoCompensator
-from .environment import Environment, KelvinVoigtWall, MillsLockhorstWall
-from .errors import ConfigError
-from .experiment import (
-    CaseRun,
-    CompensatorChoice,
-    ExperimentRun,
-    Scenario,
-    build_scenario,
-    run_scenario,
-)
-from .limits import Limits
-from .model import Friction, RobotModel
-from .plants import MujocoOptions, Plant
-from .references import ForceReference, Hold, Line, Motion, Pose, PoseReference, Ramp, Start
-from .sensors import SensorSpec
-from .simulation import SimulationResult
-from .spec import (
+from ..control.compensators import NoCompensator
+from ..errors import ConfigError
+from ..plants import MujocoOptions, Plant
+from ..plants.environments import Environment, KelvinVoigtWall, MillsLockhorstWall
+from ..robot.model import Friction, RobotModel
+from ..simulation.limits import Limits
+from ..simulation.loop import SimulationResult
+from ..simulation.sensors import SensorSpec
+from ..spec import (
     Case,
     Experiment,
     HybridTask,
@@ -44,6 +35,15 @@ from .spec import (
     Simulation,
     Task,
     Wall,
+)
+from ..spec.references import ForceReference, Hold, Line, Motion, Pose, PoseReference, Ramp, Start
+from .run import (
+    CaseRun,
+    CompensatorChoice,
+    ExperimentRun,
+    Scenario,
+    build_scenario,
+    run_scenario,
 )
 
 Vector = Sequence[float] | np.ndarray
@@ -107,7 +107,7 @@ class ContactExperiment:
         mujoco: the MuJoCo plant's options (``plant="mujoco"`` only).
         sensors: encoders, wrist F/T sensor, delay and the estimator of ε's
             acceleration between the plant and the controller
-            (:class:`~hybrid_impedance.sensors.SensorSpec`; default: ideal).
+            (:class:`~hybrid_impedance.simulation.sensors.SensorSpec`; default: ideal).
     """
 
     robot: RobotModel

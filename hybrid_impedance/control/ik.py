@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import ReachabilityError
-from .model import RobotModel
+from ..errors import ReachabilityError
+from ..robot.model import RobotModel
 from .task import TaskSpace
 
 

@@ -29,8 +29,8 @@ from typing import Literal
 
 import numpy as np
 
-from .errors import ParameterError
-from .kernels import control as _kc
+from ..errors import ParameterError
+from ..kernels import control as _kc
 
 ESTIMATORS = ("ideal", "finite_difference", "filtered", "kalman")
 FILTER_METHODS = ("butterworth", "savgol")
@@ -124,7 +124,7 @@ class FilteredDifference(AccelerationEstimator):
             if not 0 < cutoff < 0.5 / dt:
                 raise ParameterError("cutoff", f"{cutoff:g} Hz is not "
                                      f"between 0 and the Nyquist frequency {0.5 / dt:g} Hz")
-            from .sensors import lowpass_sos  # sensors imports this module
+            from ..simulation.sensors import lowpass_sos  # sensors imports this module
 
             self._sos = lowpass_sos("butterworth", cutoff, dt, order)
         else:
@@ -144,7 +144,7 @@ class FilteredDifference(AccelerationEstimator):
         """Start a run at its first sample."""
         self._prev = sample.dx
         if self.method == "butterworth":
-            from .sensors import SOSFilter  # sensors imports this module
+            from ..simulation.sensors import SOSFilter  # sensors imports this module
 
             self._lp = SOSFilter(self._sos, len(sample.dx))
             self._lp(np.zeros(len(sample.dx)))  # at rest before the run: steady at ẍ = 0

@@ -3,7 +3,7 @@
 ``hic-run`` and the Python API meet here. A YAML case is already a
 :class:`~hybrid_impedance.spec.Case`; :class:`ContactExperiment` (the API's
 keyword form, with live objects: a loaded arm, an environment, references)
-assembles one. :func:`~hybrid_impedance.build.build_scenario` is the one
+assembles one. :func:`~hybrid_impedance.experiment.build.build_scenario` is the one
 builder, and
 :meth:`ExperimentRun.save` writes the run folder from the
 :class:`~hybrid_impedance.spec.Experiment` it ran, dumped as YAML.
@@ -17,12 +17,12 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ..control.compensators import Compensator, NetworkWeights, NeuralCompensator, NoCompensator
+from ..errors import ConfigError, HybridImpedanceError, ParameterError, SimulationFault
+from ..robot.model import RobotModel
+from ..simulation.loop import Event, SimulationResult
+from ..spec import Case, Experiment, NeuralNetwork, NoCompensation
 from .build import Scenario, build_scenario
-from .compensators import Compensator, NetworkWeights, NeuralCompensator, NoCompensator
-from .errors import ConfigError, HybridImpedanceError, ParameterError, SimulationFault
-from .model import RobotModel
-from .simulation import Event, SimulationResult
-from .spec import Case, Experiment, NeuralNetwork, NoCompensation
 
 CompensatorChoice = NoCompensation | NeuralNetwork | Compensator
 
@@ -81,7 +81,7 @@ class ExperimentRun:
 
     def table(self) -> str:
         """The SSE table ``hic-run`` prints."""
-        from .io.run_folder import sse_table
+        from ..io.run_folder import sse_table
 
         return sse_table(self.metrics, self.compare)
 
@@ -93,7 +93,7 @@ class ExperimentRun:
         experiment has a YAML form, ``config.resolved.yaml`` that ``hic-run``
         repeats exactly.
         """
-        from .io.run_folder import write_run_folder
+        from ..io.run_folder import write_run_folder
 
         return write_run_folder(out, self.cases, name=self.name, spec=self.spec,
                                 compare=self.compare, figures=figures, force=force, html=html)

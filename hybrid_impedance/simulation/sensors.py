@@ -40,8 +40,8 @@ from typing import Literal
 
 import numpy as np
 
-from .errors import ParameterError
-from .estimators import AccelerationSpec
+from ..control.estimators import AccelerationSpec
+from ..errors import ParameterError
 
 VELOCITY_SOURCES = ("direct", "finite_difference")
 FORCE_FILTERS = ("none", "first_order", "butterworth")
@@ -147,7 +147,7 @@ class SensorSpec:
         force: the wrist F/T sensor.
         delay: measurement delay, whole control samples (≥ 0).
         acceleration: the estimator of the task acceleration in ε
-            (:class:`~hybrid_impedance.estimators.AccelerationSpec`; default
+            (:class:`~hybrid_impedance.control.estimators.AccelerationSpec`; default
             the ideal oracle).
         seed: seed of the noise (None: the case's ``seed``); the noise draws
             from its own stream of it, independent of the network's.
@@ -348,8 +348,8 @@ def true_task(model, task, q: np.ndarray, dq: np.ndarray, w_e: np.ndarray, refer
 
     The controller computes the same from the measured state; the kinematics
     are the model's (a perturbed model's inertia differs, its kinematics do
-    not). ``task`` is the :class:`~hybrid_impedance.task.TaskSpace`,
-    ``reference`` the :class:`~hybrid_impedance.task.SampledReference`.
+    not). ``task`` is the :class:`~hybrid_impedance.control.task.TaskSpace`,
+    ``reference`` the :class:`~hybrid_impedance.control.task.SampledReference`.
     """
     J = model.tool_jacobian(q)  # also places the tool frame
     T = model.data.oMf[model.tool_id]

@@ -15,8 +15,8 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .errors import ParameterError
-from .kernels import network as _kn
+from ..errors import ParameterError
+from ..kernels import network as _kn
 
 
 class Compensator(ABC):

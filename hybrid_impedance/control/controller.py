@@ -10,11 +10,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import ParameterError, TaskError
+from ..kernels import control as _kc
+from ..robot.model import KinematicState, RobotModel
 from .compensators import Compensator
-from .errors import ParameterError, TaskError
 from .estimators import AccelerationEstimator, FiniteDifference, IdealAcceleration, TaskSample
-from .kernels import control as _kc
-from .model import KinematicState, RobotModel
 from .task import TaskSpace
 
 
@@ -239,7 +239,7 @@ class HybridImpedanceController:
         nullspace: posture impedance for redundant arms (None: τ_0 = 0).
         damping: singularity handling.
         acceleration: the estimator of the task acceleration in ε (default:
-            :class:`~hybrid_impedance.estimators.IdealAcceleration`, the exact
+            :class:`~hybrid_impedance.control.estimators.IdealAcceleration`, the exact
             mean acceleration of the true velocity).
     """
 

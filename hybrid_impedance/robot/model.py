@@ -5,8 +5,8 @@ expressed at the tool frame's origin in world axes (Pinocchio's
 ``LOCAL_WORLD_ALIGNED``), rows ``[v_x, v_y, v_z, w_x, w_y, w_z]``; positions in
 m, angles in rad, torques in N·m.
 
-Loading a URDF file is :mod:`hybrid_impedance.urdf`; its public names
-(:func:`~hybrid_impedance.urdf.load_urdf`, ``UrdfSource``,
+Loading a URDF file is :mod:`hybrid_impedance.robot.urdf`; its public names
+(:func:`~hybrid_impedance.robot.urdf.load_urdf`, ``UrdfSource``,
 ``example_robot_data_dir``, ``example_robot_data_path``) are importable from
 here too, as docs/api.md names them.
 """
@@ -15,24 +15,21 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
-from .errors import (
+from ..errors import (
     FrameNotFoundError,
     InertiaError,
     ParameterError,
     URDFError,
 )
-from .kernels import plant as _kplant
+from ..kernels import plant as _kplant
 
-if TYPE_CHECKING:  # at run time through __getattr__ below
-    from .urdf import UrdfSource as UrdfSource
-    from .urdf import example_robot_data_dir as example_robot_data_dir
-    from .urdf import example_robot_data_path as example_robot_data_path
-    from .urdf import load_urdf as load_urdf
+if TYPE_CHECKING:  # for annotations only: the loader imports this module
+    from .urdf import UrdfSource
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -397,15 +394,3 @@ def _check_inertia(I: pin.Inertia, link: str) -> None:
         raise InertiaError(
             link, f"principal moments {ev.round(6).tolist()} violate the triangle inequality")
 
-
-#: Names of :mod:`.urdf` importable from this module (the loader imports the
-#: model, so they are looked up on first use instead of imported here).
-_URDF_NAMES = ("UrdfSource", "example_robot_data_dir", "example_robot_data_path", "load_urdf")
-
-
-def __getattr__(name: str) -> Any:
-    if name in _URDF_NAMES:
-        from . import urdf
-
-        return getattr(urdf, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -17,8 +17,8 @@ import numpy as np
 import pinocchio as pin
 from pydantic import Field, field_validator, model_validator
 
-from .schema import Finite, NonNegFloat, PosFloat, Spec
-from .task import pose_trajectory, ramp
+from ..control.task import pose_trajectory, ramp
+from .base import Finite, NonNegFloat, PosFloat, Spec
 
 Profile = Literal["cycloidal", "quintic"]
 
@@ -174,7 +174,7 @@ class Ramp(Spec):
 
     def sample(self, t, n_axes):
         """(N, n_axes) desired force on the times t (N,)."""
-        from .spec import per_axis  # the one broadcasting rule
+        from . import per_axis  # the one broadcasting rule
 
         return ramp(t, per_axis(self.start, n_axes, "force.start"),
                     per_axis(self.end, n_axes, "force.end"), self.duration, self.profile,

@@ -1,4 +1,4 @@
-"""URDF files into a :class:`~hybrid_impedance.model.RobotModel`: reading, checking, finding.
+"""URDF files into a :class:`~hybrid_impedance.robot.model.RobotModel`: reading, checking, finding.
 
 :func:`load_urdf` reads a file (yourdfpy for a readable parse error and
 per-link inertias, then Pinocchio with a fixed base), locks joints, and
@@ -6,7 +6,7 @@ refuses an arm that cannot be simulated (an invalid inertia, a joint that
 moves no mass). :func:`example_robot_data_dir` and
 :func:`example_robot_data_path` find the files of the example-robot-data
 package. The model itself, and the inertia check it shares with
-:meth:`~hybrid_impedance.model.RobotModel.perturbed`, are in :mod:`.model`.
+:meth:`~hybrid_impedance.robot.model.RobotModel.perturbed`, are in :mod:`.model`.
 """
 
 from __future__ import annotations
@@ -21,8 +21,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .cache import cache_root
-from .errors import JointNotFoundError, URDFError
+from ..cache import cache_root
+from ..errors import JointNotFoundError, URDFError
 from .model import RobotModel, _check_inertia
 
 

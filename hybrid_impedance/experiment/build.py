@@ -12,24 +12,24 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .compensators import Compensator
-from .controller import (
+from ..control.compensators import Compensator
+from ..control.controller import (
     HybridImpedanceController,
     ImpedanceGains,
     NullspaceGains,
     SingularityDamping,
 )
-from .environment import Environment
-from .errors import ConfigError, ParameterError, ReachabilityError, TaskError
-from .ik import check_path_reachable, solve_ik
-from .limits import JointLimits
-from .metrics import compute_metrics, posture_metrics
-from .model import Friction, RobotModel
-from .plants import Plant, check_integration_step, make_plant
-from .sensors import Sensors, SensorSpec
-from .simulation import SimulationResult, simulate
-from .spec import Case, Wall, per_axis
-from .task import SampledReference, TaskSpace, frame_from_normal
+from ..control.ik import check_path_reachable, solve_ik
+from ..control.task import SampledReference, TaskSpace, frame_from_normal
+from ..errors import ConfigError, ParameterError, ReachabilityError, TaskError
+from ..plants import Plant, check_integration_step, make_plant
+from ..plants.environments import Environment
+from ..robot.model import Friction, RobotModel
+from ..simulation.limits import JointLimits
+from ..simulation.loop import SimulationResult, simulate
+from ..simulation.metrics import compute_metrics, posture_metrics
+from ..simulation.sensors import Sensors, SensorSpec
+from ..spec import Case, Wall, per_axis
 
 
 @dataclass
@@ -76,9 +76,9 @@ class Scenario:
     def metrics(self, result: SimulationResult) -> dict:
         """The metrics of a run of this scenario (``metrics.json``'s per-case record).
 
-        :func:`~hybrid_impedance.metrics.compute_metrics`, plus, when the task
+        :func:`~hybrid_impedance.simulation.metrics.compute_metrics`, plus, when the task
         leaves joint-space freedom (m < n), the null-space posture drift of
-        :func:`~hybrid_impedance.metrics.posture_metrics` relative to the
+        :func:`~hybrid_impedance.simulation.metrics.posture_metrics` relative to the
         posture impedance's posture (or the start posture without one).
         """
         out = compute_metrics(result, self.eps_tolerance)

@@ -14,8 +14,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from .errors import TaskError, UnknownNameError
-from .kernels import control as _kc
+from ..errors import TaskError, UnknownNameError
+from ..kernels import control as _kc
 
 AXIS_NAMES = ("x", "y", "z", "rx", "ry", "rz")
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .model import RobotModel
-from .simulation import SimulationResult
-from .task import TaskSpace
+from ..control.task import TaskSpace
+from ..robot.model import RobotModel
+from .loop import SimulationResult
 
 
 def compute_metrics(r: SimulationResult, eps_tolerance: float = 0.1) -> dict:

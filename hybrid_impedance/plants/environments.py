@@ -8,8 +8,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from .errors import ParameterError
-from .kernels import plant as _k
+from ..errors import ParameterError
+from ..kernels import plant as _k
 
 #: The force of an environment that does not touch the tool: shared and
 #: read-only, so the integrator can skip the Jacobian-transpose product.

@@ -13,16 +13,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .controller import HybridImpedanceController
-from .errors import SimulationFault, TaskError
-from .estimators import TaskSample
+from ..control.controller import HybridImpedanceController
+from ..control.estimators import TaskSample
+from ..control.task import SampledReference
+from ..errors import SimulationFault, TaskError
+from ..kernels import control as _kc
+from ..plants import Plant
+from .compiled import compiled_loop as _compiled_loop
 from .events import Event, logged_events, surface_side_event
-from .fastloop import compiled_loop as _compiled_loop
-from .kernels import control as _kc
 from .limits import JointLimits
-from .plants import Plant
 from .sensors import Sensors, SensorSpec, true_task
-from .task import SampledReference
 
 __all__ = ["Event", "SimulationResult", "simulate"]
 

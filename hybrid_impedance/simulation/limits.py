@@ -25,8 +25,8 @@ from typing import Literal
 
 import numpy as np
 
-from .errors import ParameterError, SimulationFault
-from .kernels import limits as _kl
+from ..errors import ParameterError, SimulationFault
+from ..kernels import limits as _kl
 
 TorqueMode = Literal["none", "saturate", "stop"]
 _BIG = float(np.finfo(float).max)
@@ -114,7 +114,7 @@ class JointLimits:
                    velocity_factor: float | None = 1.0,
                    position_margin: float | None = 0.0,
                    torque_divergence_factor: float | None = 10.0) -> JointLimits:
-        """Bounds from a :class:`~hybrid_impedance.model.RobotModel`'s URDF limits.
+        """Bounds from a :class:`~hybrid_impedance.robot.model.RobotModel`'s URDF limits.
 
         Args:
             robot: the arm (its ``effort_limit``, ``velocity_limit``,

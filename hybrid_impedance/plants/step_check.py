@@ -4,7 +4,7 @@ The plant is linearised at a posture, at rest: the friction's slope at zero
 velocity per joint (viscous b and Coulomb f_c/v_s) and a plane wall's contact
 stiffness at the tool. Every eigenvalue μ of M q̈ + C q̇ + K q = 0 must give
 |R(h μ)| ≤ 1 for the explicit method's stability function R; ``imex``
-(:mod:`hybrid_impedance.integrators`) checks only what it integrates
+(:mod:`hybrid_impedance.plants.integrators`) checks only what it integrates
 explicitly and decides here which joints' friction goes implicit.
 """
 
@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ParameterError
+from ..errors import ParameterError
 from .integrators import SCHEMES
 
 
@@ -209,8 +209,8 @@ def check_integration_step(robot, friction, q: np.ndarray, h: float, method: str
     not a proof for the whole run.
 
     Args:
-        robot: a :class:`~hybrid_impedance.model.RobotModel`.
-        friction: a :class:`~hybrid_impedance.model.Friction` with (n,) arrays.
+        robot: a :class:`~hybrid_impedance.robot.model.RobotModel`.
+        friction: a :class:`~hybrid_impedance.robot.model.Friction` with (n,) arrays.
         q: (nq,) the posture, e.g. the start.
         h: the integration step, s.
         method: the scheme.
