@@ -223,7 +223,7 @@ def test_internal_error_is_exit_1_with_a_report_hint(tmp_path, capsys, monkeypat
     def bug(*args, **kwargs):
         raise RuntimeError("an index went\nwrong")
 
-    monkeypatch.setattr("hybrid_impedance.experiment.run.run_experiment", bug)
+    monkeypatch.setattr("hybrid_impedance.experiment.run_experiment", bug)
     argv = config()(tmp_path) + ["--out", str(tmp_path / "run"), "--no-figures"]
     assert main(argv) == 1
     err = capsys.readouterr().err

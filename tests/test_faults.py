@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 import yaml
 
-from hybrid_impedance.control import compensators
 from hybrid_impedance.cli import main
+from hybrid_impedance.control import compensators
 from hybrid_impedance.control.compensators import NoCompensator
 from hybrid_impedance.experiment.run import build_scenario, run_case
 from hybrid_impedance.io.config import parse_config

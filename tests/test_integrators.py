@@ -7,10 +7,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-import hybrid_impedance as hi
 from hybrid_impedance.errors import ParameterError
 from hybrid_impedance.plants import PinocchioPlant as Plant
-from hybrid_impedance.plants import integrate_stacked
+from hybrid_impedance.plants import integrate_stacked, step_check
 from hybrid_impedance.plants.environments import FreeSpace
 from hybrid_impedance.plants.integrators import (
     flat_retract,
@@ -130,7 +129,7 @@ def test_step_limit_of_a_damper_and_a_spring_is_the_closed_form(method, limit):
     M = np.array([[0.5]])
     lim = step_limit(M, friction_terms(["j"], np.array([4.0]), np.array([0.0]), 0.01), method)
     assert lim.h_max == pytest.approx(limit * 0.5 / 4.0, rel=2e-3)
-    spring = hi.step_check.LinearTerm("spring", None, stiffness=np.array([[200.0]]))
+    spring = step_check.LinearTerm("spring", None, stiffness=np.array([[200.0]]))
     lim = step_limit(M, [spring], "rk4")
     assert lim.h_max == pytest.approx(2.828 / 20.0, rel=2e-3)        # ω = 20 rad/s
     # friction integrated implicitly is not checked; the spring still is

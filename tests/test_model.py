@@ -133,7 +133,7 @@ def test_urdf_with_xml_encoding_declaration_loads():
 
 
 def test_the_loader_is_importable_from_the_robot_package():
-    """load_urdf and its helpers live in robot/urdf.py; the robot package and the top level export them."""
+    """load_urdf and its helpers live in robot/urdf.py; robot and the top level export them."""
     import hybrid_impedance as hi
     from hybrid_impedance import robot
     from hybrid_impedance.robot import model, urdf

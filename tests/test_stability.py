@@ -171,18 +171,3 @@ def test_margin_sign_agrees_with_simulation(paper_cfg, Ke, ratio, scale, stable)
 
     pred, m = _sim_point(paper_cfg, Ke, ratio, scale)
     assert (pred.margin > 0) == stable == classify(m)
-
-
-def test_the_old_module_paths_warn_and_give_the_same_functions():
-    """stability_config and stability_map moved to studies/; the old paths stay one release."""
-    import importlib
-    import sys
-
-    from hybrid_impedance.studies import stability, stability_map
-
-    for old, new, name in (("hybrid_impedance.stability_config", stability, "case_stability"),
-                           ("hybrid_impedance.stability_map", stability_map, "classify")):
-        sys.modules.pop(old, None)
-        with pytest.warns(DeprecationWarning, match="hybrid_impedance.studies"):
-            mod = importlib.import_module(old)
-        assert getattr(mod, name) is getattr(new, name)

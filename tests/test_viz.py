@@ -191,7 +191,7 @@ def test_offline_page_is_what_the_meshcat_server_builds(with_nn_view):
                 live.vis.window.send(command)
 
         vis = meshcat.Visualizer(window=Both())
-        scene = viz.drawing._Scene(vis, with_nn_view)
+        scene = viz.drawing.Scene(vis, with_nn_view)
         scene.set_camera()
         vis.set_animation(scene.animate(), play=True, repetitions=3)
         served = live.vis.static_html()

@@ -352,7 +352,7 @@ class RobotModel:
             I = est.inertias[i]
             sm, sc, si = (s[i - 1] for s in scales)
             new = pin.Inertia(sm * I.mass, sc * I.lever, si * I.inertia)
-            _check_inertia(new, f"{est.names[i]} body (scaled)")
+            check_inertia(new, f"{est.names[i]} body (scaled)")
             est.inertias[i] = new
         return RobotModel(est, self.tool_frame, source=self.source)
 
@@ -375,7 +375,7 @@ def _per_body(scale, nb: int, name: str) -> np.ndarray:
     return arr
 
 
-def _check_inertia(I: pin.Inertia, link: str) -> None:
+def check_inertia(I: pin.Inertia, link: str) -> None:
     """Raise InertiaError unless I is a physically realisable rigid-body inertia."""
     m = I.mass
     if not np.isfinite(m) or m < 0:

@@ -23,7 +23,7 @@ import pinocchio as pin
 
 from ..cache import cache_root
 from ..errors import JointNotFoundError, URDFError
-from .model import RobotModel, _check_inertia
+from .model import RobotModel, check_inertia
 
 
 @dataclass(frozen=True)
@@ -217,4 +217,4 @@ def _check_urdf_links(path: Path, text: str) -> None:
             continue
         R = inertial.origin[:3, :3] if inertial.origin is not None else np.eye(3)
         Ic = np.asarray(inertial.inertia if inertial.inertia is not None else np.zeros((3, 3)))
-        _check_inertia(pin.Inertia(float(inertial.mass), np.zeros(3), R @ Ic @ R.T), link.name)
+        check_inertia(pin.Inertia(float(inertial.mass), np.zeros(3), R @ Ic @ R.T), link.name)

@@ -18,7 +18,7 @@ import pinocchio as pin
 from ..control.ik import check_path_reachable, solve_ik
 from ..control.task import TaskSpace, frame_from_normal
 from ..errors import ConfigError, ReachabilityError
-from .inspection import _AXES, ERD_PREFIX, ArmInspection, _samples, inspect_arm
+from .inspection import AXES, ERD_PREFIX, ArmInspection, inspect_arm, random_configurations
 
 Surface = Literal["wall", "table"]
 
@@ -120,7 +120,7 @@ def _start_posture(robot, ins: ArmInspection, surface: Surface, into: np.ndarray
     span = np.where(np.isfinite(hi - lo), hi - lo, np.inf)
     rng = np.random.default_rng(seed + 1)
     best, best_score = None, -np.inf
-    for a in _samples(robot, lo, hi, candidates, rng):
+    for a in random_configurations(robot, lo, hi, candidates, rng):
         q = robot.configuration(a)
         T = robot.tool_pose(q)
         if float((T.rotation @ a_loc) @ into) < np.cos(np.radians(25)):
@@ -277,7 +277,7 @@ def starter_config(urdf: str, tool_frame: str, surface: Surface, *, lock: Sequen
     Md_t = float(np.clip(0.15 * ins.mass, 0.25, 2.5))
     ell = 0.25 * ins.reach
     Md_r = Md_t * ell * ell
-    Md = [Md_t if a in _AXES else Md_r for a in [*fa, *ia]]
+    Md = [Md_t if a in AXES else Md_r for a in [*fa, *ia]]
     Kd = [OMEGA_N ** 2 * v for v in Md]
     notes.append(f"impedance: M_d = {Md_t:.3g} kg (0.15 × moving mass, within 0.25-2.5 kg), "
                  f"{Md_r:.3g} kg·m² on rotations (× (0.25 × reach)²), K_d for 10 rad/s, "

@@ -18,7 +18,8 @@ from ..robot.model import RobotModel
 from ..robot.urdf import example_robot_data_path, load_urdf
 
 ERD_PREFIX = "example-robot-data://"
-_AXES = ("x", "y", "z")
+AXES = ("x", "y", "z")
+"""Names of the tool frame's axes, in order."""
 
 
 @dataclass(frozen=True)
@@ -65,7 +66,7 @@ class ArmInspection:
     def approach_local(self) -> np.ndarray:
         """(3,) the approach axis in the tool frame."""
         a = np.zeros(3)
-        a[_AXES.index(self.approach[1])] = 1.0 if self.approach[0] == "+" else -1.0
+        a[AXES.index(self.approach[1])] = 1.0 if self.approach[0] == "+" else -1.0
         return a
 
     def describe(self) -> str:
@@ -79,7 +80,7 @@ class ArmInspection:
             lines.append(f"  {name}: {rng}, effort {self.effort[i]:.3g} N·m, "
                          f"velocity {self.velocity[i]:.3g} rad/s")
         ax = "  ".join(f"{a} = {np.round(self.R_tool[:, i], 3).tolist()}"
-                       for i, a in enumerate(_AXES))
+                       for i, a in enumerate(AXES))
         lines += [f"seed posture {np.round(self.seed, 3).tolist()} rad: tool at "
                   f"{np.round(self.p_tool, 4).tolist()} m, tool axes in world: {ax}",
                   f"approach axis (out of the gripper): tool {self.approach} (from the last "
@@ -132,11 +133,12 @@ def _approach_axis(robot: RobotModel, q: np.ndarray) -> str:
         return "+z"
     local = T.rotation.T @ d
     i = int(np.argmax(np.abs(local)))
-    return ("+" if local[i] > 0 else "-") + _AXES[i]
+    return ("+" if local[i] > 0 else "-") + AXES[i]
 
 
-def _samples(robot: RobotModel, lo: np.ndarray, hi: np.ndarray, count: int,
-             rng: np.random.Generator) -> np.ndarray:
+def random_configurations(robot: RobotModel, lo: np.ndarray, hi: np.ndarray, count: int,
+                          rng: np.random.Generator) -> np.ndarray:
+    """(count, n) joint angles drawn uniformly within [lo, hi], rad (±π where unbounded)."""
     lo = np.where(np.isfinite(lo), lo, -np.pi)
     hi = np.where(np.isfinite(hi), hi, np.pi)
     return lo + (hi - lo) * rng.random((count, robot.n))
@@ -170,7 +172,7 @@ def inspect_arm(urdf: str, tool_frame: str, *, lock: Sequence[str] = (),
     shoulder = robot.data.oMi[j2].translation.copy()
     rng = np.random.default_rng(seed)
     reach = 0.0
-    for a in _samples(robot, lo, hi, samples, rng):
+    for a in random_configurations(robot, lo, hi, samples, rng):
         reach = max(reach, float(np.linalg.norm(
             robot.tool_pose(robot.configuration(a)).translation - shoulder)))
     mass = float(sum(model.inertias[i].mass for i in range(1, model.njoints)))

@@ -18,22 +18,22 @@ from ..errors import URDFError
 from .scene import (
     ROOT,
     CaseView,
+    Layout,
     Style,
-    _Layout,
-    _layout,
-    _rgb_int,
-    _rotation_y_to,
+    layout,
     load_visual_model,
+    rgb_int,
+    rotation_y_to,
 )
 
 
-class _Scene:
+class Scene:
     """One case drawn in a meshcat visualizer; moves to any sample k."""
 
     def __init__(self, vis: meshcat.Visualizer, view: CaseView, style: Style = Style()):
         self.vis, self.view, self.style = vis, view, style
         self.model, self.geom = load_visual_model(view.robot)
-        self.lay = _layout(view, self.model, style)
+        self.lay = layout(view, self.model, style)
         root = vis[ROOT]
         root.delete()
         self.root = root
@@ -56,14 +56,14 @@ class _Scene:
         # Front face on the contact plane: the box lies behind it.
         T_wall = lay.T_world_wall @ mtf.translation_matrix([0, 0, -0.002])
         root["wall"].set_object(wall, mg.MeshLambertMaterial(
-            color=_rgb_int(s.wall_rgba), opacity=s.wall_rgba[3], transparent=True))
+            color=rgb_int(s.wall_rgba), opacity=s.wall_rgba[3], transparent=True))
         root["wall"].set_transform(T_wall)
         grid = _patch_grid(lay)
         root["wall_grid"].set_object(mg.LineSegments(
             mg.PointsGeometry(grid.T.astype(np.float32)),
-            mg.LineBasicMaterial(color=_rgb_int(s.wall_rgba), opacity=0.6, transparent=True)))
+            mg.LineBasicMaterial(color=rgb_int(s.wall_rgba), opacity=0.6, transparent=True)))
 
-        mat = mg.MeshLambertMaterial(color=_rgb_int(s.force_rgb))
+        mat = mg.MeshLambertMaterial(color=rgb_int(s.force_rgb))
         root["force/shaft"].set_object(mg.Cylinder(1.0, lay.shaft_radius), mat)
         root["force/head"].set_object(
             mg.Cylinder(lay.head_length, radiusTop=0.0, radiusBottom=2.5 * lay.shaft_radius),
@@ -89,7 +89,7 @@ class _Scene:
         if not length > 1e-6:
             return False, np.eye(4), np.eye(4), 1e-6, 1e-6
         d = f / fn
-        R = _rotation_y_to(d)
+        R = rotation_y_to(d)
         tip = self.view.p_tool[k]
         head_s = min(1.0, length / lay.head_length)
         h = lay.head_length * head_s
@@ -167,7 +167,7 @@ class _Scene:
             "position", [float(d[0]), float(d[2]), float(-d[1])])
 
 
-def _patch_grid(lay: _Layout, step: float = 0.1) -> np.ndarray:
+def _patch_grid(lay: Layout, step: float = 0.1) -> np.ndarray:
     """(2k, 3) line segments of a grid on the wall patch, every `step` m."""
     T = lay.T_world_wall
     u, v, c = T[:3, 0], T[:3, 1], T[:3, 3]

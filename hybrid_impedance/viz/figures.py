@@ -14,7 +14,6 @@ from __future__ import annotations
 import os
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
 
 import matplotlib
 
@@ -23,18 +22,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ..simulation.loop import SimulationResult  # noqa: E402
-
-CASE_COLORS = ["#c0392b", "#1f5fa8", "#2e8b57", "#8e44ad", "#d68910", "#17a2b8"]
-"""Colour of the i-th case in comparison figures."""
+from .style import CASE_COLORS, RC_PARAMS, save_figure  # noqa: E402
 
 _AXIS_STYLES = ["-", "-.", "--", ":", (0, (5, 1, 1, 1, 1, 1))]
-_RC: dict[str, Any] = {
-    "font.size": 9, "axes.titlesize": 9.5, "axes.labelsize": 9, "legend.fontsize": 8,
-    "xtick.labelsize": 8, "ytick.labelsize": 8, "lines.linewidth": 1.4,
-    "axes.grid": True, "grid.alpha": 0.3, "grid.linewidth": 0.6,
-    "axes.spines.top": False, "axes.spines.right": False,
-    "legend.framealpha": 0.85, "legend.edgecolor": "0.8", "figure.dpi": 100,
-}
 _PREFIXES = [(1.0, ""), (1e-3, "m"), (1e-6, "µ"), (1e-9, "n")]
 
 
@@ -56,15 +46,6 @@ def _unit(axis: str, kind: str) -> str:
     rot = axis.startswith("r")
     return {"pos": "rad" if rot else "m", "force": "N·m" if rot else "N",
             "acc": "rad/s²" if rot else "m/s²"}[kind]
-
-
-def _save(fig, path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=150)
-    os.replace(tmp, path)
-    plt.close(fig)
-    return path
 
 
 def _no_contact_spans(t: np.ndarray, f: np.ndarray) -> list[tuple[float, float]]:
@@ -110,7 +91,7 @@ def case_figures(r: SimulationResult, name: str, outdir: str | os.PathLike) -> l
         outdir: folder to write into (created).
     """
     out = Path(outdir)
-    with plt.rc_context(_RC):  # type: ignore[arg-type]
+    with plt.rc_context(RC_PARAMS):  # type: ignore[arg-type]
         return [_positions(r, name, out), _eps_phi(r, name, out),
                 _force_torque(r, name, out), _errors(r, name, out)]
 
@@ -137,7 +118,7 @@ def _positions(r: SimulationResult, name: str, out: Path) -> Path:
         ax.legend(loc="best")
     axs[-1, 0].set_xlabel("time t [s]")
     _finish(fig, axs, f"{name}: reference x_d and actual task coordinates x")
-    return _save(fig, out / f"{name}_positions.png")
+    return save_figure(fig, out / f"{name}_positions.png")
 
 
 def _running_max(y: np.ndarray, w: int) -> np.ndarray:
@@ -188,7 +169,7 @@ def _eps_phi(r: SimulationResult, name: str, out: Path) -> Path:
         if ax.lines:
             ax.legend(loc="upper right", ncol=len(axes))
     _finish(fig, axs, f"{name}: training signal ε and network output Φ")
-    return _save(fig, out / f"{name}_eps_phi.png")
+    return save_figure(fig, out / f"{name}_eps_phi.png")
 
 
 def _force_torque(r: SimulationResult, name: str, out: Path) -> Path:
@@ -213,7 +194,7 @@ def _force_torque(r: SimulationResult, name: str, out: Path) -> Path:
     for ax in axs:
         ax.legend(loc="best", ncol=2 if r.tau.shape[1] > 3 else 1)
     _finish(fig, axs, f"{name}: contact force and joint torques")
-    return _save(fig, out / f"{name}_force_torque.png")
+    return save_figure(fig, out / f"{name}_force_torque.png")
 
 
 def _errors(r: SimulationResult, name: str, out: Path) -> Path:
@@ -248,7 +229,7 @@ def _errors(r: SimulationResult, name: str, out: Path) -> Path:
         if ax.lines:
             ax.legend(loc="best")
     _finish(fig, axs, f"{name}: contact force error e_f and coordinate error e")
-    return _save(fig, out / f"{name}_errors.png")
+    return save_figure(fig, out / f"{name}_errors.png")
 
 
 # --- comparisons of the cases -------------------------------------------------------------
@@ -273,7 +254,7 @@ def comparison_figures(results: Mapping[str, SimulationResult],
     axes0 = items[0][1].axes
     same = [(n, r) for n, r in items if r.axes == axes0]
     skipped = [n for n, r in items if r.axes != axes0]
-    with plt.rc_context(_RC):  # type: ignore[arg-type]
+    with plt.rc_context(RC_PARAMS):  # type: ignore[arg-type]
         return [_compare_grid(same, out, skipped), _compare_log(same, out, skipped)]
 
 
@@ -326,7 +307,7 @@ def _draw_task(i: int) -> None:
 
 
 def _draw(fn, *args) -> None:
-    with plt.rc_context(_RC):  # type: ignore[arg-type]
+    with plt.rc_context(RC_PARAMS):  # type: ignore[arg-type]
         fn(*args)
 
 
@@ -367,7 +348,7 @@ def _compare_grid(items, out: Path, skipped) -> Path:
     axs[3, 0].set_ylabel("ε [m/s²]")
     note = f" (not shown, other task: {', '.join(skipped)})" if skipped else ""
     _finish(fig, axs, f"The cases side by side, same scale on each row{note}")
-    return _save(fig, out / "compare_cases.png")
+    return save_figure(fig, out / "compare_cases.png")
 
 
 def _compare_log(items, out: Path, skipped) -> Path:
@@ -399,4 +380,4 @@ def _compare_log(items, out: Path, skipped) -> Path:
             ax.legend(loc="best")
     note = f" (not shown: {', '.join(skipped)})" if skipped else ""
     _finish(fig, axs, f"Errors of the cases on log scales{note}")
-    return _save(fig, out / "compare_errors_log.png")
+    return save_figure(fig, out / "compare_errors_log.png")

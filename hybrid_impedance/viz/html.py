@@ -14,8 +14,8 @@ import umsgpack
 from meshcat.servers.tree import SceneTree
 from meshcat.servers.zmqserver import ZMQWebSocketBridge
 
-from .drawing import _Scene
-from .scene import CaseView, Style, VizError, _Layout
+from .drawing import Scene
+from .scene import CaseView, Layout, Style, VizError
 
 # --- standalone HTML ---------------------------------------------------------------------
 
@@ -61,7 +61,7 @@ def scene_commands(page: str) -> list[dict]:
     return out
 
 
-def _legend(view: CaseView, lay: _Layout, style: Style) -> str:
+def _legend(view: CaseView, lay: Layout, style: Style) -> str:
     def swatch(rgb):
         r, g, b = (int(255 * c) for c in rgb[:3])
         return f'<span style="display:inline-block;width:12px;height:12px;' \
@@ -96,7 +96,7 @@ def render_html(view: CaseView, style: Style = Style(), speed: float = 1.0,
     if not speed > 0:
         raise VizError(f"replay speed must be positive, got {speed}")
     vis = meshcat.Visualizer(window=_SceneRecorder())
-    scene = _Scene(vis, view, style)
+    scene = Scene(vis, view, style)
     scene.pviz.display(view.q[0])
     scene.set_camera()
     anim = scene.animate(speed)

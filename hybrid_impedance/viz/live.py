@@ -18,7 +18,7 @@ from pathlib import Path
 import meshcat
 import numpy as np
 
-from .drawing import _Scene
+from .drawing import Scene
 from .html import scene_commands, write_html
 from .scene import CaseView, Style, VizError, load_visual_model
 
@@ -118,9 +118,9 @@ class LiveView:
                                f"({exc})") from None
             raise
 
-    def show(self, view: CaseView, k: int = 0) -> _Scene:
+    def show(self, view: CaseView, k: int = 0) -> Scene:
         """Draw a case at sample k; returns the scene (for :meth:`play`)."""
-        scene = self._call(_Scene, self.vis, view, self.style)
+        scene = self._call(Scene, self.vis, view, self.style)
         self._call(scene.set_camera)
         self._call(scene.show, k)
         return scene

@@ -159,7 +159,7 @@ def load_visual_model(robot: RobotModel) -> tuple[pin.Model, pin.GeometryModel]:
     return full, geom
 
 
-def _rotation_y_to(d: np.ndarray) -> np.ndarray:
+def rotation_y_to(d: np.ndarray) -> np.ndarray:
     """A rotation taking the y axis (three.js cylinders) onto the unit vector d."""
     return pin.Quaternion.FromTwoVectors(np.array([0.0, 1.0, 0.0]), d).toRotationMatrix()
 
@@ -173,13 +173,14 @@ def _nice_scale(x: float) -> float:
     return 10**e
 
 
-def _rgb_int(rgb: Sequence[float]) -> int:
+def rgb_int(rgb: Sequence[float]) -> int:
+    """An RGB triple in [0, 1] as meshcat's 0xRRGGBB integer."""
     r, g, b = (int(round(255 * c)) for c in rgb[:3])
     return (r << 16) | (g << 8) | b
 
 
 @dataclass
-class _Layout:
+class Layout:
     """Where things go: derived once from a view."""
 
     target: np.ndarray          # camera target, m
@@ -192,7 +193,8 @@ class _Layout:
     shaft_radius: float         # m
 
 
-def _layout(view: CaseView, model: pin.Model, style: Style) -> _Layout:
+def layout(view: CaseView, model: pin.Model, style: Style) -> Layout:
+    """The scene's layout for one case: wall patch, camera and scales (world frame, m)."""
     n = view.wall_normal
     t = view.wall_tangent
     if t is None or np.linalg.norm(t - n * (t @ n)) < 1e-9:
@@ -253,4 +255,4 @@ def _layout(view: CaseView, model: pin.Model, style: Style) -> _Layout:
         scale = _nice_scale(0.8 * radius / fmax)
     else:
         scale = 0.01
-    return _Layout(target, camera, radius, T, size, scale, 0.06 * radius, 0.012 * radius)
+    return Layout(target, camera, radius, T, size, scale, 0.06 * radius, 0.012 * radius)

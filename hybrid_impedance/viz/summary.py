@@ -13,7 +13,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .figures import _RC, CASE_COLORS, _save
+from .style import CASE_COLORS, RC_PARAMS, save_figure
 
 # --- Table 1 ---------------------------------------------------------------------------------
 
@@ -54,7 +54,7 @@ def summary_figure(metrics: Mapping[str, dict], outdir: str | os.PathLike,
     cases = list(metrics)
     compare = compare or {}
     has_ref = any(c in compare for c in cases)
-    with plt.rc_context(_RC):  # type: ignore[arg-type]
+    with plt.rc_context(RC_PARAMS):  # type: ignore[arg-type]
         fig, axs = plt.subplots(1, len(sse), figsize=(3.5 * len(sse) + 0.4, 4.0),
                                 squeeze=False)
         width = 0.38 if has_ref else 0.6
@@ -100,7 +100,7 @@ def summary_figure(metrics: Mapping[str, dict], outdir: str | os.PathLike,
         fig.tight_layout(rect=(0, 0.05 if has_ref else 0, 1, 1))
         with contextlib.suppress(Exception):
             fig.align_ylabels(axs.ravel())
-        return _save(fig, Path(outdir) / "sse_summary.png")
+        return save_figure(fig, Path(outdir) / "sse_summary.png")
 
 
 def _categories(rows: Sequence[Mapping], x: str | None) -> list[str] | None:
@@ -173,4 +173,4 @@ def sweep_figure(rows: Sequence[Mapping], x: str | None, metrics: Sequence[str],
         axs[-1, 0].set_xticks(range(len(labels)), labels, rotation=20 if len(labels) > 3 else 0)
     note = f" ({n_failed} failed row(s) not shown)" if n_failed else ""
     fig.suptitle(f"{title}{note}", fontsize=10)
-    return _save(fig, Path(path))
+    return save_figure(fig, Path(path))
