@@ -15,6 +15,7 @@ from hybrid_impedance.control.estimators import (
     KinematicKalman,
     TaskSample,
 )
+from hybrid_impedance.control.filters import SOSFilter, lowpass_sos
 from hybrid_impedance.errors import ParameterError
 from hybrid_impedance.io.run_folder import write_case_csv
 from hybrid_impedance.simulation.sensors import (
@@ -22,8 +23,6 @@ from hybrid_impedance.simulation.sensors import (
     ForceSensorSpec,
     Sensors,
     SensorSpec,
-    SOSFilter,
-    lowpass_sos,
 )
 
 from .conftest import PAPER, PUMA

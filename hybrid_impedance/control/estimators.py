@@ -31,6 +31,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..kernels import control as _kc
+from .filters import SOSFilter, lowpass_sos
 
 ESTIMATORS = ("ideal", "finite_difference", "filtered", "kalman")
 FILTER_METHODS = ("butterworth", "savgol")
@@ -124,8 +125,6 @@ class FilteredDifference(AccelerationEstimator):
             if not 0 < cutoff < 0.5 / dt:
                 raise ParameterError("cutoff", f"{cutoff:g} Hz is not "
                                      f"between 0 and the Nyquist frequency {0.5 / dt:g} Hz")
-            from ..simulation.sensors import lowpass_sos  # sensors imports this module
-
             self._sos = lowpass_sos("butterworth", cutoff, dt, order)
         else:
             if not (isinstance(window, int) and isinstance(polyorder, int)
@@ -144,8 +143,6 @@ class FilteredDifference(AccelerationEstimator):
         """Start a run at its first sample."""
         self._prev = sample.dx
         if self.method == "butterworth":
-            from ..simulation.sensors import SOSFilter  # sensors imports this module
-
             self._lp = SOSFilter(self._sos, len(sample.dx))
             self._lp(np.zeros(len(sample.dx)))  # at rest before the run: steady at ẍ = 0
         else:
