@@ -337,12 +337,12 @@ def test_sweep_figure_places_text_values_in_the_order_of_the_points(tmp_path):
             for p, v in ((2, "projection"), (0, "sigma_modification"), (1, "backprop"),
                          (3, "backprop"))]
     seen = {}
-    real_save = summary._save
-    summary._save = lambda fig, path: seen.setdefault("fig", fig) and path
+    real_save = summary.save_figure
+    summary.save_figure = lambda fig, path: seen.setdefault("fig", fig) and path
     try:
         summary.sweep_figure(rows, "rule", ["m"], ["c"], tmp_path / "f.png")
     finally:
-        summary._save = real_save
+        summary.save_figure = real_save
     ax = seen["fig"].axes[0]
     assert [t.get_text() for t in ax.get_xticklabels()] == [
         "sigma_modification", "backprop", "projection"]

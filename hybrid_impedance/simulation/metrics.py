@@ -43,6 +43,10 @@ def compute_metrics(r: SimulationResult, eps_tolerance: float = 0.1) -> dict:
             (the applied torque differs from the command) on any joint;
             torque_saturated_fraction: the same over ``samples``;
             torque_saturated_per_joint: (n,) counts per joint.
+
+    And the force-control literature's figures (:func:`force_tracking_metrics`):
+    ``impact_overshoot``, ``force_settling_time``, ``fe_steady_error``,
+    ``rms_pos_error``, ``rms_torque``, ``contact_losses``.
     """
     force = r.force_mask
     linear = np.array([not a.startswith("r") for a in r.axes])
@@ -89,6 +93,53 @@ def compute_metrics(r: SimulationResult, eps_tolerance: float = 0.1) -> dict:
     out["torque_saturated_samples"] = int(np.any(clipped, axis=1).sum())
     out["torque_saturated_fraction"] = out["torque_saturated_samples"] / n if n else 0.0
     out["torque_saturated_per_joint"] = clipped.sum(axis=0).astype(int).tolist()
+    out.update(force_tracking_metrics(r))
+    return out
+
+
+def force_tracking_metrics(r: SimulationResult, band: float = 0.05,
+                           tail: float = 0.1) -> dict:
+    """The figures force-control papers report for a contact task.
+
+    "Contact" starts at the first sample with a positive contact force
+    (``f_contact > 0``); the force error is f_e − f_d on the force axes.
+
+    Keys:
+        impact_overshoot: max over samples after first contact and over force
+            axes of f_e − f_d, N (negative when the force never exceeds its
+            reference; None without contact or force axes).
+        force_settling_time: the first time after first contact from which
+            |f_e − f_d| ≤ ``band`` · max |f_d| on every force axis for the
+            rest of the run, s (None when it never settles, or without contact).
+        fe_steady_error: mean |f_e − f_d| over the last ``tail`` of the
+            samples and the force axes, N (None without force axes).
+        rms_pos_error: RMS of x_d − x over the samples and the impedance-
+            controlled translational axes, m (None without such axes).
+        rms_torque: RMS of the applied joint torque over samples and joints, N·m.
+        contact_losses: how many times contact was lost (``contact_lost`` events).
+    """
+    force = r.force_mask
+    linear = np.array([not a.startswith("r") for a in r.axes], dtype=bool)
+    n = len(r)
+    err = r.f_e[:, force] - r.f_d[:, force]
+    touching = np.flatnonzero(r.f_contact > 0) if n else np.zeros(0, int)
+    out: dict = {"impact_overshoot": None, "force_settling_time": None}
+    if err.size and touching.size:
+        first = int(touching[0])
+        out["impact_overshoot"] = float(np.max(err[first:]))
+        level = band * float(np.max(np.abs(r.f_d[:, force])))
+        outside = np.flatnonzero(np.any(~(np.abs(err) <= level), axis=1))
+        outside = outside[outside >= first]
+        last_out = int(outside[-1]) if outside.size else first - 1
+        if last_out < n - 1:
+            out["force_settling_time"] = float(r.t[max(last_out + 1, first)])
+    steady = err[int((1.0 - tail) * n):]
+    out["fe_steady_error"] = float(np.mean(np.abs(steady))) if steady.size else None
+    imp = ~force & linear
+    out["rms_pos_error"] = float(np.sqrt(np.mean(r.e[:, imp] ** 2))) \
+        if imp.any() and n else None
+    out["rms_torque"] = float(np.sqrt(np.mean(r.tau ** 2))) if n else None
+    out["contact_losses"] = sum(e.kind == "contact_lost" for e in r.events)
     return out
 
 

@@ -15,7 +15,8 @@ TIME_COLUMNS = ("wall_s",)
 METRIC_COLUMNS = ("sse_pos", "sse_vel", "sse_rot", "sse_fe", "max_abs_fe_error", "rms_fe_error",
                   "max_abs_pos_error", "eps_settle_time", "eps_final_rms", "samples",
                   "completed", "events", "torque_saturated_samples", "fe_tail_min",
-                  "fe_osc_growth")
+                  "fe_osc_growth", "impact_overshoot", "force_settling_time",
+                  "fe_steady_error", "rms_pos_error", "rms_torque", "contact_losses")
 _RESERVED = set(ID_COLUMNS + STATUS_COLUMNS + TIME_COLUMNS + METRIC_COLUMNS)
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
