@@ -1,0 +1,74 @@
+"""Curved and stepped surfaces: eq 8–9 on the local tangent plane, against closed forms."""
+
+import numpy as np
+import pytest
+
+from hybrid_impedance.errors import ParameterError
+from hybrid_impedance.plants.environments import NO_FORCE, MillsLockhorstWall
+from hybrid_impedance.plants.surfaces import CylinderWall, SteppedWall
+
+K1, K2, B = 1e4, 2e4, 100.0
+
+
+@pytest.mark.parametrize("concave", [False, True])
+@pytest.mark.parametrize("angle", [0.0, 0.4, 2.0])
+def test_the_cylinder_pushes_along_its_local_normal_with_eq_8(angle, concave):
+    R, delta, xi = 0.3, 2e-3, 0.5e-3
+    axis_point, axis = np.array([0.1, -0.2, 0.0]), np.array([0.0, 0.0, 1.0])
+    u = np.array([np.cos(angle), np.sin(angle), 0.0])
+    r = R + delta if concave else R - delta  # δ behind the surface, on either side
+    p = axis_point + 0.05 * axis + r * u
+    wall = CylinderWall(axis_point, 3 * axis, R, K1, K2, B, concave=concave)
+    F, ds = wall.force_and_rate(p, None, np.array([xi]))
+    outward = -u if concave else u
+    assert wall.penetration(p) == pytest.approx(delta, rel=1e-9)
+    np.testing.assert_allclose(F, ((K1 + K2) * delta - K2 * xi) * outward, rtol=1e-9)
+    np.testing.assert_allclose(ds, [K2 / B * (delta - xi)], rtol=1e-9)
+
+
+def test_out_of_contact_the_cylinder_gives_no_force_and_relaxes():
+    wall = CylinderWall(np.zeros(3), [0, 0, 1], 0.3, K1, K2, B)
+    F, ds = wall.force_and_rate(np.array([0.31, 0.0, 0.0]), None, np.array([1e-3]))
+    assert F is NO_FORCE
+    np.testing.assert_allclose(ds, [-K2 / B * 1e-3])
+    assert wall.penetration(np.array([0.31, 0.0, 0.0])) == pytest.approx(-0.01)
+
+
+def test_a_large_cylinder_is_its_tangent_plane():
+    R = 1e4
+    wall = CylinderWall(np.array([R, 0.0, 0.0]), [0, 1, 0], R, K1, K2, B)  # touches x = 0
+    plane = MillsLockhorstWall(np.zeros(3), np.array([-1.0, 0.0, 0.0]), K1, K2, B)
+    p, s = np.array([1.5e-3, 0.2, 0.01]), np.array([1e-3])
+    Fc, dsc = wall.force_and_rate(p, None, s)
+    Fp, dsp = plane.force_and_rate(p, None, s)
+    np.testing.assert_allclose(Fc, Fp, rtol=1e-5, atol=25 * 2 * 0.01 / R)  # normal tilt z/R
+    np.testing.assert_allclose(dsc, dsp, rtol=1e-5)
+
+
+def test_the_step_moves_the_plane_beyond_its_line():
+    n, t = np.array([-1.0, 0.0, 0.0]), np.array([0.2, 0.0, 1.0])  # tangent made orthogonal
+    wall = SteppedWall(np.array([0.432, 0.0, 0.0]), n, t, at=0.1, depth=2e-3, Ke1=K1, Ke2=K2,
+                       Be=B)
+    upper = MillsLockhorstWall(np.array([0.432, 0.0, 0.0]), n, K1, K2, B)
+    lower = MillsLockhorstWall(np.array([0.434, 0.0, 0.0]), n, K1, K2, B)
+    s = np.array([0.2e-3])
+    for z, ref in ((0.05, upper), (0.0999, upper), (0.1, lower), (0.3, lower)):
+        p = np.array([0.4335, 0.0, z])
+        F, ds = wall.force_and_rate(p, None, s)
+        Fr, dsr = ref.force_and_rate(p, None, s)
+        np.testing.assert_array_equal(F, Fr)
+        np.testing.assert_array_equal(ds, dsr)
+        assert wall.penetration(p) == pytest.approx(ref.penetration(p))
+    # pressing 1.5 mm into the upper plane is 0.5 mm short of the lower one: contact lost
+    assert wall.force_and_rate(np.array([0.4335, 0.0, 0.2]), None, s)[0] is NO_FORCE
+
+
+@pytest.mark.parametrize("make,message", [
+    (lambda: CylinderWall(np.zeros(3), [0, 0, 1], -0.1, K1, K2, B), "radius"),
+    (lambda: CylinderWall(np.zeros(3), [0, 0, 0], 0.1, K1, K2, B), "normal"),
+    (lambda: SteppedWall(np.zeros(3), [1, 0, 0], [2, 0, 0], 0.1, 1e-3, K1, K2, B), "tangent"),
+    (lambda: SteppedWall(np.zeros(3), [1, 0, 0], [0, 0, 1], 0.1, 1e-3, K1, -K2, B), "Ke2"),
+])
+def test_bad_surfaces_are_refused_by_name(make, message):
+    with pytest.raises(ParameterError, match=message):
+        make()
