@@ -42,7 +42,7 @@ def test_a_large_cylinder_is_its_tangent_plane():
     Fc, dsc = wall.force_and_rate(p, None, s)
     Fp, dsp = plane.force_and_rate(p, None, s)
     np.testing.assert_allclose(Fc, Fp, rtol=1e-5, atol=25 * 2 * 0.01 / R)  # normal tilt z/R
-    np.testing.assert_allclose(dsc, dsp, rtol=1e-5)
+    np.testing.assert_allclose(dsc, dsp, rtol=1e-4)  # δ differs by z²/2R
 
 
 def test_the_step_moves_the_plane_beyond_its_line():
