@@ -4,10 +4,11 @@ import numpy as np
 import pytest
 
 from hybrid_impedance.errors import ParameterError
-from hybrid_impedance.plants.environments import NO_FORCE, MillsLockhorstWall
+from hybrid_impedance.plants.environments import NO_FORCE, KelvinVoigtWall, MillsLockhorstWall
 from hybrid_impedance.plants.surfaces import CylinderWall, SteppedWall
 
 K1, K2, B = 1e4, 2e4, 100.0
+ML = MillsLockhorstWall(np.zeros(3), [1.0, 0, 0], K1, K2, B)  # a template: its law
 
 
 @pytest.mark.parametrize("concave", [False, True])
@@ -18,7 +19,7 @@ def test_the_cylinder_pushes_along_its_local_normal_with_eq_8(angle, concave):
     u = np.array([np.cos(angle), np.sin(angle), 0.0])
     r = R + delta if concave else R - delta  # δ behind the surface, on either side
     p = axis_point + 0.05 * axis + r * u
-    wall = CylinderWall(axis_point, 3 * axis, R, K1, K2, B, concave=concave)
+    wall = CylinderWall(axis_point, 3 * axis, R, ML, concave=concave)
     F, ds = wall.force_and_rate(p, None, np.array([xi]))
     outward = -u if concave else u
     assert wall.penetration(p) == pytest.approx(delta, rel=1e-9)
@@ -27,7 +28,7 @@ def test_the_cylinder_pushes_along_its_local_normal_with_eq_8(angle, concave):
 
 
 def test_out_of_contact_the_cylinder_gives_no_force_and_relaxes():
-    wall = CylinderWall(np.zeros(3), [0, 0, 1], 0.3, K1, K2, B)
+    wall = CylinderWall(np.zeros(3), [0, 0, 1], 0.3, ML)
     F, ds = wall.force_and_rate(np.array([0.31, 0.0, 0.0]), None, np.array([1e-3]))
     assert F is NO_FORCE
     np.testing.assert_allclose(ds, [-K2 / B * 1e-3])
@@ -36,7 +37,7 @@ def test_out_of_contact_the_cylinder_gives_no_force_and_relaxes():
 
 def test_a_large_cylinder_is_its_tangent_plane():
     R = 1e4
-    wall = CylinderWall(np.array([R, 0.0, 0.0]), [0, 1, 0], R, K1, K2, B)  # touches x = 0
+    wall = CylinderWall(np.array([R, 0.0, 0.0]), [0, 1, 0], R, ML)  # touches x = 0
     plane = MillsLockhorstWall(np.zeros(3), np.array([-1.0, 0.0, 0.0]), K1, K2, B)
     p, s = np.array([1.5e-3, 0.2, 0.01]), np.array([1e-3])
     Fc, dsc = wall.force_and_rate(p, None, s)
@@ -47,8 +48,7 @@ def test_a_large_cylinder_is_its_tangent_plane():
 
 def test_the_step_moves_the_plane_beyond_its_line():
     n, t = np.array([-1.0, 0.0, 0.0]), np.array([0.2, 0.0, 1.0])  # tangent made orthogonal
-    wall = SteppedWall(np.array([0.432, 0.0, 0.0]), n, t, at=0.1, depth=2e-3, Ke1=K1, Ke2=K2,
-                       Be=B)
+    wall = SteppedWall(np.array([0.432, 0.0, 0.0]), n, t, at=0.1, depth=2e-3, contact=ML)
     upper = MillsLockhorstWall(np.array([0.432, 0.0, 0.0]), n, K1, K2, B)
     lower = MillsLockhorstWall(np.array([0.434, 0.0, 0.0]), n, K1, K2, B)
     s = np.array([0.2e-3])
@@ -64,11 +64,21 @@ def test_the_step_moves_the_plane_beyond_its_line():
 
 
 @pytest.mark.parametrize("make,message", [
-    (lambda: CylinderWall(np.zeros(3), [0, 0, 1], -0.1, K1, K2, B), "radius"),
-    (lambda: CylinderWall(np.zeros(3), [0, 0, 0], 0.1, K1, K2, B), "normal"),
-    (lambda: SteppedWall(np.zeros(3), [1, 0, 0], [2, 0, 0], 0.1, 1e-3, K1, K2, B), "tangent"),
-    (lambda: SteppedWall(np.zeros(3), [1, 0, 0], [0, 0, 1], 0.1, 1e-3, K1, -K2, B), "Ke2"),
+    (lambda: CylinderWall(np.zeros(3), [0, 0, 1], -0.1, ML), "radius"),
+    (lambda: CylinderWall(np.zeros(3), [0, 0, 0], 0.1, ML), "axis"),
+    (lambda: SteppedWall(np.zeros(3), [1, 0, 0], [2, 0, 0], 0.1, 1e-3, ML), "tangent"),
+    (lambda: SteppedWall(np.zeros(3), [1, 0, 0], [0, 0, 1], 0.1, 1e-3, "wall"), "contact"),
 ])
 def test_bad_surfaces_are_refused_by_name(make, message):
     with pytest.raises(ParameterError, match=message):
         make()
+
+
+def test_a_spring_damper_cylinder_uses_the_velocity_along_its_normal():
+    kv = KelvinVoigtWall(np.zeros(3), [1.0, 0, 0], K=1e4, B=50.0)
+    wall = CylinderWall(np.zeros(3), [0, 0, 1], 0.2, kv)
+    assert wall.uses_velocity and wall.n_states == 0
+    p, v = np.array([0.0, 0.199, 0.0]), np.array([0.3, -0.01, 0.0])  # 1 mm deep, moving in
+    F, _ = wall.force_and_rate(p, v, np.zeros(0))
+    # f = K d + B ḋ with ḋ = −n·v = 0.01 m/s, along n = +y
+    np.testing.assert_allclose(F, [0.0, 1e4 * 1e-3 + 50.0 * 0.01, 0.0], rtol=1e-9)

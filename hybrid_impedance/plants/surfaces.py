@@ -1,107 +1,120 @@
 """Surfaces that are not one plane: a cylinder (the normal turns along a slide) and a step.
 
-Both keep the paper's Mills–Lockhorst contact (eq 8–9) and its frictionless
-normal force; only the geometry changes. At every evaluation the surface is
-replaced by its tangent plane at the point of the surface nearest to the tool,
-and that plane's force is the compiled wall's
-(:func:`~hybrid_impedance.kernels.plant.wall_force`): one implementation of
-eq 8–9 for every shape. They are environments written in Python, so a plant
-calls them from every integrator stage (the plant's Python path; the same
+The contact law is a plane wall's, given as a template: the paper's
+Mills–Lockhorst model (eq 8–9, :class:`~.environments.MillsLockhorstWall`) or a
+spring-damper (:class:`~.environments.KelvinVoigtWall`); only the geometry
+changes. At every evaluation the surface is replaced by its tangent plane at
+the point of the surface nearest to the tool, and that plane's force is the
+compiled wall's (:func:`~hybrid_impedance.kernels.plant.wall_force`): one
+implementation of each contact law for every shape. The template's own
+``point`` and ``normal`` are not used. These environments are written in Python,
+so a plant calls them from every integrator stage (its Python path: the same
 physics, slower).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import ClassVar
 
 import numpy as np
 
 from ..errors import ParameterError
 from ..kernels import plant as _k
-from .environments import NO_FORCE, Environment, _unit_normal
+from .environments import NO_FORCE, Environment, KelvinVoigtWall, MillsLockhorstWall
+
+PlaneContact = MillsLockhorstWall | KelvinVoigtWall
+"""A plane wall whose contact law a curved or stepped surface uses."""
 
 
-def _mills_lockhorst(point: np.ndarray, normal: np.ndarray, Ke1: float, Ke2: float,
-                     Be: float, p_world: np.ndarray, s: np.ndarray
-                     ) -> tuple[np.ndarray, np.ndarray]:
-    """Eq 8–9 on the plane (point, normal): the force on the tool, N, and ẋ_i, m/s."""
-    env = np.array([_k.MILLS_LOCKHORST, *normal, float(normal @ point), Ke1 + Ke2, Ke2,
-                    Ke2 / Be])
-    F, ds = np.empty(3), np.zeros(1)
-    touch = _k.wall_force(env, np.asarray(p_world, dtype=float), np.zeros(3),
-                          np.asarray(s, dtype=float), F, ds)
-    return (F if touch else NO_FORCE), ds
+def _unit(v, name: str) -> np.ndarray:
+    u = np.asarray(v, dtype=float)
+    norm = float(np.linalg.norm(u)) if u.shape == (3,) else 0.0
+    if not (np.isfinite(norm) and norm > 0):
+        raise ParameterError(name, "must be a non-zero, finite 3-vector")
+    return u / norm
 
 
-def _check_gains(Ke1: float, Ke2: float, Be: float) -> None:
-    for name, value in (("Ke1", Ke1), ("Ke2", Ke2), ("Be", Be)):
-        if not value > 0:
-            raise ParameterError(name, f"must be positive, got {value}")
+class _TangentPlaneSurface(Environment):
+    """The contact law of a plane template, on the tangent plane under the tool."""
+
+    contact: PlaneContact
+
+    def _init_contact(self) -> None:
+        if not isinstance(self.contact, MillsLockhorstWall | KelvinVoigtWall):
+            raise ParameterError("contact", "must be a MillsLockhorstWall or a "
+                                 f"KelvinVoigtWall, got {type(self.contact).__name__}")
+        self.n_states = self.contact.n_states
+        self.uses_velocity = self.contact.uses_velocity  # type: ignore[misc]
+
+    def tangent_plane(self, p_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(a point of the surface's tangent plane under p, world, m; its outward unit normal)."""
+        raise NotImplementedError
+
+    def penetration(self, p_world: np.ndarray) -> float:
+        """Signed depth of p behind the surface, m (negative in free space)."""
+        point, normal = self.tangent_plane(p_world)
+        return float(normal @ (point - np.asarray(p_world, dtype=float)))
+
+    def force_and_rate(self, p_world, v_world, s):
+        """The template's contact law on the tangent plane under the tool."""
+        point, normal = self.tangent_plane(p_world)
+        env = self.contact.kernel_params()
+        env[1:4], env[4] = normal, float(normal @ point)
+        F, ds = np.empty(3), np.zeros(self.n_states)
+        v = np.zeros(3) if v_world is None else np.asarray(v_world, dtype=float)
+        touch = _k.wall_force(env, np.asarray(p_world, dtype=float), v,
+                              np.asarray(s, dtype=float), F, ds)
+        return (F if touch else NO_FORCE), ds
 
 
 @dataclass
-class CylinderWall(Environment):
-    """A cylinder pressed from outside (convex) or inside (concave), Mills–Lockhorst contact.
+class CylinderWall(_TangentPlaneSurface):
+    """A cylinder pressed from outside (convex) or inside (concave).
 
     The axis passes through ``point`` along ``axis``; r is the tool point's
     distance from the axis and u its radial unit vector. The surface's
     outward normal (towards free space) is u outside the cylinder (convex)
     and −u inside it (concave), and the depth behind the surface is
-    δ = R − r (convex) or r − R (concave). The force is eq 8–9 on the
-    tangent plane at the nearest surface point, so along the local normal:
-    as the tool slides around the axis, the normal turns with it.
+    δ = R − r (convex) or r − R (concave): as the tool slides around the
+    axis, the normal turns with it.
 
     Attributes:
         point: (3,) a point of the axis, world, m.
         axis: (3,) the axis direction (normalized on init).
         radius: R, m.
-        Ke1, Ke2: stiffnesses, N/m; Be: damping, N·s/m (eq 8–9).
+        contact: the contact law (a plane wall; its point and normal are unused).
         concave: press on the inside of the cylinder instead of the outside.
     """
 
     point: np.ndarray
     axis: np.ndarray
     radius: float
-    Ke1: float
-    Ke2: float
-    Be: float
+    contact: PlaneContact
     concave: bool = False
-    n_states: int = field(default=1, init=False)
-    uses_velocity: ClassVar[bool] = False
+    n_states: int = field(default=0, init=False)
 
     def __post_init__(self):
         self.point = np.asarray(self.point, dtype=float)
-        self.axis = _unit_normal(self.axis)
+        self.axis = _unit(self.axis, "axis")
         if not self.radius > 0:
             raise ParameterError("radius", f"must be positive, got {self.radius}")
-        _check_gains(self.Ke1, self.Ke2, self.Be)
+        self._init_contact()
 
-    def surface_normal(self, p_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def tangent_plane(self, p_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(the nearest surface point, world, m; the outward unit normal there)."""
         d = np.asarray(p_world, dtype=float) - self.point
-        radial = d - self.axis * (self.axis @ d)
+        along = self.axis * (self.axis @ d)
+        radial = d - along
         r = float(np.linalg.norm(radial))
         if r < 1e-12:
             raise ParameterError("point", "the tool is on the cylinder's axis: no nearest "
                                  "surface point")
         u = radial / r
-        surface = self.point + self.axis * (self.axis @ d) + self.radius * u
-        return surface, (-u if self.concave else u)
-
-    def penetration(self, p_world: np.ndarray) -> float:
-        """Signed depth of p behind the surface, m (negative in free space)."""
-        surface, normal = self.surface_normal(p_world)
-        return float(normal @ (surface - np.asarray(p_world, dtype=float)))
-
-    def force_and_rate(self, p_world, v_world, s):
-        """Eq 8–9 along the local normal of the nearest surface point."""
-        surface, normal = self.surface_normal(p_world)
-        return _mills_lockhorst(surface, normal, self.Ke1, self.Ke2, self.Be, p_world, s)
+        return self.point + along + self.radius * u, (-u if self.concave else u)
 
 
 @dataclass
-class SteppedWall(Environment):
+class SteppedWall(_TangentPlaneSurface):
     """A plane with a step: beyond a line on it the surface lies ``depth`` further back.
 
     The plane through ``point`` with outward ``normal``; ``tangent`` (made
@@ -109,8 +122,7 @@ class SteppedWall(Environment):
     coordinate along the tangent, (p − point)·t, is at least ``at``, the
     surface is the same plane moved ``depth`` along −normal (a step down,
     away from free space: a tool pressing on it loses contact there and must
-    find the surface again). Mills–Lockhorst contact (eq 8–9) on the plane
-    under the tool.
+    find the surface again).
 
     Attributes:
         point: (3,) a point of the upper plane, world, m.
@@ -118,7 +130,7 @@ class SteppedWall(Environment):
         tangent: (3,) the slide's direction along the surface.
         at: where the step is, along the tangent from ``point``, m.
         depth: the step's height, m (> 0: the surface drops away).
-        Ke1, Ke2: stiffnesses, N/m; Be: damping, N·s/m (eq 8–9).
+        contact: the contact law (a plane wall; its point and normal are unused).
     """
 
     point: np.ndarray
@@ -126,34 +138,22 @@ class SteppedWall(Environment):
     tangent: np.ndarray
     at: float
     depth: float
-    Ke1: float
-    Ke2: float
-    Be: float
-    n_states: int = field(default=1, init=False)
-    uses_velocity: ClassVar[bool] = False
+    contact: PlaneContact
+    n_states: int = field(default=0, init=False)
 
     def __post_init__(self):
         self.point = np.asarray(self.point, dtype=float)
-        self.normal = _unit_normal(self.normal)
+        self.normal = _unit(self.normal, "normal")
         t = np.asarray(self.tangent, dtype=float)
         t = t - self.normal * (self.normal @ t)
         if not np.linalg.norm(t) > 1e-9:
             raise ParameterError("tangent", "must not be parallel to the normal")
         self.tangent = t / np.linalg.norm(t)
-        if not np.isfinite(self.at) or not np.isfinite(self.depth):
+        if not (np.isfinite(self.at) and np.isfinite(self.depth)):
             raise ParameterError("step", "at and depth must be finite")
-        _check_gains(self.Ke1, self.Ke2, self.Be)
+        self._init_contact()
 
-    def plane_at(self, p_world: np.ndarray) -> np.ndarray:
-        """A point of the surface's plane under the tool, world, m."""
+    def tangent_plane(self, p_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(a point of the plane under the tool, world, m; the outward normal)."""
         beyond = self.tangent @ (np.asarray(p_world, dtype=float) - self.point) >= self.at
-        return self.point - self.depth * self.normal if beyond else self.point
-
-    def penetration(self, p_world: np.ndarray) -> float:
-        """Signed depth of p behind the surface under it, m (negative in free space)."""
-        return float(self.normal @ (self.plane_at(p_world) - np.asarray(p_world, dtype=float)))
-
-    def force_and_rate(self, p_world, v_world, s):
-        """Eq 8–9 on the plane under the tool."""
-        return _mills_lockhorst(self.plane_at(p_world), self.normal, self.Ke1, self.Ke2,
-                                self.Be, p_world, s)
+        return (self.point - self.depth * self.normal if beyond else self.point), self.normal
