@@ -82,3 +82,52 @@ def test_a_spring_damper_cylinder_uses_the_velocity_along_its_normal():
     F, _ = wall.force_and_rate(p, v, np.zeros(0))
     # f = K d + B ḋ with ḋ = −n·v = 0.01 m/s, along n = +y
     np.testing.assert_allclose(F, [0.0, 1e4 * 1e-3 + 50.0 * 0.01, 0.0], rtol=1e-9)
+
+
+def _press(plant, robot, q0, steps=300):
+    """Hold a press along world x with 8 N and return the last reading."""
+    J = robot.tool_jacobian(q0)[:3]
+    for _ in range(steps):
+        meas = plant.sense()
+        st = robot.state(meas.q, meas.dq)
+        plant.advance(st.h + J.T @ np.array([8.0, 0, 0]) - 5.0 * meas.dq, 1e-3)
+    return plant.sense(), robot.state(meas.q, meas.dq)
+
+
+def test_mujoco_cylinder_and_step_press_as_their_plane_does(puma):
+    """A held press on a cylinder and on a step in MuJoCo: K d + B ḋ along the local normal."""
+    from hybrid_impedance.plants.mujoco import MujocoPlant
+    from hybrid_impedance.robot import Friction
+
+    q0 = np.array([-1.0, 2.0])
+    p = puma.tool_pose(q0).translation
+    kv = KelvinVoigtWall(np.zeros(3), [1.0, 0, 0], K=1e4, B=100.0)
+    R = 0.2  # axis along y, 1 mm inside the tool's start: the normal at the tool is -x
+    surfaces = {
+        "cylinder": CylinderWall(p + [R + 0.001, 0, 0], [0, 1, 0], R, kv),
+        "step": SteppedWall(p + [0.001, 0, 0], [-1, 0, 0], [0, 0, 1], at=-0.05, depth=0.0,
+                            contact=kv),
+    }
+    for name, wall in surfaces.items():
+        plant = MujocoPlant(puma, Friction.none(2), wall)
+        plant.reset(q0, np.zeros(2))
+        meas, st = _press(plant, puma, q0)
+        d = wall.penetration(st.p_world_tool)
+        point, n = wall.tangent_plane(st.p_world_tool)
+        ddot = -n @ (st.J[:3] @ meas.dq)
+        assert meas.contact, name
+        np.testing.assert_allclose(-meas.wrench[:3], (1e4 * d + 100.0 * ddot) * n, atol=0.05,
+                                   err_msg=name)
+        assert 5.0 < meas.wrench[0] < 9.0, name  # pressing on the surface along +x
+
+
+def test_mujoco_refuses_what_it_cannot_model(puma):
+    from hybrid_impedance.plants.mujoco import MujocoPlant
+    from hybrid_impedance.robot import Friction
+
+    kv = KelvinVoigtWall(np.zeros(3), [1.0, 0, 0], K=1e4, B=100.0)
+    for wall, message in ((CylinderWall(np.zeros(3), [0, 1, 0], 0.2, ML), "spring-damper"),
+                          (CylinderWall(np.zeros(3), [0, 1, 0], 0.2, kv, concave=True),
+                           "concave")):
+        with pytest.raises(ParameterError, match=message):
+            MujocoPlant(puma, Friction.none(2), wall)

@@ -11,8 +11,9 @@ computed independently of Pinocchio. To model the same arm as our plant:
   project's friction model d(q̇) is the only joint friction, applied as
   ``qfrc_applied`` at every MuJoCo step (held over the step);
 * the arm's own collision geoms touch nothing; a sphere of radius
-  ``tool_radius`` at the tool frame and a plane for the wall form the only
-  contact pair, tuned so the normal force is K d + B ḋ (docs/engines.md).
+  ``tool_radius`` at the tool frame and the surface's geoms (a plane, a
+  cylinder, or two boxes for a step) form the only contact pairs, tuned so the
+  normal force is K d + B ḋ (docs/engines.md).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from ..robot.urdf import UrdfSource, example_robot_data_dir
 from .base import Measurement, Plant, PlantStep
 from .environments import Environment, FreeSpace, KelvinVoigtWall
 from .options import MujocoOptions
+from .surfaces import CylinderWall, SteppedWall
 
 _INTEGRATORS = {"implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
                 "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
@@ -127,6 +129,59 @@ def _lock_joints(spec: mujoco.MjSpec, source: UrdfSource) -> None:
         spec.delete(j)
 
 
+def _contact_law(env: Environment) -> KelvinVoigtWall | None:
+    """The spring-damper law of a surface MuJoCo models (None: free space)."""
+    if isinstance(env, KelvinVoigtWall):
+        return env
+    if isinstance(env, CylinderWall | SteppedWall):
+        return env.contact  # type: ignore[return-value]  # checked by _check_mujoco_contact
+    return None
+
+
+def _check_mujoco_contact(env: Environment) -> None:
+    """Refuse, by name, a surface MuJoCo's native contact cannot model."""
+    name = type(env).__name__
+    if isinstance(env, CylinderWall | SteppedWall):
+        if not isinstance(env.contact, KelvinVoigtWall):
+            raise ParameterError("environment", f"{name} with a "
+                                 f"{type(env.contact).__name__} contact is not a MuJoCo "
+                                 "contact; give it a spring-damper (kelvin_voigt) contact")
+        if isinstance(env, CylinderWall) and env.concave:
+            raise ParameterError("environment", "a concave CylinderWall (pressed from "
+                                 "inside) is not a MuJoCo geom; MuJoCo's cylinders are solid")
+    elif not isinstance(env, KelvinVoigtWall | FreeSpace):
+        raise ParameterError("environment", f"{name} is not a MuJoCo contact; use "
+                             "wall.model: kelvin_voigt with plant.engine: mujoco")
+
+
+_FAR = 50.0  # m: half-extent of a surface's geom, beyond any arm's reach
+
+
+def _surface_geoms(env: Environment, lift: float) -> list[dict]:
+    """MuJoCo geoms of a surface, each moved ``lift`` along its outward normal, m."""
+    if isinstance(env, KelvinVoigtWall):
+        return [dict(name=_WALL_GEOM, type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1],
+                     pos=env.point + lift * env.normal, quat=_quat_z_to(env.normal))]
+    if isinstance(env, CylinderWall):
+        return [dict(name=_WALL_GEOM, type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                     size=[env.radius + lift, _FAR, 0], pos=env.point,
+                     quat=_quat_z_to(env.axis))]
+    if isinstance(env, SteppedWall):
+        # two slabs, their faces on the upper and the lower plane, meeting at the step
+        n, t = env.normal, env.tangent
+        R = np.column_stack([t, np.cross(n, t), n])  # box axes: tangent, side, normal
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, R.reshape(-1))
+        geoms = []
+        for side, face, name in ((-1.0, 0.0, _WALL_GEOM), (1.0, env.depth, f"{_WALL_GEOM}_2")):
+            centre = (env.point + (env.at + side * _FAR) * t
+                      + (lift - face - 1.0) * n)  # 1 m thick, face at -face + lift
+            geoms.append(dict(name=name, type=mujoco.mjtGeom.mjGEOM_BOX,
+                              size=[_FAR, _FAR, 1.0], pos=centre, quat=quat))
+        return geoms
+    return []
+
+
 def _quat_z_to(n: np.ndarray) -> np.ndarray:
     """A quaternion rotating +z onto the unit vector n."""
     q = np.zeros(4)
@@ -135,13 +190,17 @@ def _quat_z_to(n: np.ndarray) -> np.ndarray:
 
 
 class MujocoPlant(Plant):
-    """The true arm and a plane wall in MuJoCo, behind the plant protocol.
+    """The true arm and its surface in MuJoCo, behind the plant protocol.
 
     Args:
         robot: the arm, loaded from a URDF (its ``source`` names the file).
         friction: the joint friction d(q̇), applied at every MuJoCo step.
         environment: a :class:`~hybrid_impedance.plants.environments.KelvinVoigtWall`
-            (MuJoCo's contact) or :class:`~hybrid_impedance.plants.environments.FreeSpace`.
+            (MuJoCo's contact: a plane geom), a convex
+            :class:`~hybrid_impedance.plants.surfaces.CylinderWall` (a cylinder geom) or a
+            :class:`~hybrid_impedance.plants.surfaces.SteppedWall` (two box geoms meeting
+            at the step), each with a spring-damper contact, or
+            :class:`~hybrid_impedance.plants.environments.FreeSpace`.
         options: MuJoCo's settings.
         control_period: s; a whole number of ``options.timestep``.
 
@@ -159,10 +218,7 @@ class MujocoPlant(Plant):
         options = options or MujocoOptions()
         self.options = options
         self.steps = options.steps_per_period(control_period)
-        if not isinstance(environment, KelvinVoigtWall | FreeSpace):
-            raise ParameterError("environment", f"{type(environment).__name__} is not a "
-                                 "MuJoCo contact; use wall.model: kelvin_voigt with "
-                                 "plant.engine: mujoco")
+        _check_mujoco_contact(environment)
         if robot.source is None:
             raise ParameterError("robot", "mujoco needs a robot loaded from a URDF file")
         self.robot, self.friction, self.environment = robot, friction, environment
@@ -226,12 +282,13 @@ class MujocoPlant(Plant):
         if model.nv != self.robot.n:
             raise ParameterError("robot", f"MuJoCo's model of {src.path.name} has "
                                  f"{model.nv} joints, Pinocchio's {self.robot.n}")
-        if isinstance(env, KelvinVoigtWall):
+        law = _contact_law(env)
+        if law is not None:
             # MuJoCo's contact stiffness and damping are per unit of the tool
             # body's inverse weight, computed by the compiler from the masses
             w = float(model.body_invweight0[model.geom_bodyid[model.geom(_TOOL_GEOM).id], 0])
             i = opt.impedance
-            model.pair_solref[0] = [-env.K * (1 - i) * w, -env.B * (1 - i) * w]
+            model.pair_solref[:] = [-law.K * (1 - i) * w, -law.B * (1 - i) * w]
         return model
 
     def _add_contact(self, spec: mujoco.MjSpec) -> None:
@@ -249,15 +306,16 @@ class MujocoPlant(Plant):
         body.add_geom(name=_TOOL_GEOM, type=mujoco.mjtGeom.mjGEOM_SPHERE,
                       size=[opt.tool_radius, 0, 0], pos=X.translation, contype=0,
                       conaffinity=0, mass=0.0, density=0.0, rgba=[0.9, 0.3, 0.1, 1])
-        if isinstance(env, KelvinVoigtWall):
-            # contact starts where ours does: the sphere's surface, r from the
-            # tool point, reaches the plane when the tool point is `offset` in front
-            pos = env.point + (env.offset - opt.tool_radius) * env.normal
-            spec.worldbody.add_geom(name=_WALL_GEOM, type=mujoco.mjtGeom.mjGEOM_PLANE,
-                                    size=[0, 0, 1], pos=pos, quat=_quat_z_to(env.normal),
-                                    contype=0, conaffinity=0)
-            mu = env.friction
-            spec.add_pair(geomname1=_TOOL_GEOM, geomname2=_WALL_GEOM,
+        law = _contact_law(env)
+        if law is None:
+            return
+        # contact starts where ours does: the sphere's surface, r from the tool
+        # point, reaches the surface when the tool point is `offset` in front of it
+        lift = law.offset - opt.tool_radius
+        for geom in _surface_geoms(env, lift):
+            spec.worldbody.add_geom(contype=0, conaffinity=0, **geom)
+            mu = law.friction
+            spec.add_pair(geomname1=_TOOL_GEOM, geomname2=geom["name"],
                           condim=3 if mu > 0 else 1, margin=0.0,
                           friction=[mu, mu, 0.005, 1e-4, 1e-4],
                           solimp=[opt.impedance, opt.impedance, 0.001, 0.5, 2])
@@ -299,7 +357,8 @@ class MujocoPlant(Plant):
         wrench = np.concatenate([-F, -M])
         f_n = float(np.sqrt(F @ F))
         env = self.environment
-        pen = env.penetration(p_tool) if isinstance(env, KelvinVoigtWall) else np.nan
+        pen = env.penetration(p_tool) if isinstance(
+            env, KelvinVoigtWall | CylinderWall | SteppedWall) else np.nan
         return Measurement(self._qpos.copy(), self._qvel.copy(), wrench,
                            self._qfrc_constraint.copy(), f_n, pen, _NO_STATE)
 
