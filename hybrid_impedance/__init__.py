@@ -13,7 +13,7 @@ Python (see ``docs/api.md``); their names are re-exported here::
     arm = hi.load_urdf("my_arm.urdf", "tool")
 """
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 from .compensators import (  # noqa: E402
     Compensator,

@@ -2,14 +2,21 @@
 
 from __future__ import annotations
 
+import argparse
 import signal
 import sys
 import threading
 from collections.abc import Callable
 
+from .. import __version__
 from ..errors import HybridImpedanceError
 
 REPORT = "please report it with your config at the project's issue tracker"
+
+
+def add_version(parser: argparse.ArgumentParser) -> None:
+    """``--version``: print ``hybrid-impedance X.Y.Z`` (the package's ``__version__``) and exit."""
+    parser.add_argument("--version", action="version", version=f"hybrid-impedance {__version__}")
 
 
 def _save_traceback(prog: str) -> str:

@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 from ..errors import ConfigError
-from .guard import guarded_main
+from .guard import add_version, guarded_main
 
 
 def run(argv: list[str] | None = None) -> int:
@@ -33,6 +33,7 @@ def run(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0, help="seed of the posture search")
     parser.add_argument("--duration", type=float, default=3.0, metavar="S",
                         help="simulated time, s (the slide and the force ramp take all of it)")
+    add_version(parser)
     args = parser.parse_args(argv)
 
     from ..io.run_folder import atomic_write

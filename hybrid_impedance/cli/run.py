@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from ..errors import ConfigError
-from .guard import guarded_main
+from .guard import add_version, guarded_main
 
 
 def _add_viz_arguments(parser: argparse.ArgumentParser) -> None:
@@ -57,6 +57,7 @@ def _parser() -> argparse.ArgumentParser:
                         help="replace an existing run folder")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     _add_viz_arguments(parser)
+    add_version(parser)
     return parser
 
 

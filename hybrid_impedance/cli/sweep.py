@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 from ..errors import ConfigError
+from .guard import add_version, guarded_main
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -40,6 +41,7 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--no-figure", action="store_true", help="skip the summary figure")
     parser.add_argument("--dry-run", action="store_true",
                         help="validate the sweep, print its points and exit")
+    add_version(parser)
     return parser
 
 
@@ -185,8 +187,6 @@ def run(argv: list[str] | None = None) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """``hic-sweep``: exit code 0, 2 (bad input), 130 (interrupted) or 1."""
-    from .guard import guarded_main
-
     return guarded_main("hic-sweep", run, argv, "interrupted")
 
 
