@@ -1,7 +1,10 @@
-"""The release: one version everywhere, and the command lines' --version."""
+"""The release: one version everywhere, the CLIs' --version, shipped configs by name."""
 
 import ast
+import json
+import os
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -9,6 +12,8 @@ import hybrid_impedance
 from hybrid_impedance.cli import init as cli_init
 from hybrid_impedance.cli import run as cli_run
 from hybrid_impedance.cli import sweep as cli_sweep
+from hybrid_impedance.errors import ConfigError
+from hybrid_impedance.io.config import resolve_config, shipped_configs, shipped_dir
 
 from .conftest import ROOT
 
@@ -45,3 +50,100 @@ def test_version_has_one_source():
     major, minor, patch = (int(x) for x in hybrid_impedance.__version__.split("."))
     assert (major, minor, patch) >= (0, 2, 0)
     assert f"## [{hybrid_impedance.__version__}]" in (ROOT / "CHANGELOG.md").read_text()
+
+
+# --- the shipped configs, by name -------------------------------------------------------
+
+RUN_CONFIGS = sorted(p.stem for p in (ROOT / "configs").glob("*.yaml")
+                     if not p.stem.startswith("sweep_"))
+SWEEPS = sorted(p.stem for p in (ROOT / "configs").glob("sweep_*.yaml"))
+
+
+def test_the_clone_ships_its_configs_folder():
+    assert shipped_dir() == ROOT / "configs"
+    assert {"paper", "ur5_wall", "panda_wall"} <= set(RUN_CONFIGS)
+    assert list(shipped_configs()) == RUN_CONFIGS
+    assert list(shipped_configs("sweep")) == SWEEPS and "sweep_uncertainty" in SWEEPS
+    assert shipped_configs()["paper"] == ROOT / "configs" / "paper.yaml"
+
+
+def test_a_name_a_file_and_a_file_that_shadows_a_name(tmp_path, monkeypatch):
+    assert resolve_config("paper") == ROOT / "configs" / "paper.yaml"
+    assert resolve_config("sweep_sensing", "sweep") == ROOT / "configs" / "sweep_sensing.yaml"
+    monkeypatch.chdir(ROOT)
+    assert resolve_config("configs/ur5_wall.yaml") == Path("configs/ur5_wall.yaml")
+    # an existing file is taken as it is, even one named like a shipped config
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "paper").write_text("name: mine\n")
+    assert resolve_config("paper") == Path("paper")
+    with pytest.raises(ConfigError, match="no file 'configs/paper.yaml'"):
+        resolve_config("configs/paper.yaml")  # a path is not looked up among the names
+
+
+def test_unknown_name_is_one_line_exit_2_with_the_list(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert cli_run.main(["papr"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert err.startswith("hic-run: error: config: no file 'papr' and no shipped config")
+    assert f"shipped: {', '.join(RUN_CONFIGS)} (hic-run --list" in err
+    assert not (tmp_path / "runs").exists()
+    assert cli_sweep.main(["sweep_nope"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"shipped: {', '.join(SWEEPS)} (hic-sweep --list" in err
+
+
+def test_a_sweep_given_to_hic_run_and_a_config_to_hic_sweep(capsys):
+    assert cli_run.main(["sweep_uncertainty"]) == 2
+    assert "'sweep_uncertainty' is a shipped sweep; run it with hic-sweep sweep_uncertainty" \
+        in capsys.readouterr().err
+    assert cli_sweep.main(["paper"]) == 2
+    assert "'paper' is a shipped config; run it with hic-run paper" in capsys.readouterr().err
+
+
+def _first_comment(name):
+    line = (ROOT / "configs" / f"{name}.yaml").read_text().splitlines()[0]
+    assert line.startswith("# ")
+    return line[2:].strip()
+
+
+@pytest.mark.parametrize("cli, names", [(cli_run, RUN_CONFIGS), (cli_sweep, SWEEPS)],
+                         ids=["hic-run", "hic-sweep"])
+def test_list_names_and_describes_each_shipped_file(cli, names, capsys):
+    assert cli.main(["--list"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    rows = [line for line in lines if line and not line.startswith("(")]
+    assert [r.split()[0] for r in rows] == names
+    for row, name in zip(rows, names):
+        assert row.split(None, 1)[1] == _first_comment(name)
+    assert lines[-1] == f"(files in {ROOT / 'configs'})"
+
+
+def test_no_config_and_no_list_is_a_usage_error(capsys):
+    with pytest.raises(SystemExit) as exc:
+        cli_run.main([])
+    assert exc.value.code == 2
+    assert "required: config (or --list)" in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def clone_run(tmp_path_factory):
+    """``hic-run paper --case without_nn`` from a directory outside the clone: metrics.json."""
+    cwd = tmp_path_factory.mktemp("elsewhere")
+    old = os.getcwd()
+    os.chdir(cwd)
+    try:
+        assert cli_run.main(["paper", "--case", "without_nn", "--no-figures"]) == 0
+    finally:
+        os.chdir(old)
+    out = cwd / "runs" / "paper"
+    return dict(json.loads((out / "metrics.json").read_text()),
+                resolved=(out / "config.resolved.yaml").read_text())
+
+
+def test_a_shipped_name_runs_from_any_directory(clone_run):
+    # the paper's uncompensated errors (Table 1: 1.184, 2.115, 1.44e4), the URDF found
+    # through the config's ../urdf/ path
+    m = clone_run["cases"]["without_nn"]
+    assert 0.3 < m["sse_pos"] < 5 and 3e3 < m["sse_fe"] < 1e5
+    assert f"urdf: {ROOT / 'urdf' / 'puma560_2dof.urdf'}" in clone_run["resolved"]

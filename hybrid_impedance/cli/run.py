@@ -1,4 +1,8 @@
-"""``hic-run CONFIG``: run every case of an experiment and write a run folder."""
+"""``hic-run CONFIG``: run every case of an experiment and write a run folder.
+
+CONFIG is a YAML file or the name of a shipped config (``hic-run paper``;
+``hic-run --list`` shows them).
+"""
 
 from __future__ import annotations
 
@@ -49,7 +53,11 @@ def _start_viz(args, cfg):
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hic-run", description="Run a hybrid impedance control experiment from a YAML config.")
-    parser.add_argument("config", help="experiment config (YAML)")
+    parser.add_argument("config", nargs="?",
+                        help="experiment config: a YAML file, or the name of a shipped config "
+                             "(see --list)")
+    parser.add_argument("--list", action="store_true",
+                        help="list the shipped configs (name and description) and exit")
     parser.add_argument("--out", help="run folder (default: runs/<config name>)")
     parser.add_argument("--case", action="append", dest="cases",
                         help="run only this case (repeatable)")
@@ -75,13 +83,21 @@ def _fault_exit(runs: dict, out: Path) -> int:
 
 def run(argv: list[str] | None = None) -> int:
     """``hic-run``'s work, given its arguments; returns the exit code."""
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    args = parser.parse_args(argv)
+
+    from ..io.config import load_config, resolve_config, shipped_list
+
+    if args.list:
+        print(shipped_list("config"))
+        return 0
+    if args.config is None:
+        parser.error("the following arguments are required: config (or --list)")
 
     from .. import experiment
-    from ..io.config import load_config
     from ..io.run_folder import RunFolder, sse_table
 
-    cfg = load_config(args.config)
+    cfg = load_config(resolve_config(args.config))
     out = Path(args.out) if args.out else Path("runs") / cfg.name
     if out.exists() and not args.force:  # before the (slower) checks below
         raise ConfigError("--out", f"run folder {out} exists; pass --force to replace it")

@@ -1,4 +1,7 @@
-"""``hic-sweep SWEEP.yaml``: run a parameter sweep and write a sweep folder.
+"""``hic-sweep SWEEP``: run a parameter sweep and write a sweep folder.
+
+SWEEP is a YAML file or the name of a shipped sweep (``hic-sweep
+sweep_uncertainty``; ``hic-sweep --list`` shows them).
 
 The folder (``runs/<sweep name>/`` unless ``--out``) is built under
 ``<out>.partial/`` and renamed into place when complete, like ``hic-run``'s;
@@ -24,7 +27,10 @@ def _parser() -> argparse.ArgumentParser:
         prog="hic-sweep",
         description="Run every case of an experiment at each point of a grid or Monte Carlo "
                     "sweep over config values, in parallel.")
-    parser.add_argument("sweep", help="sweep file (YAML)")
+    parser.add_argument("sweep", nargs="?",
+                        help="sweep file (YAML), or the name of a shipped sweep (see --list)")
+    parser.add_argument("--list", action="store_true",
+                        help="list the shipped sweeps (name and description) and exit")
     parser.add_argument("--out", help="sweep folder (default: runs/<sweep name>)")
     parser.add_argument("--force", action="store_true", help="replace an existing folder")
     parser.add_argument("--workers", type=int, default=None,
@@ -133,7 +139,15 @@ def _announce(sweep, scheduler: str | None, workers: int | None) -> None:
 
 def run(argv: list[str] | None = None) -> int:
     """``hic-sweep``'s work, given its arguments; returns the exit code."""
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    args = parser.parse_args(argv)
+    from ..io.config import resolve_config, shipped_list
+
+    if args.list:
+        print(shipped_list("sweep"))
+        return 0
+    if args.sweep is None:
+        parser.error("the following arguments are required: sweep (or --list)")
     if args.workers is not None and args.workers < 1:
         raise ConfigError("--workers", f"must be at least 1, got {args.workers}")
 
@@ -145,7 +159,7 @@ def run(argv: list[str] | None = None) -> int:
         run_sweep,
     )
 
-    sweep = load_sweep(args.sweep)
+    sweep = load_sweep(resolve_config(args.sweep, "sweep"))
     if args.dry_run:
         return _dry_run(sweep)
     out, partial, client = _start(args, sweep)

@@ -6,6 +6,11 @@ into the base before validation, so any value can differ between cases.
 Relative paths are relative to the config file. The types are those of
 :mod:`hybrid_impedance.spec`; this module only merges, resolves paths and
 names the offending key.
+
+The configs shipped with the package (the repository's ``configs/``, which a
+wheel carries as ``hybrid_impedance/_data/configs/`` beside ``_data/urdf/``, so
+that their ``../urdf/...`` paths hold in both places) can be named instead of
+given as a path: :func:`resolve_config`.
 """
 
 from __future__ import annotations
@@ -25,6 +30,75 @@ from .yaml import dump_yaml, load_yaml
 
 ERD_PREFIX = "example-robot-data://"
 _CASE_KEYS = set(Case.model_fields)
+SWEEP_PREFIX = "sweep_"  # a shipped file named sweep_*.yaml is a sweep, the others configs
+
+
+def shipped_dir() -> Path | None:
+    """The folder of the shipped configs, or None if this installation has none.
+
+    An installed wheel has it inside the package (``_data/configs``); a clone
+    (or an editable install of one) has the repository's ``configs/``.
+    """
+    package = Path(__file__).resolve().parents[1]
+    for folder, marker in ((package / "_data" / "configs", None),
+                           (package.parent / "configs", package.parent / "pyproject.toml")):
+        if folder.is_dir() and (marker is None or marker.is_file()):
+            return folder
+    return None
+
+
+def shipped_configs(kind: str = "config") -> dict[str, Path]:
+    """The shipped files of one kind, ``"config"`` or ``"sweep"``, by name (the file's stem)."""
+    folder = shipped_dir()
+    if folder is None:
+        return {}
+    files = sorted(folder.glob("*.yaml"))
+    return {p.stem: p for p in files if p.stem.startswith(SWEEP_PREFIX) == (kind == "sweep")}
+
+
+def description(path: Path) -> str:
+    """A config's first comment line (the files begin with what they run), or ''."""
+    for line in path.read_text(encoding="utf-8").splitlines():
+        if line.startswith("#") and line.lstrip("#").strip():
+            return line.lstrip("#").strip()
+        if line.strip() and not line.startswith("#"):
+            break
+    return ""
+
+
+def shipped_list(kind: str = "config") -> str:
+    """The shipped files of a kind, one per line: the name and its description."""
+    files = shipped_configs(kind)
+    if not files:
+        return f"no shipped {kind}s in this installation"
+    width = max(map(len, files))
+    lines = [f"{name:<{width}}  {description(p)}" for name, p in files.items()]
+    return "\n".join(lines + [f"\n(files in {shipped_dir()})"])
+
+
+def resolve_config(arg: str, kind: str = "config") -> Path:
+    """The file a command line's CONFIG (or SWEEP) argument means.
+
+    An existing file is taken as it is; otherwise ``arg`` is the name of a
+    shipped config (``paper``) or, for ``kind="sweep"``, of a shipped sweep
+    (``sweep_uncertainty``).
+
+    Raises:
+        ConfigError: neither a file nor a shipped name; the message lists the names.
+    """
+    path = Path(os.path.expanduser(arg))
+    if path.is_file():
+        return path
+    files = shipped_configs(kind)
+    if arg in files:
+        return files[arg]
+    other = "sweep" if kind == "config" else "config"
+    prog = {"config": "hic-run", "sweep": "hic-sweep"}
+    if arg in shipped_configs(other):
+        raise ConfigError(kind, f"'{arg}' is a shipped {other}; run it with {prog[other]} {arg}")
+    names = ", ".join(files) or "none in this installation"
+    raise ConfigError(kind, f"no file '{arg}' and no shipped {kind} of that name; shipped: "
+                            f"{names} ({prog[kind]} --list describes them)")
 
 
 def merge(base: dict, over: dict) -> dict:
