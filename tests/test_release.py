@@ -3,7 +3,10 @@
 import ast
 import json
 import os
+import shutil
+import subprocess
 import sys
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -15,6 +18,7 @@ from hybrid_impedance.cli import sweep as cli_sweep
 from hybrid_impedance.errors import ConfigError
 from hybrid_impedance.io.config import resolve_config, shipped_configs, shipped_dir
 
+from . import check_wheel
 from .conftest import ROOT
 
 if sys.version_info >= (3, 11):
@@ -147,3 +151,72 @@ def test_a_shipped_name_runs_from_any_directory(clone_run):
     m = clone_run["cases"]["without_nn"]
     assert 0.3 < m["sse_pos"] < 5 and 3e3 < m["sse_fe"] < 1e5
     assert f"urdf: {ROOT / 'urdf' / 'puma560_2dof.urdf'}" in clone_run["resolved"]
+
+
+# --- the wheel ----------------------------------------------------------------------------
+
+def test_pyproject_lists_every_package_of_the_source_tree():
+    listed = set(PYPROJECT["tool"]["setuptools"]["packages"])
+    on_disk = {init.parent.relative_to(ROOT).as_posix().replace("/", ".")
+               for init in (ROOT / "hybrid_impedance").rglob("__init__.py")}
+    assert on_disk - listed == set(), "add these to [tool.setuptools] packages"
+    data = {"hybrid_impedance._data.configs": "configs", "hybrid_impedance._data.urdf": "urdf"}
+    assert listed - on_disk == set(data)
+    assert PYPROJECT["tool"]["setuptools"]["package-dir"] == data
+
+
+@pytest.fixture(scope="module")
+def wheel(tmp_path_factory):
+    """The wheel built by pip from a copy of the sources (the repository stays clean)."""
+    tmp = tmp_path_factory.mktemp("wheel")
+    src = tmp / "src"
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
+    for d in ("hybrid_impedance", "configs", "urdf"):
+        shutil.copytree(ROOT / d, src / d, ignore=ignore)
+    for f in ("pyproject.toml", "README.md"):
+        shutil.copy(ROOT / f, src / f)
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w",
+                    str(tmp / "dist"), str(src)], check=True)
+    (whl,) = (tmp / "dist").glob("hybrid_impedance-*.whl")
+    return whl
+
+
+def test_wheel_holds_the_package_configs_and_urdf_and_nothing_else(wheel):
+    assert check_wheel.problems(wheel) == []
+    # the check itself catches a wheel that lacks a config or carries tests
+    broken = wheel.with_name("broken.whl")
+    with zipfile.ZipFile(wheel) as z, zipfile.ZipFile(broken, "w") as out:
+        for item in z.infolist():
+            if not item.filename.endswith("_data/configs/paper.yaml"):
+                out.writestr(item, z.read(item))
+        out.writestr("tests/test_cli.py", "")
+    assert check_wheel.problems(broken) == [
+        "missing: hybrid_impedance/_data/configs/paper.yaml",
+        "unexpected top-level entry: tests/test_cli.py"]
+
+
+def test_installed_wheel_runs_a_shipped_config_by_name(wheel, tmp_path, clone_run):
+    """The wheel's files alone (its dependencies are this environment's), from elsewhere."""
+    target = tmp_path / "site"
+    subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target",
+                    str(target), str(wheel)], check=True)
+    env = dict(os.environ, PYTHONPATH=str(target))
+    cwd = tmp_path / "elsewhere"
+    cwd.mkdir()
+
+    def hic_run(*args):
+        return subprocess.run([sys.executable, "-m", "hybrid_impedance.cli", *args], cwd=cwd,
+                              env=env, capture_output=True, text=True)
+
+    listed = hic_run("--list")
+    assert listed.returncode == 0, listed.stderr
+    assert listed.stdout.splitlines()[-1] == \
+        f"(files in {target / 'hybrid_impedance' / '_data' / 'configs'})"
+    assert [r.split()[0] for r in listed.stdout.splitlines()[:-2]] == RUN_CONFIGS
+    ran = hic_run("paper", "--case", "without_nn", "--no-figures")
+    assert ran.returncode == 0, ran.stderr
+    resolved = (cwd / "runs" / "paper" / "config.resolved.yaml").read_text()
+    assert f"urdf: {target / 'hybrid_impedance' / '_data' / 'urdf' / 'puma560_2dof.urdf'}" \
+        in resolved
+    installed = json.loads((cwd / "runs" / "paper" / "metrics.json").read_text())["cases"]
+    assert installed == clone_run["cases"]  # the same numbers as the clone's
