@@ -80,8 +80,14 @@ def test_a_name_a_file_and_a_file_that_shadows_a_name(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "paper").write_text("name: mine\n")
     assert resolve_config("paper") == Path("paper")
-    with pytest.raises(ConfigError, match="no file 'configs/paper.yaml'"):
-        resolve_config("configs/paper.yaml")  # a path is not looked up among the names
+    # a folder named like a shipped config does not hide it
+    (tmp_path / "ur5_wall").mkdir()
+    assert resolve_config("ur5_wall") == ROOT / "configs" / "ur5_wall.yaml"
+    # a path is not looked up among the names; the message still gives them
+    with pytest.raises(ConfigError) as exc:
+        resolve_config("configs/paper.yaml")
+    assert str(exc.value) == ("config file not found: configs/paper.yaml; shipped configs go by "
+                              f"name: {', '.join(RUN_CONFIGS)} (hic-run --list describes them)")
 
 
 def test_unknown_name_is_one_line_exit_2_with_the_list(tmp_path, monkeypatch, capsys):

@@ -79,9 +79,10 @@ def shipped_list(kind: str = "config") -> str:
 def resolve_config(arg: str, kind: str = "config") -> Path:
     """The file a command line's CONFIG (or SWEEP) argument means.
 
-    An existing file is taken as it is; otherwise ``arg`` is the name of a
-    shipped config (``paper``) or, for ``kind="sweep"``, of a shipped sweep
-    (``sweep_uncertainty``).
+    An existing file is taken as it is; otherwise a bare name (no folder, no
+    suffix) is that of a shipped config (``paper``) or, for ``kind="sweep"``,
+    of a shipped sweep (``sweep_uncertainty``). A folder named like a shipped
+    config does not hide it.
 
     Raises:
         ConfigError: neither a file nor a shipped name; the message lists the names.
@@ -89,16 +90,22 @@ def resolve_config(arg: str, kind: str = "config") -> Path:
     path = Path(os.path.expanduser(arg))
     if path.is_file():
         return path
+    bare = "/" not in arg and os.sep not in arg and not path.suffix
     files = shipped_configs(kind)
-    if arg in files:
-        return files[arg]
     other = "sweep" if kind == "config" else "config"
     prog = {"config": "hic-run", "sweep": "hic-sweep"}
-    if arg in shipped_configs(other):
+    if bare and arg in files:
+        return files[arg]
+    if bare and arg in shipped_configs(other):
         raise ConfigError(kind, f"'{arg}' is a shipped {other}; run it with {prog[other]} {arg}")
-    names = ", ".join(files) or "none in this installation"
-    raise ConfigError(kind, f"no file '{arg}' and no shipped {kind} of that name; shipped: "
-                            f"{names} ({prog[kind]} --list describes them)")
+    if not bare and path.is_dir():
+        return path  # load_yaml says it is a folder
+    names = f"{', '.join(files) or 'none in this installation'} " \
+            f"({prog[kind]} --list describes them)"
+    if bare:
+        raise ConfigError(kind, f"no file '{arg}' and no shipped {kind} of that name; "
+                                f"shipped: {names}")
+    raise ConfigError("", f"{kind} file not found: {arg}; shipped {kind}s go by name: {names}")
 
 
 def merge(base: dict, over: dict) -> dict:
