@@ -226,3 +226,9 @@ def test_installed_wheel_runs_a_shipped_config_by_name(wheel, tmp_path, clone_ru
         in resolved
     installed = json.loads((cwd / "runs" / "paper" / "metrics.json").read_text())["cases"]
     assert installed == clone_run["cases"]  # the same numbers as the clone's
+    # a shipped sweep by name finds its base config (config: paper.yaml) beside it
+    swept = subprocess.run([sys.executable, "-c", "import sys; from hybrid_impedance.cli.sweep "
+                            "import main; sys.exit(main(sys.argv[1:]))", "sweep_paper_checks",
+                            "--dry-run"], cwd=cwd, env=env, capture_output=True, text=True)
+    assert swept.returncode == 0, swept.stderr
+    assert swept.stdout.endswith("4 point(s) × 2 case(s) (without_nn, with_nn) = 8 run(s)\n")
