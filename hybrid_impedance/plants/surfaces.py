@@ -58,7 +58,7 @@ class _TangentPlaneSurface(Environment):
     def force_and_rate(self, p_world, v_world, s):
         """The template's contact law on the tangent plane under the tool."""
         point, normal = self.tangent_plane(p_world)
-        env = self.contact.kernel_params()
+        env = np.array(self.contact.kernel_params(), dtype=float)  # a plane wall's: never None
         env[1:4], env[4] = normal, float(normal @ point)
         F, ds = np.empty(3), np.zeros(self.n_states)
         v = np.zeros(3) if v_world is None else np.asarray(v_world, dtype=float)
