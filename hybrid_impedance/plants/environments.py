@@ -55,8 +55,8 @@ class Environment(ABC):
 
         Returns:
             (F_world (3,) force the environment exerts on the tool, N;
-             ds/dt (n_states,)). Return the module's ``NO_FORCE`` (not a
-             copy) when there is no contact; never modify it.
+                ds/dt (n_states,)). Return the module's ``NO_FORCE`` (not a
+                copy) when there is no contact; never modify it.
         """
 
 
