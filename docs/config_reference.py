@@ -129,7 +129,7 @@ def type_name(tp: Any, meta: list | None = None) -> str:
         return f"list[{item}]{size}"
     if origin is dict or tp is dict:
         return f"mapping {type_name(args[0])} → {type_name(args[1])}" if args else "mapping"
-    if origin is not None and getattr(origin, "__name__", "") == "Callable" or tp is typing.Callable:
+    if getattr(origin, "__name__", "") == "Callable" or tp is typing.Callable:
         return "callable (Python only)"
     if tp is Any:
         return "any"

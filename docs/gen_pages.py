@@ -137,9 +137,11 @@ def plugins_page() -> tuple[str, list[str]]:
         _, path, exported = find(name)
         if not exported:
             missing.append(name)
-        note = "" if exported else " (not exported from the package: documented where it is defined)"
+        note = "" if exported else (" (not exported from the package: documented where it "
+                                    "is defined)")
         out.append(f"| [`{name}`](#{path}) | {role}{note} |")
-        body.append(f"::: {path}\n    options:\n      show_root_full_path: {str(not exported).lower()}\n")
+        full = str(not exported).lower()  # the module path only where it is the only one
+        body.append(f"::: {path}\n    options:\n      show_root_full_path: {full}\n")
     return "\n".join(out + [""] + body), missing
 
 
@@ -181,7 +183,37 @@ def notebooks() -> None:
                      src.name)
             text = jupytext.writes(jupytext.read(src), fmt="ipynb")
         with mkdocs_gen_files.open(f"tutorials/{src.stem}.ipynb", "w") as f:
-            f.write(text)
+            f.write(notebook_links(text, src.name))
+
+
+GENERATED = ("index.md", "reference/api.md", "reference/plugins.md", "reference/config.md")
+
+
+def notebook_links(text: str, source: str) -> str:
+    """A notebook's links to the site's pages (``../api.md#x``) as the URLs they become.
+
+    mkdocs checks and rewrites the links of Markdown pages, not of notebooks: here a
+    link to a missing page stops the build, as ``--strict`` does for a page.
+    """
+    import nbformat
+
+    nb = nbformat.reads(text, as_version=4)
+
+    def fix(m: re.Match) -> str:
+        bang, label, target = m.groups()
+        path, _, anchor = target.partition("#")
+        if re.match(r"^[a-z]+:", target) or not path.endswith(".md"):
+            return m.group(0)
+        page = os.path.normpath(os.path.join("tutorials", path))
+        if not (DOCS / page).exists() and page not in GENERATED:
+            raise FileNotFoundError(f"tutorials/{source}: link to {target}, no such page")
+        url = "" if page == "index.md" else page[:-len(".md")] + "/"
+        return f"{bang}[{label}](../../{url}{'#' + anchor if anchor else ''})"
+
+    for cell in nb.cells:
+        if cell.cell_type == "markdown":
+            cell.source = _LINK.sub(fix, cell.source)
+    return nbformat.writes(nb)
 
 
 def _config_reference():
