@@ -81,6 +81,8 @@ plugins:
         python:
           paths: [.]
           options:
+            extensions:
+              - docs/griffe_roles.py:SphinxRoles
             docstring_style: google
             show_root_heading: true
             show_root_full_path: true

@@ -24,8 +24,6 @@ import re
 import sys
 from pathlib import Path
 
-import mkdocs_gen_files
-
 DOCS = Path(__file__).resolve().parent
 ROOT = DOCS.parent
 PACKAGE = "hybrid_impedance"
@@ -172,6 +170,7 @@ def site_links(markdown: str, page_dir: str = "") -> str:
 def notebooks() -> None:
     """The tutorials, executed beforehand when they were, else as plain notebooks."""
     import jupytext
+    import mkdocs_gen_files
 
     executed = Path(os.environ.get("HIC_DOCS_NOTEBOOKS", ROOT / "build" / "docs" / "notebooks"))
     for src in sorted((DOCS / "tutorials").glob("*.py")):
@@ -226,6 +225,8 @@ def _config_reference():
 
 def main() -> None:
     """Write every generated page."""
+    import mkdocs_gen_files  # the docs extra; the rest of this module needs only the package
+
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     with mkdocs_gen_files.open("index.md", "w") as f:
         f.write(site_links(readme))
