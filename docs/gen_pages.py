@@ -160,7 +160,10 @@ def site_links(markdown: str, page_dir: str = "") -> str:
         path = os.path.normpath(os.path.join(page_dir, target.split("#")[0]))
         anchor = target[len(target.split("#")[0]):]
         if path.startswith("docs" + os.sep):
-            return f"{bang}[{text}]({os.path.relpath(path, 'docs')}{anchor})"
+            page = os.path.relpath(path, "docs")
+            if page.startswith("tutorials" + os.sep) and page.endswith(".py"):
+                page = page[:-len(".py")] + ".ipynb"  # a tutorial's page, not its source
+            return f"{bang}[{text}]({page}{anchor})"
         shown = text.strip("`")
         return f"`{path}`" if shown == path or shown == target else f"{text} (`{path}`)"
 
@@ -177,6 +180,9 @@ def notebooks() -> None:
         done = executed / f"{src.stem}.ipynb"
         if done.exists() and done.stat().st_mtime >= src.stat().st_mtime:
             text = done.read_text(encoding="utf-8")
+        elif os.environ.get("HIC_DOCS_REQUIRE_EXECUTED"):  # docs/build.sh: CI's build
+            raise FileNotFoundError(f"{done}: {src.name} was not executed (or is older "
+                                    "than its source)")
         else:
             log.info("%s: not executed (run docs/build.sh); rendered without outputs",
                      src.name)

@@ -150,5 +150,8 @@ def test_readme_links_work_in_the_site():
     for target in re.findall(r"\]\(([^)\s]+)\)", index):
         if re.match(r"^[a-z]+:|^#", target):
             continue
-        assert (DOCS / target.split("#")[0]).exists(), target
+        page = target.split("#")[0]
+        if page.startswith("tutorials/") and page.endswith(".ipynb"):  # built from its .py
+            page = page[:-len(".ipynb")] + ".py"
+        assert (DOCS / page).exists(), target
 

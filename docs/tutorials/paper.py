@@ -82,3 +82,8 @@ for key, label in labels.items():
 # %%
 for case in ("without_nn", "with_nn"):
     display(Image(filename=str(out / "figures" / f"{case}_errors.png")))
+
+# %% tags=["remove_cell"]
+import shutil  # noqa: E402 - the clean-up of this page's run folder (not rendered)
+
+shutil.rmtree(out.parent)
