@@ -73,6 +73,7 @@ plugins:
       include: ["tutorials/*.ipynb"]
       execute: false
       include_source: true
+      cache_dir: build/docs/mkdocs-jupyter   # (not .cache/ in the checkout; /build/ is ignored)
       remove_tag_config:
         remove_cell_tags: [remove_cell]
   - mkdocstrings:
