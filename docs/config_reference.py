@@ -36,6 +36,8 @@ from pydantic_core import PydanticUndefined
 #: What a config file holds beside the base case's keys (``hybrid_impedance.io.config``
 #: reads them); the Experiment fields that a file never spells are left out.
 FILE_KEYS = {
+    "name": "the experiment's name: its run folder is `runs/<name>/`; each case is "
+            "named by its key under `cases`",
     "cases": "named cases: each a mapping of overrides of any key below, merged "
              "recursively into the base case (no ``cases``: one case, ``default``)",
     "compare": "reference numbers printed beside a run's metrics: case name → "
@@ -326,16 +328,22 @@ def _walk(cls: type, prefix: str, variant: str, rows: list[Row], seen: tuple) ->
 
 
 def rows() -> list[Row]:
-    """Every key of a config file: the base case's (recursively), then ``cases``, ``compare``."""
+    """Every key of a config file: ``name``, the base case's (recursively), ``cases``, ``compare``.
+
+    (The docstring of the schema is the source; see the module docstring.)
+    """
     from hybrid_impedance.spec import Case, Experiment
 
     out: list[Row] = []
     _walk(Case, "", "", out, ())
+    # A file's `name` is the experiment's (a case's own name is its key under `cases`).
+    out = [r for r in out if r.key not in FILE_KEYS]
     fields = Experiment.model_fields
-    for key, text in FILE_KEYS.items():
-        out.append(Row(key, type_name(fields[key].annotation), "`{}`" if key == "compare"
-                       else "one case, `default`", "—", rst_to_markdown(text), "Experiment"))
-    return out
+    defaults = {"name": "the file's stem", "cases": "one case, `default`", "compare": "`{}`"}
+    file_rows = {key: Row(key, type_name(fields[key].annotation), defaults[key], "—",
+                          rst_to_markdown(text), "Experiment")
+                 for key, text in FILE_KEYS.items()}
+    return [file_rows["name"], *out, file_rows["cases"], file_rows["compare"]]
 
 
 def keys() -> set[str]:
@@ -356,9 +364,10 @@ def markdown() -> str:
         "",
         "Every key of a `hic-run` config file, generated from the schema "
         f"(`{Case.__module__.split('.')[0]}.spec.Case` and the sections it holds) when "
-        "this site was built, so it always matches the installed code. A config file is a "
-        "base case (the keys below without `cases.`) plus `name`, `cases` and `compare`; "
-        "a case's overrides under `cases.<case>.` take the same keys. The units, "
+        "this site was built, so it always matches the installed code. A config file "
+        "holds the keys of a base case (every key below but `name`, `cases` and "
+        "`compare`), and `cases`: each case's overrides of any of them, merged into the "
+        "base (`cases: {with_nn: {compensator: {type: nn}}}`). The units, "
         "descriptions and defaults are what the code says; \"—\" where it says nothing. "
         "[config.md](../config.md) explains the keys with examples; "
         "[errors.md](../errors.md) what a wrong one reports.",
