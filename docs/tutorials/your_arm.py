@@ -132,8 +132,9 @@ print(run.table())
 fig, (ax_f, ax_e) = plt.subplots(1, 2, figsize=(11, 3.8))
 for name, style in (("without_nn", "-"), ("with_nn", "--")):
     r = run.cases[name].result
+    along = [i for i, axis in enumerate(r.axes) if axis in ("x", "y")]  # r.axes: task axes
     ax_f.plot(r.t, r.f_e[:, 0], style, label=name)
-    ax_e.semilogy(r.t, 1e3 * np.linalg.norm(r.e[:, 1:4], axis=1) + 1e-9, style, label=name)
+    ax_e.semilogy(r.t, 1e3 * np.linalg.norm(r.e[:, along], axis=1) + 1e-9, style, label=name)
 ax_f.plot(r.t, r.f_d[:, 0], "k:", label="desired")
 ax_f.set(xlabel="t (s)", ylabel="normal force f_e (N)", title="force on the wall")
 ax_e.set(xlabel="t (s)", ylabel="position error (mm)", title="error along the wall (x, y)")
