@@ -11,13 +11,13 @@
 # %% [markdown]
 # # The paper's Table 1 and Figure 8
 #
-# `hic-run configs/paper.yaml`, from Python: the paper's experiment (a 2-DOF
+# `hic-run paper` (the shipped `configs/paper.yaml`), from Python: the paper's experiment (a 2-DOF
 # PUMA 560 pressing on a Mills–Lockhorst wall while sliding 0.432 m along it in
 # 3 s, its model 20 % off and ignorant of the joint friction), run without and
 # with the neural-network compensator. [The reproduction page](../reproduction.md)
 # discusses the numbers; [the paper page](../paper.md) maps every equation to
 # the code. The source of this page is `docs/tutorials/paper.py` (jupytext
-# `py:percent`), run from the repository's root.
+# `py:percent`); it runs from any folder, in a clone or an installed wheel.
 
 # %% tags=["remove_cell"]
 # ruff: noqa: D100
@@ -29,26 +29,24 @@ import tempfile
 import time
 from pathlib import Path
 
-import yaml
 from IPython.display import Image, display
 
 from hybrid_impedance.cli import main as hic_run
 
-root = next(p for p in [Path.cwd(), *Path.cwd().parents] if (p / "configs/paper.yaml").exists())
-config = root / "configs" / "paper.yaml"
 out = Path(tempfile.mkdtemp(prefix="hic-paper-")) / "paper"
 
 # %% [markdown]
 # ## The run
 #
-# `hic-run`'s own entry point, with its arguments: the config and a run folder.
+# `hic-run`'s own entry point, with its arguments: the shipped config's name and a
+# run folder.
 # It prints each case's sum squared errors beside the paper's Table 1 and writes
 # the run folder: a CSV log per case, the network's weights, `metrics.json`,
 # the figures and the resolved config that repeats the run.
 
 # %%
 t0 = time.perf_counter()
-exit_code = hic_run([str(config), "--out", str(out)])
+exit_code = hic_run(["paper", "--out", str(out)])
 print(f"exit code {exit_code}, {time.perf_counter() - t0:.1f} s")
 print(sorted(p.name for p in out.iterdir()))
 
@@ -56,12 +54,12 @@ print(sorted(p.name for p in out.iterdir()))
 # ## Table 1
 #
 # The sum squared errors over the 3000 control samples (position in m², velocity
-# in (m/s)², force in N²), ours from `metrics.json` beside the paper's (the
-# config's `compare` section).
+# in (m/s)², force in N²), ours beside the paper's (the config's `compare` section),
+# both from the run's `metrics.json`.
 
 # %%
-metrics = json.loads((out / "metrics.json").read_text())["cases"]
-paper = yaml.safe_load(config.read_text())["compare"]
+saved = json.loads((out / "metrics.json").read_text())
+metrics, paper = saved["cases"], saved["compare"]
 labels = {"sse_pos": "SSE(pos), m²", "sse_vel": "SSE(vel), (m/s)²", "sse_fe": "SSE(f_e), N²"}
 print(f"{'':18}" + "".join(f"{case + ' ours':>16}{'paper':>11}" for case in paper))
 for key, label in labels.items():
