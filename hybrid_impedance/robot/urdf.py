@@ -114,7 +114,7 @@ def load_urdf(
         q_ref = pin.neutral(model) if q_lock is None else np.asarray(q_lock, dtype=float)
         if q_ref.shape != (model.nq,):
             raise URDFError(f"q_lock needs {model.nq} values, got {q_ref.size}")
-        model = pin.buildReducedModel(model, ids, q_ref)
+        model = reduce_model(model, ids, q_ref)
     _check_mass_matrix(model, path)
     source = UrdfSource(
         path.resolve(),
@@ -123,6 +123,38 @@ def load_urdf(
         tuple(float(v) for v in (q_lock if q_lock is not None else ())),
     )
     return RobotModel(model, tool_frame, source=source)
+
+
+#: Marks a link frame renamed for the time of a ``pin.buildReducedModel`` call.
+_RENAMED = "::hic-renamed-"
+
+
+def reduce_model(model: pin.Model, joint_ids: Sequence[int], q_ref: np.ndarray,
+                 geom: pin.GeometryModel | None = None):
+    """``pin.buildReducedModel``, also when a link has the name of a locked joint.
+
+    Pinocchio 4 looks each locked joint's frame up by the joint's name alone,
+    and fails ("Several frames match the filter") when a link has that name
+    too (SO-ARM100's ``gripper`` joint and ``gripper`` link). Such link frames
+    are renamed for the call and get their names back after it.
+
+    Returns:
+        The reduced model, or (model, geometry model) when ``geom`` is given.
+    """
+    joint_names = {model.names[j] for j in joint_ids}
+    clash = [i for i, f in enumerate(model.frames)
+             if f.name in joint_names and f.type != pin.FrameType.JOINT]
+    if clash:
+        model = model.copy()
+        for i in clash:
+            model.frames[i].name = f"{model.frames[i].name}{_RENAMED}{i}"
+    out = pin.buildReducedModel(model, list(joint_ids), q_ref) if geom is None else \
+        pin.buildReducedModel(model, geom, list(joint_ids), q_ref)
+    reduced = out if geom is None else out[0]
+    for f in reduced.frames:
+        if _RENAMED in f.name:
+            f.name = f.name.split(_RENAMED)[0]
+    return out
 
 
 def _check_mass_matrix(model: pin.Model, path: Path) -> None:

@@ -1,0 +1,116 @@
+"""hic-init on arms a new user brings: no tool known yet, a joint named like a link, planar.
+
+The URDFs are generated here: small arms of uniform rods, each property of
+the issue built in on purpose.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from hybrid_impedance.cli import main as hic_run
+from hybrid_impedance.cli.init import main as hic_init
+
+
+def _rod(name: str, mass: float, length: float, axis: str) -> str:
+    """A link: a uniform rod of ``length`` along its local ``axis`` (x or z)."""
+    c = {"x": f"{length / 2} 0 0", "z": f"0 0 {length / 2}"}[axis]
+    i_long, i_cross = 1e-4 * mass, mass * length ** 2 / 12 + 1e-4 * mass
+    ixx, iyy, izz = (i_long, i_cross, i_cross) if axis == "x" else (i_cross, i_cross, i_long)
+    return (f'<link name="{name}"><inertial><origin xyz="{c}"/><mass value="{mass}"/>'
+            f'<inertia ixx="{ixx}" iyy="{iyy}" izz="{izz}" ixy="0" ixz="0" iyz="0"/>'
+            "</inertial></link>")
+
+
+def _joint(name: str, parent: str, child: str, xyz: str, axis: str = "0 -1 0",
+           kind: str = "revolute", effort: float = 60.0) -> str:
+    limit = "" if kind == "fixed" else \
+        f'<axis xyz="{axis}"/><limit lower="-2.8" upper="2.8" effort="{effort}" velocity="3"/>'
+    return (f'<joint name="{name}" type="{kind}"><parent link="{parent}"/>'
+            f'<child link="{child}"/><origin xyz="{xyz}"/>{limit}</joint>')
+
+
+def planar_urdf(n: int, length: float = 0.3) -> str:
+    """An n-joint arm in the world x-z plane (joints about -y, links along x), tool at the tip."""
+    parts = ['<robot name="planar">', '<link name="base_link"/>']
+    parent = "base_link"
+    for i in range(1, n + 1):
+        parts += [_rod(f"link{i}", 2.0 / i, length, "x"),
+                  _joint(f"joint{i}", parent, f"link{i}", f"{length if i > 1 else 0} 0 0",
+                         effort=60.0 / i)]
+        parent = f"link{i}"
+    parts += ['<link name="tool"/>', _joint("tool_joint", parent, "tool", f"{length} 0 0",
+                                            kind="fixed"), "</robot>"]
+    return "\n".join(parts)
+
+
+def clash_urdf(link_name: str = "gripper") -> str:
+    """A 4-joint arm (yaw, three pitches) and a gripper joint; the gripper's link is
+    ``link_name`` (``gripper``: the joint's own name, as on SO-ARM100)."""
+    return "\n".join([
+        '<robot name="clash">', '<link name="base"/>',
+        _rod("l1", 1.0, 0.1, "z"), _rod("l2", 1.0, 0.3, "z"), _rod("l3", 0.8, 0.3, "z"),
+        _rod("l4", 0.3, 0.1, "z"), _rod(link_name, 0.1, 0.05, "z"), '<link name="tip"/>',
+        _joint("j1", "base", "l1", "0 0 0.05", "0 0 1"),
+        _joint("j2", "l1", "l2", "0 0 0.1", "0 1 0"),
+        _joint("j3", "l2", "l3", "0 0 0.3", "0 1 0"),
+        _joint("j4", "l3", "l4", "0 0 0.3", "0 1 0", effort=20.0),
+        _joint("gripper", "l4", link_name, "0 0 0.1", "0 0 1", effort=5.0),
+        _joint("tip_joint", link_name, "tip", "0 0 0.05", kind="fixed"), "</robot>"])
+
+
+@pytest.fixture()
+def write(tmp_path):
+    def _write(name: str, text: str):
+        path = tmp_path / name
+        path.write_text(text)
+        return path
+    return _write
+
+
+# --- a joint named like a link ----------------------------------------------------------------
+
+def test_locking_a_joint_named_like_a_link_gives_the_same_arm(write):
+    from hybrid_impedance.robot import load_urdf
+
+    same = load_urdf(write("same.urdf", clash_urdf()), "tip", locked_joints=["gripper"])
+    other = load_urdf(write("other.urdf", clash_urdf("gripper_link")), "tip",
+                      locked_joints=["gripper"])
+    assert same.joint_names == other.joint_names == ["j1", "j2", "j3", "j4"]
+    q = same.configuration(np.array([0.3, -0.4, 0.9, 0.2]))
+    assert np.allclose(same.tool_pose(q).homogeneous, other.tool_pose(q).homogeneous)
+    assert np.allclose(same.mass_matrix(q), other.mass_matrix(q))
+    # the link keeps its name, and as a tool frame it is the link's (not the locked joint's)
+    link = load_urdf(write("same2.urdf", clash_urdf()), "gripper", locked_joints=["gripper"])
+    ref = load_urdf(write("other2.urdf", clash_urdf("gripper_link")), "gripper_link",
+                    locked_joints=["gripper"])
+    assert np.allclose(link.tool_pose(q).homogeneous, ref.tool_pose(q).homogeneous)
+
+
+def _init_and_run(tmp_path, urdf, tool: str, surface: str = "wall", lock=()) -> dict:
+    """hic-init a 1 s starter, check it, hic-run it; the cases' metrics."""
+    out = tmp_path / f"{surface}.yaml"
+    argv = [str(urdf), "--tool", tool, "--surface", surface, "--out", str(out),
+            "--duration", "1"]
+    if lock:
+        argv += ["--lock", *lock]
+    assert hic_init(argv) == 0
+    cfg = yaml.safe_load(out.read_text())
+    assert cfg["robot"].get("locked_joints", []) == list(lock)
+    run = tmp_path / f"run_{surface}"
+    assert hic_run([str(out), "--out", str(run), "--no-figures"]) == 0
+    cases = json.loads((run / "metrics.json").read_text())["cases"]
+    assert cases["without_nn"]["completed"] and cases["with_nn"]["completed"]
+    return {"config": cfg, **cases}
+
+
+def test_hic_init_then_hic_run_with_a_joint_named_like_a_link_locked(write, tmp_path, capsys):
+    urdf = write("clash.urdf", clash_urdf())
+    assert hic_init([str(urdf), "--tool", "tip", "--lock", "gripper", "--describe"]) == 0
+    assert "4 moving joints" in capsys.readouterr().out
+    m = _init_and_run(tmp_path, urdf, "tip", lock=["gripper"])
+    assert m["with_nn"]["sse_fe"] < m["without_nn"]["sse_fe"]
