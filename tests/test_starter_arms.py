@@ -114,3 +114,43 @@ def test_hic_init_then_hic_run_with_a_joint_named_like_a_link_locked(write, tmp_
     assert "4 moving joints" in capsys.readouterr().out
     m = _init_and_run(tmp_path, urdf, "tip", lock=["gripper"])
     assert m["with_nn"]["sse_fe"] < m["without_nn"]["sse_fe"]
+
+
+# --- --describe without --tool -------------------------------------------------------------
+
+def test_describe_without_a_tool_lists_the_leaf_links_first(write, capsys):
+    urdf = write("clash.urdf", clash_urdf())
+    assert hic_init([str(urdf), "--describe"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == "arm clash.urdf: 5 moving joints, 3.2 kg moving mass"
+    listed = [line.split(":")[0].strip() for line in out if " link, parent joint " in line]
+    assert listed == ["tip", "gripper", "l4", "l3", "l2", "l1"]   # the base is no candidate
+    assert "  tip: leaf link, parent joint 'tip_joint' (fixed, moved by 'gripper'), 0.9 m " \
+           "from the base" in out
+    assert "  gripper: inner link, parent joint 'gripper' (revolute), 0.85 m from the base" in out
+    # with the gripper locked its link and the tip are moved by j4
+    assert hic_init([str(urdf), "--describe", "--lock", "gripper"]) == 0
+    out = capsys.readouterr().out
+    assert "4 moving joints" in out and "parent joint 'gripper' (locked, moved by 'j4')" in out
+
+
+def test_describe_without_a_tool_on_the_ur5_puts_its_flange_frames_first(capsys):
+    from hybrid_impedance.starter import tool_candidates
+
+    frames = tool_candidates("ur_description/urdf/ur5_robot.urdf")
+    leaves = [c.name for c in frames.candidates if c.leaf]
+    assert sorted(leaves) == ["ee_link", "tool0"]
+    assert [c.leaf for c in frames.candidates] == [True] * 2 + [False] * 6
+    assert "shoulder_link" in [c.name for c in frames.candidates]
+    assert "base_link" not in [c.name for c in frames.candidates]   # moved by no joint
+
+
+def test_hic_init_without_a_tool_is_a_one_line_error(write, capsys):
+    urdf = write("clash.urdf", clash_urdf())
+    assert hic_init([str(urdf), "--surface", "wall", "--out", str(urdf) + ".yaml"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "hic-init: error: --tool: the tool frame is needed to write a config; " \
+                  "'hic-init URDF --describe' lists the frames that could be the tool"
+    assert hic_init([str(urdf), "--describe", "--lock", "nope"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "nope" in err and "j1" in err

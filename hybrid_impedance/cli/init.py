@@ -1,7 +1,8 @@
 """``hic-init URDF --tool FRAME --surface wall|table [--lock JOINT ...] --out FILE.yaml``.
 
 Writes a starter config for an arm (:func:`hybrid_impedance.starter.starter_config`)
-and prints what it chose and why; ``--describe`` prints the inspection alone.
+and prints what it chose and why; ``--describe`` prints the inspection alone,
+and without ``--tool`` the links that could be the tool frame.
 """
 
 from __future__ import annotations
@@ -20,7 +21,8 @@ def run(argv: list[str] | None = None) -> int:
         prog="hic-init", description="Inspect an arm and write a starter hic-run config for it.")
     parser.add_argument("urdf", help="URDF file, or a path inside example-robot-data's robots "
                                      "folder (e.g. ur_description/urdf/ur5_robot.urdf)")
-    parser.add_argument("--tool", required=True, metavar="FRAME", help="the tool frame")
+    parser.add_argument("--tool", metavar="FRAME",
+                        help="the tool frame (--describe without it lists the candidates)")
     parser.add_argument("--surface", choices=("wall", "table"),
                         help="a vertical wall ahead of the arm or a table below the tool")
     parser.add_argument("--lock", nargs="+", default=[], metavar="JOINT",
@@ -36,8 +38,14 @@ def run(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     from ..io.run_folder import atomic_write
-    from ..starter import inspect_arm, starter_config
+    from ..starter import inspect_arm, starter_config, tool_candidates
 
+    if args.describe and args.tool is None:
+        print(tool_candidates(args.urdf, lock=args.lock).describe())
+        return 0
+    if args.tool is None:
+        raise ConfigError("--tool", "the tool frame is needed to write a config; "
+                          "'hic-init URDF --describe' lists the frames that could be the tool")
     if args.describe:
         print(inspect_arm(args.urdf, args.tool, lock=args.lock)[1].describe())
         return 0

@@ -1,5 +1,6 @@
 """A starter experiment for an arm the project has no config for (``hic-init``).
 
+:func:`tool_candidates` lists the links that could be an arm's tool frame;
 :func:`inspect_arm` reads what a new user needs to know about an arm: its
 joints and limits, masses, the tool frame's pose and axes at a seed posture,
 which tool axis points out of the gripper, and how far the arm reaches.
@@ -23,8 +24,16 @@ from .config import (
     friction_of,
     starter_config,
 )
-from .inspection import ERD_PREFIX, ArmInspection, inspect_arm, resolve_urdf
+from .inspection import (
+    ERD_PREFIX,
+    ArmFrames,
+    ArmInspection,
+    ToolCandidate,
+    inspect_arm,
+    resolve_urdf,
+    tool_candidates,
+)
 
 __all__ = ["ERD_PREFIX", "FRICTION_EFFORT_FRACTION", "OMEGA_N", "PAPER_FRICTION", "SMOOTHING",
-           "ArmInspection", "StarterConfig", "Surface", "friction_of", "inspect_arm",
-           "resolve_urdf", "starter_config"]
+           "ArmFrames", "ArmInspection", "StarterConfig", "Surface", "ToolCandidate",
+           "friction_of", "inspect_arm", "resolve_urdf", "starter_config", "tool_candidates"]

@@ -73,11 +73,8 @@ class ArmInspection:
         lines = [f"arm {self.path.name}: {len(self.joint_names)} moving joints, "
                  f"{self.mass:.3g} kg moving mass, tool frame '{self.tool_frame}'"
                  + (f", locked {', '.join(self.locked_joints)}" if self.locked_joints else "")]
-        for i, name in enumerate(self.joint_names):
-            rng = "continuous" if name in self.continuous else \
-                f"[{self.lower[i]:.3g}, {self.upper[i]:.3g}] rad"
-            lines.append(f"  {name}: {rng}, effort {self.effort[i]:.3g} N·m, "
-                         f"velocity {self.velocity[i]:.3g} rad/s")
+        lines += _joint_lines(self.joint_names, self.continuous, self.lower, self.upper,
+                              self.effort, self.velocity)
         ax = "  ".join(f"{a} = {np.round(self.R_tool[:, i], 3).tolist()}"
                        for i, a in enumerate(_AXES))
         lines += [f"seed posture {np.round(self.seed, 3).tolist()} rad: tool at "
@@ -87,6 +84,25 @@ class ArmInspection:
                   f"reach: {self.reach:.3g} m from the shoulder at "
                   f"{np.round(self.shoulder, 3).tolist()} m"]
         return "\n".join(lines)
+
+
+def _joint_lines(names: Sequence[str], continuous: Sequence[str], lower: np.ndarray,
+                 upper: np.ndarray, effort: np.ndarray, velocity: np.ndarray) -> list[str]:
+    """One line per moving joint: its range (or ``continuous``), effort and velocity limits."""
+    lines = []
+    for i, name in enumerate(names):
+        rng = "continuous" if name in continuous else f"[{lower[i]:.3g}, {upper[i]:.3g}] rad"
+        lines.append(f"  {name}: {rng}, effort {effort[i]:.3g} N·m, "
+                     f"velocity {velocity[i]:.3g} rad/s")
+    return lines
+
+
+def _seed_posture(robot: RobotModel) -> np.ndarray:
+    """(n,) zero, or the middle of a joint's range where the range excludes zero."""
+    lo, hi = robot.position_limits
+    bounded = np.isfinite(lo) & np.isfinite(hi)
+    mid = np.where(bounded, 0.5 * (np.where(bounded, lo, 0) + np.where(bounded, hi, 0)), 0.0)
+    return np.where((lo <= 0) & (hi >= 0), 0.0, mid)
 
 
 def resolve_urdf(urdf: str) -> Path:
@@ -159,9 +175,7 @@ def inspect_arm(urdf: str, tool_frame: str, *, lock: Sequence[str] = (),
     robot = load_urdf(path, tool_frame, locked_joints=list(lock))
     model = robot.model
     lo, hi = robot.position_limits
-    bounded = np.isfinite(lo) & np.isfinite(hi)
-    mid = np.where(bounded, 0.5 * (np.where(bounded, lo, 0) + np.where(bounded, hi, 0)), 0.0)
-    seed_q = np.where((lo <= 0) & (hi >= 0), 0.0, mid)
+    seed_q = _seed_posture(robot)
     q = robot.configuration(seed_q)
     T = robot.tool_pose(q)
     approach = _approach_axis(robot, q)
@@ -182,3 +196,146 @@ def inspect_arm(urdf: str, tool_frame: str, *, lock: Sequence[str] = (),
         tuple(names[i] for i in robot.continuous_dofs), lo, hi, robot.effort_limit,
         robot.velocity_limit, mass, seed_q, T.translation.copy(), T.rotation.copy(),
         approach, shoulder, reach)
+
+
+@dataclass(frozen=True)
+class ToolCandidate:
+    """A link that could be the tool frame (``hic-init URDF --describe`` without ``--tool``).
+
+    Attributes:
+        name: the link's name (its frame's).
+        leaf: whether the link has no child link.
+        parent_joint: the URDF joint whose child it is.
+        parent_type: that joint's type (``fixed``, ``revolute``, ...; ``locked`` when
+            it is held fixed by ``--lock``).
+        moved_by: the nearest moving joint above it.
+        distance: from the base (the root link's origin) at the seed posture, m.
+    """
+
+    name: str
+    leaf: bool
+    parent_joint: str
+    parent_type: str
+    moved_by: str
+    distance: float
+
+    def line(self) -> str:
+        """The candidate as one line of text."""
+        via = "" if self.moved_by == self.parent_joint else f", moved by '{self.moved_by}'"
+        return (f"  {self.name}: {'leaf' if self.leaf else 'inner'} link, parent joint "
+                f"'{self.parent_joint}' ({self.parent_type}{via}), {self.distance:.3g} m "
+                "from the base")
+
+
+@dataclass(frozen=True)
+class ArmFrames:
+    """An arm before a tool frame is chosen: its joints and the links that could be the tool.
+
+    Attributes:
+        path: the URDF file.
+        locked_joints: joints held fixed.
+        joint_names, continuous, lower, upper, effort, velocity, mass, seed:
+            as in :class:`ArmInspection`.
+        candidates: the links that move, leaf links first (those with no child
+            link), each group farthest from the base first.
+    """
+
+    path: Path
+    locked_joints: tuple[str, ...]
+    joint_names: tuple[str, ...]
+    continuous: tuple[str, ...]
+    lower: np.ndarray
+    upper: np.ndarray
+    effort: np.ndarray
+    velocity: np.ndarray
+    mass: float
+    seed: np.ndarray
+    candidates: tuple[ToolCandidate, ...]
+
+    def describe(self) -> str:
+        """The arm and its tool candidates as lines of text."""
+        lines = [f"arm {self.path.name}: {len(self.joint_names)} moving joints, "
+                 f"{self.mass:.3g} kg moving mass"
+                 + (f", locked {', '.join(self.locked_joints)}" if self.locked_joints else "")]
+        lines += _joint_lines(self.joint_names, self.continuous, self.lower, self.upper,
+                              self.effort, self.velocity)
+        leaves = sum(c.leaf for c in self.candidates)
+        lines.append(f"no --tool given: {_count(len(self.candidates), 'link')} could be the "
+                     f"tool ({_count(leaves, 'leaf link')}, with no child link, first; "
+                     f"distances at the seed posture {np.round(self.seed, 3).tolist()} rad):")
+        lines += [c.line() for c in self.candidates]
+        lines.append("pass --tool FRAME with one of them to inspect the tool (pose, axes, "
+                     "approach axis, reach); hold a gripper's joints fixed with --lock")
+        return "\n".join(lines)
+
+
+def _count(k: int, noun: str) -> str:
+    return f"{k} {noun}" + ("" if k == 1 else "s")
+
+
+def _urdf_tree(path: Path) -> tuple[list[str], dict[str, tuple[str, str, str]]]:
+    """(links in file order, child link -> (parent link, joint name, joint type))."""
+    import xml.etree.ElementTree as ET
+
+    from ..errors import URDFError
+
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise URDFError(f"cannot parse URDF {path}: XML syntax error: {exc}") from None
+    links = [e.get("name", "") for e in root.findall("link")]
+    parent: dict[str, tuple[str, str, str]] = {}
+    for j in root.findall("joint"):
+        p, c = j.find("parent"), j.find("child")
+        if p is not None and c is not None:
+            parent[c.get("link", "")] = (p.get("link", ""), j.get("name", ""),
+                                         j.get("type", ""))
+    return links, parent
+
+
+def tool_candidates(urdf: str, *, lock: Sequence[str] = ()) -> ArmFrames:
+    """The arm's joints and the links that could be its tool frame (see :class:`ArmFrames`).
+
+    A link that no moving joint moves (the base and what is fixed to it) is
+    not a candidate.
+
+    Raises:
+        URDFError, JointNotFoundError: as :func:`load_urdf`.
+    """
+    from ..errors import URDFError
+    from ..robot.model import _frame_id
+
+    path = resolve_urdf(urdf)
+    links, parent = _urdf_tree(path)
+    roots = [name for name in links if name not in parent]
+    if not roots:
+        raise URDFError(f"URDF {path} has no root link (every link is a joint's child)")
+    robot = load_urdf(path, roots[0], locked_joints=list(lock))
+    model, data = robot.model, robot.data
+    seed_q = _seed_posture(robot)
+    pin.framesForwardKinematics(model, data, robot.configuration(seed_q))
+    base = data.oMf[_frame_id(model, roots[0])].translation
+    has_child = {p for p, _, _ in parent.values()}
+    found = []
+    for name in links:
+        if name not in parent or not model.existFrame(name):
+            continue
+        _, joint, kind = parent[name]
+        kind = "locked" if joint in lock else kind
+        moved_by, up = "", name
+        while up in parent and not moved_by:
+            up, j, k = parent[up]
+            if k != "fixed" and j not in lock:
+                moved_by = j
+        if not moved_by:
+            continue
+        found.append(ToolCandidate(name, name not in has_child, joint, kind, moved_by,
+                                   float(np.linalg.norm(
+                                       data.oMf[_frame_id(model, name)].translation - base))))
+    found.sort(key=lambda c: (not c.leaf, -c.distance))
+    lo, hi = robot.position_limits
+    names = tuple(robot.joint_names)
+    mass = float(sum(model.inertias[i].mass for i in range(1, model.njoints)))
+    return ArmFrames(path, tuple(lock), names, tuple(names[i] for i in robot.continuous_dofs),
+                     lo, hi, robot.effort_limit, robot.velocity_limit, mass, seed_q,
+                     tuple(found))
