@@ -154,3 +154,12 @@ def test_hic_init_without_a_tool_is_a_one_line_error(write, capsys):
     assert hic_init([str(urdf), "--describe", "--lock", "nope"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "nope" in err and "j1" in err
+
+
+def test_a_urdf_given_relative_to_here_is_written_as_an_absolute_path(write, monkeypatch):
+    from hybrid_impedance.starter import starter_config
+
+    urdf = write("clash.urdf", clash_urdf())
+    monkeypatch.chdir(urdf.parent)   # hic-run resolves a relative path against the config's folder
+    sc = starter_config("clash.urdf", "tip", "wall", lock=["gripper"], candidates=500)
+    assert sc.config["robot"]["urdf"] == str(urdf.resolve())

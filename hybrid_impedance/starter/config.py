@@ -311,8 +311,10 @@ def _mapping(ins: ArmInspection, tool_frame: str, lock: Sequence[str], name: str
     rpy = pin.rpy.matrixToRpy(R_start).tolist()
     p_end = (p0 + L * d).tolist()
     r = lambda v: [round(float(x), 6) for x in v]  # noqa: E731
-    robot_cfg: dict = {"urdf": ins.urdf, "tool_frame": tool_frame}
-    if ins.urdf.startswith(ERD_PREFIX):
+    # a file as its absolute path: the config resolves a relative one against its own folder
+    erd = ins.urdf.startswith(ERD_PREFIX)
+    robot_cfg: dict = {"urdf": ins.urdf if erd else str(ins.path), "tool_frame": tool_frame}
+    if erd:
         robot_cfg["package_dirs"] = ["example-robot-data"]
     if lock:
         robot_cfg["locked_joints"] = list(lock)
