@@ -34,14 +34,15 @@ def _joint(name: str, parent: str, child: str, xyz: str, axis: str = "0 -1 0",
             f'<child link="{child}"/><origin xyz="{xyz}"/>{limit}</joint>')
 
 
-def planar_urdf(n: int, length: float = 0.3) -> str:
-    """An n-joint arm in the world x-z plane (joints about -y, links along x), tool at the tip."""
+def planar_urdf(n: int, length: float = 0.3, axis: str = "0 -1 0") -> str:
+    """An n-joint planar arm, links along x, joints about ``axis`` (-y: in the world x-z
+    plane), tool at the tip."""
     parts = ['<robot name="planar">', '<link name="base_link"/>']
     parent = "base_link"
     for i in range(1, n + 1):
         parts += [_rod(f"link{i}", 2.0 / i, length, "x"),
                   _joint(f"joint{i}", parent, f"link{i}", f"{length if i > 1 else 0} 0 0",
-                         effort=60.0 / i)]
+                         axis, effort=60.0 / i)]
         parent = f"link{i}"
     parts += ['<link name="tool"/>', _joint("tool_joint", parent, "tool", f"{length} 0 0",
                                             kind="fixed"), "</robot>"]
@@ -163,3 +164,60 @@ def test_a_urdf_given_relative_to_here_is_written_as_an_absolute_path(write, mon
     monkeypatch.chdir(urdf.parent)   # hic-run resolves a relative path against the config's folder
     sc = starter_config("clash.urdf", "tip", "wall", lock=["gripper"], candidates=500)
     assert sc.config["robot"]["urdf"] == str(urdf.resolve())
+
+
+# --- planar arms -------------------------------------------------------------------------
+
+def _assert_planar_task(cfg: dict, plane_normal) -> None:
+    task, wall = cfg["task"], cfg["wall"]
+    assert task["force_axes"] == ["z"] and task["impedance_axes"] == ["x"]
+    assert len(task["Md"]) == len(task["Kd"]) == 2
+    n = np.asarray(plane_normal, float)
+    assert abs(np.dot(wall["normal"], n)) < 1e-9          # the force axis is in the plane
+    assert abs(np.dot(wall["tangent"], n)) < 1e-9         # and so is the slide (task x)
+    p0, p1 = np.array(task["start"]["position"]), np.array(task["motion"]["end"]["position"])
+    assert abs(np.dot(p1 - p0, n)) < 1e-9 and np.linalg.norm(p1 - p0) > 0.05
+
+
+def test_the_papers_two_link_arm_gets_a_planar_task_that_runs(tmp_path, monkeypatch):
+    from .conftest import ROOT
+
+    monkeypatch.chdir(ROOT)   # the URDF given relative to here, the config written elsewhere
+    m = _init_and_run(tmp_path, "urdf/puma560_2dof.urdf", "tool")
+    cfg = m["config"]
+    assert cfg["robot"]["urdf"] == str(ROOT / "urdf" / "puma560_2dof.urdf")
+    _assert_planar_task(cfg, [0, 1, 0])
+    assert "nullspace" not in cfg["task"]                 # two joints, two task axes
+    assert m["with_nn"]["sse_fe"] < m["without_nn"]["sse_fe"]
+
+
+@pytest.mark.parametrize("surface", ["wall", "table"])
+def test_a_three_joint_planar_arm_gets_a_planar_task_that_runs(surface, write, tmp_path,
+                                                               capsys):
+    urdf = write("planar3.urdf", planar_urdf(3))
+    assert hic_init([str(urdf), "--tool", "tool", "--describe"]) == 0
+    assert "planar: the tool moves in the plane through the shoulder with normal " \
+           "[0.0, 1.0, 0.0]" in capsys.readouterr().out
+    m = _init_and_run(tmp_path, urdf, "tool", surface)
+    _assert_planar_task(m["config"], [0, 1, 0])
+    assert m["config"]["task"]["nullspace"] == {"stiffness": 50.0, "damping": 10.0}
+    a, b = m["without_nn"], m["with_nn"]
+    assert b["sse_fe"] < a["sse_fe"] and b["sse_pos"] < a["sse_pos"]
+    assert b["max_nullspace_posture_error"] < 0.1        # rad: the self-motion held
+
+
+def test_a_horizontal_planar_arm_presses_on_a_wall_and_refuses_a_table(write, tmp_path,
+                                                                       capsys):
+    urdf = write("flat.urdf", planar_urdf(2, axis="0 0 1"))
+    out = tmp_path / "table.yaml"
+    assert hic_init([str(urdf), "--tool", "tool", "--surface", "table", "--out",
+                     str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == ("hic-init: error: --surface: the tool of flat.urdf moves in the plane with "
+                   "normal [0.0, 0.0, 1.0], and a table (outward normal [0.0, 0.0, 1.0]) is "
+                   "not at right angles to that plane: the tool could not press on it; try "
+                   "--surface wall")
+    assert not out.exists()
+    m = _init_and_run(tmp_path, urdf, "tool", "wall")
+    _assert_planar_task(m["config"], [0, 0, 1])
+    assert m["with_nn"]["sse_fe"] < m["without_nn"]["sse_fe"]

@@ -2,8 +2,9 @@
 
 A start pose on a wall or a table, within reach, the tool axis into the
 surface, a slide along it and a force ramp, with gains, friction and the
-singularity threshold scaled to the arm. The rules are in docs/arms.md
-("Your own arm"); every choice is also returned as a line of text.
+singularity threshold scaled to the arm; a planar arm (its tool moves in a
+plane) gets one force and one impedance axis in that plane. The rules are in
+docs/arms.md ("Your own arm"); every choice is also returned as a line of text.
 """
 
 from __future__ import annotations
@@ -26,6 +27,9 @@ Surface = Literal["wall", "table"]
 PAPER_FRICTION, FRICTION_EFFORT_FRACTION, SMOOTHING = 2.0, 0.05, 0.01
 #: Natural frequency of every impedance axis, rad/s (the paper's 250 N/m on 2.5 kg).
 OMEGA_N = 10.0
+#: A redundant planar arm's null-space posture stiffness per N·m of joint friction, 1/rad
+#: (the Panda's 50 N·m/rad on 2 N·m, docs/arms.md).
+NULLSPACE_FRICTION_RATIO = 25.0
 
 
 @dataclass
@@ -71,6 +75,37 @@ def _surface(kind: Surface) -> tuple[np.ndarray, np.ndarray]:
     raise ConfigError("--surface", f"must be wall or table, got '{kind}'")
 
 
+def _planar_slides(ins: ArmInspection, surface: Surface, normal: np.ndarray,
+                   slides: np.ndarray) -> np.ndarray:
+    """The two slide directions of a planar arm: along the surface, in the tool's plane.
+
+    Ordered as ``slides`` prefers them (up before down on a wall, out before in
+    on a table).
+
+    Raises:
+        ConfigError: the surface's normal is not in the tool's plane (the tool
+            could neither press on it nor slide along it in the plane).
+    """
+    n_p = ins.plane_normal
+    assert n_p is not None
+    if abs(float(normal @ n_p)) > 1e-6:
+        other: Surface = "table" if surface == "wall" else "wall"
+        plane = np.round(n_p, 3).tolist()
+        raise ConfigError("--surface", f"the tool of {ins.path.name} moves in the plane with "
+                          f"normal {plane}, and a {surface} (outward normal {normal.tolist()}) "
+                          "is not at right angles to that plane: the tool could not press on "
+                          f"it; try --surface {other}"
+                          if abs(float(_surface(other)[0] @ n_p)) <= 1e-6 else
+                          f"the tool of {ins.path.name} moves in the plane with normal "
+                          f"{plane}, which contains neither a wall's normal (-x) nor a "
+                          "table's (+z): hic-init cannot place a surface for it")
+    d = np.cross(n_p, normal)
+    d /= np.linalg.norm(d)
+    d[np.abs(d) < 1e-12] = 0.0
+    pref = next(float(s @ d) for s in slides if abs(float(s @ d)) > 1e-6)
+    return (np.array([d, -d]) if pref > 0 else np.array([-d, d])) + 0.0  # no -0.0
+
+
 def _align(R: np.ndarray, a_local: np.ndarray, target: np.ndarray) -> np.ndarray:
     """R turned by the smallest rotation that takes its axis R a_local onto target."""
     a = R @ a_local
@@ -87,12 +122,15 @@ def _perp(a: np.ndarray) -> np.ndarray:
     return p / np.linalg.norm(p)
 
 
-def _task_axes(n: int, J6: np.ndarray) -> tuple[list[str], list[str]]:
+def _task_axes(n: int, J6: np.ndarray, planar: bool = False) -> tuple[list[str], list[str]]:
     """(force axes, impedance axes) for an arm.
 
     z by force; x y z and as many rotations as the arm has joints beyond 3,
-    the best conditioned (J6: task-frame Jacobian).
+    the best conditioned (J6: task-frame Jacobian); a planar arm x alone (the
+    task x axis is the slide, in the tool's plane).
     """
+    if planar:
+        return ["z"], ["x"]
     if n >= 6:
         return ["z"], ["x", "y", "rx", "ry", "rz"]
     if n <= 3:
@@ -116,6 +154,8 @@ def _start_posture(robot, ins: ArmInspection, surface: Surface, into: np.ndarray
         ReachabilityError: none of ``candidates`` postures qualifies.
     """
     n, a_loc = robot.n, ins.approach_local
+    # the singular value that can vanish: the last of the tool's reachable directions
+    rank = 2 if ins.plane_normal is not None else min(n, 6 if n >= 6 else 3)
     lo, hi = ins.lower, ins.upper
     span = np.where(np.isfinite(hi - lo), hi - lo, np.inf)
     rng = np.random.default_rng(seed + 1)
@@ -139,7 +179,7 @@ def _start_posture(robot, ins: ArmInspection, surface: Surface, into: np.ndarray
         if margin < 0.08:
             continue
         J = robot.tool_jacobian(q)
-        s = np.linalg.svd(J[:3] if n < 6 else J, compute_uv=False)[min(n, 6 if n >= 6 else 3) - 1]
+        s = np.linalg.svd(J[:3] if n < 6 else J, compute_uv=False)[rank - 1]
         score = s / ins.reach - 0.5 * abs(rel[1]) / ins.reach + 0.2 * margin
         if score > best_score:
             best, best_score = a, score
@@ -244,17 +284,23 @@ def starter_config(urdf: str, tool_frame: str, surface: Surface, *, lock: Sequen
 
     Raises:
         ReachabilityError: no posture puts the tool axis into the surface.
+        ConfigError: a planar arm whose plane the surface does not cross at
+            right angles.
     """
     robot, ins = inspect_arm(urdf, tool_frame, lock=lock, seed=seed)
     n, notes = robot.n, []
     normal, slides = _surface(surface)
+    n_p = ins.plane_normal
+    planar = n_p is not None
+    if n_p is not None:
+        slides = _planar_slides(ins, surface, normal, slides)
     best = _start_posture(robot, ins, surface, -normal, candidates, seed, tool_frame)
     T = robot.tool_pose(robot.configuration(best))
     R0 = _align(T.rotation, ins.approach_local, -normal)
     p0 = T.translation.copy()
     R_wt = frame_from_normal(normal, slides[0])
     J = robot.tool_jacobian(robot.configuration(best))
-    fa, ia = _task_axes(n, np.vstack([R_wt.T @ J[:3], R_wt.T @ J[3:]]))
+    fa, ia = _task_axes(n, np.vstack([R_wt.T @ J[:3], R_wt.T @ J[3:]]), planar)
     L = 0.15 * ins.reach
     d, task, q0, sig_min, R_start = _slide(robot, normal, slides, p0, R0, best, (fa, ia),
                                            duration, L, surface)
@@ -270,9 +316,14 @@ def starter_config(urdf: str, tool_frame: str, surface: Surface, *, lock: Sequen
     notes.append(f"start {np.linalg.norm(p0 - ins.shoulder):.3g} m from the shoulder (reach "
                  f"{ins.reach:.3g} m), best conditioned of {candidates} random postures; slide "
                  f"{L * 1e3:.0f} mm along {d.tolist()} (0.15 × reach at most) in {duration:g} s")
-    notes.append(f"task: force on {fa}, impedance on {ia}" +
-                 ("" if n >= 6 else f" ({n} joints: the rotations left free are not "
-                  "controlled)"))
+    if n_p is not None:
+        notes.append(f"task: force on {fa}, impedance on {ia} (planar arm, {n} joints: the "
+                     f"tool moves in the plane with normal {np.round(n_p, 3).tolist()}; the "
+                     "slide is in it, the axis out of it and the rotations are left free)")
+    else:
+        notes.append(f"task: force on {fa}, impedance on {ia}" +
+                     ("" if n >= 6 else f" ({n} joints: the rotations left free are not "
+                      "controlled)"))
     # gains: the paper's 10 rad/s natural frequency on every axis
     Md_t = float(np.clip(0.15 * ins.mass, 0.25, 2.5))
     ell = 0.25 * ins.reach
@@ -295,9 +346,17 @@ def starter_config(urdf: str, tool_frame: str, surface: Surface, *, lock: Sequen
         thr = round(0.5 * sig_min, 4)
     notes.append(f"singularity threshold {thr:g} (0.06 × reach, at most half the smallest "
                  f"σ_min {sig_min:.3g} along the path)")
+    axes: dict = dict(force_axes=fa, impedance_axes=ia, Md=Md, Kd=Kd)
+    if planar and n > len(fa) + len(ia):
+        K_ns = round(float(NULLSPACE_FRICTION_RATIO * np.max(fr)), 3)
+        axes["nullspace"] = {"stiffness": K_ns, "damping": round(K_ns / 5, 3)}
+        r_ns = NULLSPACE_FRICTION_RATIO
+        notes.append(f"null-space posture impedance towards the start posture: K = {K_ns:g} "
+                     f"N·m/rad ({r_ns:g} × the largest friction level: friction holds a "
+                     f"posture error of at most {1 / r_ns:g} rad), "
+                     f"B = K/5, for the {n - len(fa) - len(ia)} joint(s) beyond the task's axes")
     config = _mapping(ins, tool_frame, lock, name, surface, duration, fr,
-                      p0, normal, d, L, R_start, robot.angles(q0),
-                      dict(force_axes=fa, impedance_axes=ia, Md=Md, Kd=Kd),
+                      p0, normal, d, L, R_start, robot.angles(q0), axes,
                       (f_start, f_end), thr)
     return StarterConfig(config, notes, ins, sig_min)
 
@@ -334,6 +393,7 @@ def _mapping(ins: ArmInspection, tool_frame: str, lock: Sequence[str], name: str
                             "duration": float(duration), "profile": "cycloidal"},
                  "force": {"start": force[0], "end": force[1], "duration": float(duration),
                            "profile": "cycloidal"},
+                 **({"nullspace": axes["nullspace"]} if "nullspace" in axes else {}),
                  "singularity": {"sigma_threshold": thr, "max_damping": thr}},
         "simulation": {"duration": float(duration), "control_period": 0.001,
                        "integrator": "imex"},

@@ -39,8 +39,12 @@ class ArmInspection:
         seed: (n,) the seed posture (zero, or the middle of a range without zero), rad.
         p_tool, R_tool: tool position (m) and orientation at the seed, world axes.
         approach: the tool axis that points out of the gripper, e.g. ``"+z"``.
-        shoulder: (3,) where the arm reaches from (origin of its second joint), m.
+        shoulder: (3,) where the arm reaches from (origin of its second joint; of
+            its first on a planar arm, in the tool's plane), m.
         reach: largest shoulder-to-tool distance over random postures, m.
+        plane_normal: (3,) unit normal of the plane the tool moves in (a planar
+            arm: the tool's velocity has no component along it at any posture
+            sampled), or None.
     """
 
     urdf: str
@@ -60,6 +64,7 @@ class ArmInspection:
     approach: str
     shoulder: np.ndarray
     reach: float
+    plane_normal: np.ndarray | None = None
 
     @property
     def approach_local(self) -> np.ndarray:
@@ -83,6 +88,10 @@ class ArmInspection:
                   "joint towards the tool origin)",
                   f"reach: {self.reach:.3g} m from the shoulder at "
                   f"{np.round(self.shoulder, 3).tolist()} m"]
+        if self.plane_normal is not None:
+            lines.append("planar: the tool moves in the plane through the shoulder with normal "
+                         f"{np.round(self.plane_normal, 3).tolist()} (hic-init writes a task "
+                         "of one force and one impedance axis in that plane)")
         return "\n".join(lines)
 
 
@@ -179,12 +188,17 @@ def inspect_arm(urdf: str, tool_frame: str, *, lock: Sequence[str] = (),
     q = robot.configuration(seed_q)
     T = robot.tool_pose(q)
     approach = _approach_axis(robot, q)
-    j2 = 2 if model.njoints > 2 else 1
-    pin.forwardKinematics(model, robot.data, q)
-    shoulder = robot.data.oMi[j2].translation.copy()
     rng = np.random.default_rng(seed)
+    postures = _samples(robot, lo, hi, samples, rng)
+    normal = _plane_normal(robot, postures[:50])
+    pin.forwardKinematics(model, robot.data, q)
+    if normal is None:
+        shoulder = robot.data.oMi[2 if model.njoints > 2 else 1].translation.copy()
+    else:  # every joint turns the tool in the plane: it reaches from the first
+        shoulder = robot.data.oMi[1].translation.copy()
+        shoulder += normal * float(normal @ (T.translation - shoulder))
     reach = 0.0
-    for a in _samples(robot, lo, hi, samples, rng):
+    for a in postures:
         reach = max(reach, float(np.linalg.norm(
             robot.tool_pose(robot.configuration(a)).translation - shoulder)))
     mass = float(sum(model.inertias[i].mass for i in range(1, model.njoints)))
@@ -195,7 +209,24 @@ def inspect_arm(urdf: str, tool_frame: str, *, lock: Sequence[str] = (),
         shown, path, tool_frame, tuple(lock), names,
         tuple(names[i] for i in robot.continuous_dofs), lo, hi, robot.effort_limit,
         robot.velocity_limit, mass, seed_q, T.translation.copy(), T.rotation.copy(),
-        approach, shoulder, reach)
+        approach, shoulder, reach, normal)
+
+
+def _plane_normal(robot: RobotModel, postures: np.ndarray) -> np.ndarray | None:
+    """The normal of the plane the tool moves in, or None when it moves in space.
+
+    The tool's linear velocities at the sampled postures span a plane (their
+    third singular value vanishes, below 1e-9 of the first) on a planar arm.
+    The sign makes the largest component positive.
+    """
+    Jv = np.hstack([robot.tool_jacobian(robot.configuration(a))[:3] for a in postures])
+    U, s, _ = np.linalg.svd(Jv)
+    if s[0] <= 0 or s[2] > 1e-9 * s[0]:
+        return None
+    normal = U[:, 2]
+    normal = normal * np.sign(normal[int(np.argmax(np.abs(normal)))])
+    normal[np.abs(normal) < 1e-12] = 0.0
+    return normal / np.linalg.norm(normal)
 
 
 @dataclass(frozen=True)
