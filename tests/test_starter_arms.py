@@ -166,6 +166,14 @@ def test_a_urdf_given_relative_to_here_is_written_as_an_absolute_path(write, mon
     assert sc.config["robot"]["urdf"] == str(urdf.resolve())
 
 
+def test_describe_gives_a_prismatic_joints_limits_in_metres_and_newtons(write, capsys):
+    urdf = write("slider.urdf", clash_urdf().replace('name="gripper" type="revolute"',
+                                                     'name="gripper" type="prismatic"'))
+    assert hic_init([str(urdf), "--describe"]) == 0
+    out = capsys.readouterr().out
+    assert "  gripper: [-2.8, 2.8] m, effort 5 N, velocity 3 m/s" in out
+    assert "  j4: [-2.8, 2.8] rad, effort 20 N·m, velocity 3 rad/s" in out
+
 # --- planar arms -------------------------------------------------------------------------
 
 def _assert_planar_task(cfg: dict, plane_normal) -> None:

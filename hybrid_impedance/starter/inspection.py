@@ -45,6 +45,7 @@ class ArmInspection:
         plane_normal: (3,) unit normal of the plane the tool moves in (a planar
             arm: the tool's velocity has no component along it at any posture
             sampled), or None.
+        prismatic: the prismatic joints (limits in m, N, m/s).
     """
 
     urdf: str
@@ -65,6 +66,7 @@ class ArmInspection:
     shoulder: np.ndarray
     reach: float
     plane_normal: np.ndarray | None = None
+    prismatic: tuple[str, ...] = ()
 
     @property
     def approach_local(self) -> np.ndarray:
@@ -79,7 +81,7 @@ class ArmInspection:
                  f"{self.mass:.3g} kg moving mass, tool frame '{self.tool_frame}'"
                  + (f", locked {', '.join(self.locked_joints)}" if self.locked_joints else "")]
         lines += _joint_lines(self.joint_names, self.continuous, self.lower, self.upper,
-                              self.effort, self.velocity)
+                              self.effort, self.velocity, self.prismatic)
         ax = "  ".join(f"{a} = {np.round(self.R_tool[:, i], 3).tolist()}"
                        for i, a in enumerate(_AXES))
         lines += [f"seed posture {np.round(self.seed, 3).tolist()} rad: tool at "
@@ -96,14 +98,25 @@ class ArmInspection:
 
 
 def _joint_lines(names: Sequence[str], continuous: Sequence[str], lower: np.ndarray,
-                 upper: np.ndarray, effort: np.ndarray, velocity: np.ndarray) -> list[str]:
+                 upper: np.ndarray, effort: np.ndarray, velocity: np.ndarray,
+                 prismatic: Sequence[str] = ()) -> list[str]:
     """One line per moving joint: its range (or ``continuous``), effort and velocity limits."""
     lines = []
     for i, name in enumerate(names):
-        rng = "continuous" if name in continuous else f"[{lower[i]:.3g}, {upper[i]:.3g}] rad"
-        lines.append(f"  {name}: {rng}, effort {effort[i]:.3g} N·m, "
-                     f"velocity {velocity[i]:.3g} rad/s")
+        m, e = ("m", "N") if name in prismatic else ("rad", "N·m")
+        rng = "continuous" if name in continuous else f"[{lower[i]:.3g}, {upper[i]:.3g}] {m}"
+        lines.append(f"  {name}: {rng}, effort {effort[i]:.3g} {e}, "
+                     f"velocity {velocity[i]:.3g} {m}/s")
     return lines
+
+
+def _prismatic(robot: RobotModel) -> tuple[str, ...]:
+    """The names of the prismatic joints (their limits are in m, N and m/s)."""
+    model = robot.model
+    return tuple(model.names[j] for j in range(1, model.njoints)
+                 if model.joints[j].shortname() in ("JointModelPX", "JointModelPY",
+                                                    "JointModelPZ",
+                                                    "JointModelPrismaticUnaligned"))
 
 
 def _seed_posture(robot: RobotModel) -> np.ndarray:
@@ -209,7 +222,7 @@ def inspect_arm(urdf: str, tool_frame: str, *, lock: Sequence[str] = (),
         shown, path, tool_frame, tuple(lock), names,
         tuple(names[i] for i in robot.continuous_dofs), lo, hi, robot.effort_limit,
         robot.velocity_limit, mass, seed_q, T.translation.copy(), T.rotation.copy(),
-        approach, shoulder, reach, normal)
+        approach, shoulder, reach, normal, _prismatic(robot))
 
 
 def _plane_normal(robot: RobotModel, postures: np.ndarray) -> np.ndarray | None:
@@ -269,6 +282,7 @@ class ArmFrames:
             as in :class:`ArmInspection`.
         candidates: the links that move, leaf links first (those with no child
             link), each group farthest from the base first.
+        prismatic: the prismatic joints (limits in m, N, m/s).
     """
 
     path: Path
@@ -282,6 +296,7 @@ class ArmFrames:
     mass: float
     seed: np.ndarray
     candidates: tuple[ToolCandidate, ...]
+    prismatic: tuple[str, ...] = ()
 
     def describe(self) -> str:
         """The arm and its tool candidates as lines of text."""
@@ -289,7 +304,7 @@ class ArmFrames:
                  f"{self.mass:.3g} kg moving mass"
                  + (f", locked {', '.join(self.locked_joints)}" if self.locked_joints else "")]
         lines += _joint_lines(self.joint_names, self.continuous, self.lower, self.upper,
-                              self.effort, self.velocity)
+                              self.effort, self.velocity, self.prismatic)
         leaves = sum(c.leaf for c in self.candidates)
         lines.append(f"no --tool given: {_count(len(self.candidates), 'link')} could be the "
                      f"tool ({_count(leaves, 'leaf link')}, with no child link, first; "
@@ -369,4 +384,4 @@ def tool_candidates(urdf: str, *, lock: Sequence[str] = ()) -> ArmFrames:
     mass = float(sum(model.inertias[i].mass for i in range(1, model.njoints)))
     return ArmFrames(path, tuple(lock), names, tuple(names[i] for i in robot.continuous_dofs),
                      lo, hi, robot.effort_limit, robot.velocity_limit, mass, seed_q,
-                     tuple(found))
+                     tuple(found), _prismatic(robot))
