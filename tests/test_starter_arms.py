@@ -157,6 +157,14 @@ def test_hic_init_without_a_tool_is_a_one_line_error(write, capsys):
     assert len(err.splitlines()) == 1 and "nope" in err and "j1" in err
 
 
+def test_hic_init_then_hic_run_on_the_so_arm100_with_its_gripper_locked(tmp_path):
+    # example-robot-data's SO-ARM100: joint 'gripper' moves the jaw, link 'gripper' is the hand
+    m = _init_and_run(tmp_path, "so_arm_description/urdf/so100.urdf", "gripper",
+                      lock=["gripper"])
+    assert m["config"]["robot"]["tool_frame"] == "gripper"
+    assert m["with_nn"]["sse_fe"] < m["without_nn"]["sse_fe"]
+
+
 def test_a_urdf_given_relative_to_here_is_written_as_an_absolute_path(write, monkeypatch):
     from hybrid_impedance.starter import starter_config
 
