@@ -13,7 +13,7 @@ import pinocchio as pin
 
 from ..errors import HybridImpedanceError, URDFError
 from ..robot.model import RobotModel
-from ..robot.urdf import example_robot_data_dir
+from ..robot.urdf import example_robot_data_dir, reduce_model
 
 ROOT = "hic"
 """Top meshcat path of everything this module draws (under ``/meshcat``)."""
@@ -152,7 +152,7 @@ def load_visual_model(robot: RobotModel) -> tuple[pin.Model, pin.GeometryModel]:
     if src.locked_joints:
         ids = [full.getJointId(name) for name in src.locked_joints]
         q_ref = np.asarray(src.q_lock, float) if src.q_lock else pin.neutral(full)
-        full, geom = pin.buildReducedModel(full, geom, ids, q_ref)
+        full, geom = reduce_model(full, ids, q_ref, geom)
     if list(full.names)[1:] != robot.joint_names:
         raise URDFError(f"the visual model of {src.path.name} has joints "
                         f"{list(full.names)[1:]}, the simulated one {robot.joint_names}")
