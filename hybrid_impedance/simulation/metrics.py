@@ -138,7 +138,8 @@ def force_tracking_metrics(r: SimulationResult, band: float = 0.05,
     imp = ~force & linear
     out["rms_pos_error"] = float(np.sqrt(np.mean(r.e[:, imp] ** 2))) \
         if imp.any() and n else None
-    out["rms_torque"] = float(np.sqrt(np.mean(r.tau ** 2))) if n else None
+    with np.errstate(over="ignore"):  # a run that blew up has an infinite RMS torque
+        out["rms_torque"] = float(np.sqrt(np.mean(r.tau ** 2))) if n else None
     out["contact_losses"] = sum(e.kind == "contact_lost" for e in r.events)
     return out
 
