@@ -63,28 +63,27 @@ def main(argv=None) -> int:
 
     arm = hi.load_urdf(hi.example_robot_data_path("xarm_description/urdf/xarm7.urdf"),
                        "link_eef", package_dirs=[hi.example_robot_data_dir()])
-    table = hi.MillsLockhorstWall(point=[0.0, 0.0, 0.25], normal=[0.0, 0.0, 1.0],
-                                  Ke1=1e4, Ke2=1e4, Be=100.0)
+    table = hi.Wall(point=[0.0, 0.0, 0.25], normal=[0.0, 0.0, 1.0], tangent=[1.0, 0.0, 0.0],
+                    Ke1=1e4, Ke2=1e4, Be=100.0)
     T = args.duration
     exp = hi.ContactExperiment(
         name="xarm7_table",
-        robot=arm,
-        wall=table,
-        task=hi.HybridTask(
-            force_axes=["z"], impedance_axes=["x", "y", "rx", "ry", "rz"],
-            Md=[2.5, 2.5, 2.5, 0.1, 0.1, 0.1], Kd=[250, 250, 250, 10, 10, 10],
-            tangent=[1.0, 0.0, 0.0],
-            nullspace=hi.Nullspace(stiffness=50.0, damping=10.0)),
-        start=hi.Pose([0.45, 0.0, 0.25], rpy=[np.pi, 0.0, 0.0]),     # tool pointing down
-        seed_posture=[0.0, 0.3, 0.0, 1.2, 0.0, 0.9, 0.0],
-        motion=Circle(radius=0.08, duration=T),
-        force=hi.Ramp(15.0, duration=T),                              # 0 → 15 N
-        estimate=hi.Perturbation.uniform(1.2),                        # +20 % model error
         # plant friction, lighter on the wrist: joint 7 moves only 1.4e-4 kg·m², and a
         # stiffer friction would need a shorter RK4 step (the run refuses it, saying so)
-        friction=hi.Friction(viscous=[1, 1, 1, 1, 0.1, 0.1, 0.02],
-                             coulomb=[1, 1, 1, 1, 0.1, 0.1, 0.02], smoothing_velocity=0.1),
-        duration=T,
+        robot=hi.Robot.of(arm, hi.Friction(viscous=[1, 1, 1, 1, 0.1, 0.1, 0.02],
+                                           coulomb=[1, 1, 1, 1, 0.1, 0.1, 0.02],
+                                           smoothing_velocity=0.1)),
+        wall=table,
+        task=hi.Task(
+            force_axes=["z"], impedance_axes=["x", "y", "rx", "ry", "rz"],
+            Md=[2.5, 2.5, 2.5, 0.1, 0.1, 0.1], Kd=[250, 250, 250, 10, 10, 10],
+            nullspace=hi.Nullspace(stiffness=50.0, damping=10.0),
+            start=hi.Pose([0.45, 0.0, 0.25], rpy=[np.pi, 0.0, 0.0]),  # tool pointing down
+            seed_posture=[0.0, 0.3, 0.0, 1.2, 0.0, 0.9, 0.0],
+            motion=Circle(radius=0.08, duration=T),
+            force=hi.Ramp(15.0, duration=T)),                         # 0 → 15 N
+        estimate=hi.Perturbation.uniform(1.2),                        # +20 % model error
+        simulation=hi.Simulation(duration=T),
     )
     run = exp.run_cases({"without_nn": hi.NoCompensation(), "with_nn": hi.NeuralNetwork()})
     print(run.table())

@@ -6,8 +6,9 @@ the arm to an :mod:`environment`) → results (:mod:`metrics`, :mod:`io.run_fold
 :mod:`viz` (figures, scene, HTML, live view; opt-in, never imported by the simulation).
 
 :mod:`spec` is the one schema of an experiment (YAML and Python alike),
-:mod:`experiment` builds and runs it, :mod:`contact` is its keyword form for
-Python (see ``docs/api.md``); their names are re-exported here::
+:mod:`experiment` builds and runs it (``ContactExperiment`` takes a case's
+sections as keywords), :mod:`registry` names the choices a config can make,
+built-in and plug-in (see ``docs/api.md``); their names are re-exported here::
 
     import hybrid_impedance as hi
     arm = hi.load_urdf("my_arm.urdf", "tool")
@@ -37,22 +38,38 @@ from .plants import (  # noqa: E402
     check_integration_step,
 )
 from .plants.environments import Environment, FreeSpace, KelvinVoigtWall, MillsLockhorstWall  # noqa: E402
+from .registry import Entry  # noqa: E402
 from .robot.model import Friction, RobotModel  # noqa: E402
 from .robot.urdf import example_robot_data_dir, example_robot_data_path, load_urdf  # noqa: E402
 from .simulation.limits import JointLimits, Limits  # noqa: E402
-from .simulation.sensors import EncoderSpec, ForceSensorSpec, SensorSpec  # noqa: E402
-from .spec import HybridTask, NeuralNetwork, NoCompensation, Nullspace, Perturbation  # noqa: E402
-from .spec.references import ForceReference, Hold, Line, Pose, PoseReference, Ramp  # noqa: E402
+from .simulation.sensors import EncoderSpec, ForceSensorSpec, Sensor, SensorSpec  # noqa: E402
+from .spec import (  # noqa: E402
+    Case,
+    Frame,
+    NetworkInit,
+    NeuralNetwork,
+    NoCompensation,
+    Nullspace,
+    Perturbation,
+    PlantChoice,
+    Robot,
+    Simulation,
+    Spec,
+    Task,
+    Wall,
+)
+from .spec.references import ForceReference, Line, Pose, PoseReference, Ramp, Start  # noqa: E402
 
 __all__ = [
-    "AccelerationSpec", "EncoderSpec", "ForceSensorSpec", "SensorSpec",
-    "CaseRun", "Compensator", "ContactExperiment", "Environment", "ExperimentRun",
-    "ForceReference", "FreeSpace", "Friction", "Hold", "HybridImpedanceError", "HybridTask",
-    "JointLimits", "KelvinVoigtWall", "LearningRule", "Limits", "Line", "Measurement",
-    "MillsLockhorstWall", "MujocoOptions", "NetworkWeights", "NeuralCompensator", "NeuralNetwork",
-    "NoCompensation", "NoCompensator", "Nullspace", "Perturbation", "Pose", "PoseReference",
-    "PinocchioPlant", "Plant", "PlantStep",
-    "Ramp", "RobotModel", "Scenario", "SimulationFault", "SingularityDamping",
+    "AccelerationSpec", "EncoderSpec", "ForceSensorSpec", "Sensor", "SensorSpec",
+    "Case", "CaseRun", "Compensator", "ContactExperiment", "Entry", "Environment",
+    "ExperimentRun", "ForceReference", "Frame", "FreeSpace", "Friction",
+    "HybridImpedanceError", "JointLimits", "KelvinVoigtWall", "LearningRule", "Limits", "Line",
+    "Measurement", "MillsLockhorstWall", "MujocoOptions", "NetworkInit", "NetworkWeights",
+    "NeuralCompensator", "NeuralNetwork", "NoCompensation", "NoCompensator", "Nullspace",
+    "Perturbation", "PlantChoice", "Pose", "PoseReference", "PinocchioPlant", "Plant",
+    "PlantStep", "Ramp", "Robot", "RobotModel", "Scenario", "Simulation", "SimulationFault",
+    "SingularityDamping", "Spec", "Start", "Task", "Wall",
     "check_integration_step",
     "example_robot_data_dir", "example_robot_data_path", "load_urdf", "write_run_folder",
 ]

@@ -86,6 +86,10 @@ class JointNotFoundError(UnknownNameError):
     kind = "joint"
 
 
+class PluginError(HybridImpedanceError):
+    """A plug-in that cannot be registered or loaded (named with its entry point)."""
+
+
 class TaskError(HybridImpedanceError):
     """A task that cannot be carried out: unreachable pose, start off the wall, ..."""
 

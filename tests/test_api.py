@@ -23,25 +23,26 @@ from .conftest import ROOT, UR5_WALL, short_case
 HALF_PI = np.pi / 2
 
 
-def _ur5_wall(duration=0.3, **changes):
-    """configs/ur5_wall.yaml, written with the API."""
+def _ur5_wall(duration=0.3, task=None, simulation=None, **changes):
+    """configs/ur5_wall.yaml, written with the API (``task``, ``simulation``: changed keys)."""
     arm = hi.load_urdf(hi.example_robot_data_path("ur_description/urdf/ur5_robot.urdf"), "tool0",
                        package_dirs=[hi.example_robot_data_dir()])
-    kw = dict(
-        name="ur5_wall",
-        robot=arm,
-        wall=hi.MillsLockhorstWall(point=[0.5, 0.0, 0.0], normal=[-1.0, 0.0, 0.0],
-                                   Ke1=10000.0, Ke2=10000.0, Be=100.0),
-        task=hi.HybridTask(["z"], ["x", "y", "rx", "ry", "rz"],
-                           Md=[2.5, 2.5, 2.5, 0.1, 0.1, 0.1],
-                           Kd=[250.0, 250.0, 250.0, 10.0, 10.0, 10.0], tangent=[0.0, 0.0, 1.0]),
+    task_kw = dict(
+        force_axes=["z"], impedance_axes=["x", "y", "rx", "ry", "rz"],
+        Md=[2.5, 2.5, 2.5, 0.1, 0.1, 0.1], Kd=[250.0, 250.0, 250.0, 10.0, 10.0, 10.0],
         start=hi.Pose([0.5, 0.1, 0.45], rpy=[HALF_PI, 0.0, HALF_PI]),
         seed_posture=[0.0, -1.57, 1.57, 0.0, 1.57, 0.0],
         motion=hi.Line(hi.Pose([0.5, -0.1, 0.3], rpy=[HALF_PI, 0.3, HALF_PI]), duration=3.0),
-        force=hi.Ramp(10.0, duration=3.0),
+        force=hi.Ramp(10.0, duration=3.0))
+    kw = dict(
+        name="ur5_wall",
+        robot=hi.Robot.of(arm, hi.Friction([2.0, 2.0, 2.0, 1.0, 1.0, 1.0],
+                                           [2.0, 2.0, 2.0, 1.0, 1.0, 1.0], 0.1)),
+        wall=hi.Wall(point=[0.5, 0.0, 0.0], normal=[-1.0, 0.0, 0.0], tangent=[0.0, 0.0, 1.0],
+                     Ke1=10000.0, Ke2=10000.0, Be=100.0),
+        task=hi.Task(**dict(task_kw, **(task or {}))),
         estimate=hi.Perturbation.uniform(1.2),
-        friction=hi.Friction([2.0, 2.0, 2.0, 1.0, 1.0, 1.0], [2.0, 2.0, 2.0, 1.0, 1.0, 1.0], 0.1),
-        duration=duration,
+        simulation=hi.Simulation(**dict(dict(duration=duration), **(simulation or {}))),
     )
     kw.update(changes)
     return hi.ContactExperiment(**kw)
@@ -97,7 +98,7 @@ class _Wiggle:
 
 
 def test_custom_reference_and_compensator(tmp_path):
-    exp = _ur5_wall(0.2, motion=_Wiggle())
+    exp = _ur5_wall(0.2, task=dict(motion=_Wiggle()))
     nn = hi.NeuralCompensator(hi.NetworkWeights.random(6, 5, np.random.default_rng(3)))
     run = exp.run_cases({"plain": hi.NoCompensation(), "mine": nn})
     r = run.cases["plain"].result
@@ -130,12 +131,15 @@ def test_existing_run_folder_is_kept(tmp_path):
 
 
 @pytest.mark.parametrize("change,error,match", [
-    (dict(seed_posture=[0.0] * 5), ConfigError, "task.seed_posture: needs 6 joint values"),
-    (dict(start=hi.Pose([2.0, 0.0, 0.45])), ReachabilityError, "cannot reach the pose"),
+    (dict(task=dict(seed_posture=[0.0] * 5)), ConfigError,
+     "task.seed_posture: needs 6 joint values"),
+    (dict(task=dict(start=hi.Pose([2.0, 0.0, 0.45]))), ReachabilityError,
+     "cannot reach the pose"),
     (dict(wall=hi.FreeSpace()), ConfigError, "task.frame: FreeSpace is not a plane"),
     (dict(estimate=hi.Perturbation(mass_scale=[1.0, 2.0])), ConfigError,
      "estimate.mass_scale: needs 1 or 6 values"),
-    (dict(control_period=0.001, integration_step=0.0003), ConfigError, "not a whole multiple"),
+    (dict(simulation=dict(control_period=0.001, integration_step=0.0003)), ConfigError,
+     "not a whole multiple"),
 ])
 def test_bad_input_is_named(change, error, match):
     with pytest.raises(error, match=match):
@@ -150,7 +154,8 @@ def test_bad_pieces_are_named():
     with pytest.raises(ConfigError, match="motion.duration"):
         hi.Line(hi.Pose([0, 0, 0]), duration=0.0)
     with pytest.raises(ConfigError, match="task: Md has 5 values for 6 task axes"):
-        hi.HybridTask(["z"], ["x", "y", "rx", "ry", "rz"], Md=[1.0] * 5, Kd=[1.0] * 5)
+        hi.Task(force_axes=["z"], impedance_axes=["x", "y", "rx", "ry", "rz"], Md=[1.0] * 5,
+                Kd=[1.0] * 5, start=hi.Pose([0, 0, 0]), seed_posture=[0.0])
     nn = hi.NeuralCompensator(hi.NetworkWeights.random(2, 5, np.random.default_rng(0)))
     with pytest.raises(ConfigError, match="compensator has 2 outputs, the task has 6"):
         _ur5_wall(0.02).run(nn)

@@ -7,9 +7,10 @@ from hybrid_impedance.errors import ConfigError
 
 
 def _task(**kw):
-    args = dict(force_axes=["z"], impedance_axes=["x"], Md=[2.5, 2.5], Kd=[250, 250])
+    args = dict(force_axes=["z"], impedance_axes=["x"], Md=[2.5, 2.5], Kd=[250, 250],
+                start=hi.Pose([0.432, 0, 0]), seed_posture=[-1.0, 2.0])
     args.update(kw)
-    return hi.HybridTask(**args)
+    return hi.Task(**args)
 
 
 @pytest.mark.parametrize("kw,expect", [
@@ -23,14 +24,21 @@ def test_task_axes_are_checked_at_construction(kw, expect):
 
 
 def test_experiment_argument_types_are_checked_at_construction(puma):
-    wall = hi.MillsLockhorstWall(point=[0.432, 0, 0], normal=[-1, 0, 0], Ke1=1e4, Ke2=1e4,
-                                 Be=100)
-    base = dict(robot=puma, wall=wall, task=_task(), start=hi.Pose([0.432, 0, 0]),
-                seed_posture=[-1.0, 2.0], duration=0.01)
+    wall = hi.Wall(point=[0.432, 0, 0], normal=[-1, 0, 0], Ke1=1e4, Ke2=1e4, Be=100)
+    base = dict(robot=puma, wall=wall, task=_task(), simulation=hi.Simulation(duration=0.01))
     hi.ContactExperiment(**base)  # fine
-    for key, bad, expect in (("estimate", 1.2, "estimate: needs a Perturbation or RobotModel"),
-                             ("wall", "wall", "wall: needs a Environment"),
-                             ("start", [0.4, 0, 0], "start: needs a Pose"),
-                             ("force", 10.0, "force: needs a force reference")):
+    hi.ContactExperiment(**dict(base, wall=hi.MillsLockhorstWall(  # an environment object
+        point=[0.432, 0, 0], normal=[-1, 0, 0], Ke1=1e4, Ke2=1e4, Be=100)))
+    for key, bad, expect in (
+            ("estimate", 1.2, "estimate: Input should be a valid dictionary or instance of "
+                              "Perturbation"),
+            ("wall", "wall", "wall: needs a mapping with 'model: <environment>' "
+                             r"\(one of mills_lockhorst, kelvin_voigt"),
+            ("task", dict(_task().model_dump(), start=[0.4, 0, 0]),
+             "task.start: Input should be a valid dictionary or instance of Start"),
+            ("task", dict(_task().model_dump(), force=10.0), "task.force: Input should be a "
+                                                             "valid dictionary or instance of "
+                                                             "Ramp"),
+            ("duration", 3.0, r"duration: unknown key \(did you mean 'simulation'\?\)")):
         with pytest.raises(ConfigError, match=expect):
             hi.ContactExperiment(**dict(base, **{key: bad}))

@@ -104,15 +104,19 @@ def test_standoff_and_limits_survive_the_api_round_trip():
     cfg = standoff_case(True, "without_nn")
     tk, limits = cfg.task, hi.Limits(torque=[150.0, 80.0], velocity_factor=1.5,
                                      position_margin=None)
+    arm = hi.load_urdf(cfg.robot.urdf, cfg.robot.tool_frame)
     exp = hi.ContactExperiment(
-        robot=hi.load_urdf(cfg.robot.urdf, cfg.robot.tool_frame), wall=cfg.wall.build(),
-        task=hi.HybridTask(tk.force_axes, tk.impedance_axes, tk.Md, tk.Kd, tk.Bd,
-                           tangent=cfg.wall.tangent),
-        start=hi.Pose(tk.start.position), seed_posture=tk.seed_posture,
-        duration=cfg.simulation.duration, motion=hi.Line(tk.motion.end, tk.motion.duration),
-        force=tk.force, estimate=cfg.estimate, friction=cfg.robot.friction,
-        standoff=tk.start.standoff, limits=limits, torque_limit="saturate",
-        check_reachable=False)
+        robot=hi.Robot.of(arm, cfg.robot.friction),
+        wall=hi.Wall(point=cfg.wall.point, normal=cfg.wall.normal, tangent=cfg.wall.tangent,
+                     Ke1=cfg.wall.Ke1, Ke2=cfg.wall.Ke2, Be=cfg.wall.Be),
+        task=hi.Task(force_axes=tk.force_axes, impedance_axes=tk.impedance_axes, Md=tk.Md,
+                     Kd=tk.Kd, Bd=tk.Bd, start=hi.Start(tk.start.position,
+                                                       standoff=tk.start.standoff),
+                     seed_posture=tk.seed_posture, force=tk.force,
+                     motion=hi.Line(tk.motion.end, tk.motion.duration, check_reachable=False)),
+        simulation=hi.Simulation(duration=cfg.simulation.duration, limits=limits,
+                                 torque_limit="saturate"),
+        estimate=cfg.estimate)
     spec = exp.spec({"c": hi.NoCompensation()})
     back = parse_config(yaml.safe_load(dump_resolved(spec)), PAPER.parent).cases["c"]
     assert back.task.start.standoff == STANDOFF and back.simulation.torque_limit == "saturate"
@@ -120,7 +124,7 @@ def test_standoff_and_limits_survive_the_api_round_trip():
     assert (back.simulation.limits.velocity_factor, back.simulation.limits.position_margin) \
         == (1.5, None)
     assert back.task.motion.check_reachable is False
-    assert back.model_dump() == exp.case().model_copy(update={"name": "c"}).model_dump()
+    assert back.model_dump() == exp.case.model_copy(update={"name": "c"}).model_dump()
     a, b = exp.scenario(), build_scenario(back)
     np.testing.assert_array_equal(a.q0, b.q0)
     np.testing.assert_array_equal(a.limits.tau_limit, [150.0, 80.0])

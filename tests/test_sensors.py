@@ -211,12 +211,12 @@ def _puma_hold(duration=2.5, **kw):
     arm = hi.load_urdf(PUMA, "tool")
     return hi.ContactExperiment(
         robot=arm,
-        wall=hi.MillsLockhorstWall(point=[0.432, 0.0, 0.0], normal=[-1.0, 0.0, 0.0],
-                                   Ke1=1e4, Ke2=1e4, Be=100.0),
-        task=hi.HybridTask(["z"], ["x"], Md=[2.5, 2.5], Kd=[250.0, 250.0],
-                           tangent=[0.0, 0.0, 1.0]),
-        start=hi.Pose([0.432, 0.0, 0.2]), seed_posture=[-1.0, 2.0],
-        force=hi.Ramp(10.0, duration=0.5), duration=duration, **kw)
+        wall=hi.Wall(point=[0.432, 0.0, 0.0], normal=[-1.0, 0.0, 0.0], tangent=[0.0, 0.0, 1.0],
+                     Ke1=1e4, Ke2=1e4, Be=100.0),
+        task=hi.Task(force_axes=["z"], impedance_axes=["x"], Md=[2.5, 2.5], Kd=[250.0, 250.0],
+                     start=hi.Pose([0.432, 0.0, 0.2]), seed_posture=[-1.0, 2.0],
+                     force=hi.Ramp(10.0, duration=0.5)),
+        simulation=hi.Simulation(duration=duration), **kw)
 
 
 def test_force_sensor_bias_gives_the_predicted_steady_state_error():

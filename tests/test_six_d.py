@@ -62,9 +62,10 @@ def test_orientation_step_response_has_the_right_sign_and_closed_form(ur5):
     R_wt = pin.exp3(np.array([0.3, 0.2, -0.4]))  # a task frame not aligned with the world
     exp = hi.ContactExperiment(
         robot=ur5, wall=hi.FreeSpace(),
-        task=hi.HybridTask([], ALL6, Md=[1.0] * 6, Kd=[100.0] * 6, frame=(R_wt, np.zeros(3))),
-        start=hi.Pose(T0.translation, rotation=T0.rotation), seed_posture=q0,
-        motion=_Step(w), duration=1.0, start_on_wall=False)
+        task=hi.Task(force_axes=[], impedance_axes=ALL6, Md=[1.0] * 6, Kd=[100.0] * 6,
+                     frame=(R_wt, np.zeros(3)), seed_posture=q0, motion=_Step(w),
+                     start=hi.Start(T0.translation, rotation=T0.rotation, on_wall=False)),
+        simulation=hi.Simulation(duration=1.0))
     r = exp.run().result
     e = r.e[:, 3:] @ R_wt.T          # back to world axes
     wn = 10.0
@@ -89,15 +90,17 @@ def _reach_beyond(ur5, damping, overshoot=0.02):
     radial = (wrist - shoulder) / np.linalg.norm(wrist - shoulder)
     T_s, T0 = ur5.tool_pose(q_s), ur5.tool_pose(q0)
     exp = hi.ContactExperiment(
-        robot=ur5, wall=hi.FreeSpace(),
-        task=hi.HybridTask([], ALL6, Md=[2.5] * 3 + [0.1] * 3, Kd=[250] * 3 + [10] * 3,
-                           frame=(np.eye(3), np.zeros(3)), singularity=damping),
-        start=hi.Pose(T0.translation, rotation=T0.rotation), seed_posture=q0,
-        motion=hi.Line(hi.Pose(T_s.translation + overshoot * radial, rotation=T_s.rotation),
-                       duration=2.0),
+        robot=hi.Robot.of(ur5, hi.Friction([2, 2, 2, 1, 1, 1.0], [2, 2, 2, 1, 1, 1.0], 0.1)),
+        wall=hi.FreeSpace(),
+        task=hi.Task(force_axes=[], impedance_axes=ALL6, Md=[2.5] * 3 + [0.1] * 3,
+                     Kd=[250] * 3 + [10] * 3, frame=(np.eye(3), np.zeros(3)),
+                     singularity=damping, seed_posture=q0,
+                     start=hi.Start(T0.translation, rotation=T0.rotation, on_wall=False),
+                     motion=hi.Line(hi.Pose(T_s.translation + overshoot * radial,
+                                            rotation=T_s.rotation),
+                                    duration=2.0, check_reachable=False)),  # beyond reach
         estimate=hi.Perturbation.uniform(1.2),
-        friction=hi.Friction([2, 2, 2, 1, 1, 1.0], [2, 2, 2, 1, 1, 1.0], 0.1),
-        duration=2.5, start_on_wall=False, check_reachable=False)  # beyond reach on purpose
+        simulation=hi.Simulation(duration=2.5))
     return exp.run()
 
 

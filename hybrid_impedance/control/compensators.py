@@ -11,7 +11,7 @@ import os
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 import numpy as np
 
@@ -135,7 +135,8 @@ class NetworkWeights:
 
 
 #: The learning rules of :class:`LearningRule`.
-LEARNING_RULES = ("backprop", "sigma_modification", "e_modification", "projection")
+Rule = Literal["backprop", "sigma_modification", "e_modification", "projection"]
+LEARNING_RULES: tuple[str, ...] = get_args(Rule)
 
 
 @dataclass(frozen=True)
@@ -193,8 +194,7 @@ class LearningRule:
             Euclidean norm of the flat vector).
     """
 
-    rule: Literal["backprop", "sigma_modification", "e_modification", "projection"] = \
-        "backprop"
+    rule: Rule = "backprop"
     sigma: float = 0.0
     nu: float = 0.0
     radius: float = 0.0

@@ -25,15 +25,19 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, get_args
 
 import numpy as np
 
+from .. import registry
 from ..errors import ParameterError
 from ..kernels import control as _kc
 
-ESTIMATORS = ("ideal", "finite_difference", "filtered", "kalman")
-FILTER_METHODS = ("butterworth", "savgol")
+EstimatorName = Literal["ideal", "finite_difference", "filtered", "kalman"]
+FilterMethod = Literal["butterworth", "savgol"]
+#: The built-in estimators (others register in :data:`hybrid_impedance.registry.ESTIMATORS`).
+ESTIMATORS: tuple[str, ...] = get_args(EstimatorName)
+FILTER_METHODS: tuple[str, ...] = get_args(FilterMethod)
 
 
 @dataclass(frozen=True)
@@ -233,8 +237,8 @@ class AccelerationSpec:
         jerk_psd, position_noise, velocity_noise: of ``kalman``.
     """
 
-    estimator: Literal["ideal", "finite_difference", "filtered", "kalman"] = "ideal"
-    method: Literal["butterworth", "savgol"] = "butterworth"
+    estimator: EstimatorName = "ideal"
+    method: FilterMethod = "butterworth"
     cutoff: float = 50.0
     order: int = 2
     window: int = 15
@@ -275,3 +279,11 @@ class AccelerationSpec:
             return FilteredDifference(dt, self.method, self.cutoff, self.order, self.window,
                                       self.polyorder)
         return KinematicKalman(dt, self.jerk_psd, self.position_noise, self.velocity_noise)
+
+
+def _build(spec: AccelerationSpec, dt: float) -> AccelerationEstimator:
+    return spec.build(dt)
+
+
+for _name in ESTIMATORS:
+    registry.ESTIMATORS.register(registry.Entry(_name, AccelerationSpec, _build))

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -19,17 +20,20 @@ from ..control.controller import (
     NullspaceGains,
     SingularityDamping,
 )
+from ..control.estimators import AccelerationSpec
 from ..control.ik import check_path_reachable, solve_ik
 from ..control.task import SampledReference, TaskSpace, frame_from_normal
 from ..errors import ConfigError, ParameterError, ReachabilityError, TaskError
-from ..plants import Plant, check_integration_step, make_plant
+from ..plants import Plant, check_integration_step
 from ..plants.environments import Environment
+from ..registry import ENVIRONMENTS, ESTIMATORS, PLANTS, SENSORS, PlantContext
 from ..robot.model import Friction, RobotModel
 from ..simulation.limits import JointLimits
 from ..simulation.loop import SimulationResult, simulate
 from ..simulation.metrics import compute_metrics, posture_metrics
-from ..simulation.sensors import Sensors, SensorSpec
-from ..spec import Case, Wall, per_axis
+from ..simulation.sensors import SensorSpec
+from ..spec import Case, per_axis
+from ..spec.references import hold
 
 
 @dataclass
@@ -51,27 +55,30 @@ class Scenario:
     integrator: str
     limits: JointLimits
     eps_tolerance: float = 0.1
-    sensors: SensorSpec = SensorSpec()  # its seed resolved (the case's when it names none)
-
-    @property
-    def wall(self) -> Environment:
-        """Deprecated name of :attr:`environment` (removed in the next release)."""
-        import warnings
-
-        warnings.warn("Scenario.wall is deprecated; use Scenario.environment",
-                      DeprecationWarning, stacklevel=2)
-        return self.environment
+    #: the ``sensors`` section (a registered one), its seed resolved (the case's when it
+    #: names none); its ``acceleration``, if it has one, chooses ε's estimator
+    sensors: Any = SensorSpec()
 
     def controller(self, compensator: Compensator) -> HybridImpedanceController:
-        """The hybrid impedance controller of this scenario with Φ = ``compensator``."""
+        """The hybrid impedance controller of this scenario with Φ = ``compensator``.
+
+        Its acceleration estimator is the sensors section's ``acceleration``,
+        built by its registered factory (:data:`~hybrid_impedance.registry.ESTIMATORS`).
+        """
+        spec = getattr(self.sensors, "acceleration", None) or AccelerationSpec()
         return HybridImpedanceController(self.estimate, self.task, self.gains, compensator,
                                          self.dt, nullspace=self.nullspace, damping=self.damping,
-                                         acceleration=self.sensors.acceleration.build(self.dt))
+                                         acceleration=ESTIMATORS.build(spec, self.dt))
 
     def run(self, compensator: Compensator) -> SimulationResult:
-        """Simulate the closed loop with ``compensator``."""
+        """Simulate the closed loop with ``compensator``.
+
+        The sensors are built from :attr:`sensors` by their registered factory
+        (:data:`~hybrid_impedance.registry.SENSORS`).
+        """
+        sensors = SENSORS.build(self.sensors, self.robot.n, self.dt)
         return simulate(self.plant, self.controller(compensator), self.reference, self.q0,
-                        limits=self.limits, sensors=Sensors(self.sensors, self.robot.n, self.dt))
+                        limits=self.limits, sensors=sensors)
 
     def metrics(self, result: SimulationResult) -> dict:
         """The metrics of a run of this scenario (``metrics.json``'s per-case record).
@@ -98,8 +105,11 @@ def load_robot(robot) -> RobotModel:
     """The arm a :class:`~hybrid_impedance.spec.Robot` section names, loaded once.
 
     One cache per process, keyed by the section without its friction and by
-    the URDF's modification time.
+    the URDF's modification time; a section made of a loaded arm
+    (``Robot.of(model)``) gives that arm.
     """
+    if robot.model is not None:
+        return robot.model
     try:
         stamp = os.stat(robot.urdf).st_mtime_ns
     except OSError:
@@ -127,10 +137,12 @@ def _estimate(case: Case, robot: RobotModel) -> RobotModel:
         raise ConfigError("estimate", str(exc)) from None
 
 
-def _task_space(case: Case, wall: Environment, frame, tangent, n: int) -> TaskSpace:
+def _task_space(case: Case, wall: Environment, n: int) -> TaskSpace:
     tk = case.task
-    if frame is not None:
-        R_wt, p_wt = (np.asarray(a, dtype=float) for a in frame)
+    tangent = getattr(case.wall, "tangent", None)  # a section's (an environment object has none)
+    if tk.frame is not None:
+        R_wt = np.asarray(tk.frame.rotation, dtype=float)
+        p_wt = np.asarray(tk.frame.position, dtype=float)
     elif hasattr(wall, "normal") and hasattr(wall, "point"):
         R_wt, p_wt = frame_from_normal(wall.normal, tangent), np.asarray(wall.point, float)
     else:
@@ -143,8 +155,7 @@ def _task_space(case: Case, wall: Environment, frame, tangent, n: int) -> TaskSp
     return task
 
 
-def _start(case: Case, robot: RobotModel, task: TaskSpace, wall: Environment,
-           start_on_wall: bool):
+def _start(case: Case, robot: RobotModel, task: TaskSpace, wall: Environment):
     """(q0, p_start, R_start): the start posture solved by IK, the start pose."""
     st = case.task.start
     seed = np.asarray(case.task.seed_posture, dtype=float)
@@ -167,7 +178,7 @@ def _start(case: Case, robot: RobotModel, task: TaskSpace, wall: Environment,
     T0 = robot.tool_pose(q0)
     if not st.oriented:
         R_start = T0.rotation
-    if start_on_wall and hasattr(wall, "penetration"):
+    if st.on_wall and hasattr(wall, "penetration"):
         depth = wall.penetration(T0.translation)
         if abs(depth + standoff) > 1e-6:
             where = (f"{abs(depth) * 1e3:.3f} mm {'behind' if depth > 0 else 'in front of'} "
@@ -178,20 +189,22 @@ def _start(case: Case, robot: RobotModel, task: TaskSpace, wall: Environment,
                                 "task.start.position must lie on the wall surface")
             raise TaskError(f"task.start: the tool starts {where}; task.start.position must "
                             "lie on the wall surface (task.start.standoff starts it off the "
-                            "wall)")
+                            "wall; task.start.on_wall: false skips the check)")
     return q0, p_start, R_start
 
 
 def _reference(case: Case, robot, task, q0, p_start, R_start) -> SampledReference:
     sim = case.simulation
     t = np.arange(sim.n_samples) * sim.control_period
-    p, R, v, a = case.task.motion.sample(t, p_start, R_start)
+    motion, force = case.task.motion, case.task.force
+    p, R, v, a = hold(t, p_start, R_start) if motion is None else \
+        motion.sample(t, p_start, R_start)
     nf = len(task.force_axes)
     f_d = np.zeros((len(t), task.m))
-    if nf:
-        f_d[:, :nf] = case.task.force.sample(t, nf)
+    if nf and force is not None:  # no force reference: zero on every force axis
+        f_d[:, :nf] = force.sample(t, nf)
     # The whole reference path, not only its start, must be reachable.
-    if getattr(case.task.motion, "check_reachable", True):
+    if motion is not None and getattr(motion, "check_reachable", True):
         check_path_reachable(robot, task, p, R, q0, key="task.motion", t=t)
     return SampledReference(t, p, R, v, a, f_d)
 
@@ -207,41 +220,32 @@ def _limits(case: Case, robot: RobotModel) -> JointLimits:
         raise ConfigError(f"simulation.limits.{exc.key}", exc.message) from None
 
 
-def build_scenario(case: Case, robot: RobotModel | None = None, *,
-                   environment: Environment | None = None, frame=None, tangent=None,
-                   start_on_wall: bool = True) -> Scenario:
-    """Build a checked :class:`Scenario` from a case (the one builder).
+def build_scenario(case: Case) -> Scenario:
+    """Build a checked :class:`Scenario` from a case (the one builder; the case is its only input).
 
-    Args:
-        case: the validated experiment.
-        robot: the arm, when loaded (default: :func:`load_robot` of ``case.robot``).
-        environment: the environment object (default: built from ``case.wall``).
-        frame: (R_world_task, p_world_task), for environments that are not a plane.
-        tangent: world direction of the task x axis (default: ``case.wall.tangent``).
-        start_on_wall: require the start pose on the surface (within 1 µm).
+    The arm is :func:`load_robot` of ``case.robot``; the wall, the plant, the
+    sensors and the estimator are built by the factories their sections'
+    registry entries name (:mod:`hybrid_impedance.registry`).
 
     Raises:
         ConfigError, URDFError, TaskError: with the offending key or name.
     """
-    robot = load_robot(case.robot) if robot is None else robot
+    robot = load_robot(case.robot)
     n, sim = robot.n, case.simulation
     fr = case.robot.friction
     friction = Friction(per_axis(fr.viscous, n, "robot.friction.viscous"),
                         per_axis(fr.coulomb, n, "robot.friction.coulomb"),
                         float(fr.smoothing_velocity))
     estimate = _estimate(case, robot)
-    wall = environment if environment is not None else (
-        case.wall.build() if isinstance(case.wall, Wall) else case.wall)
-    if tangent is None and isinstance(case.wall, Wall):
-        tangent = case.wall.tangent
-    task = _task_space(case, wall, frame, tangent, n)
+    wall = _environment(case)
+    task = _task_space(case, wall, n)
     tk = case.task
     gains = ImpedanceGains.critically_damped(tk.Md, tk.Kd) if tk.Bd == "critical" \
         else ImpedanceGains(np.asarray(tk.Md, float), np.asarray(tk.Bd, float),
                             np.asarray(tk.Kd, float))
-    q0, p_start, R_start = _start(case, robot, task, wall, start_on_wall)
-    engine = case.plant.engine
-    if engine == "pinocchio":  # the step of our own integrator (docs/engines.md)
+    q0, p_start, R_start = _start(case, robot, task, wall)
+    # the step of our own integrator (docs/engines.md)
+    if getattr(case.plant, "engine", None) == "pinocchio":
         try:
             check_integration_step(robot, friction, q0, sim.control_period / sim.substeps,
                                    sim.integrator, wall)
@@ -263,14 +267,43 @@ def build_scenario(case: Case, robot: RobotModel | None = None, *,
                     _sensors(case))
 
 
-def _sensors(case: Case) -> SensorSpec:
-    """The case's sensors, checked against its control period, seeded by it unless they name one."""
-    sp = case.sensors
+def _environment(case: Case) -> Environment:
+    """The case's environment: an object as it is, a section by its registered factory."""
+    if isinstance(case.wall, Environment):
+        return case.wall
     try:
-        sp.check(float(case.simulation.control_period))
+        wall = ENVIRONMENTS.build(case.wall)
+    except ParameterError as exc:
+        raise ConfigError(f"wall.{exc.key}" if exc.key else "wall", exc.message) from None
+    if not isinstance(wall, Environment):
+        raise ConfigError("wall.model", f"the factory of '{ENVIRONMENTS.entry_of(case.wall).name}'"
+                          " returned a "
+                          f"{type(wall).__name__}, not an Environment")
+    return wall
+
+
+def _sensors(case: Case) -> Any:
+    """The case's sensors, checked against its control period, seeded by it unless they name one.
+
+    A section's ``check(dt)`` (if it has one) runs here; a section with
+    ``seed: None`` takes the case's seed.
+    """
+    sp, dt = case.sensors, float(case.simulation.control_period)
+    acceleration = getattr(sp, "acceleration", None)
+    try:
+        if hasattr(sp, "check"):
+            sp.check(dt)
+        elif acceleration is not None:  # a plug-in's section with the estimator's choice
+            try:
+                ESTIMATORS.build(acceleration, dt)
+            except ParameterError as exc:
+                raise ParameterError(f"acceleration.{exc.key}", exc.message) from None
     except ParameterError as exc:
         raise ConfigError(f"sensors.{exc.key}", exc.message) from None
-    return sp if sp.seed is not None else replace(sp, seed=case.seed)
+    if getattr(sp, "seed", 0) is not None:
+        return sp
+    return sp.model_copy(update={"seed": case.seed}) if hasattr(sp, "model_copy") \
+        else replace(sp, seed=case.seed)
 
 
 #: Where a plant's parameter comes from in a case (anything else: ``plant.<key>``).
@@ -283,9 +316,14 @@ _PLANT_KEYS = {"engine": "plant.engine", "integrator": "simulation.integrator",
 
 def _plant(case: Case, robot: RobotModel, friction: Friction, wall: Environment) -> Plant:
     sim = case.simulation
+    ctx = PlantContext(robot, friction, wall, float(sim.control_period), sim.substeps,
+                       sim.integrator)
     try:
-        return make_plant(case.plant.engine, robot, friction, wall, float(sim.control_period),
-                          substeps=sim.substeps, integrator=sim.integrator,
-                          mujoco=case.plant.mujoco)
+        plant = PLANTS.build(case.plant, ctx)
     except ParameterError as exc:
         raise ConfigError(_PLANT_KEYS.get(exc.key, f"plant.{exc.key}"), exc.message) from None
+    if not isinstance(plant, Plant):
+        raise ConfigError("plant.engine", f"the factory of '{PLANTS.entry_of(case.plant).name}' "
+                          "returned a "
+                          f"{type(plant).__name__}, not a hybrid_impedance.plants.Plant")
+    return plant

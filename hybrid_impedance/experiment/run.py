@@ -18,13 +18,17 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..control.compensators import Compensator, NetworkWeights, NeuralCompensator, NoCompensator
-from ..errors import ConfigError, HybridImpedanceError, ParameterError, SimulationFault
-from ..robot.model import RobotModel
+from ..errors import ConfigError, HybridImpedanceError, SimulationFault
+from ..registry import COMPENSATORS, CompensatorContext
 from ..simulation.loop import Event, SimulationResult
 from ..spec import Case, Experiment, NeuralNetwork, NoCompensation
+from ..spec.base import Spec
+from ..spec.compensator import load_weights
 from .build import Scenario, build_scenario
 
-CompensatorChoice = NoCompensation | NeuralNetwork | Compensator
+#: A case's compensator: a registered section (``NoCompensation()``, ``NeuralNetwork()``,
+#: a plug-in's) or a live :class:`Compensator`.
+CompensatorChoice = Spec | Compensator
 
 
 @dataclass
@@ -102,50 +106,28 @@ class ExperimentRun:
 # --------------------------------------------------------------------------- running
 
 
-def load_weights(spec: NeuralNetwork, m: int) -> NetworkWeights:
-    """The weights file of a network with ``init.method: file``, checked against m and hidden.
-
-    Raises:
-        ConfigError: on ``compensator.init.file``: missing, unreadable, wrong shapes.
-    """
-    try:
-        return NetworkWeights.load(spec.init.file or "", m=m, hidden=spec.hidden)
-    except ParameterError as exc:
-        raise ConfigError("compensator.init.file", exc.message) from None
-
-
 def make_compensator(spec: CompensatorChoice, m: int, baseline: Callable[[], SimulationResult],
                      seed: int = 0):
     """(compensator, initial weights, off-line losses) for a choice and task dimension m.
 
-    The paper's network has 3m inputs and m outputs. ``offline`` pattern
-    learning runs on the uncompensated run (there Φ = 0, so ε = Ψ).
-    ``seed`` is the case's, used when the network names none.
+    A section is built by its registered factory
+    (:data:`~hybrid_impedance.registry.COMPENSATORS`); a :class:`Compensator`
+    instance is used as it is. ``seed`` is the case's, used when the section
+    names none; ``baseline`` returns the uncompensated run (for an off-line fit).
+
+    Raises:
+        ConfigError: on ``compensator``: the instance's outputs do not match m.
     """
-    if isinstance(spec, Compensator):
-        if spec.m != m:
-            raise ConfigError("compensator", f"compensator has {spec.m} outputs, the task "
-                              f"has {m} axes")
-        w0 = spec.initial_weights.copy() if isinstance(spec, NeuralCompensator) else None
-        return spec, w0, []
-    if isinstance(spec, NoCompensation):
-        return NoCompensator(m), None, []
-    if not isinstance(spec, NeuralNetwork):
-        raise ConfigError("compensator", f"unknown compensator {spec!r}")
-    rng = np.random.default_rng(spec.seed_in(seed))
-    if spec.init.method == "file":
-        weights = load_weights(spec, m)
-        return NeuralCompensator(weights, spec.eta, spec.alpha, spec.learning), weights, []
-    nn = NeuralCompensator(NetworkWeights.random(m, spec.hidden, rng, spec.init.scale),
-                           spec.eta, spec.alpha, spec.learning)
     losses: list[float] = []
-    if spec.init.method == "offline":
-        base = baseline()
-        ok = np.all(np.isfinite(base.eps), axis=1) & np.all(np.isfinite(base.x_t), axis=1)
-        if ok.any():  # a baseline stopped by a fault at its start leaves nothing to fit
-            losses = nn.fit(NeuralCompensator.delay_line(base.x_t)[ok], base.eps[ok],
-                            spec.init.epochs, rng).tolist()
-    return nn, nn.initial_weights.copy(), losses
+    if isinstance(spec, Compensator):
+        comp = spec
+    else:
+        comp = COMPENSATORS.build(spec, CompensatorContext(m, seed, baseline, losses))
+    if comp.m != m:
+        raise ConfigError("compensator", f"compensator has {comp.m} outputs, the task "
+                          f"has {m} axes")
+    w0 = comp.initial_weights.copy() if isinstance(comp, NeuralCompensator) else None
+    return comp, w0, losses
 
 
 def _diverged(baseline: SimulationResult, losses: list[float]) -> SimulationResult:
@@ -176,7 +158,7 @@ def run_scenario(sc: Scenario, spec: CompensatorChoice, name: str,
     return CaseRun(name, sc, result, sc.metrics(result), w0, w1, losses, seed=drawn)
 
 
-def run_case(case: Case, *, cache: dict | None = None, robot: RobotModel | None = None,
+def run_case(case: Case, *, cache: dict | None = None,
              scenario: Scenario | None = None) -> CaseRun:
     """Build (unless given) and run one case.
 
@@ -184,7 +166,7 @@ def run_case(case: Case, *, cache: dict | None = None, robot: RobotModel | None 
     doubles as the with-NN case's off-line training data).
     """
     cache = {} if cache is None else cache
-    sc = build_scenario(case, robot) if scenario is None else scenario
+    sc = build_scenario(case) if scenario is None else scenario
     key = case.uncompensated_key()
 
     def baseline() -> SimulationResult:

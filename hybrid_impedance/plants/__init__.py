@@ -12,7 +12,7 @@ driver) can be passed to :func:`~hybrid_impedance.simulation.loop.simulate`.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal, get_args
 
 from ..errors import ParameterError
 from ..robot.model import Friction, RobotModel
@@ -24,9 +24,14 @@ from .pinocchio import INTEGRATORS, PinocchioPlant, check_integration_step, inte
 if TYPE_CHECKING:
     from .mujoco import MujocoPlant
 
-__all__ = ["INTEGRATORS", "MUJOCO_INTEGRATORS", "Measurement", "MujocoOptions", "MujocoPlant",
-           "PinocchioPlant", "Plant", "PlantStep", "check_integration_step",
-           "integrate_stacked", "make_plant"]
+#: The built-in engines (``plant.engine``; others register in
+#: :data:`hybrid_impedance.registry.PLANTS`).
+PlantEngine = Literal["pinocchio", "mujoco"]
+ENGINES: tuple[str, ...] = get_args(PlantEngine)
+
+__all__ = ["ENGINES", "INTEGRATORS", "MUJOCO_INTEGRATORS", "Measurement", "MujocoOptions",
+           "MujocoPlant", "PinocchioPlant", "Plant", "PlantEngine", "PlantStep",
+           "check_integration_step", "integrate_stacked", "make_plant"]
 
 
 def __getattr__(name: str) -> Any:
@@ -68,4 +73,4 @@ def make_plant(engine: str | Callable[..., Plant], robot: RobotModel, friction: 
         from .mujoco import MujocoPlant
 
         return MujocoPlant(robot, friction, environment, mujoco, control_period)
-    raise ParameterError("engine", f"unknown engine '{engine}'; valid: pinocchio, mujoco")
+    raise ParameterError("engine", f"unknown engine '{engine}'; valid: {', '.join(ENGINES)}")

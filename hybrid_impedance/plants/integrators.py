@@ -43,6 +43,7 @@ the joint angles exactly.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Literal, get_args
 
 import numpy as np
 
@@ -55,8 +56,11 @@ def _posv(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, int]:
 Derivative = Callable[[np.ndarray], np.ndarray]
 Retract = Callable[[np.ndarray, float, np.ndarray], np.ndarray]
 
-#: The schemes :func:`step` knows, and whether each treats friction implicitly.
-SCHEMES = {"rk4": False, "euler": False, "imex": True}
+#: The plant's integration schemes (``simulation.integrator``): the one list of their names.
+Integrator = Literal["rk4", "euler", "imex"]
+INTEGRATOR_NAMES: tuple[str, ...] = get_args(Integrator)
+#: Whether each scheme treats friction implicitly, in the order of :data:`Integrator`.
+SCHEMES = dict(zip(INTEGRATOR_NAMES, (False, False, True), strict=True))
 
 
 def flat_retract(y: np.ndarray, c: float, k: np.ndarray) -> np.ndarray:

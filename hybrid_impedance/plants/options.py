@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal, get_args
 
 from ..errors import ParameterError
 
+MujocoIntegrator = Literal["implicitfast", "implicit", "rk4", "euler"]
 #: MuJoCo integrators by their config name.
-MUJOCO_INTEGRATORS = ("implicitfast", "implicit", "rk4", "euler")
+MUJOCO_INTEGRATORS: tuple[str, ...] = get_args(MujocoIntegrator)
 
 
 @dataclass(frozen=True)
@@ -27,7 +29,7 @@ class MujocoOptions:
     """
 
     timestep: float = 2.5e-4
-    integrator: str = "rk4"
+    integrator: MujocoIntegrator = "rk4"
     tool_radius: float = 0.005
     impedance: float = 1e-4
 

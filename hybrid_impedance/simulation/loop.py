@@ -22,7 +22,7 @@ from ..plants import Plant
 from .compiled import compiled_loop as _compiled_loop
 from .events import Event, logged_events, surface_side_event
 from .limits import JointLimits
-from .sensors import Sensors, SensorSpec, true_task
+from .sensors import Sensor, Sensors, SensorSpec, true_task
 
 __all__ = ["Event", "SimulationResult", "simulate"]
 
@@ -99,7 +99,7 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
              q0: np.ndarray, dq0: np.ndarray | None = None, *,
              torque_limit: np.ndarray | None = None,
              limits: JointLimits | None = None,
-             sensors: Sensors | None = None) -> SimulationResult:
+             sensors: Sensor | None = None) -> SimulationResult:
     """Run the closed loop over the reference's time grid.
 
     Per control sample t_k: ``plant.sense()`` (the state and the wrist
@@ -207,7 +207,7 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
     return result if fault is None else result.truncated(k)
 
 
-def _loop(plant: Plant, controller: HybridImpedanceController, sensors: Sensors,
+def _loop(plant: Plant, controller: HybridImpedanceController, sensors: Sensor,
           reference: SampledReference, ref: np.ndarray, ctrl: np.ndarray, eps: np.ndarray,
           p_tool: np.ndarray, rows: list, limits: JointLimits):
     """The closed loop through the plant protocol: any plant, sensors, estimator, compensator.

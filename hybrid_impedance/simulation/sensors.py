@@ -36,15 +36,18 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Annotated, Any, Literal, Protocol, get_args, runtime_checkable
 
 import numpy as np
 
+from .. import registry
 from ..control.estimators import AccelerationSpec
 from ..errors import ParameterError
 
-VELOCITY_SOURCES = ("direct", "finite_difference")
-FORCE_FILTERS = ("none", "first_order", "butterworth")
+VelocitySource = Literal["direct", "finite_difference"]
+ForceFilter = Literal["none", "first_order", "butterworth"]
+VELOCITY_SOURCES: tuple[str, ...] = get_args(VelocitySource)
+FORCE_FILTERS: tuple[str, ...] = get_args(ForceFilter)
 # A fixed second entry of the seed sequence gives the sensors their own random
 # stream, independent of the network's (which uses the bare case seed).
 _SENSOR_STREAM = 13
@@ -62,7 +65,7 @@ class EncoderSpec:
     """
 
     counts_per_rev: int | None = None
-    velocity: Literal["direct", "finite_difference"] = "direct"
+    velocity: VelocitySource = "direct"
     velocity_noise: float = 0.0
 
     def __post_init__(self):
@@ -105,7 +108,7 @@ class ForceSensorSpec:
     noise: float = 0.0
     torque_noise: float = 0.0
     bias: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    filter: Literal["none", "first_order", "butterworth"] = "none"
+    filter: ForceFilter = "none"
     cutoff: float | None = None
     order: int = 2
 
@@ -151,13 +154,17 @@ class SensorSpec:
             the ideal oracle).
         seed: seed of the noise (None: the case's ``seed``); the noise draws
             from its own stream of it, independent of the network's.
+        type: ``standard``, this model's name in :data:`hybrid_impedance.registry.SENSORS`
+            (left out of a saved config).
     """
 
     encoder: EncoderSpec = field(default_factory=EncoderSpec)
     force: ForceSensorSpec = field(default_factory=ForceSensorSpec)
     delay: int = 0
-    acceleration: AccelerationSpec = field(default_factory=AccelerationSpec)
+    acceleration: Annotated[AccelerationSpec | Any, registry.ESTIMATORS.choice()] = \
+        field(default_factory=AccelerationSpec)
     seed: int | None = None
+    type: Literal["standard"] = "standard"
 
     def __post_init__(self):
         d = self.delay
@@ -187,7 +194,7 @@ class SensorSpec:
                                  f"Nyquist frequency {nyquist:g} Hz of the {dt:g} s control "
                                  "period")
         try:
-            self.acceleration.build(dt)
+            registry.ESTIMATORS.build(self.acceleration, dt)
         except ParameterError as exc:
             raise ParameterError(f"acceleration.{exc.key}", exc.message) from None
 
@@ -272,8 +279,44 @@ class SOSFilter:
         return y
 
 
+@runtime_checkable
+class Sensor(Protocol):
+    """What stands between the plant and the controller, as the simulation loop sees it.
+
+    The loop calls :meth:`reset` once at the start of a run, then
+    :meth:`measure` once per control sample, in order (k = 0, 1, ...).
+    Built from its config section by a factory ``(spec, n, dt) -> Sensor``
+    registered in :data:`hybrid_impedance.registry.SENSORS`; :class:`Sensors`
+    is the built-in one.
+
+    Attributes:
+        ideal: True when :meth:`measure` returns what it is given, unchanged
+            (the loop then logs no separate true signals and may take the
+            compiled path).
+    """
+
+    ideal: bool
+
+    def reset(self) -> None:
+        """Start a run: the random stream, filters and delay lines from their start."""
+
+    def measure(self, k: int, q: np.ndarray, dq: np.ndarray, w_e: np.ndarray) -> SensorReading:
+        """What the controller is given at sample k.
+
+        Args:
+            k: the control sample, 0, 1, ... (called once each, in order).
+            q: (n,) true joint positions, rad (m on prismatic joints).
+            dq: (n,) true joint velocities, rad/s (m/s).
+            w_e: (6,) true wrench of the end-effector on the environment,
+                world axes at the tool point, [force N; torque N·m].
+
+        Returns:
+            The measured q (n,), dq (n,) and w_e (6,), same units and frames.
+        """
+
+
 class Sensors:
-    """The sensors of one run: call :meth:`reset` then :meth:`measure` once per sample.
+    """The sensors of one run (the built-in :class:`Sensor`): :meth:`reset`, then :meth:`measure`.
 
     Args:
         spec: what to model (and the seed of its noise).
@@ -358,3 +401,6 @@ def true_task(model, task, q: np.ndarray, dq: np.ndarray, w_e: np.ndarray, refer
     return TrueTask(p, task.coordinates(p, R), dx,
                     task.error(p, R, reference.p[k], reference.R[k]),
                     task.project(reference.v[k]) - dx, task.project(w_e))
+
+
+registry.SENSORS.register(registry.Entry("standard", SensorSpec, Sensors))

@@ -6,7 +6,10 @@ case, named cases, reference numbers). The sections are the API's own types,
 so YAML is validated into exactly the objects a Python user builds, and a run
 is saved by dumping them. A section may hold a live object instead (a loaded
 estimate model, any environment or reference): such a case runs but has no
-YAML form (:attr:`Case.serialisable`). docs/design.md argues the choice;
+YAML form (:attr:`Case.serialisable`). The sections that are choices (wall,
+plant, compensator, sensors, the acceleration estimator) validate through
+:mod:`hybrid_impedance.registry`, so another package's entry is a valid
+section with its own options. docs/design.md argues the choice;
 CONTRIBUTING.md says how to add a section (one type, one field on ``Case``).
 
 One module per part of a config file, every name importable from here:
@@ -16,11 +19,14 @@ One module per part of a config file, every name importable from here:
 them all, and the :class:`Experiment`, a config file).
 """
 
+from .base import Spec
 from .case import MAX_SUBSTEPS, Case, Experiment, Simulation, per_axis
 from .compensator import CompensatorSpec, NetworkInit, NeuralNetwork, NoCompensation
 from .plant import Perturbation, PlantChoice, Robot, Scale, Wall
-from .task import HybridTask, Nullspace, Task
+from .references import Line, Pose, Ramp, Start
+from .task import Frame, Nullspace, Task
 
-__all__ = ["MAX_SUBSTEPS", "Case", "CompensatorSpec", "Experiment", "HybridTask", "NetworkInit",
-           "NeuralNetwork", "NoCompensation", "Nullspace", "Perturbation", "PlantChoice",
-           "Robot", "Scale", "Simulation", "Task", "Wall", "per_axis"]
+__all__ = ["MAX_SUBSTEPS", "Case", "CompensatorSpec", "Experiment", "Frame", "Line",
+           "NetworkInit", "NeuralNetwork", "NoCompensation", "Nullspace", "Perturbation",
+           "PlantChoice", "Pose", "Ramp", "Robot", "Scale", "Simulation", "Spec", "Start",
+           "Task", "Wall", "per_axis"]

@@ -119,25 +119,48 @@ def validating():
 
 
 def _clean_loc(loc: tuple) -> list:
-    """A pydantic error location without its union-member tags (``float``, ``list[...]``)."""
+    """A pydantic error location without the tags of union members (``float``, ``list[...]``).
+
+    The schema's unions are of plain types only: a section that is a choice or
+    may hold a live object validates through one function
+    (:mod:`hybrid_impedance.registry`, :func:`live`), which puts no tag in the location.
+    """
     out: list = []
     for p in loc:
         if isinstance(p, int):
             out.append(p)
         elif not (p.startswith(("function-", "union[")) or p in ("float", "int", "str", "bool")
-                  or "[" in p or p in _union_tags()):
+                  or "[" in p):
             out.append(p)
     return out
 
 
-def _union_tags() -> set[str]:
-    """Names pydantic puts in a location for a union member: model classes, tags."""
-    names, todo = {"nn", "none"}, [Spec]
-    while todo:
-        cls = todo.pop()
-        names.add(cls.__name__)
-        todo += cls.__subclasses__()
-    return names
+@dataclasses.dataclass(frozen=True)
+class Live:
+    """``Annotated`` metadata: a section that is ``spec`` or a live object of ``types``.
+
+    A live object (a loaded estimate model, a reference with ``sample()``) is
+    taken as it is and has no YAML form; anything else is validated as
+    ``spec``, its errors at their own keys.
+    """
+
+    spec: type
+    types: tuple[type, ...]
+
+    def __get_pydantic_core_schema__(self, source: Any, handler: Any) -> Any:
+        from pydantic_core import core_schema
+
+        def validate(v: Any, inner: Any) -> Any:
+            return v if isinstance(v, self.types) and not isinstance(v, dict) else inner(v)
+
+        return core_schema.no_info_wrap_validator_function(
+            validate, handler.generate_schema(self.spec),
+            serialization=core_schema.plain_serializer_function_ser_schema(
+                lambda v: v.model_dump(mode="python") if isinstance(v, BaseModel) else v))
+
+    def spec_types(self) -> tuple[type, ...]:
+        """The section's type (for the sweep's dotted keys)."""
+        return (self.spec,)
 
 
 def key_path(parts: list) -> str:
@@ -161,11 +184,19 @@ def _pick(errors: Sequence[Any]) -> Any:
 
 
 def _models_of(annotation: Any) -> list[type]:
-    """The sections (pydantic models, or the core's dataclasses) an annotation admits."""
+    """The sections (pydantic models, or the core's dataclasses) an annotation admits.
+
+    A choice (``Annotated[..., REGISTRY.choice()]``) admits every registered spec type.
+    """
     if isinstance(annotation, type) and (issubclass(annotation, BaseModel)
                                          or dataclasses.is_dataclass(annotation)):
-        return [annotation]
-    return [m for arg in typing.get_args(annotation) for m in _models_of(arg)]
+        return [annotation] if annotation is not Spec else []
+    out: list[type] = []
+    for meta in getattr(annotation, "__metadata__", ()):
+        if hasattr(meta, "spec_types"):
+            out += [m for m in meta.spec_types() if m not in out]
+    return out + [m for arg in typing.get_args(annotation) for m in _models_of(arg)
+                  if m not in out]
 
 
 def _fields(node: type) -> dict[str, Any]:
@@ -196,27 +227,34 @@ def error_message(exc: ValidationError, prefix: str = "", root: type | None = No
         prefix: key path of the validated mapping (``cases.with_nn``).
         root: the model validated, to list the valid keys beside an unknown one.
     """
+    key, msg = error_parts(exc, root)
+    key = ".".join(k for k in (prefix, key) if k).replace(".[", "[")
+    return f"{key}: {msg}"
+
+
+def error_parts(exc: ValidationError, root: type | None = None) -> tuple[str, str]:
+    """(key relative to the validated mapping, what is wrong) of the first error of ``exc``."""
     err = _pick(exc.errors())
     loc = _clean_loc(err["loc"])
-    key = key_path(([prefix] if prefix else []) + loc)
+    key = key_path(loc)
     if err["type"] == "value_error":
         cause = (err.get("ctx") or {}).get("error")
         sub = getattr(cause, "key", None)
         if sub:
             key = f"{key}.{sub}" if key else sub
         msg = getattr(cause, "message", None) or (cause if cause is not None else err["msg"])
-        return f"{key}: {msg}"
+        return key, str(msg)
     # an unknown key of a section (``unexpected_keyword_argument``: of a core dataclass)
     if err["type"] in ("extra_forbidden", "unexpected_keyword_argument"):
         names = [p for p in loc if isinstance(p, str)]
         valid = _valid_keys(root, names[:-1])
         close = difflib.get_close_matches(names[-1], valid, n=1) if valid else []
         hint = f" (did you mean '{close[0]}'?)" if close else ""
-        return f"{key}: unknown key{hint}" + (f"; valid: {', '.join(valid)}" if valid else "")
+        return key, f"unknown key{hint}" + (f"; valid: {', '.join(valid)}" if valid else "")
     if err["type"] == "missing":
-        return f"{key}: required key is missing"
+        return key, "required key is missing"
     got = err.get("input")
     shown = repr(got) if not isinstance(got, dict) else "a mapping"
     if len(shown) > 60:
         shown = shown[:57] + "..."
-    return f"{key}: {err['msg']} (got {shown})"
+    return key, f"{err['msg']} (got {shown})"

@@ -6,20 +6,22 @@ import hashlib
 import json
 import math
 from pathlib import Path
-from typing import Annotated, Any, ClassVar, Literal
+from typing import Annotated, Any, ClassVar
 
 import numpy as np
 from pydantic import Field, field_validator, model_serializer, model_validator
 
 from ..errors import ConfigError
 from ..plants.environments import Environment
+from ..plants.integrators import Integrator
+from ..registry import ENVIRONMENTS, PLANTS, SENSORS
 from ..robot.model import RobotModel
-from ..simulation.limits import Limits
+from ..simulation.limits import Limits, TorqueMode
 from ..simulation.sensors import SensorSpec
-from .base import Int, KeyedValueError, PosFloat, Seed, Spec, omit_defaults
+from .base import Int, KeyedValueError, Live, PosFloat, Seed, Spec, omit_defaults
 from .compensator import CompensatorSpec, NoCompensation, _default_type
 from .plant import Perturbation, PlantChoice, Robot, Wall
-from .references import Motion, Ramp
+from .references import Line, Ramp
 from .task import Task
 
 MAX_SUBSTEPS = 1000
@@ -46,8 +48,8 @@ class Simulation(Spec):
     duration: PosFloat
     control_period: PosFloat = 0.001
     integration_step: PosFloat | None = None
-    integrator: Literal["rk4", "euler", "imex"] = "rk4"
-    torque_limit: Literal["none", "saturate", "stop"] = "none"
+    integrator: Integrator = "rk4"
+    torque_limit: TorqueMode = "none"
     limits: Limits = Limits()
     max_samples: Annotated[Int, Field(ge=1)] = 1_000_000
     eps_tolerance: PosFloat = 0.1
@@ -88,19 +90,37 @@ class Simulation(Spec):
 class Case(Spec):
     """Everything one simulation needs (a config's base merged with a case's overrides).
 
-    ``sensors`` (:class:`~hybrid_impedance.simulation.sensors.SensorSpec`) is what stands
-    between the plant and the controller: ideal by default.
+    The sections are the API's types and the builder's only input. ``wall``,
+    ``plant``, ``compensator`` and ``sensors`` are choices of a registry
+    (:mod:`hybrid_impedance.registry`), validated by the chosen entry's type;
+    ``sensors`` (:class:`~hybrid_impedance.simulation.sensors.SensorSpec` by
+    default) is what stands between the plant and the controller: ideal by default.
+
+    Attributes:
+        name: the case's name (a run folder's file prefix).
+        robot: the arm (:class:`Robot`; ``Robot.of(model)`` for a loaded one).
+        estimate: the controller's model: a :class:`Perturbation` of the
+            plant's, or a loaded :class:`RobotModel` with the same joints.
+        wall: what the tool touches: a registered section (:class:`Wall`) or
+            any :class:`~hybrid_impedance.plants.environments.Environment`.
+        task: axes, gains, start, references, frame (:class:`Task`).
+        simulation: duration, period, integration, limits (:class:`Simulation`).
+        plant: the true arm's engine (:class:`PlantChoice`, or a plug-in's section).
+        compensator: Φ (:class:`NoCompensation`, :class:`NeuralNetwork`, or a plug-in's).
+        sensors: between the plant and the controller (a registered section).
+        seed: of every random draw that names no seed of its own.
     """
 
     name: str = "case"
     robot: Robot
-    estimate: Perturbation | RobotModel = Perturbation()
-    wall: Wall | Environment
+    estimate: Annotated[Perturbation | RobotModel,
+                        Live(Perturbation, (RobotModel,))] = Perturbation()
+    wall: Annotated[Wall | Spec | Environment, ENVIRONMENTS.choice(Environment)]
     task: Task
     simulation: Simulation
-    plant: PlantChoice = PlantChoice()
+    plant: Annotated[PlantChoice | Spec, PLANTS.choice()] = PlantChoice()
     compensator: CompensatorSpec = NoCompensation()
-    sensors: SensorSpec = SensorSpec()
+    sensors: Annotated[SensorSpec | Spec, SENSORS.choice()] = SensorSpec()
     seed: Seed = 0
 
     @field_validator("compensator", mode="before")
@@ -114,10 +134,16 @@ class Case(Spec):
 
     @property
     def serialisable(self) -> bool:
-        """Whether every section has a YAML form (no live object in it)."""
-        return isinstance(self.estimate, Perturbation) and isinstance(self.wall, Wall) \
-            and isinstance(self.plant.engine, str) \
-            and isinstance(self.task.motion, Motion) and isinstance(self.task.force, Ramp)
+        """Whether every section has a YAML form (no live object in it).
+
+        Not with an arm not loaded from a file, an estimate model, an
+        environment object, a plant factory, or references with ``sample()``.
+        """
+        return bool(self.robot.urdf) and isinstance(self.estimate, Perturbation) \
+            and not isinstance(self.wall, Environment) \
+            and isinstance(getattr(self.plant, "engine", ""), str) \
+            and isinstance(self.task.motion, Line | None) \
+            and isinstance(self.task.force, Ramp | None)
 
     def uncompensated_key(self) -> str:
         """The same case without compensation, as a key (its run is shared)."""

@@ -1,13 +1,26 @@
-"""The compensator's section: none, or the paper's network with its init and learning rule."""
+"""The compensator's section: none, or the paper's network with its init and learning rule.
+
+Both register here in :data:`~hybrid_impedance.registry.COMPENSATORS` with
+their factories; another package's compensator is a section type of its own
+(``compensator.type: <its name>``), chosen from the registry.
+"""
 
 from __future__ import annotations
 
 from typing import Annotated, Any, ClassVar, Literal
 
+import numpy as np
 from pydantic import Field, model_serializer, model_validator
 
-from ..control.compensators import LearningRule
-from ..errors import ParameterError
+from ..control.compensators import (
+    Compensator,
+    LearningRule,
+    NetworkWeights,
+    NeuralCompensator,
+    NoCompensator,
+)
+from ..errors import ConfigError, ParameterError
+from ..registry import COMPENSATORS, CompensatorContext, Entry
 from .base import Int, KeyedValueError, Num, PosFloat, Seed, Spec, omit_defaults
 
 
@@ -111,4 +124,41 @@ def _default_type(v: Any) -> Any:
     return v
 
 
-CompensatorSpec = Annotated[NoCompensation | NeuralNetwork, Field(discriminator="type")]
+#: The ``compensator`` section: any registered compensator's spec (chosen by ``type``).
+CompensatorSpec = Annotated[NoCompensation | NeuralNetwork | Spec, COMPENSATORS.choice()]
+
+
+def load_weights(spec: NeuralNetwork, m: int) -> NetworkWeights:
+    """The weights file of a network with ``init.method: file``, checked against m and hidden.
+
+    Raises:
+        ConfigError: on ``compensator.init.file``: missing, unreadable, wrong shapes.
+    """
+    try:
+        return NetworkWeights.load(spec.init.file or "", m=m, hidden=spec.hidden)
+    except ParameterError as exc:
+        raise ConfigError("compensator.init.file", exc.message) from None
+
+
+def _network(spec: NeuralNetwork, ctx: CompensatorContext) -> Compensator:
+    """The paper's network: 3m inputs, m outputs, its initial weights per ``init``.
+
+    ``offline`` pattern learning runs on the uncompensated run (there Φ = 0,
+    so ε = Ψ); its losses go to ``ctx.training_losses``.
+    """
+    rng = np.random.default_rng(spec.seed_in(ctx.seed))
+    if spec.init.method == "file":
+        return NeuralCompensator(load_weights(spec, ctx.m), spec.eta, spec.alpha, spec.learning)
+    nn = NeuralCompensator(NetworkWeights.random(ctx.m, spec.hidden, rng, spec.init.scale),
+                           spec.eta, spec.alpha, spec.learning)
+    if spec.init.method == "offline":
+        base = ctx.baseline()
+        ok = np.all(np.isfinite(base.eps), axis=1) & np.all(np.isfinite(base.x_t), axis=1)
+        if ok.any():  # a baseline stopped by a fault at its start leaves nothing to fit
+            ctx.training_losses.extend(nn.fit(NeuralCompensator.delay_line(base.x_t)[ok],
+                                              base.eps[ok], spec.init.epochs, rng).tolist())
+    return nn
+
+
+COMPENSATORS.register(Entry("none", NoCompensation, lambda spec, ctx: NoCompensator(ctx.m)))
+COMPENSATORS.register(Entry("nn", NeuralNetwork, _network))

@@ -1,17 +1,24 @@
-"""The plant's sections: the arm (``robot``), its estimate (``estimate``), the wall, the engine."""
+"""The plant's sections: the arm (``robot``), its estimate (``estimate``), the wall, the engine.
+
+The built-in walls and engines register here, in
+:data:`~hybrid_impedance.registry.ENVIRONMENTS` and
+:data:`~hybrid_impedance.registry.PLANTS`.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Annotated, ClassVar, Literal
+from typing import Annotated, Any, ClassVar, Literal, get_args
 
 import numpy as np
-from pydantic import Field, model_validator
+from pydantic import Field, PrivateAttr, model_validator
 
-from ..errors import ConfigError, ParameterError
+from ..errors import ParameterError
+from ..plants import ENGINES, PlantEngine, make_plant
 from ..plants.base import Plant
 from ..plants.environments import KelvinVoigtWall, MillsLockhorstWall
 from ..plants.options import MujocoOptions
+from ..registry import ENVIRONMENTS, PLANTS, Entry, PlantContext
 from ..robot.model import Friction, RobotModel
 from .base import Finite, KeyedValueError, NonNegFloat, PosFloat, Spec, Vec3
 
@@ -38,7 +45,11 @@ class Perturbation(Spec):
 
 
 class Robot(Spec):
-    """The arm, as a URDF file, and its joint friction (the plant's only)."""
+    """The arm, as a URDF file, and its joint friction (the plant's only).
+
+    :meth:`of` makes the section of an arm already loaded, which the builder
+    then uses as it is.
+    """
 
     _key: ClassVar[str] = "robot"
     urdf: str
@@ -47,12 +58,36 @@ class Robot(Spec):
     locked_joints: list[str] = []
     q_lock: list[Finite] | None = None
     friction: Friction = Friction()
+    _model: RobotModel | None = PrivateAttr(None)
+
+    @classmethod
+    def of(cls, model: RobotModel, friction: Friction | None = None) -> Robot:
+        """The section of a loaded arm (its file, tool frame and locks), with ``friction``.
+
+        An arm not loaded from a file has ``urdf: ""`` (the case has no YAML form).
+        """
+        src, fr = model.source, friction or Friction()
+        robot = cls(urdf=str(src.path) if src else "", tool_frame=model.tool_frame,
+                    package_dirs=[str(p) for p in src.package_dirs] if src else [],
+                    locked_joints=list(src.locked_joints) if src else [],
+                    q_lock=list(src.q_lock) if src and src.q_lock else None,
+                    friction=Friction(_plain(fr.viscous), _plain(fr.coulomb),
+                                      float(fr.smoothing_velocity)))
+        robot._model = model
+        return robot
+
+    @property
+    def model(self) -> RobotModel | None:
+        """The loaded arm this section was made of (:meth:`of`), or None."""
+        return self._model
 
     def load(self) -> RobotModel:
-        """The arm (not cached; :func:`hybrid_impedance.experiment.run.load_robot` caches)."""
+        """The arm (not cached; :func:`hybrid_impedance.experiment.build.load_robot` caches)."""
         from ..errors import FrameNotFoundError, JointNotFoundError
         from ..robot.urdf import load_urdf
 
+        if self._model is not None:
+            return self._model
         try:
             return load_urdf(self.urdf, self.tool_frame, package_dirs=self.package_dirs,
                              locked_joints=self.locked_joints, q_lock=self.q_lock)
@@ -63,6 +98,16 @@ class Robot(Spec):
             raise
 
 
+def _plain(v: Any) -> Any:
+    """A YAML-friendly float or list of floats."""
+    a = np.asarray(v, dtype=float)
+    return float(a) if a.ndim == 0 else a.tolist()
+
+
+#: The built-in plane walls (``wall.model``).
+PlaneModel = Literal["mills_lockhorst", "kelvin_voigt"]
+
+
 class Wall(Spec):
     """A plane wall, and the task frame's x direction on it.
 
@@ -70,11 +115,18 @@ class Wall(Spec):
     ``Ke1``, ``Ke2``, ``Be``) or ``kelvin_voigt`` (f = K d + B ḋ, MuJoCo's
     native contact; ``K``, ``B``, ``contact_offset``). ``friction`` is the
     Coulomb coefficient along the surface, modelled by the MuJoCo plant only.
+    Both are entries of :data:`hybrid_impedance.registry.ENVIRONMENTS`; an
+    environment of another package has a section type of its own.
+
+    Attributes:
+        point: (3,) a point of the plane in world, m.
+        normal: (3,) its outward normal (towards free space).
+        tangent: (3,) world direction of the task x axis, projected on the
+            plane (None: the world axis most orthogonal to the normal).
     """
 
     _key: ClassVar[str] = "wall"
-    type: Literal["mills_lockhorst"] = "mills_lockhorst"
-    model: Literal["mills_lockhorst", "kelvin_voigt"] = "mills_lockhorst"
+    model: PlaneModel = "mills_lockhorst"
     point: Vec3
     normal: Vec3
     tangent: Vec3 | None = None
@@ -102,21 +154,22 @@ class Wall(Spec):
         return self
 
     def build(self) -> MillsLockhorstWall | KelvinVoigtWall:
-        """The environment this section describes."""
-        try:
-            if self.model == "kelvin_voigt":
-                return KelvinVoigtWall(np.array(self.point), np.array(self.normal),
-                                       float(self.K), float(self.B),  # type: ignore[arg-type]
-                                       self.contact_offset, self.friction)
-            if self.friction:
-                raise ParameterError("friction", "the mills_lockhorst wall is frictionless; "
-                                     "surface friction needs wall.model: kelvin_voigt on "
-                                     "plant.engine: mujoco")
-            return MillsLockhorstWall(np.array(self.point), np.array(self.normal),
-                                      float(self.Ke1), float(self.Ke2),  # type: ignore[arg-type]
-                                      float(self.Be))  # type: ignore[arg-type]
-        except ParameterError as exc:
-            raise ConfigError(f"wall.{exc.key}", exc.message) from None
+        """The environment this section describes.
+
+        Raises:
+            ParameterError: on this section's key (``normal``, ``friction``).
+        """
+        if self.model == "kelvin_voigt":
+            return KelvinVoigtWall(np.array(self.point), np.array(self.normal),
+                                   float(self.K), float(self.B),  # type: ignore[arg-type]
+                                   self.contact_offset, self.friction)
+        if self.friction:
+            raise ParameterError("friction", "the mills_lockhorst wall is frictionless; "
+                                 "surface friction needs wall.model: kelvin_voigt on "
+                                 "plant.engine: mujoco")
+        return MillsLockhorstWall(np.array(self.point), np.array(self.normal),
+                                  float(self.Ke1), float(self.Ke2),  # type: ignore[arg-type]
+                                  float(self.Be))  # type: ignore[arg-type]
 
 
 class PlantChoice(Spec):
@@ -127,5 +180,18 @@ class PlantChoice(Spec):
     """
 
     _key: ClassVar[str] = "plant"
-    engine: Literal["pinocchio", "mujoco"] | Callable[..., Plant] = "pinocchio"
+    engine: PlantEngine | Callable[..., Plant] = "pinocchio"
     mujoco: MujocoOptions = MujocoOptions()
+
+
+def _builtin_plant(spec: PlantChoice, ctx: PlantContext) -> Plant:
+    """Our plant or MuJoCo's (or the callable's), from the section and the case."""
+    return make_plant(spec.engine, ctx.robot, ctx.friction, ctx.environment,
+                      ctx.control_period, substeps=ctx.substeps, integrator=ctx.integrator,
+                      mujoco=spec.mujoco)
+
+
+for _name in get_args(PlaneModel):
+    ENVIRONMENTS.register(Entry(_name, Wall, Wall.build))
+for _name in ENGINES:
+    PLANTS.register(Entry(_name, PlantChoice, _builtin_plant))

@@ -1,7 +1,8 @@
 """References: tool poses and desired forces over time.
 
-The YAML ``task.start``, ``task.motion`` and ``task.force`` sections, and the
-API's ``Pose``, ``Line``, ``Hold``, ``Ramp``.
+The ``task.start``, ``task.motion`` and ``task.force`` sections (``Start``,
+``Line``, ``Ramp``) and the ``Pose`` they are made of: the same types from
+YAML and from Python.
 
 A pose reference is any object with ``sample(t, p_start, R_start)``, a force
 reference any object with ``sample(t, n_axes)`` (:class:`PoseReference`,
@@ -11,14 +12,14 @@ validated once and saved with a run.
 
 from __future__ import annotations
 
-from typing import ClassVar, Literal, Protocol, runtime_checkable
+from typing import Any, ClassVar, Literal, Protocol, runtime_checkable
 
 import numpy as np
 import pinocchio as pin
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, field_validator, model_serializer, model_validator
 
 from ..control.task import pose_trajectory, ramp
-from .base import Finite, NonNegFloat, PosFloat, Spec
+from .base import Finite, NonNegFloat, PosFloat, Spec, omit_defaults
 
 Profile = Literal["cycloidal", "quintic"]
 
@@ -105,41 +106,49 @@ class Pose(Spec):
 
 
 class Start(Pose):
-    """The start pose, and how far in front of the wall the tool starts.
+    """The start pose (the YAML ``task.start``): a :class:`Pose` on the wall.
 
-    ``position`` lies on the wall, the tool starts ``standoff`` metres in front of it
-    along the wall's outward normal.
+    Attributes:
+        standoff: the tool starts this far (m) in front of ``position`` along
+            the wall's outward normal; ``position`` itself lies on the wall.
+        on_wall: require the start on the surface (within 1 µm, or at
+            ``standoff``); off for an environment with no surface at the start.
     """
 
     _key: ClassVar[str] = "task.start"
     standoff: NonNegFloat = 0.0
+    on_wall: bool = True
 
+    @model_serializer(mode="wrap")
+    def _omit_default_on_wall(self, handler: Any) -> Any:
+        return omit_defaults(handler(self), self, "on_wall")  # saved configs stay as they were
 
-class Hold(Spec):
-    """Stay at the start pose."""
-
-    def sample(self, t, p_start, R_start):
-        """The start pose at every time, zero twist."""
-        N = len(t)
-        return (np.tile(p_start, (N, 1)), np.tile(R_start, (N, 1, 1)), np.zeros((N, 6)),
-                np.zeros((N, 6)))
+    @classmethod
+    def of(cls, pose: Pose, **changes: Any) -> Start:
+        """A start at ``pose`` (its rotation matrix kept exactly), with ``changes``."""
+        return cls(**{**pose.model_dump(), "rotation": pose.rotation, **changes})
 
 
 class Line(Spec):
     """Straight line from the start pose to ``end`` (orientation along the SO(3) geodesic).
+
+    The YAML ``task.motion``.
 
     Attributes:
         end: end pose (orientation omitted: the start's).
         duration: s.
         profile: ``cycloidal`` or ``quintic`` (zero velocity at both ends).
         start_time: s; the pose is held before and after.
+        check_reachable: IK along the simulated part of the path before running
+            (20 points); off to study what happens beyond reach.
     """
 
-    _key: ClassVar[str] = "motion"
+    _key: ClassVar[str] = "task.motion"
     end: Pose
     duration: PosFloat
     profile: Profile = "cycloidal"
     start_time: NonNegFloat = 0.0
+    check_reachable: bool = True
 
     def sample(self, t, p_start, R_start):
         """Position, orientation, twist and its derivative on the times t (N,)."""
@@ -147,11 +156,11 @@ class Line(Spec):
                                self.end.R(R_start), self.duration, self.profile, self.start_time)
 
 
-class Motion(Line):
-    """The YAML ``task.motion``: a :class:`Line` and whether to check it is reachable."""
-
-    _key: ClassVar[str] = "task.motion"
-    check_reachable: bool = True  # IK along the simulated path; off to study reach limits
+def hold(t: np.ndarray, p_start: np.ndarray, R_start: np.ndarray):
+    """The start pose at every time t (N,), zero twist: the reference of ``motion: null``."""
+    N = len(t)
+    return (np.tile(p_start, (N, 1)), np.tile(R_start, (N, 1, 1)), np.zeros((N, 6)),
+            np.zeros((N, 6)))
 
 
 class Ramp(Spec):
@@ -163,7 +172,7 @@ class Ramp(Spec):
         profile: ``cycloidal`` or ``quintic``.
     """
 
-    _key: ClassVar[str] = "force"
+    _key: ClassVar[str] = "task.force"
     _positional: ClassVar[tuple[str, ...]] = ("end", "duration", "start", "profile",
                                               "start_time")
     start: Finite | list[Finite] = 0.0

@@ -1,21 +1,21 @@
 """The task's sections: the axes and their target impedance, the posture impedance.
 
-:class:`HybridTask` is the API's form (with the frame), :class:`Task` the
-YAML ``task`` section (with the start and the references); both share
-:class:`_Axes`, where the axes and the positive-definite impedance are checked.
+:class:`Task` is the ``task`` section, from YAML and from Python alike; its base
+:class:`_Axes` checks the axes and the positive-definite impedance.
 """
 
 from __future__ import annotations
 
 import difflib
-from typing import Any, ClassVar, Literal
+from typing import Annotated, Any, ClassVar, Literal
 
-from pydantic import field_validator, model_validator
+import numpy as np
+from pydantic import field_validator, model_serializer, model_validator
 
 from ..control.controller import SingularityDamping
 from ..control.task import AXIS_NAMES
-from .base import Finite, KeyedValueError, NonNegFloat, Spec, Vec3
-from .references import ForceReference, Motion, PoseReference, Ramp, Start
+from .base import Finite, KeyedValueError, Live, NonNegFloat, Spec, Vec3, omit_defaults
+from .references import ForceReference, Line, Pose, PoseReference, Ramp, Start
 
 
 class Nullspace(Spec):
@@ -95,13 +95,44 @@ class _Axes(Spec):
                                       f"not positive; {why}")
 
 
-class HybridTask(_Axes):
-    """The API's task: axes and gains, and where the task frame is.
+class Frame(Spec):
+    """The task frame in world, for an environment that is not a plane (``task.frame``).
+
+    Attributes:
+        rotation: (3, 3) R_world_task, a rotation matrix (saved as it is).
+        position: (3,) p_world_task, m.
+    """
+
+    _key: ClassVar[str] = "task.frame"
+    rotation: list[list[Finite]]
+    position: Vec3
+
+    @field_validator("rotation", mode="before")
+    @classmethod
+    def _rotation(cls, v: Any) -> Any:
+        R = np.asarray(v, dtype=float)
+        if R.shape != (3, 3) or not np.allclose(R.T @ R, np.eye(3), atol=1e-9) \
+                or np.linalg.det(R) < 0:
+            raise ValueError("is not a rotation matrix")
+        return R.tolist()
+
+    @model_validator(mode="before")
+    @classmethod
+    def _pair(cls, data: Any) -> Any:
+        # the pair (R_world_task, p_world_task) the controller's TaskSpace takes
+        if isinstance(data, tuple | list) and len(data) == 2:
+            return {"rotation": np.asarray(data[0], float).tolist(),
+                    "position": np.asarray(data[1], float).tolist()}
+        return data
+
+
+class Task(_Axes):
+    """The ``task`` section: the axes and gains, the start, the references, the frame.
 
     The task frame is attached to the surface: z points into it (opposite to
-    the wall's outward normal), x is ``tangent`` projected on the surface
-    (default: the world axis most orthogonal to the normal). ``frame``
-    overrides that, for environments that are not a plane.
+    the wall's outward normal), x is ``wall.tangent`` projected on the
+    surface (default: the world axis most orthogonal to the normal).
+    ``frame`` overrides that, for environments that are not a plane.
 
     Attributes:
         force_axes, impedance_axes: among ``x y z rx ry rz``; force axes come
@@ -110,29 +141,38 @@ class HybridTask(_Axes):
         Kd: desired stiffness per axis, N/m (N·m/rad); unused on force axes.
         Bd: desired damping per axis, N·s/m (N·m·s/rad), or ``"critical"``
             for 2 √(Md Kd).
-        tangent: (3,) world direction of the task x axis (YAML ``wall.tangent``).
-        frame: (R_world_task (3, 3), p_world_task (3,)) or None (no YAML form).
+        start: the start pose, solved by IK from ``seed_posture``.
+        seed_posture: (n,) joint seed of that IK (picks the branch), rad.
+        motion: the pose reference: a :class:`Line`, any object with
+            ``sample(t, p_start, R_start)`` (no YAML form), or None to hold
+            the start pose.
+        force: the desired force on the force axes: a :class:`Ramp`, any
+            object with ``sample(t, n_axes)`` (no YAML form), or None for zero.
+        frame: the task frame in world, or None (from the wall's plane).
         nullspace: posture impedance for redundant arms, or None.
         singularity: damping of the task-space inverse near singularities.
     """
 
     _key: ClassVar[str] = "task"
-    tangent: Vec3 | None = None
-    frame: Any = None
-    nullspace: Nullspace | None = None
-    singularity: SingularityDamping = SingularityDamping()
-
-
-class Task(_Axes):
-    """The YAML ``task`` section: the axes and gains, the start, the references."""
-
-    _key: ClassVar[str] = "task"
     start: Start
     seed_posture: list[Finite]
-    motion: Motion | PoseReference
-    force: Ramp | ForceReference
+    motion: Annotated[Line | PoseReference | None,
+                      Live(Line, (PoseReference, type(None)))] = None
+    force: Annotated[Ramp | ForceReference | None,
+                     Live(Ramp, (ForceReference, type(None)))] = None
+    frame: Frame | None = None
     nullspace: Nullspace | None = None
     singularity: SingularityDamping = SingularityDamping()
+
+    @field_validator("start", mode="before")
+    @classmethod
+    def _pose_as_start(cls, v: Any) -> Any:
+        return Start.of(v) if type(v) is Pose else v  # any pose can be a start
+
+    @field_validator("seed_posture", mode="before")
+    @classmethod
+    def _angles(cls, v: Any) -> Any:
+        return np.asarray(v, dtype=float).tolist() if isinstance(v, np.ndarray) else v
 
     @model_validator(mode="after")
     def _force_sizes(self) -> Task:
@@ -142,3 +182,7 @@ class Task(_Axes):
             if isinstance(v, list) and len(v) != nf:
                 raise ValueError(f"force.{name} has {len(v)} values for {nf} force axes")
         return self
+
+    @model_serializer(mode="wrap")
+    def _omit_no_frame(self, handler: Any) -> Any:
+        return omit_defaults(handler(self), self, "frame")  # saved configs stay as they were

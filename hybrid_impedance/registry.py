@@ -1,0 +1,346 @@
+"""Plug-ins by name: one registry at each choice point of a config.
+
+A choice point is a config section that names what to build by a tag key:
+
+========================  =================================  =========  ===================
+registry                  entry-point group                  tag key    YAML section
+========================  =================================  =========  ===================
+:data:`COMPENSATORS`      ``hybrid_impedance.compensators``  ``type``   ``compensator``
+:data:`ENVIRONMENTS`      ``hybrid_impedance.environments``  ``model``  ``wall``
+:data:`PLANTS`            ``hybrid_impedance.plants``        ``engine`` ``plant``
+:data:`ESTIMATORS`        ``hybrid_impedance.estimators``    ``estimator`` ``sensors.acceleration``
+:data:`SENSORS`           ``hybrid_impedance.sensors``       ``type``   ``sensors``
+========================  =================================  =========  ===================
+
+Each :class:`Entry` is a name, its spec type (a
+:class:`~hybrid_impedance.spec.base.Spec` subclass, or a frozen dataclass,
+whose tag field is ``Literal["<name>"]``, with its own validated options) and
+its factory, which turns a spec into the runtime object (the arguments of each
+registry's factory are in its ``signature``). The built-in entries register
+themselves when their module is imported (each registry imports it on first
+use); a third-party package registers through its entry-point group, named
+after the entry, whose object is the :class:`Entry`::
+
+    [project.entry-points."hybrid_impedance.compensators"]
+    deadband = "my_package.deadband:ENTRY"
+
+Entry points are loaded once, lazily, on the registry's first use: before the
+first config is validated. The schema's sections that are choices validate
+through the registry (``Annotated[..., COMPENSATORS.choice()]``), so a
+plug-in's name is valid in YAML with its own options, checked at their key;
+an unknown name is one line that lists the registered ones.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import typing
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from importlib import metadata
+from typing import TYPE_CHECKING, Any
+
+from .errors import PluginError, UnknownNameError
+
+if TYPE_CHECKING:
+    from .robot.model import Friction, RobotModel
+    from .simulation.loop import SimulationResult
+
+__all__ = ["COMPENSATORS", "ENVIRONMENTS", "ESTIMATORS", "PLANTS", "SENSORS",
+           "CompensatorContext", "Entry", "PlantContext", "Registry", "UnknownChoiceError"]
+
+
+class UnknownChoiceError(UnknownNameError, ValueError):
+    """A name that no entry of a registry has; lists the registered names.
+
+    A :class:`ValueError` too, so a schema validator reports it at the tag's key.
+
+    Attributes:
+        key: the tag key (``type``, ``model``, ...), for the config layer.
+    """
+
+    def __init__(self, kind: str, key: str, name: str, valid: list[str]):
+        self.kind = kind
+        self.key = key
+        super().__init__(name, valid)
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One choice: its name, the type of its config section and what builds it.
+
+    Attributes:
+        name: the tag's value that selects it (``wall.model: <name>``).
+        spec: the section's type; its tag field admits ``name``.
+        factory: builds the runtime object from a validated ``spec``; its
+            arguments are the registry's ``signature``.
+    """
+
+    name: str
+    spec: type
+    factory: Callable[..., Any]
+
+
+@dataclass(frozen=True)
+class CompensatorContext:
+    """What a compensator factory may need beyond its section.
+
+    Attributes:
+        m: task dimension (the compensator has m outputs).
+        seed: the case's seed (for the factory's random numbers).
+        baseline: returns the run of the same case without compensation
+            (simulated on first call, then shared), e.g. for an off-line fit.
+        training_losses: off-line fit losses per epoch; a factory that fits
+            appends them here for the run record.
+    """
+
+    m: int
+    seed: int
+    baseline: Callable[[], SimulationResult]
+    training_losses: list[float] = dataclasses.field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class PlantContext:
+    """What a plant factory is given beside its section.
+
+    Attributes:
+        robot: the true arm.
+        friction: its joint friction (per joint, already broadcast).
+        environment: what the tool touches (built from the ``wall`` section).
+        control_period: s.
+        substeps: integration steps per control period (``simulation.integration_step``).
+        integrator: ``simulation.integrator``.
+    """
+
+    robot: RobotModel
+    friction: Friction
+    environment: Any
+    control_period: float
+    substeps: int
+    integrator: str
+
+
+def _tag_values(spec: type, tag: str) -> tuple[Any, ...]:
+    """The values a spec type's tag field admits (its ``Literal``'s arguments)."""
+    fields = getattr(spec, "model_fields", None)
+    if fields is not None:
+        annotation = fields[tag].annotation if tag in fields else None
+    else:
+        try:
+            annotation = typing.get_type_hints(spec).get(tag)
+        except (NameError, TypeError):
+            annotation = None
+    return _literal_values(annotation)
+
+
+def _literal_values(annotation: Any) -> tuple[Any, ...]:
+    if typing.get_origin(annotation) is typing.Literal:
+        return typing.get_args(annotation)
+    return tuple(v for arg in typing.get_args(annotation) for v in _literal_values(arg))
+
+
+class Registry:
+    """The entries of one choice point, by name (see the module's table).
+
+    Args:
+        kind: what an entry is (``compensator``), for messages.
+        group: the entry-point group third parties register in.
+        tag: the key of the section that names the entry.
+        default: the entry of a section that gives no tag.
+        builtins: module that registers the built-in entries (imported on first use).
+        signature: the factory's arguments, for documentation and messages.
+        omit_default_tag: leave the tag out of a saved section when it names ``default``
+            (a section that had no tag before it became a choice).
+    """
+
+    def __init__(self, kind: str, group: str, tag: str, default: str, builtins: str,
+                 signature: str, *, omit_default_tag: bool = False):
+        self.kind, self.group, self.tag, self.default = kind, group, tag, default
+        self.builtins, self.signature = builtins, signature
+        self.omit_default_tag = omit_default_tag
+        self._entries: dict[str, Entry] = {}
+        self._ready = False
+
+    # ---- registering
+
+    def register(self, entry: Entry) -> Entry:
+        """Add ``entry``; returns it.
+
+        Raises:
+            PluginError: the name is taken by another entry, or the spec's tag
+                field does not admit it.
+        """
+        if not isinstance(entry, Entry):
+            raise PluginError(f"a {self.kind} plug-in must be a hybrid_impedance.registry."
+                              f"Entry, got {type(entry).__name__}")
+        old = self._entries.get(entry.name)
+        if old is not None and old != entry:
+            raise PluginError(f"{self.kind} '{entry.name}' is registered twice "
+                              f"({_where(old.spec)} and {_where(entry.spec)})")
+        if entry.name not in _tag_values(entry.spec, self.tag):
+            raise PluginError(f"{self.kind} '{entry.name}': {_where(entry.spec)} needs a "
+                              f"field {self.tag}: Literal[\"{entry.name}\"]")
+        self._entries[entry.name] = entry
+        return entry
+
+    def unregister(self, name: str) -> None:
+        """Remove an entry (tests, interactive sessions); unknown names are ignored."""
+        self._entries.pop(name, None)
+
+    def _ensure(self) -> None:
+        """Import the built-ins and load the entry points, once."""
+        if self._ready:
+            return
+        self._ready = True
+        importlib.import_module(self.builtins)
+        for ep in metadata.entry_points(group=self.group):
+            try:
+                obj = ep.load()
+            except Exception as exc:  # a plug-in's import error is the user's to fix
+                raise PluginError(f"{self.group} plug-in '{ep.name}' ({ep.value}) failed to "
+                                  f"load: {type(exc).__name__}: {exc}") from exc
+            if isinstance(obj, Entry) and obj.name != ep.name:
+                raise PluginError(f"{self.group} plug-in '{ep.name}' ({ep.value}) is an "
+                                  f"entry named '{obj.name}'; name the entry point after it")
+            self.register(obj)
+
+    # ---- looking up
+
+    def names(self) -> tuple[str, ...]:
+        """The registered names, built-ins first."""
+        self._ensure()
+        return tuple(self._entries)
+
+    def entry(self, name: str) -> Entry:
+        """The entry named ``name``.
+
+        Raises:
+            UnknownChoiceError: listing the registered names.
+        """
+        self._ensure()
+        if name not in self._entries:
+            raise UnknownChoiceError(self.kind, self.tag, str(name), list(self._entries))
+        return self._entries[name]
+
+    def entry_of(self, spec: Any) -> Entry:
+        """The entry that ``spec`` (a validated section) selects.
+
+        A tag that is not a name (a plant factory given as ``engine`` from
+        Python) selects the default entry.
+        """
+        name = getattr(spec, self.tag, self.default)
+        return self.entry(name if isinstance(name, str) else self.default)
+
+    def build(self, spec: Any, *args: Any) -> Any:
+        """The runtime object of a validated section: its entry's factory(spec, *args)."""
+        return self.entry_of(spec).factory(spec, *args)
+
+    def spec_types(self) -> tuple[type, ...]:
+        """The spec types of every entry (one each, in order)."""
+        self._ensure()
+        return tuple(dict.fromkeys(e.spec for e in self._entries.values()))
+
+    # ---- the schema's view
+
+    def choice(self, *live: type) -> _Choice:
+        """The annotation marker of a section that is this choice.
+
+        ``Annotated[Spec, COMPENSATORS.choice()]``; ``live`` types are accepted
+        as they are (a section may hold a live object, with no YAML form).
+        """
+        return _Choice(self, live)
+
+    def validate(self, value: Any, live: tuple[type, ...] = ()) -> Any:
+        """A section: a live object or spec as it is, a mapping by its tag's entry.
+
+        Raises:
+            ValueError: a :class:`~hybrid_impedance.spec.base.KeyedValueError`
+                naming the sub-key, or :class:`UnknownChoiceError` on the tag.
+        """
+        from pydantic import ValidationError
+
+        from .spec.base import KeyedValueError, error_parts
+
+        if live and isinstance(value, live):
+            return value
+        if isinstance(value, self.spec_types()):
+            self.entry_of(value)
+            return value
+        if not isinstance(value, Mapping):
+            raise ValueError(f"needs a mapping with '{self.tag}: <{self.kind}>' (one of "
+                             f"{', '.join(self.names())}), got {type(value).__name__}")
+        name = value.get(self.tag, self.default)
+        entry = self.entry(name if isinstance(name, str) else self.default)
+        try:
+            return _adapter(entry.spec).validate_python(dict(value))
+        except ValidationError as exc:
+            key, message = error_parts(exc, entry.spec)
+            raise KeyedValueError(key, message) from None
+
+    def dump(self, value: Any, info: Any) -> Any:
+        """A section as saved: a spec's own dump (python form), a live object as it is."""
+        if hasattr(value, "model_dump"):
+            out = value.model_dump(mode="python")
+        elif dataclasses.is_dataclass(value) and not isinstance(value, type):
+            out = _adapter(type(value)).dump_python(value, mode="python")
+        else:
+            return value
+        if self.omit_default_tag and isinstance(out, dict) and out.get(self.tag) == self.default:
+            out.pop(self.tag)
+        return out
+
+
+@dataclass(frozen=True)
+class _Choice:
+    """``Annotated`` metadata: validate and save a section through a registry."""
+
+    registry: Registry
+    live: tuple[type, ...]
+
+    def __get_pydantic_core_schema__(self, source: Any, handler: Any) -> Any:
+        from pydantic_core import core_schema
+
+        return core_schema.no_info_plain_validator_function(
+            lambda v: self.registry.validate(v, self.live),
+            serialization=core_schema.plain_serializer_function_ser_schema(
+                self.registry.dump, info_arg=True))
+
+    def spec_types(self) -> tuple[type, ...]:
+        """The section's possible types (for the sweep's dotted keys)."""
+        return self.registry.spec_types()
+
+
+_ADAPTERS: dict[type, Any] = {}
+
+
+def _adapter(spec: type) -> Any:
+    from pydantic import TypeAdapter
+
+    if spec not in _ADAPTERS:
+        _ADAPTERS[spec] = TypeAdapter(spec)
+    return _ADAPTERS[spec]
+
+
+def _where(spec: type) -> str:
+    return f"{spec.__module__}.{spec.__qualname__}"
+
+
+COMPENSATORS = Registry(
+    "compensator", "hybrid_impedance.compensators", "type", "none",
+    "hybrid_impedance.spec.compensator", "factory(spec, ctx: CompensatorContext) -> Compensator")
+ENVIRONMENTS = Registry(
+    "environment", "hybrid_impedance.environments", "model", "mills_lockhorst",
+    "hybrid_impedance.spec.plant", "factory(spec) -> Environment")
+PLANTS = Registry(
+    "plant", "hybrid_impedance.plants", "engine", "pinocchio",
+    "hybrid_impedance.spec.plant", "factory(spec, ctx: PlantContext) -> Plant")
+ESTIMATORS = Registry(
+    "estimator", "hybrid_impedance.estimators", "estimator", "ideal",
+    "hybrid_impedance.control.estimators",
+    "factory(spec, dt: float) -> AccelerationEstimator")
+SENSORS = Registry(
+    "sensor", "hybrid_impedance.sensors", "type", "standard",
+    "hybrid_impedance.simulation.sensors", "factory(spec, n: int, dt: float) -> Sensor",
+    omit_default_tag=True)
