@@ -11,31 +11,77 @@ names the offending key.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import difflib
 import os
+import typing
 from pathlib import Path
 from typing import Any
 
-from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
 
 from ..errors import ConfigError
 from ..spec import Case, Experiment
-from ..spec.base import error_message, validating
+from ..spec.base import _models_of, error_message, validating
 from .yaml import dump_yaml, load_yaml
 
 ERD_PREFIX = "example-robot-data://"
 _CASE_KEYS = set(Case.model_fields)
 
 
-def merge(base: dict, over: dict) -> dict:
-    """``over`` merged into a copy of ``base``, mapping by mapping."""
+def merge(base: dict, over: dict, _path: str = "") -> dict:
+    """``over`` merged into a copy of ``base``, mapping by mapping.
+
+    A section that is a registry's choice (``compensator``, ``wall``, ``plant``,
+    ``sensors``, ``sensors.acceleration``) is replaced, not merged into, when
+    ``over`` names another entry than ``base`` by its tag: the keys of one
+    entry are not options of another.
+    """
     out = copy.deepcopy(base)
     for k, v in over.items():
-        if isinstance(v, dict) and isinstance(out.get(k), dict):
-            out[k] = merge(out[k], v)
+        key = f"{_path}{k}"
+        if isinstance(v, dict) and isinstance(out.get(k), dict) \
+                and not _other_entry(key, out[k], v):
+            out[k] = merge(out[k], v, key + ".")
         else:
             out[k] = copy.deepcopy(v)
     return out
+
+
+def _other_entry(key: str, base: dict, over: dict) -> bool:
+    """Whether ``over`` names another entry of the choice at ``key`` than ``base`` does."""
+    reg = choice_sections().get(key)
+    if reg is None or reg.tag not in over:
+        return False
+    return over[reg.tag] != base.get(reg.tag, reg.default)
+
+
+def choice_sections() -> dict[str, Any]:
+    """Dotted key of each section of a case that is a registry's choice → the registry."""
+    if not _CHOICES:
+        def walk(node: Any, prefix: str) -> None:
+            metas: dict[str, Any]
+            if isinstance(node, type) and issubclass(node, BaseModel):
+                hints = {k: f.annotation for k, f in node.model_fields.items()}
+                metas = {k: f.metadata for k, f in node.model_fields.items()}
+            elif dataclasses.is_dataclass(node):
+                hints = typing.get_type_hints(node, include_extras=True)
+                metas = {k: getattr(h, "__metadata__", ()) for k, h in hints.items()}
+            else:
+                return
+            for name, ann in hints.items():
+                for meta in metas.get(name, ()):
+                    reg = getattr(meta, "registry", None)
+                    if reg is not None:
+                        _CHOICES[prefix + name] = reg
+                for sub in _models_of(ann):
+                    walk(sub, f"{prefix}{name}.")
+
+        walk(Case, "")
+    return _CHOICES
+
+
+_CHOICES: dict[str, Any] = {}
 
 
 def _resolve(p: Any, base_dir: Path, key: str = "robot.urdf") -> Any:
