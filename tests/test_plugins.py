@@ -271,3 +271,17 @@ def test_the_choice_lists_are_the_registries_names():
     assert tuple(SCHEMES) == INTEGRATOR_NAMES and set(INTEGRATORS) == set(INTEGRATOR_NAMES)
     assert get_args(hi.Simulation.model_fields["integrator"].annotation) == INTEGRATOR_NAMES
     assert AccelerationSpec().estimator in ESTIMATORS
+
+
+def test_each_contributing_recipe_names_a_tested_file_and_test():
+    """CONTRIBUTING.md's recipes point at docs/api.md's files, which the tests above run."""
+    text = (ROOT / "CONTRIBUTING.md").read_text()
+    recipes = re.findall(r"^#### (Add .*?)\n(.*?)(?=^#{2,4} )", text, re.S | re.M)
+    assert [r[0] for r in recipes] == ["Add a compensator", "Add an environment", "Add a plant",
+                                       "Add an estimator or sensor"]
+    module = sys.modules[__name__]
+    for title, body in recipes:
+        files = re.findall(r"`(hic_\w+\.py)`", body)
+        tests = re.findall(r"tests/test_plugins\.py::(\w+)", body)
+        assert files and set(files) <= set(RECIPES), title
+        assert tests and all(callable(getattr(module, t, None)) for t in tests), title
