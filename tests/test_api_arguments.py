@@ -42,3 +42,21 @@ def test_experiment_argument_types_are_checked_at_construction(puma):
             ("duration", 3.0, r"duration: unknown key \(did you mean 'simulation'\?\)")):
         with pytest.raises(ConfigError, match=expect):
             hi.ContactExperiment(**dict(base, **{key: bad}))
+
+
+def test_the_task_frame_has_a_yaml_form():
+    import numpy as np
+    import pinocchio as pin
+
+    from hybrid_impedance.io.config import validate_case
+
+    R = pin.exp3(np.array([0.3, 0.2, -0.4]))
+    task = _task(frame=(R, [0.1, 0.0, 0.2]))
+    assert task.frame == hi.Frame(rotation=R.tolist(), position=[0.1, 0.0, 0.2])
+    raw = dict(robot={"urdf": "x.urdf", "tool_frame": "tool"}, simulation={"duration": 1.0},
+               wall={"point": [0, 0, 0], "normal": [1, 0, 0], "Ke1": 1, "Ke2": 1, "Be": 1},
+               task=task.model_dump(mode="json"))
+    assert validate_case(raw).task.frame.rotation == R.tolist()   # saved as it is, exactly
+    raw["task"]["frame"]["rotation"] = [[1, 0, 0], [0, 1, 0], [0, 0, 2]]
+    with pytest.raises(ConfigError, match=r"^task.frame.rotation: is not a rotation matrix"):
+        validate_case(raw)

@@ -271,6 +271,8 @@ def test_the_choice_lists_are_the_registries_names():
     assert tuple(SCHEMES) == INTEGRATOR_NAMES and set(INTEGRATORS) == set(INTEGRATOR_NAMES)
     assert get_args(hi.Simulation.model_fields["integrator"].annotation) == INTEGRATOR_NAMES
     assert AccelerationSpec().estimator in ESTIMATORS
+    # the built-in sensors are the loop's Sensor protocol
+    assert isinstance(registry.SENSORS.build(hi.SensorSpec(), 2, 1e-3), hi.Sensor)
 
 
 def test_each_contributing_recipe_names_a_tested_file_and_test():

@@ -3,8 +3,10 @@
 Issue 13, part 1.
 
 The plant senses the true joint state (q, q̇) and the true wrench w_e of the
-end-effector on the environment; :class:`Sensors` turns them into what the
-controller is given. Every model is causal (a sample depends on the present
+end-effector on the environment; a :class:`Sensor` turns them into what the
+controller is given. :class:`Sensors` is the built-in one (``sensors.type:
+standard``, registered in :data:`hybrid_impedance.registry.SENSORS`), built
+from a :class:`SensorSpec`. Every model is causal (a sample depends on the present
 and past only) and seeded: the same spec and seed give the same noise.
 
 Default (:class:`SensorSpec` ``()``): ideal sensors, which return the very

@@ -176,7 +176,9 @@ class PlantChoice(Spec):
     """The physics engine of the true arm: ours (``pinocchio``) or ``mujoco``.
 
     ``engine`` may also be a callable ``(robot, friction, environment,
-    control_period) -> Plant`` from Python (no YAML form).
+    control_period) -> Plant`` from Python (no YAML form). Both names are
+    entries of :data:`~hybrid_impedance.registry.PLANTS`; another package's
+    engine has a section type of its own.
     """
 
     _key: ClassVar[str] = "plant"
