@@ -3,8 +3,8 @@
 ``hic-run`` and the Python API meet here. A YAML case is already a
 :class:`~hybrid_impedance.spec.Case`; :class:`ContactExperiment` (the API's
 keyword form) validates one from the same sections. A compensator section is
-built by its registered factory (:data:`~hybrid_impedance.registry.COMPENSATORS`). :func:`~hybrid_impedance.experiment.build.build_scenario` is the one
-builder, and
+built by its registered factory (:data:`~hybrid_impedance.registry.COMPENSATORS`).
+:func:`~hybrid_impedance.experiment.build.build_scenario` is the one builder, and
 :meth:`ExperimentRun.save` writes the run folder from the
 :class:`~hybrid_impedance.spec.Experiment` it ran, dumped as YAML.
 """
