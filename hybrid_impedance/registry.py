@@ -151,15 +151,12 @@ class Registry:
         default: the entry of a section that gives no tag.
         builtins: module that registers the built-in entries (imported on first use).
         signature: the factory's arguments, for documentation and messages.
-        omit_default_tag: leave the tag out of a saved section when it names ``default``
-            (a section that had no tag before it became a choice).
     """
 
     def __init__(self, kind: str, group: str, tag: str, default: str, builtins: str,
-                 signature: str, *, omit_default_tag: bool = False):
+                 signature: str):
         self.kind, self.group, self.tag, self.default = kind, group, tag, default
         self.builtins, self.signature = builtins, signature
-        self.omit_default_tag = omit_default_tag
         self._entries: dict[str, Entry] = {}
         self._ready = False
 
@@ -279,19 +276,6 @@ class Registry:
             key, message = error_parts(exc, entry.spec)
             raise KeyedValueError(key, message) from None
 
-    def dump(self, value: Any, info: Any) -> Any:
-        """A section as saved: a spec's own dump (python form), a live object as it is."""
-        if hasattr(value, "model_dump"):
-            out = value.model_dump(mode="python")
-        elif dataclasses.is_dataclass(value) and not isinstance(value, type):
-            out = _adapter(type(value)).dump_python(value, mode="python")
-        else:
-            return value
-        if self.omit_default_tag and isinstance(out, dict) and out.get(self.tag) == self.default:
-            out.pop(self.tag)
-        return out
-
-
 @dataclass(frozen=True)
 class _Choice:
     """``Annotated`` metadata: validate and save a section through a registry."""
@@ -302,10 +286,10 @@ class _Choice:
     def __get_pydantic_core_schema__(self, source: Any, handler: Any) -> Any:
         from pydantic_core import core_schema
 
+        # saved by the value's own type (inferred, without a Python call per section)
         return core_schema.no_info_plain_validator_function(
             lambda v: self.registry.validate(v, self.live),
-            serialization=core_schema.plain_serializer_function_ser_schema(
-                self.registry.dump, info_arg=True))
+            serialization=core_schema.simple_ser_schema("any"))
 
     def spec_types(self) -> tuple[type, ...]:
         """The section's possible types (for the sweep's dotted keys)."""
@@ -342,5 +326,4 @@ ESTIMATORS = Registry(
     "factory(spec, dt: float) -> AccelerationEstimator")
 SENSORS = Registry(
     "sensor", "hybrid_impedance.sensors", "type", "standard",
-    "hybrid_impedance.simulation.sensors", "factory(spec, n: int, dt: float) -> Sensor",
-    omit_default_tag=True)
+    "hybrid_impedance.simulation.sensors", "factory(spec, n: int, dt: float) -> Sensor")

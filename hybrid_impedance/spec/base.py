@@ -155,8 +155,7 @@ class Live:
 
         return core_schema.no_info_wrap_validator_function(
             validate, handler.generate_schema(self.spec),
-            serialization=core_schema.plain_serializer_function_ser_schema(
-                lambda v: v.model_dump(mode="python") if isinstance(v, BaseModel) else v))
+            serialization=core_schema.simple_ser_schema("any"))  # by the value's own type
 
     def spec_types(self) -> tuple[type, ...]:
         """The section's type (for the sweep's dotted keys)."""

@@ -130,7 +130,11 @@ class Case(Spec):
 
     @model_serializer(mode="wrap")
     def _omit_ideal_sensors(self, handler: Any) -> Any:
-        return omit_defaults(handler(self), self, "sensors")  # ideal sensors: as before
+        out = omit_defaults(handler(self), self, "sensors")  # ideal sensors: as before
+        sensors = out.get("sensors") if isinstance(out, dict) else None
+        if isinstance(sensors, dict) and sensors.get(SENSORS.tag) == SENSORS.default:
+            sensors.pop(SENSORS.tag)  # the built-in sensors' tag: saved configs as before
+        return out
 
     @property
     def serialisable(self) -> bool:
