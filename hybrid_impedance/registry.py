@@ -2,15 +2,15 @@
 
 A choice point is a config section that names what to build by a tag key:
 
-========================  =================================  =========  ===================
-registry                  entry-point group                  tag key    YAML section
-========================  =================================  =========  ===================
-:data:`COMPENSATORS`      ``hybrid_impedance.compensators``  ``type``   ``compensator``
-:data:`ENVIRONMENTS`      ``hybrid_impedance.environments``  ``model``  ``wall``
-:data:`PLANTS`            ``hybrid_impedance.plants``        ``engine`` ``plant``
-:data:`ESTIMATORS`        ``hybrid_impedance.estimators``    ``estimator`` ``sensors.acceleration``
-:data:`SENSORS`           ``hybrid_impedance.sensors``       ``type``   ``sensors``
-========================  =================================  =========  ===================
+====================  =================================  =============  ==========================
+registry              entry-point group                  tag key        YAML section
+====================  =================================  =============  ==========================
+:data:`COMPENSATORS`  ``hybrid_impedance.compensators``  ``type``       ``compensator``
+:data:`ENVIRONMENTS`  ``hybrid_impedance.environments``  ``model``      ``wall``
+:data:`PLANTS`        ``hybrid_impedance.plants``        ``engine``     ``plant``
+:data:`ESTIMATORS`    ``hybrid_impedance.estimators``    ``estimator``  ``sensors.acceleration``
+:data:`SENSORS`       ``hybrid_impedance.sensors``       ``type``       ``sensors``
+====================  =================================  =============  ==========================
 
 Each :class:`Entry` is a name, its spec type (a
 :class:`~hybrid_impedance.spec.base.Spec` subclass, or a frozen dataclass,
@@ -275,6 +275,7 @@ class Registry:
         except ValidationError as exc:
             key, message = error_parts(exc, entry.spec)
             raise KeyedValueError(key, message) from None
+
 
 @dataclass(frozen=True)
 class _Choice:
