@@ -18,7 +18,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..control.compensators import Compensator, NetworkWeights, NeuralCompensator, NoCompensator
-from ..errors import ConfigError, HybridImpedanceError, SimulationFault
+from ..errors import ConfigError, HybridImpedanceError, ParameterError, SimulationFault
 from ..registry import COMPENSATORS, CompensatorContext
 from ..simulation.loop import Event, SimulationResult
 from ..spec import Case, Experiment, NeuralNetwork, NoCompensation
@@ -116,13 +116,18 @@ def make_compensator(spec: CompensatorChoice, m: int, baseline: Callable[[], Sim
     names none; ``baseline`` returns the uncompensated run (for an off-line fit).
 
     Raises:
-        ConfigError: on ``compensator``: the instance's outputs do not match m.
+        ConfigError: on ``compensator``: the instance's outputs do not match m, or
+            the factory refused a value (a ``ParameterError``, named at its key).
     """
     losses: list[float] = []
     if isinstance(spec, Compensator):
         comp = spec
     else:
-        comp = COMPENSATORS.build(spec, CompensatorContext(m, seed, baseline, losses))
+        try:
+            comp = COMPENSATORS.build(spec, CompensatorContext(m, seed, baseline, losses))
+        except ParameterError as exc:  # a factory's domain error, at its key
+            raise ConfigError(f"compensator.{exc.key}" if exc.key else "compensator",
+                              exc.message) from None
     if comp.m != m:
         raise ConfigError("compensator", f"compensator has {comp.m} outputs, the task "
                           f"has {m} axes")
