@@ -264,7 +264,7 @@ def build_scenario(case: Case) -> Scenario:
     return Scenario(robot, estimate, plant, wall, task, gains, reference,
                     q0, float(sim.control_period), nullspace, tk.singularity, sim.substeps,
                     sim.integrator, _limits(case, robot), float(sim.eps_tolerance),
-                    _sensors(case))
+                    _sensors(case, n))
 
 
 def _environment(case: Case) -> Environment:
@@ -282,22 +282,25 @@ def _environment(case: Case) -> Environment:
     return wall
 
 
-def _sensors(case: Case) -> Any:
+def _sensors(case: Case, n: int) -> Any:
     """The case's sensors, checked against its control period, seeded by it unless they name one.
 
-    A section's ``check(dt)`` (if it has one) runs here; a section with
-    ``seed: None`` takes the case's seed.
+    A section's ``check(dt)`` runs here if it has one; a plug-in's is built
+    once (and its estimator), so that its factory's errors come before the
+    first run. A section with ``seed: None`` takes the case's seed.
     """
     sp, dt = case.sensors, float(case.simulation.control_period)
     acceleration = getattr(sp, "acceleration", None)
     try:
         if hasattr(sp, "check"):
             sp.check(dt)
-        elif acceleration is not None:  # a plug-in's section with the estimator's choice
-            try:
-                ESTIMATORS.build(acceleration, dt)
-            except ParameterError as exc:
-                raise ParameterError(f"acceleration.{exc.key}", exc.message) from None
+        else:
+            SENSORS.build(sp, n, dt)
+            if acceleration is not None:  # a plug-in's section with the estimator's choice
+                try:
+                    ESTIMATORS.build(acceleration, dt)
+                except ParameterError as exc:
+                    raise ParameterError(f"acceleration.{exc.key}", exc.message) from None
     except ParameterError as exc:
         raise ConfigError(f"sensors.{exc.key}", exc.message) from None
     if getattr(sp, "seed", 0) is not None:
