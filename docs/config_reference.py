@@ -16,12 +16,14 @@ print the page: ``python docs/config_reference.py``.
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 import enum
 import inspect
 import io
 import json
 import re
+import textwrap
 import tokenize
 import types
 import typing
@@ -226,25 +228,18 @@ def _attributes(cls: type) -> dict[str, str]:
 def _comments(cls: type) -> dict[str, str]:
     """``name: T = v  # comment`` lines of a class body: name → comment."""
     try:
-        src = inspect.getsource(cls)
+        src = textwrap.dedent(inspect.getsource(cls))
     except (OSError, TypeError):
         return {}
-    out: dict[str, str] = {}
-    body_indent = None
-    lines = src.splitlines()
     comments: dict[int, str] = {}
     for tok in tokenize.generate_tokens(io.StringIO(src).readline):
         if tok.type == tokenize.COMMENT:
             comments[tok.start[0]] = tok.string.lstrip("#").strip()
-    for i, ln in enumerate(lines, start=1):
-        m = re.match(r"^(\s+)(\w+)\s*:\s*[^=#]", ln)
-        if not m:
-            continue
-        if body_indent is None:
-            body_indent = len(m.group(1))
-        if len(m.group(1)) == body_indent and i in comments:
-            out[m.group(2)] = comments[i]
-    return out
+    body = ast.parse(src).body[0]
+    return {node.target.id: comments[node.lineno]
+            for node in getattr(body, "body", [])
+            if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
+            and node.lineno in comments}
 
 
 def unit_of(description: str) -> str:

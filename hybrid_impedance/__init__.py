@@ -14,8 +14,7 @@ built-in and plug-in (see ``docs/api.md``); their names are re-exported here::
     arm = hi.load_urdf("my_arm.urdf", "tool")
 """
 
-__version__ = "0.2.0"
-
+from ._version import __version__ as __version__  # noqa: E402  (the one place it is written)
 from .control.compensators import (  # noqa: E402
     Compensator,
     LearningRule,

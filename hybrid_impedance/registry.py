@@ -48,7 +48,8 @@ if TYPE_CHECKING:
     from .simulation.loop import SimulationResult
 
 __all__ = ["COMPENSATORS", "ENVIRONMENTS", "ESTIMATORS", "PLANTS", "SENSORS",
-           "CompensatorContext", "Entry", "PlantContext", "Registry", "UnknownChoiceError"]
+           "CompensatorContext", "Entry", "PlantContext", "Registry", "SectionError",
+           "UnknownChoiceError"]
 
 
 class UnknownChoiceError(UnknownNameError, ValueError):
@@ -253,12 +254,11 @@ class Registry:
         """A section: a live object or spec as it is, a mapping by its tag's entry.
 
         Raises:
-            ValueError: a :class:`~hybrid_impedance.spec.base.KeyedValueError`
-                naming the sub-key, or :class:`UnknownChoiceError` on the tag.
+            ValueError: a :class:`SectionError` carrying the section's own validation
+                error (the schema's error formatting names its sub-key), or
+                :class:`UnknownChoiceError` on the tag.
         """
         from pydantic import ValidationError
-
-        from .spec.base import KeyedValueError, error_parts
 
         if live and isinstance(value, live):
             return value
@@ -273,8 +273,24 @@ class Registry:
         try:
             return _adapter(entry.spec).validate_python(dict(value))
         except ValidationError as exc:
-            key, message = error_parts(exc, entry.spec)
-            raise KeyedValueError(key, message) from None
+            raise SectionError(exc, entry.spec) from None
+
+
+class SectionError(ValueError):
+    """A chosen section failed its own spec's validation.
+
+    A :class:`ValueError`, so pydantic reports it at the section's key; the
+    schema's error formatting (:func:`hybrid_impedance.spec.base.error_parts`)
+    reads ``error`` against ``spec`` to name the sub-key.
+
+    Attributes:
+        error: the section's ``pydantic.ValidationError``.
+        spec: the entry's spec type the section was validated as.
+    """
+
+    def __init__(self, error: Any, spec: type):
+        self.error, self.spec = error, spec
+        super().__init__(str(error).splitlines()[0] if str(error) else type(error).__name__)
 
 
 @dataclass(frozen=True)

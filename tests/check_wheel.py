@@ -3,9 +3,9 @@
 Every module of the source tree's packages (a subpackage missing from
 pyproject.toml's list is missing here), every shipped config and the paper's
 URDF byte for byte under ``hybrid_impedance/_data/``, the version of
-``hybrid_impedance.__version__``; and nothing else at the top level (no tests/,
-runs/, benchmarks/, docs/), no compiled files. Prints each problem and exits
-1, or prints a summary and exits 0. tests/test_release.py and .ci/run use it.
+``hybrid_impedance.__version__`` (written in ``_version.py``); and nothing else
+at the top level (no tests/, runs/, benchmarks/, docs/), no compiled files. Prints
+each problem and exits 1, or prints a summary and exits 0. tests/test_release.py and .ci/run use it.
 """
 
 from __future__ import annotations
@@ -21,13 +21,13 @@ DATA = {"configs": "*.yaml", "urdf": "*.urdf"}  # repository folder -> the files
 
 
 def source_version() -> str:
-    """``__version__`` as written in hybrid_impedance/__init__.py (without importing it)."""
-    tree = ast.parse((PACKAGE / "__init__.py").read_text())
+    """``__version__`` as written in hybrid_impedance/_version.py (without importing it)."""
+    tree = ast.parse((PACKAGE / "_version.py").read_text())
     for node in tree.body:
         if isinstance(node, ast.Assign) and [getattr(t, "id", None) for t in node.targets] \
                 == ["__version__"]:
             return str(ast.literal_eval(node.value))
-    raise ValueError("no __version__ in hybrid_impedance/__init__.py")
+    raise ValueError("no __version__ in hybrid_impedance/_version.py")
 
 
 def expected_files() -> dict[str, Path]:

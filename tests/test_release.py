@@ -43,9 +43,9 @@ def test_version_has_one_source():
     project = PYPROJECT["project"]
     assert "version" not in project and "version" in project["dynamic"]
     attr = PYPROJECT["tool"]["setuptools"]["dynamic"]["version"]["attr"]
-    assert attr == "hybrid_impedance.__version__"
+    assert attr == "hybrid_impedance._version.__version__"
     # ... statically (a literal assignment, so building does not import the package) ...
-    tree = ast.parse((ROOT / "hybrid_impedance" / "__init__.py").read_text())
+    tree = ast.parse((ROOT / "hybrid_impedance" / "_version.py").read_text())
     values = [node.value.value for node in tree.body if isinstance(node, ast.Assign)
               and [getattr(t, "id", None) for t in node.targets] == ["__version__"]
               and isinstance(node.value, ast.Constant)]

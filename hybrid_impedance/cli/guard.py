@@ -8,7 +8,7 @@ import sys
 import threading
 from collections.abc import Callable
 
-from .. import __version__
+from .._version import __version__
 from ..errors import HybridImpedanceError
 
 REPORT = "please report it with your config at the project's issue tracker"

@@ -125,7 +125,7 @@ def provenance(config_hash: str | None, seed: int | None = None, *,
     """
     import pinocchio
 
-    from .. import __version__
+    from .._version import __version__
 
     out: dict[str, Any] = {"config_sha256": config_hash, "seed": seed}
     if seeds is not None:

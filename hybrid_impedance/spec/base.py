@@ -27,6 +27,7 @@ from typing import Annotated, Any, ClassVar
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
 
 from ..errors import ConfigError
+from ..registry import SectionError
 
 
 def _no_bool(v: Any) -> Any:
@@ -238,6 +239,9 @@ def error_parts(exc: ValidationError, root: type | None = None) -> tuple[str, st
     key = key_path(loc)
     if err["type"] == "value_error":
         cause = (err.get("ctx") or {}).get("error")
+        if isinstance(cause, SectionError):  # a chosen section's own error: its sub-key
+            sub, msg = error_parts(cause.error, cause.spec)
+            return (f"{key}.{sub}" if key and sub else key or sub), msg
         sub = getattr(cause, "key", None)
         if sub:
             key = f"{key}.{sub}" if key else sub
