@@ -26,8 +26,7 @@ from .control.controller import SingularityDamping  # noqa: E402
 from .control.estimators import AccelerationSpec  # noqa: E402
 from .errors import HybridImpedanceError, SimulationFault  # noqa: E402
 from .experiment.api import ContactExperiment  # noqa: E402
-from .experiment.run import CaseRun, ExperimentRun, Scenario  # noqa: E402
-from .io.run_folder import write_run_folder  # noqa: E402
+from .experiment.run import CaseRun, ExperimentRun, Scenario, write_run_folder  # noqa: E402
 from .plants import (  # noqa: E402
     Measurement,
     MujocoOptions,

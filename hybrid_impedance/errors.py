@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import difflib
 from collections.abc import Iterable
+from pathlib import Path
 
 
 class HybridImpedanceError(Exception):
@@ -111,12 +112,15 @@ class RunFolderExistsError(RunFolderError):
 
     Attributes:
         path: the existing folder.
+        restored: it was just restored from ``<path>.old`` (an interrupted replacement).
     """
 
-    def __init__(self, path):
-        self.path = path
-        super().__init__(f"run folder {path} exists; pass force=True (hic-run --force) "
-                         "to replace it")
+    def __init__(self, path, restored: bool = False):
+        self.path, self.restored = path, restored
+        again = (f" (restored from {Path(path).name}.old: a replacement was interrupted)"
+                 if restored else "")
+        super().__init__(f"run folder {path} exists{again}; pass force=True (hic-run "
+                         "--force) to replace it")
 
 
 class SimulationFault(HybridImpedanceError):

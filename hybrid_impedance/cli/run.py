@@ -107,6 +107,9 @@ def run(argv: list[str] | None = None) -> int:
     live = _start_viz(args, cfg)
     # Everything goes to a partial folder first, swapped into place when complete.
     folder = RunFolder(out, force=args.force)
+    if folder.restored:
+        print(f"hic-run: restored {out} from {out.name}.old (a replacement was interrupted)",
+              file=sys.stderr)
 
     t0 = time.perf_counter()
     try:
@@ -116,7 +119,9 @@ def run(argv: list[str] | None = None) -> int:
         elapsed = time.perf_counter() - t0
         metrics = {name: r.metrics for name, r in runs.items()}
         folder.write(runs, name=cfg.name, spec=cfg, compare=cfg.compare,
-                     figures=not args.no_figures, html=args.html)
+                     extras=experiment.output_writers(runs, compare=cfg.compare,
+                                                      figures=not args.no_figures,
+                                                      html=args.html))
     except KeyboardInterrupt:
         print(f"hic-run: interrupted; {out} is unchanged, the incomplete output is in "
               f"{folder.partial} (marked PARTIAL)", file=sys.stderr)

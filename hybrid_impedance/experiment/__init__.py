@@ -13,12 +13,14 @@ from .run import (
     ExperimentRun,
     load_weights,
     make_compensator,
+    output_writers,
     prepare_experiment,
     run_case,
     run_experiment,
     run_scenario,
+    write_run_folder,
 )
 
 __all__ = ["CaseRun", "ContactExperiment", "ExperimentRun", "Scenario", "build_scenario",
            "load_robot", "load_weights", "make_compensator", "prepare_experiment", "run_case",
-           "run_experiment", "run_scenario"]
+           "run_experiment", "run_scenario", "output_writers", "write_run_folder"]

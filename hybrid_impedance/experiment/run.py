@@ -12,8 +12,10 @@ built by its registered factory (:data:`~hybrid_impedance.registry.COMPENSATORS`
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
+import sys
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
 
@@ -97,10 +99,54 @@ class ExperimentRun:
         experiment has a YAML form, ``config.resolved.yaml`` that ``hic-run``
         repeats exactly.
         """
-        from ..io.run_folder import write_run_folder
-
         return write_run_folder(out, self.cases, name=self.name, spec=self.spec,
                                 compare=self.compare, figures=figures, force=force, html=html)
+
+
+def output_writers(runs: Mapping, *, compare: Mapping | None = None, figures: bool = True,
+                   html: bool = False) -> list[Callable[[Path], object]]:
+    """What a run folder holds beside the logs: the figures, the HTML replays (opt-in).
+
+    Each is a callable ``writer(folder)`` for :meth:`~hybrid_impedance.io.run_folder.RunFolder.
+    write`; matplotlib and meshcat are imported only when one runs.
+    """
+    writers: list[Callable[[Path], object]] = []
+    if html:
+        def replays(folder: Path) -> None:
+            from ..viz import write_case_html
+
+            write_case_html(runs.values(), folder)
+        writers.append(replays)
+    if figures:
+        def pictures(folder: Path) -> None:
+            from ..viz.figures import write_figures
+
+            write_figures({c: r.result for c, r in runs.items()},
+                          {c: r.metrics for c, r in runs.items()}, folder / "figures", compare)
+        writers.append(pictures)
+    return writers
+
+
+def write_run_folder(out: str | os.PathLike, runs: Mapping, *, name: str, spec=None,
+                     compare: Mapping | None = None, figures: bool = True, html: bool = False,
+                     force: bool = False) -> Path:
+    """Write a run folder exactly as ``hic-run`` does (see :meth:`RunFolder.write`).
+
+    Args:
+        figures: write the PNG figures (``figures/``).
+        html: write ``<case>.html``, a standalone replay per case (meshcat).
+
+    Raises:
+        RunFolderExistsError: ``out`` exists and ``force`` is False.
+    """
+    from ..io.run_folder import RunFolder
+
+    folder = RunFolder(out, force=force)
+    if folder.restored:
+        print(f"restored {folder.out} from {folder.out.name}.old (a replacement was "
+              "interrupted)", file=sys.stderr)
+    return folder.write(runs, name=name, spec=spec, compare=compare,
+                        extras=output_writers(runs, compare=compare, figures=figures, html=html))
 
 
 # --------------------------------------------------------------------------- running

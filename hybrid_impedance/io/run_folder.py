@@ -12,7 +12,7 @@ import json
 import os
 import platform
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -285,17 +285,16 @@ class RunFolder:
 
     def __init__(self, out: str | os.PathLike, *, force: bool = False):
         import shutil
-        import sys
 
         from ..errors import RunFolderError, RunFolderExistsError
 
         self.out = Path(out)
-        if recover_dir(self.out):
-            print(f"hic-run: restored {self.out} from {self.out.name}.old (a replacement "
-                  "was interrupted)", file=sys.stderr)
+        #: True when an interrupted replacement of ``out`` was undone on creation
+        #: (``<out>.old`` moved back); the caller says so.
+        self.restored = recover_dir(self.out)
         if self.out.exists():
             if not force:
-                raise RunFolderExistsError(self.out)
+                raise RunFolderExistsError(self.out, self.restored)
             if not is_run_folder(self.out):
                 raise RunFolderError(f"{self.out} exists and is not a hic-run folder (no "
                                      "metrics.json); force replaces only run folders")
@@ -313,14 +312,14 @@ class RunFolder:
             raise RunFolderError(f"cannot create the run folder {self.partial}: {exc}") from exc
 
     def write(self, runs: Mapping, *, name: str, spec=None,
-              compare: Mapping | None = None, figures: bool = True,
-              html: bool = False) -> Path:
+              compare: Mapping | None = None,
+              extras: Sequence[Callable[[Path], object]] = ()) -> Path:
         """Write every file of the runs and move the folder into place; returns ``out``.
 
         Files: ``<case>.csv`` (one row per control sample), ``<case>_weights_
         {initial,final}.npz`` (network cases), ``<case>_events.json`` (when
         something happened), ``metrics.json``, ``config.resolved.yaml`` (when
-        given) and ``figures/``.
+        given), then whatever ``extras`` write (figures, replays).
 
         Args:
             runs: case name → a case run (``result``, ``metrics``,
@@ -329,19 +328,20 @@ class RunFolder:
             spec: the :class:`~hybrid_impedance.spec.Experiment` that ran, when
                 it has a YAML form: written as ``config.resolved.yaml`` (which
                 repeats the run), its hash and seed recorded in metrics.json.
-            compare: reference numbers per case, recorded and drawn.
-            figures: write the PNG figures.
-            html: write ``<case>.html``, a standalone replay per case (meshcat).
+            compare: reference numbers per case, recorded in metrics.json.
+            extras: callables ``extra(folder)`` that write more files into the
+                partial folder before it is moved into place (the layers above
+                draw figures and replays this way: :mod:`hybrid_impedance.viz`
+                is not imported here).
         """
         from ..errors import RunFolderError
 
         try:
-            return self._write(runs, name=name, spec=spec, compare=compare,
-                               figures=figures, html=html)
+            return self._write(runs, name=name, spec=spec, compare=compare, extras=extras)
         except OSError as exc:  # disk full, permissions: one line; the old result stays
             raise RunFolderError(f"cannot write the run folder {self.partial}: {exc}") from exc
 
-    def _write(self, runs: Mapping, *, name, spec, compare, figures, html) -> Path:
+    def _write(self, runs: Mapping, *, name, spec, compare, extras) -> Path:
         partial, out = self.partial, self.out
         metrics = {case: r.metrics for case, r in runs.items()}
         for case, r in runs.items():
@@ -368,27 +368,8 @@ class RunFolder:
             from .config import dump_resolved
 
             atomic_write(partial / "config.resolved.yaml", dump_resolved(spec))
-        if html:
-            from ..viz import write_case_html
-
-            write_case_html(runs.values(), partial)
-        if figures:
-            from ..viz.figures import write_figures
-
-            write_figures({c: r.result for c, r in runs.items()}, metrics, partial / "figures",
-                          compare)
+        for extra in extras:
+            extra(partial)
         (partial / "PARTIAL").unlink()
         replace_dir(partial, out)
         return out
-
-
-def write_run_folder(out: str | os.PathLike, runs: Mapping, *, name: str, spec=None,
-                     compare: Mapping | None = None, figures: bool = True, html: bool = False,
-                     force: bool = False) -> Path:
-    """Write a run folder exactly as ``hic-run`` does (see :meth:`RunFolder.write`).
-
-    Raises:
-        RunFolderExistsError: ``out`` exists and ``force`` is False.
-    """
-    return RunFolder(out, force=force).write(runs, name=name, spec=spec, compare=compare,
-                                             figures=figures, html=html)

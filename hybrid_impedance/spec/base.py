@@ -240,8 +240,8 @@ def error_parts(exc: ValidationError, root: type | None = None) -> tuple[str, st
     if err["type"] == "value_error":
         cause = (err.get("ctx") or {}).get("error")
         if isinstance(cause, SectionError):  # a chosen section's own error: its sub-key
-            sub, msg = error_parts(cause.error, cause.spec)
-            return (f"{key}.{sub}" if key and sub else key or sub), msg
+            inner, what = error_parts(cause.error, cause.spec)
+            return (f"{key}.{inner}" if key and inner else key or inner), what
         sub = getattr(cause, "key", None)
         if sub:
             key = f"{key}.{sub}" if key else sub
