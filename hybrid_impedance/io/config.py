@@ -27,7 +27,7 @@ from pydantic import BaseModel, ValidationError
 
 from ..errors import ConfigError
 from ..spec import Case, Experiment
-from ..spec.base import _models_of, error_message, validating
+from ..spec.base import error_message, models_of, validating
 from .yaml import dump_yaml, load_yaml
 
 ERD_PREFIX = "example-robot-data://"
@@ -155,7 +155,7 @@ def choice_sections() -> dict[str, Any]:
                     reg = getattr(meta, "registry", None)
                     if reg is not None:
                         _CHOICES[prefix + name] = reg
-                for sub in _models_of(ann):
+                for sub in models_of(ann):
                     walk(sub, f"{prefix}{name}.")
 
         walk(Case, "")

@@ -180,7 +180,7 @@ class RobotModel:
         self._bounded_v = np.array(bounded_v, dtype=np.intp)
         self.data = model.createData()
         self.tool_frame = tool_frame
-        self.tool_id = _frame_id(model, tool_frame)
+        self.tool_id = frame_id(model, tool_frame)
         self.source = source
 
     def __getstate__(self) -> dict:
@@ -357,7 +357,7 @@ class RobotModel:
         return RobotModel(est, self.tool_frame, source=self.source)
 
 
-def _frame_id(model: pin.Model, name: str) -> int:
+def frame_id(model: pin.Model, name: str) -> int:
     """Index of a named frame; a link's frame wins when a joint has the same name."""
     ids = [i for i, f in enumerate(model.frames) if f.name == name]
     for kind in (pin.FrameType.BODY, pin.FrameType.OP_FRAME, pin.FrameType.FIXED_JOINT):

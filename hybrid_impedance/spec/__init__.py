@@ -19,8 +19,8 @@ One module per part of a config file, every name importable from here:
 them all, and the :class:`Experiment`, a config file).
 """
 
-from .base import Spec
-from .case import MAX_SUBSTEPS, Case, Experiment, Simulation, per_axis
+from .base import Spec, per_axis
+from .case import MAX_SUBSTEPS, Case, Experiment, Simulation
 from .compensator import CompensatorSpec, NetworkInit, NeuralNetwork, NoCompensation
 from .plant import Perturbation, PlantChoice, Robot, Scale, Wall
 from .references import Line, Pose, Ramp, Start

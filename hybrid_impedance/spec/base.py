@@ -24,6 +24,7 @@ import typing
 from collections.abc import Sequence
 from typing import Annotated, Any, ClassVar
 
+import numpy as np
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
 
 from ..errors import ConfigError
@@ -183,7 +184,7 @@ def _pick(errors: Sequence[Any]) -> Any:
     return max(same, key=lambda e: len(_clean_loc(e["loc"])))
 
 
-def _models_of(annotation: Any) -> list[type]:
+def models_of(annotation: Any) -> list[type]:
     """The sections (pydantic models, or the core's dataclasses) an annotation admits.
 
     A choice (``Annotated[..., REGISTRY.choice()]``) admits every registered spec type.
@@ -195,7 +196,7 @@ def _models_of(annotation: Any) -> list[type]:
     for meta in getattr(annotation, "__metadata__", ()):
         if hasattr(meta, "spec_types"):
             out += [m for m in meta.spec_types() if m not in out]
-    return out + [m for arg in typing.get_args(annotation) for m in _models_of(arg)
+    return out + [m for arg in typing.get_args(annotation) for m in models_of(arg)
                   if m not in out]
 
 
@@ -214,7 +215,7 @@ def _valid_keys(root: type | None, names: list[str]) -> list[str]:
     nodes: list = [root] if root is not None else []
     for part in names:
         anns = [_fields(n).get(part) for n in nodes]
-        nodes = [m for a in anns if a is not None for m in _models_of(a)]
+        nodes = [m for a in anns if a is not None for m in models_of(a)]
     keys = [k for n in nodes for k in _fields(n)]
     return list(dict.fromkeys(keys))
 
@@ -261,3 +262,17 @@ def error_parts(exc: ValidationError, root: type | None = None) -> tuple[str, st
     if len(shown) > 60:
         shown = shown[:57] + "..."
     return key, f"{err['msg']} (got {shown})"
+
+
+def per_axis(v: Any, n: int, key: str) -> np.ndarray:
+    """(n,) float array from a scalar or n values.
+
+    Raises:
+        ConfigError: on ``key``, when v has neither 1 nor n values.
+    """
+    a = np.atleast_1d(np.asarray(v, dtype=float))
+    if a.size == 1:
+        return np.full(n, float(a[0]))
+    if a.shape != (n,):
+        raise ConfigError(key, f"needs 1 or {n} values, got {a.size}")
+    return a

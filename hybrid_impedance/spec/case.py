@@ -8,10 +8,8 @@ import math
 from pathlib import Path
 from typing import Annotated, Any, ClassVar
 
-import numpy as np
 from pydantic import Field, field_validator, model_serializer, model_validator
 
-from ..errors import ConfigError
 from ..plants.environments import Environment
 from ..plants.integrators import Integrator
 from ..registry import ENVIRONMENTS, PLANTS, SENSORS
@@ -19,26 +17,12 @@ from ..robot.model import RobotModel
 from ..simulation.limits import Limits, TorqueMode
 from ..simulation.sensors import SensorSpec
 from .base import Int, KeyedValueError, Live, PosFloat, Seed, Spec, omit_defaults
-from .compensator import CompensatorSpec, NoCompensation, _default_type
+from .compensator import CompensatorSpec, NoCompensation, default_type
 from .plant import Perturbation, PlantChoice, Robot, Wall
 from .references import Line, Ramp
 from .task import Task
 
 MAX_SUBSTEPS = 1000
-
-
-def per_axis(v: Any, n: int, key: str) -> np.ndarray:
-    """(n,) float array from a scalar or n values.
-
-    Raises:
-        ConfigError: on ``key``, when v has neither 1 nor n values.
-    """
-    a = np.atleast_1d(np.asarray(v, dtype=float))
-    if a.size == 1:
-        return np.full(n, float(a[0]))
-    if a.shape != (n,):
-        raise ConfigError(key, f"needs 1 or {n} values, got {a.size}")
-    return a
 
 
 class Simulation(Spec):
@@ -126,7 +110,7 @@ class Case(Spec):
     @field_validator("compensator", mode="before")
     @classmethod
     def _default_compensator(cls, v: Any) -> Any:
-        return _default_type(v)
+        return default_type(v)
 
     @model_serializer(mode="wrap")
     def _omit_ideal_sensors(self, handler: Any) -> Any:

@@ -110,7 +110,7 @@ class NeuralNetwork(Spec):
         return case_seed if self.init.seed is None else self.init.seed
 
 
-def _default_type(v: Any) -> Any:
+def default_type(v: Any) -> Any:
     """``compensator`` without a ``type`` is ``none``.
 
     The network's keys beside ``type: none`` are ignored (configs resolved

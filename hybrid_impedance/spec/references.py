@@ -19,7 +19,7 @@ import pinocchio as pin
 from pydantic import Field, field_validator, model_serializer, model_validator
 
 from ..control.task import pose_trajectory, ramp
-from .base import Finite, NonNegFloat, PosFloat, Spec, omit_defaults
+from .base import Finite, NonNegFloat, PosFloat, Spec, omit_defaults, per_axis
 
 Profile = Literal["cycloidal", "quintic"]
 
@@ -183,8 +183,6 @@ class Ramp(Spec):
 
     def sample(self, t, n_axes):
         """(N, n_axes) desired force on the times t (N,)."""
-        from . import per_axis  # the one broadcasting rule
-
         return ramp(t, per_axis(self.start, n_axes, "force.start"),
                     per_axis(self.end, n_axes, "force.end"), self.duration, self.profile,
                     self.start_time)

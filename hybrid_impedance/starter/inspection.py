@@ -351,7 +351,7 @@ def tool_candidates(urdf: str, *, lock: Sequence[str] = ()) -> ArmFrames:
         URDFError, JointNotFoundError: as :func:`load_urdf`.
     """
     from ..errors import URDFError
-    from ..robot.model import _frame_id
+    from ..robot.model import frame_id
 
     path = resolve_urdf(urdf)
     links, parent = _urdf_tree(path)
@@ -362,7 +362,7 @@ def tool_candidates(urdf: str, *, lock: Sequence[str] = ()) -> ArmFrames:
     model, data = robot.model, robot.data
     seed_q = _seed_posture(robot)
     pin.framesForwardKinematics(model, data, robot.configuration(seed_q))
-    base = data.oMf[_frame_id(model, roots[0])].translation
+    base = data.oMf[frame_id(model, roots[0])].translation
     has_child = {p for p, _, _ in parent.values()}
     found = []
     for name in links:
@@ -379,7 +379,7 @@ def tool_candidates(urdf: str, *, lock: Sequence[str] = ()) -> ArmFrames:
             continue
         found.append(ToolCandidate(name, name not in has_child, joint, kind, moved_by,
                                    float(np.linalg.norm(
-                                       data.oMf[_frame_id(model, name)].translation - base))))
+                                       data.oMf[frame_id(model, name)].translation - base))))
     found.sort(key=lambda c: (not c.leaf, -c.distance))
     lo, hi = robot.position_limits
     names = tuple(robot.joint_names)

@@ -24,8 +24,8 @@ from ..errors import ConfigError
 from ..io.config import merge, parse_config
 from ..io.yaml import load_yaml
 from ..spec import Case
-from ..spec.base import _models_of, error_message
-from .spec import _RESERVED, ParameterSpec, SweepSpec, builtin_range
+from ..spec.base import error_message, models_of
+from .spec import RESERVED_COLUMNS, ParameterSpec, SweepSpec, builtin_range
 
 # ---------------------------------------------------------------------------
 # Dotted keys against the config schema
@@ -53,7 +53,7 @@ def config_keys() -> dict[str, bool]:
                 continue  # the case name is not a value to sweep
             key = prefix + fname
             out[key] = _is_list(f.annotation)
-            subs: list[Any] = _models_of(f.annotation) or [
+            subs: list[Any] = models_of(f.annotation) or [
                 a for a in typing.get_args(f.annotation) or (f.annotation,)
                 if dataclasses.is_dataclass(a)]
             for sub in subs:
@@ -364,7 +364,7 @@ def _check_keys(spec: SweepSpec, all_cases: list[str]) -> None:
             seen[k] = where
         if p.column in columns:
             raise ConfigError(f"{where}.name", f"two parameters are named '{p.column}'")
-        if p.column in _RESERVED:
+        if p.column in RESERVED_COLUMNS:
             raise ConfigError(f"{where}.name", f"'{p.column}' is a column of the table; "
                               "choose another name")
         columns.add(p.column)

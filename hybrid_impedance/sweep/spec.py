@@ -17,7 +17,8 @@ METRIC_COLUMNS = ("sse_pos", "sse_vel", "sse_rot", "sse_fe", "max_abs_fe_error",
                   "completed", "events", "torque_saturated_samples", "fe_tail_min",
                   "fe_osc_growth", "impact_overshoot", "force_settling_time",
                   "fe_steady_error", "rms_pos_error", "rms_torque", "contact_losses")
-_RESERVED = set(ID_COLUMNS + STATUS_COLUMNS + TIME_COLUMNS + METRIC_COLUMNS)
+#: Names a sweep parameter may not take (they are the table's own columns).
+RESERVED_COLUMNS = set(ID_COLUMNS + STATUS_COLUMNS + TIME_COLUMNS + METRIC_COLUMNS)
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
