@@ -139,7 +139,7 @@ class Bench:
         c, est = self.controller, self.controller.model
         qs, dqs, refs, k = self.q, self.dq, self.refs, len(self.q)
         out = np.empty(iters, dtype=np.int64)
-        rec = np.empty(c._width)
+        rec = np.empty(c.record_size)
         clock = time.perf_counter_ns
         for i in range(start, start + iters):
             j = i % k

@@ -8,11 +8,21 @@ parts), the plant's sensing and its RK4 step, the controller's model terms
 and its compiled step, one numba call with no work, and the whole period
 (``simulate`` per sample). The pieces run one at a time here, with warm
 caches, so their sum is below the loop's figure, where they alternate.
+
+The numba dispatch of a period: every kernel call that Python makes during one
+with-NN ``simulate`` is recorded (each kernel of ``hybrid_impedance.kernels``
+wrapped for that run), then the same calls, with the same argument objects,
+are replayed on kernels that do no work; the replay's time per control period
+is what numba's dispatch (typing and unboxing the arguments) costs the loop.
+``--dispatch-only`` prints that figure alone (it needs no private member, so
+it runs on older checkouts too: copy this file into their benchmarks/).
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
+import pkgutil
 import sys
 import time
 from pathlib import Path
@@ -36,11 +46,88 @@ def _noop(a, b, c, d, e):  # pragma: no cover - compiled
     return 0
 
 
+def _noops(arity: int):
+    """A numba function of ``arity`` arguments that does nothing (compiled per signature)."""
+    import numba
+
+    names = ", ".join(f"a{i}" for i in range(arity))
+    scope: dict = {}
+    exec(f"def f({names}):\n    return 0\n", scope)  # noqa: S102 - a fixed template
+    return numba.njit(cache=False)(scope["f"])
+
+
+def dispatch_per_period(sc, nn, repeats: int = 5) -> dict:
+    """The numba dispatch of one control period: the loop's kernel calls, replayed on no-ops.
+
+    Returns:
+        {"calls": kernel calls per period, "array_args": their array arguments per
+        period, "us": median µs per period of the replay, "us_range": [min, max],
+        "by_kernel": {name: calls per period}}.
+    """
+    import numba
+
+    import hybrid_impedance.kernels as kpkg
+
+    calls: list[tuple[str, tuple]] = []
+    patched = []
+    for info in pkgutil.iter_modules(kpkg.__path__):
+        mod = importlib.import_module(f"hybrid_impedance.kernels.{info.name}")
+        for name, obj in list(vars(mod).items()):
+            if isinstance(obj, numba.core.registry.CPUDispatcher):
+                def wrapper(*a, _f=obj, _n=f"{info.name}.{name}"):
+                    calls.append((_n, a))
+                    return _f(*a)
+                patched.append((mod, name, obj))
+                setattr(mod, name, wrapper)
+    try:
+        sc.run(nn)  # warm (compiled, cached)
+        calls.clear()
+        r = sc.run(nn)
+    finally:
+        for mod, name, obj in patched:
+            setattr(mod, name, obj)
+    N = len(r.t)
+    noops = {}
+    for _, a in calls:
+        if len(a) not in noops:
+            noops[len(a)] = _noops(len(a))
+    replay = [(noops[len(a)], a) for _, a in calls]
+    for f, a in replay[:200]:  # compile every signature before timing
+        f(*a)
+    for f, a in replay:
+        f(*a)
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter_ns()
+        for f, a in replay:
+            f(*a)
+        times.append((time.perf_counter_ns() - t0) / N / 1e3)
+    by: dict[str, float] = {}
+    for name, _ in calls:
+        by[name] = by.get(name, 0.0) + 1.0 / N
+    arrays = sum(isinstance(x, np.ndarray) for _, a in calls for x in a)
+    return {"calls": len(calls) / N, "array_args": arrays / N, "us": float(np.median(times)),
+            "us_range": [float(min(times)), float(max(times))], "by_kernel": by}
+
+
+def _print_dispatch(d: dict) -> None:
+    print(f"{'numba dispatch per period (the calls replayed on no-ops)':<52}{d['us']:>10.2f}"
+          f"   range {d['us_range'][0]:.2f}–{d['us_range'][1]:.2f}")
+    print(f"  {d['calls']:.2f} kernel calls and {d['array_args']:.1f} array arguments per "
+          "period: " + ", ".join(f"{k} {v:.2f}" for k, v in sorted(d["by_kernel"].items())
+                                 if v >= 0.01))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--iters", type=int, default=5000)
+    ap.add_argument("--dispatch-only", action="store_true",
+                    help="only the numba dispatch per period (runs on older checkouts)")
     args = ap.parse_args(argv)
     sc, nn = _paper_with_nn(None)
+    if args.dispatch_only:
+        _print_dispatch(dispatch_per_period(sc, nn))
+        return 0
     log = sc.run(nn)
     plant, robot = sc.plant, sc.plant.robot
     model, data, fid = robot.model, robot.data, robot.tool_id
@@ -51,7 +138,7 @@ def main(argv=None) -> int:
     ref = np.concatenate([sc.reference.p[k], sc.reference.v[k], sc.reference.a[k],
                           sc.reference.f_d[k]])
     R, w_e = sc.reference.R[k], np.zeros(6)
-    rec = np.empty(ctrl._width)
+    rec = np.empty(ctrl.record_size)
     ctrl.reset(est.state(log.q[0], log.dq[0]))
     st = est.state(q, dq, copy=False)
     A = np.zeros(3)

@@ -248,6 +248,40 @@ def test_compiled_loop_equals_the_protocol_loop(path):
     assert [(e.t, e.kind) for e in fast.events] == [(e.t, e.kind) for e in slow.events]
 
 
+@pytest.mark.parametrize("integrator, substeps", [("rk4", 3), ("euler", 2)])
+def test_compiled_period_with_substeps_equals_the_protocol_period(integrator, substeps):
+    """The fused period closes every substep and stage as plant.advance does."""
+    from hybrid_impedance.plants import PinocchioPlant as Plant
+
+    cc = short_case(PAPER, "with_nn", 0.3)
+    sc = build_scenario(cc)
+    p = sc.plant
+    sc.plant = Plant(p.robot, p.friction, p.environment, substeps, integrator)
+    nn = NeuralCompensator(NetworkWeights.random(2, 10, np.random.default_rng(3)), 0.08, 0.8)
+    slow = PythonNetwork(nn.initial_weights, nn.eta, nn.alpha, nn.learning)
+    fast, slow = sc.run(nn), sc.run(slow)
+    assert sc.plant.compiled(sc.dt) is not None and fast.completed and slow.completed
+    for name in ("q", "dq", "ddq", "tau", "tau_friction", "f_e", "eps", "env_state"):
+        assert np.allclose(getattr(fast, name), getattr(slow, name), rtol=1e-12, atol=1e-12,
+                           equal_nan=True), name
+
+
+def test_simulation_reads_no_private_member_of_another_object():
+    """simulation/ uses the public API of the plants, the controller and the kernels."""
+    import ast
+
+    for path in sorted((ROOT / "hybrid_impedance" / "simulation").glob("*.py")):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Attribute) and node.attr.startswith("_") \
+                    and not node.attr.startswith("__"):
+                assert isinstance(node.value, ast.Name) and node.value.id in ("self", "np"), \
+                    f"{path.name}:{node.lineno}: .{node.attr}"
+            if isinstance(node, ast.ImportFrom) and node.level:
+                assert not any(a.name.startswith("_") for a in node.names), \
+                    f"{path.name}:{node.lineno}: imports a private name"
+
+
 _NOJIT = """
 import json, sys
 import numpy as np
@@ -290,7 +324,7 @@ def test_python_environment_gives_the_compiled_walls_physics(puma, rng):
     fr = Friction([0.4, 0.3], [0.5, 0.2], 0.05)
     compiled = PinocchioPlant(puma, fr, MillsLockhorstWall(*args))
     python = PinocchioPlant(puma, fr, PythonWall(*args))
-    assert python._python_env and not compiled._python_env
+    assert python.compiled(1e-3) is None and compiled.compiled(1e-3) is not None
     touched = 0
     for _ in range(20):
         y = np.concatenate([rng.uniform(-1.5, 1.5, 2), rng.normal(size=2),

@@ -6,6 +6,7 @@ environment model, only the measured end-effector wrench.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -176,11 +177,12 @@ def task_inverse(J_t: np.ndarray, M: np.ndarray, damping: SingularityDamping) ->
                                        damping.sigma_threshold, damping.max_damping,
                                        LM, MJt, LA)
     if not ok:
-        raise _singular(sigma)
+        raise singular_jacobian_error(sigma)
     return TaskInverse(LA, MJt, sigma, lam2)
 
 
-def _singular(sigma: float) -> TaskError:
+def singular_jacobian_error(sigma: float) -> TaskError:
+    """The error of a singular task Jacobian (smallest singular value sigma) without damping."""
     return TaskError(f"the task Jacobian is singular (smallest singular value {sigma:.3g}) "
                      "and the singularity damping is off; set task.singularity."
                      "max_damping > 0")
@@ -202,6 +204,7 @@ class ControlOutput:
         f_e: measured force of the end-effector on the environment, task axes.
         sigma_min: smallest singular value of the task Jacobian.
         damping: λ² of the smallest singular direction (0 away from singularities).
+        eps: ε of the interval that ended at this step (eq 18, 20; zero at the first).
     """
 
     tau: np.ndarray
@@ -215,6 +218,37 @@ class ControlOutput:
     f_e: np.ndarray
     sigma_min: float
     damping: float
+    eps: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class CompiledController:
+    """The controller's compiled pieces, for the simulation loop's fast path.
+
+    The loop computes the controller's model terms with Pinocchio on ``model``
+    (as :meth:`~hybrid_impedance.robot.model.RobotModel.state` does) and runs
+    :func:`~hybrid_impedance.kernels.control.control_step` on these arrays, which
+    are the controller's and its compensator's own storage.
+
+    Attributes:
+        workspace: the flat workspace of :mod:`hybrid_impedance.kernels.control`
+            (header slots ``C_*``, arrays at :func:`~hybrid_impedance.kernels.control.
+            cslots`): parameters and the state between steps.
+        network: the network's state S, and ``network_params`` its parameters hp
+            (:mod:`hybrid_impedance.kernels.network`; S empty: no compensator).
+        model: the controller's model estimate (M̂, ĥ, J, J̇q̇).
+        prepare: called before each step with (q (n,), R_world_tool (3, 3), R_ref (3, 3))
+            when the step needs inputs from Python (Pinocchio's ``log3`` on a task with
+            rotational axes, the posture error of a posture impedance); None otherwise.
+        record_size: the length of a step's record (n + 9m + 2).
+    """
+
+    workspace: np.ndarray
+    network: np.ndarray
+    network_params: np.ndarray
+    model: RobotModel
+    prepare: Callable[[np.ndarray, np.ndarray, np.ndarray], None] | None
+    record_size: int
 
 
 class HybridImpedanceController:
@@ -269,57 +303,59 @@ class HybridImpedanceController:
         n = model.n
         force = task.force_mask.astype(float)
         imp = 1.0 - force
-        o = _kc.cslots(n, m)
-        self._o = o
+        o = self._o = _kc.cslots(n, m)
         # the kernels' workspace (kernels.control): parameters, then the state
-        W = self._W = np.zeros(o[-1])
+        W = self._W = np.zeros(o.end)
         kind = type(self.acceleration)
-        self._kernel_fd = (kind is FiniteDifference, kind is IdealAcceleration)
-        W[:_kc.CHEADER] = (n, m, nullspace is not None, 0.0, self.dt, 0.0,
-                           self.damping.sigma_threshold, self.damping.max_damping)
-        W[o[0]:o[1]] = task.P.ravel()
-        W[o[1]:o[2]] = np.array([1.0 / gains.Md, force, gains.Md * imp, gains.Bd * imp,
-                                 gains.Kd * imp, gains.Bd]).ravel()
-        W[o[2]:o[3]] = task.p_world_task
+        # ẍ of ε by the kernel itself: the finite difference of the measured ẋ, which is
+        # also the ideal oracle's when the measured velocity is the true one
+        self._kernel_fd, self._oracle = kind is FiniteDifference, kind is IdealAcceleration
+        W[_kc.C_N], W[_kc.C_M], W[_kc.C_NULLSPACE] = n, m, nullspace is not None
+        W[_kc.C_DT] = self.dt
+        W[_kc.C_SIGMA], W[_kc.C_LAMBDA] = (self.damping.sigma_threshold,
+                                           self.damping.max_damping)
+        W[o.P:o.G] = task.P.ravel()
+        W[o.G:o.p_task] = np.array([1.0 / gains.Md, force, gains.Md * imp, gains.Bd * imp,
+                                    gains.Kd * imp, gains.Bd]).ravel()
+        W[o.p_task:o.K_ns] = task.p_world_task
         if nullspace is not None:
-            W[o[3]:o[4]] = nullspace.K
-            W[o[4]:o[5]] = nullspace.B
-        self._dq_ns = W[o[5]:o[6]]
-        self._xdd_prev, self._eps = W[o[8]:o[9]], W[o[10]:o[11]]
-        self._rot = W[o[12]:o[13]]
-        W[o[13]:o[14]] = task.R_world_task.ravel()
-        self._width = n + 8 * m + 2
+            W[o.K_ns:o.B_ns] = nullspace.K
+            W[o.B_ns:o.dq_ns] = nullspace.B
+        self._dq_ns = W[o.dq_ns:o.x_t]
+        self._xdd_prev, self._eps = W[o.xdd_prev:o.dx_prev], W[o.eps:o.Jt]
+        self._rot = W[o.rot:o.R_task]
+        W[o.R_task:o.end] = task.R_world_task.ravel()
+        self._has_rot = any(a.startswith("r") for a in task.axes)
+        self._out = _kc.out_slots(n, m)
+        #: the length of a step's record (:meth:`step_into`'s ``out``), n + 9m + 2
+        self.record_size = int(self._out.end)
         #: the compensator's compiled state (Compensator.kernel_state), set by reset()
-        self._compiled: tuple[np.ndarray, np.ndarray] | None = compensator.kernel_state()
+        self._network: tuple[np.ndarray, np.ndarray] | None = compensator.kernel_state()
 
     def reset(self, state: KinematicState) -> None:
         """Start a run at the given state: x_t = x, ẋ_t = ẋ, compensator reset."""
         task, o, W = self.task, self._o, self._W
-        W[o[6]:o[11]] = 0.0
-        W[5] = 0.0  # not started
-        W[o[6]:o[7]] = task.coordinates(state.p_world_tool, state.R_world_tool)
-        W[o[7]:o[8]] = task.project(state.v_world_tool)
-        self.compensator.reset(W[o[6]:o[7]].copy())
-        self._compiled = self.compensator.kernel_state()
+        W[o.x_t:o.Jt] = 0.0
+        W[_kc.C_STARTED] = 0.0
+        W[_kc.C_ESTIMATE] = 1.0 if self._kernel_fd or self._oracle else 0.0
+        W[o.x_t:o.dx_t] = task.coordinates(state.p_world_tool, state.R_world_tool)
+        W[o.dx_t:o.xdd_prev] = task.project(state.v_world_tool)
+        self.compensator.reset(W[o.x_t:o.dx_t].copy())
+        self._network = self.compensator.kernel_state()
 
-    @property
-    def last_eps(self) -> np.ndarray:
-        """(m,) ε of the last interval that ended (zero before the second step)."""
-        return self._eps.copy()
+    def compiled(self) -> CompiledController | None:
+        """The compiled pieces for the loop's fast path, or None.
 
-    def measured_eps(self, sample: TaskSample) -> np.ndarray:
-        """ε of the interval that ends now (eq 18, 20): ẍ_t − ẍ.
-
-        ẍ comes from the acceleration estimator (the ideal one: the finite
-        difference of the true task velocity over the interval, its exact mean).
+        Valid until the next :meth:`reset` (the compensator's state is taken at
+        reset). None when the compensator or the acceleration estimator runs
+        from Python, or the model has continuous joints.
         """
-        m, o, W = self.task.m, self._o, self._W
-        if W[3] == 1.0:  # the kernel's own estimate (see step_into)
-            a = np.empty(m)
-            _kc.finite_difference(np.asarray(sample.dx, float), W[o[9]:o[10]], self.dt, a)
-        else:
-            a = self.acceleration.update(sample)
-        return self._xdd_prev - a
+        net = self._network
+        if net is None or not (self._kernel_fd or self._oracle) or not self.model.flat:
+            return None
+        prepare = self.prepare if self._has_rot or self.nullspace is not None else None
+        return CompiledController(self._W, net[0], net[1], self.model, prepare,
+                                  self.record_size)
 
     def step(self, state: KinematicState, p_ref: np.ndarray, R_ref: np.ndarray,
              v_ref: np.ndarray, a_ref: np.ndarray, f_d: np.ndarray,
@@ -336,7 +372,7 @@ class HybridImpedanceController:
             dx_true: (m,) the true task velocity, for the ideal acceleration
                 oracle only (None: the measured one is the true one).
         """
-        out = np.empty(self._width)
+        out = np.empty(self.record_size)
         ref = np.concatenate([p_ref, v_ref, a_ref, f_d]).astype(float)
         self.step_into(out, state, ref, R_ref, np.asarray(w_e, dtype=float), dx_true)
         return self.record(out)
@@ -346,8 +382,8 @@ class HybridImpedanceController:
         n, m = self.model.n, self.task.m
         f = {name: out[n + i * m:n + (i + 1) * m].copy()
              for i, name in enumerate(_kc.OUT_FIELDS)}
-        return ControlOutput(tau=out[:n].copy(), sigma_min=float(out[-2]),
-                             damping=float(out[-1]), **f)
+        return ControlOutput(tau=out[:n].copy(), sigma_min=float(out[self._out.sigma_min]),
+                             damping=float(out[self._out.damping]), **f)
 
     def step_into(self, out: np.ndarray, state: KinematicState, ref: np.ndarray,
                   R_ref: np.ndarray, w_e: np.ndarray,
@@ -360,7 +396,7 @@ class HybridImpedanceController:
         outer law and the inverse dynamics.
 
         Args:
-            out: (n + 8m + 2,) the record: τ, then x, ẋ, e, ė, ẍ_t, Φ, x_t, f_e,
+            out: (n + 9m + 2,) the record: τ, then x, ẋ, e, ė, ẍ_t, Φ, x_t, f_e, ε,
                 σ_min, λ² (:data:`hybrid_impedance.kernels.control.OUT_FIELDS`).
             ref: (15 + m,) [p_ref; v_ref; a_ref; f_d], world (see :meth:`step`).
             R_ref: (3, 3) the reference orientation (used on rotational axes).
@@ -370,48 +406,78 @@ class HybridImpedanceController:
             TaskError: the task Jacobian is singular and the damping is off.
         """
         W = self._W
-        self._prepare(state.q, state.R_world_tool, R_ref, dx_true)
-        compiled = self._compiled
-        if compiled is not None and W[3] == 1.0:
-            ok = _kc.control_step(W, compiled[0], compiled[1], state.J, state.Jdot_dq,
-                                  state.M, state.h, state.p_world_tool, state.dq, ref, w_e,
-                                  out)
+        self._inputs(state.q, state.R_world_tool, R_ref, dx_true)
+        net = self._network
+        if net is not None and W[_kc.C_ESTIMATE] == 1.0:
+            ok = _kc.control_step(W, net[0], net[1], state.J, state.Jdot_dq, state.M,
+                                  state.h, state.p_world_tool, state.dq, ref, w_e, out)
         else:
             ok = self._python_step(out, state, ref, w_e, dx_true)
         if not ok:
-            raise _singular(float(out[-2]))
+            raise singular_jacobian_error(float(out[self._out.sigma_min]))
 
-    def _prepare(self, q: np.ndarray, R_world_tool: np.ndarray, R_ref: np.ndarray,
-                 dx_true: np.ndarray | None) -> None:
+    def finish(self, out: np.ndarray, state: KinematicState, ref: np.ndarray,
+               R_ref: np.ndarray, w_e: np.ndarray, dx_true: np.ndarray | None = None) -> None:
+        """The end of a run at the state after its last interval: ε of that interval.
+
+        The outer law of a step (eq 11–14, and ε, eq 18, 20, 21) written into
+        ``out`` as :meth:`step_into` does, without a command: the compensator
+        neither learns nor outputs. ``out``'s ε is the last interval's.
+        """
+        self._inputs(state.q, state.R_world_tool, R_ref, dx_true)
+        _kc.outer_law(self._W, state.J, state.dq, state.p_world_tool, ref, w_e, out)
+        self._python_eps(out, dx_true)
+
+    def prepare(self, q: np.ndarray, R_world_tool: np.ndarray, R_ref: np.ndarray) -> None:
         """The step's inputs the kernels do not compute, into the workspace.
 
-        Where ε's acceleration comes from (the kernel's finite difference, or a
-        Python estimator), the rotations' logs (Pinocchio's ``log3``) on a task with
-        rotational axes, and the posture error q_posture ⊖ q on a redundant arm.
+        The rotations' logs (Pinocchio's ``log3``) on a task with rotational
+        axes, and the posture error q_posture ⊖ q on a redundant arm with a
+        posture impedance.
+
+        Args:
+            q: (nq,) the configuration; R_world_tool: (3, 3) the tool's rotation
+                (the controller's model); R_ref: (3, 3) the reference's.
         """
-        fd, oracle = self._kernel_fd
-        self._W[3] = 1.0 if fd or (oracle and dx_true is None) else 0.0
-        if self.task._has_rot:
+        if self._has_rot:
             self.task.rotations(R_world_tool, R_ref, self._rot)
         if self.nullspace is not None:
             self._dq_ns[:] = self.model.difference(q, self.nullspace.q_posture)
 
+    def _inputs(self, q: np.ndarray, R_world_tool: np.ndarray, R_ref: np.ndarray,
+                dx_true: np.ndarray | None) -> None:
+        """:meth:`prepare`, and where ε's acceleration comes from this step.
+
+        The kernel's finite difference, unless a Python estimator, or the oracle
+        given a true velocity that is not the measured one, provides it.
+        """
+        self._W[_kc.C_ESTIMATE] = 1.0 if self._kernel_fd or (
+            self._oracle and dx_true is None) else 0.0
+        self.prepare(q, R_world_tool, R_ref)
+
+    def _python_eps(self, out: np.ndarray, dx_true: np.ndarray | None) -> None:
+        """ε from a Python estimator (or the oracle's true velocity), after the outer law."""
+        W, o = self._W, self._out
+        if W[_kc.C_ESTIMATE] != 0.0:
+            return  # the kernel's own finite difference (outer_law)
+        dx = out[o.dx:o.e]
+        sample = TaskSample(out[o.x:o.dx].copy(), dx.copy(),
+                            dx.copy() if dx_true is None else dx_true)
+        if W[_kc.C_STARTED] != 0.0:
+            self._eps[:] = self._xdd_prev - self.acceleration.update(sample)
+        else:
+            self.acceleration.reset(sample)
+        out[o.eps:o.sigma_min] = self._eps
+
     def _python_step(self, out, state, ref, w_e, dx_true) -> bool:
         """The step with a Python compensator or estimator between the two kernels."""
-        n, m, W = self.model.n, self.task.m, self._W
-        started = W[5] != 0.0
+        o, W = self._out, self._W
+        started = W[_kc.C_STARTED] != 0.0
         _kc.outer_law(W, state.J, state.dq, state.p_world_tool, ref, w_e, out)
-        if W[3] == 0.0:  # a Python estimator (or the oracle's true velocity)
-            dx = out[n + m:n + 2 * m]
-            sample = TaskSample(out[n:n + m].copy(), dx.copy(),
-                                dx.copy() if dx_true is None else dx_true)
-            if started:
-                self._eps[:] = self._xdd_prev - self.acceleration.update(sample)
-            else:
-                self.acceleration.reset(sample)
+        self._python_eps(out, dx_true)
         comp = self.compensator
         if started:
             comp.update(self._eps.copy())  # eq 22–26
-        out[n + 5 * m:n + 6 * m] = comp.output(out[n + 6 * m:n + 7 * m].copy())
+        out[o.phi:o.x_t] = comp.output(out[o.x_t:o.f_e].copy())
         return bool(_kc.inverse_dynamics(W, state.M, state.h, state.J, state.Jdot_dq,
                                          state.dq, w_e, out))

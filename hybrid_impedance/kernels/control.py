@@ -5,12 +5,14 @@ of :class:`~hybrid_impedance.control.controller.TaskInverse`. Shapes: n joints, 
 axes; J (6, n) the tool Jacobian in world axes at the tool; P (m, 6) the
 task's selection of the task-frame twist.
 
-The controller's record of one step (``out``, (n + 8m + 2,)) is laid out as
-:data:`OUT_FIELDS`: τ (n) then x, ẋ, e, ė, ẍ_t, Φ, x_t, f_e (m each), then
-σ_min and the damping λ².
+The controller's record of one step (``out``, (n + 9m + 2,)) is laid out as
+:data:`OUT_FIELDS`: τ (n) then x, ẋ, e, ė, ẍ_t, Φ, x_t, f_e, ε (m each), then
+σ_min and the damping λ² (:func:`out_slots`).
 """
 
 from __future__ import annotations
+
+from collections import namedtuple
 
 import numpy as np
 
@@ -18,8 +20,21 @@ from . import kernel
 from . import network as _net
 from .linalg import cholesky, cholesky_solve, row_svd
 
-#: The fields of a step's record after τ (n): m values each, then two scalars.
-OUT_FIELDS = ("x", "dx", "e", "de", "xdd_t", "phi", "x_t", "f_e")
+#: The fields of a step's record after τ (n): m values each, then two scalars. ``eps``
+#: is ε of the interval that ended at this step (eq 18, 20; zero on the first step).
+OUT_FIELDS = ("x", "dx", "e", "de", "xdd_t", "phi", "x_t", "f_e", "eps")
+
+#: Start offsets of a step's record: each field of :data:`OUT_FIELDS` (m values), then
+#: σ_min and λ² (one each), and its size.
+OutSlots = namedtuple("OutSlots", ("x", "dx", "e", "de", "xdd_t", "phi", "x_t", "f_e", "eps",
+                                   "sigma_min", "damping", "end"))
+
+
+@kernel
+def out_slots(n, m):  # pragma: no cover - compiled
+    """Offsets of a step's record for n joints and m task axes (:class:`OutSlots`)."""
+    return OutSlots(n, n + m, n + 2 * m, n + 3 * m, n + 4 * m, n + 5 * m, n + 6 * m,
+                    n + 7 * m, n + 8 * m, n + 9 * m, n + 9 * m + 1, n + 9 * m + 2)
 
 
 @kernel
@@ -135,26 +150,33 @@ def finite_difference(v, v_prev, dt, a):  # pragma: no cover - compiled
 
 # ------------------------------------------------------------------ the controller's workspace
 #
-# One flat vector Wc holds the controller's parameters and state between steps
-# (:func:`cslots`):
+# One flat vector Wc holds the controller's parameters and state between steps:
+# a header of scalars (the C_* slots below), then the arrays of :class:`CSlots`
+# (:func:`cslots` gives their offsets):
 #
-#   header [n, m, nullspace, estimate, dt, started, σ threshold, λ_max]   8
 #   P (m × 6)  G (6 × m: [1/M_d, F, M_d I, B_d I, K_d I, B_d])  p_task (3)
 #   K_ns (n)  B_ns (n)  q_posture ⊖ q (n)
 #   x_t (m)  ẋ_t (m)  ẍ_t(prev) (m)  ẋ(prev) (m)  ε (m)  J_t (m × n)  rot (6)  R_task (9)
 #
-# ``estimate`` 1: ε from the finite difference of the measured ẋ (eq 21), in the
-# kernel; 0: a Python estimator wrote ε. ``rot`` = [log(R_taskᵀ R);
-# log(R_ref Rᵀ)], written by Python (Pinocchio's log3) when the task has a
-# rotational axis, zero otherwise. A reference row is [p_ref (3); v_ref (6);
-# a_ref (6); f_d (m)], world axes.
+# ``rot`` = [log(R_taskᵀ R); log(R_ref Rᵀ)], written by Python (Pinocchio's log3)
+# when the task has a rotational axis, zero otherwise. A reference row is
+# [p_ref (3); v_ref (6); a_ref (6); f_d (m)], world axes.
 
+#: Header slots of Wc: joints n, task axes m, 1.0 with a posture impedance, 1.0 when the
+#: kernel estimates ẍ itself (the finite difference of the measured ẋ, eq 21; 0.0: a
+#: Python estimator writes ε), the period dt (s), 1.0 once the first step ran, the
+#: singularity threshold σ and the damping λ_max.
+C_N, C_M, C_NULLSPACE, C_ESTIMATE, C_DT, C_STARTED, C_SIGMA, C_LAMBDA = range(8)
 CHEADER = 8
+
+#: Start offsets of Wc's arrays (see the layout above), and its end.
+CSlots = namedtuple("CSlots", ("P", "G", "p_task", "K_ns", "B_ns", "dq_ns", "x_t", "dx_t",
+                               "xdd_prev", "dx_prev", "eps", "Jt", "rot", "R_task", "end"))
 
 
 @kernel
 def cslots(n, m):  # pragma: no cover - compiled
-    """Offsets of Wc's slots (see the layout above), and its end."""
+    """Offsets of Wc's arrays for n joints and m task axes (:class:`CSlots`)."""
     P = CHEADER
     G = P + 6 * m
     pt = G + 6 * m
@@ -169,7 +191,7 @@ def cslots(n, m):  # pragma: no cover - compiled
     Jt = eps + m
     rot = Jt + m * n
     Rt = rot + 6
-    return P, G, pt, K, B, dqn, xt, dxt, xdd, dxp, eps, Jt, rot, Rt, Rt + 9
+    return CSlots(P, G, pt, K, B, dqn, xt, dxt, xdd, dxp, eps, Jt, rot, Rt, Rt + 9)
 
 
 @kernel
@@ -187,27 +209,25 @@ def outer_law(Wc, J, dq, p, ref, w_e, out):  # pragma: no cover - compiled
         Wc: the controller's workspace (J_t written, state advanced).
         J, dq: (6, n) Jacobian and (n,) joint velocity; p: (3,) tool position, m.
         ref: (15 + m,) the reference row; w_e: (6,) the measured wrench.
-        out: the step's record (:data:`OUT_FIELDS`); x … ẍ_t, x_t, f_e written.
+        out: the step's record (:data:`OUT_FIELDS`); x … ẍ_t, x_t, f_e, ε written.
     """
-    n, m = int(Wc[0]), int(Wc[1])
+    n, m = int(Wc[C_N]), int(Wc[C_M])
     o = cslots(n, m)
-    P = Wc[o[0]:o[1]].reshape((m, 6))
-    G = Wc[o[1]:o[2]].reshape((6, m))
-    Jt = Wc[o[11]:o[12]].reshape((m, n))
-    rot = Wc[o[12]:o[13]]
-    dt = Wc[4]
-    k0 = n
-    x, dx, e, de = out[k0:k0 + m], out[k0 + m:k0 + 2 * m], out[k0 + 2 * m:k0 + 3 * m], \
-        out[k0 + 3 * m:k0 + 4 * m]
-    xdd, x_t, f_e = out[k0 + 4 * m:k0 + 5 * m], out[k0 + 6 * m:k0 + 7 * m], \
-        out[k0 + 7 * m:k0 + 8 * m]
+    rs = out_slots(n, m)
+    P = Wc[o.P:o.G].reshape((m, 6))
+    G = Wc[o.G:o.p_task].reshape((6, m))
+    Jt = Wc[o.Jt:o.rot].reshape((m, n))
+    rot = Wc[o.rot:o.R_task]
+    dt = Wc[C_DT]
+    x, dx, e, de = out[rs.x:rs.dx], out[rs.dx:rs.e], out[rs.e:rs.de], out[rs.de:rs.xdd_t]
+    xdd, x_t, f_e = out[rs.xdd_t:rs.phi], out[rs.x_t:rs.f_e], out[rs.f_e:rs.eps]
     for i in range(m):
         for j in range(n):
             acc = 0.0
             for r in range(6):
                 acc += P[i, r] * J[r, j]
             Jt[i, j] = acc
-    task_coordinates(P, Wc[o[2]:o[3]], Wc[o[13]:o[14]].reshape((3, 3)), p, rot[:3], x)
+    task_coordinates(P, Wc[o.p_task:o.K_ns], Wc[o.R_task:o.end].reshape((3, 3)), p, rot[:3], x)
     task_error(P, ref[:3], p, rot[3:], e)
     for i in range(m):
         v = 0.0
@@ -223,9 +243,9 @@ def outer_law(Wc, J, dq, p, ref, w_e, out):  # pragma: no cover - compiled
         # eq 11 (force rows) and eq 13 (impedance rows), in the task order of eq 14
         xdd[i] = G[0, i] * (G[1, i] * (ref[15 + i] - fe) + G[2, i] * at + G[3, i] * vt
                             + G[4, i] * e[i] - G[5, i] * v)
-    CS = Wc[o[6]:o[11] + m]  # x_t, ẋ_t, ẍ_t(prev), ẋ(prev), ε
-    if Wc[5] != 0.0:
-        if Wc[3] == 1.0:  # ε = ẍ_t(prev) − (ẋ − ẋ_prev)/dt (eq 18, 21)
+    CS = Wc[o.x_t:o.Jt]  # x_t, ẋ_t, ẍ_t(prev), ẋ(prev), ε
+    if Wc[C_STARTED] != 0.0:
+        if Wc[C_ESTIMATE] == 1.0:  # ε = ẍ_t(prev) − (ẋ − ẋ_prev)/dt (eq 18, 21)
             a = np.empty(m)
             finite_difference(dx, CS[3 * m:4 * m], dt, a)
             for i in range(m):
@@ -237,6 +257,8 @@ def outer_law(Wc, J, dq, p, ref, w_e, out):  # pragma: no cover - compiled
     for i in range(m):
         CS[3 * m + i] = dx[i]
         x_t[i] = CS[i]
+        out[rs.eps + i] = CS[4 * m + i]  # the interval's ε in the record (a Python
+        # estimator's ε replaces it: HybridImpedanceController.step_into)
 
 
 @kernel
@@ -255,25 +277,26 @@ def inverse_dynamics(Wc, M, h, J, jdq, dq, w_e, out):  # pragma: no cover - comp
     Returns:
         False when the task Jacobian is singular and the damping is off.
     """
-    n, m = int(Wc[0]), int(Wc[1])
+    n, m = int(Wc[C_N]), int(Wc[C_M])
     o = cslots(n, m)
-    P = Wc[o[0]:o[1]].reshape((m, 6))
-    Jt = Wc[o[11]:o[12]].reshape((m, n))
+    rs = out_slots(n, m)
+    P = Wc[o.P:o.G].reshape((m, 6))
+    Jt = Wc[o.Jt:o.rot].reshape((m, n))
     LM, MJt, LA = np.empty((n, n)), np.empty((n, m)), np.empty((m, m))
-    sigma, lam2, ok = task_inverse(Jt, M, Wc[6], Wc[7], LM, MJt, LA)
-    out[out.size - 2] = sigma
-    out[out.size - 1] = lam2
-    Wc[5] = 1.0  # started
+    sigma, lam2, ok = task_inverse(Jt, M, Wc[C_SIGMA], Wc[C_LAMBDA], LM, MJt, LA)
+    out[rs.sigma_min] = sigma
+    out[rs.damping] = lam2
+    Wc[C_STARTED] = 1.0
     if not ok:
         return False
-    xdd, phi = out[n + 4 * m:n + 5 * m], out[n + 5 * m:n + 6 * m]
+    xdd, phi = out[rs.xdd_t:rs.phi], out[rs.phi:rs.x_t]
     F = np.empty(m)
     for i in range(m):
         a = 0.0
         for r in range(6):
             a += P[i, r] * jdq[r]
         F[i] = xdd[i] + phi[i] - a
-        Wc[o[8] + i] = xdd[i]
+        Wc[o.xdd_prev + i] = xdd[i]
     cholesky_solve(LA, F, F)
     tau = out[:n]
     for j in range(n):
@@ -284,8 +307,8 @@ def inverse_dynamics(Wc, M, h, J, jdq, dq, w_e, out):  # pragma: no cover - comp
         for r in range(6):
             w += J[r, j] * w_e[r]
         tau[j] = t + h[j] + w                     # eq 15 in joint space
-    if Wc[2] != 0.0:
-        Kn, Bn, dqn = Wc[o[3]:o[4]], Wc[o[4]:o[5]], Wc[o[5]:o[6]]
+    if Wc[C_NULLSPACE] != 0.0:
+        Kn, Bn, dqn = Wc[o.K_ns:o.B_ns], Wc[o.B_ns:o.dq_ns], Wc[o.dq_ns:o.x_t]
         tau0 = np.empty(n)
         for j in range(n):
             tau0[j] = Kn[j] * dqn[j] - Bn[j] * dq[j]
@@ -320,15 +343,16 @@ def control_step(Wc, S, hp, J, jdq, M, h, p, dq, ref, w_e, out):  # pragma: no c
     Returns:
         False when the task Jacobian is singular and the damping is off.
     """
-    n, m = int(Wc[0]), int(Wc[1])
+    n, m = int(Wc[C_N]), int(Wc[C_M])
     o = cslots(n, m)
-    started = Wc[5] != 0.0
+    rs = out_slots(n, m)
+    started = Wc[C_STARTED] != 0.0
     outer_law(Wc, J, dq, p, ref, w_e, out)
-    phi = out[n + 5 * m:n + 6 * m]
+    phi = out[rs.phi:rs.x_t]
     if S.size:
         if started:
-            _net.update(S, hp, Wc[o[10]:o[11]])     # eq 22–26
-        _net.output(S, hp, out[n + 6 * m:n + 7 * m])
+            _net.update(S, hp, Wc[o.eps:o.Jt])     # eq 22–26
+        _net.output(S, hp, out[rs.x_t:rs.f_e])
         P = S.size - m
         for i in range(m):
             phi[i] = S[P + i]

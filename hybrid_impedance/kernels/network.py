@@ -7,7 +7,8 @@ The network's whole state lives in one flat vector S (:func:`layout`):
 θ = [W1 (H × 3m, row-major) | B1 (H) | W2 (m × H) | B2 (m)], P = 3mH + H + mH + m;
 g is the last gradient −∂L/∂θ of L = ½‖ε‖², X the tapped delay line
 [x_t(t); x_t(t−1); x_t(t−2)], A1 the log-sigmoid layer's output.
-Its parameters are hp = [H, m, rule, α, η, σ, ν, R] (rule codes: :data:`RULES`).
+Its parameters are hp = [H, m, rule, α, η, σ, ν, R] (the HP_* slots; rule codes:
+:data:`RULES`).
 """
 
 from __future__ import annotations
@@ -16,7 +17,12 @@ import numpy as np
 
 from . import kernel
 
-#: Codes of the on-line learning rules in hp[2].
+#: Slots of hp: hidden units H, outputs m, the rule's code, momentum α, rate η, σ of
+#: σ-modification, ν of e-modification, radius R of the projection.
+HP_H, HP_M, HP_RULE, HP_ALPHA, HP_ETA, HP_SIGMA, HP_NU, HP_RADIUS = range(8)
+HP_SIZE = 8
+
+#: Codes of the on-line learning rules in hp[HP_RULE].
 RULES = {"backprop": 0.0, "sigma_modification": 1.0, "e_modification": 2.0, "projection": 3.0}
 
 
@@ -63,12 +69,12 @@ def update(S, hp, eps):  # pragma: no cover - compiled
     """One on-line step on ε (m,) for the last output's X and A1 (eq 22–26, S1–S3).
 
     The gradient g = −∂L/∂θ (eq 22–26, with W2 before this step), then the rule
-    of hp[2]: backprop Δθ ← α Δθ + (1 − α) η g, θ ← θ + Δθ (eq 22–25); σ- and
+    of hp[HP_RULE]: backprop Δθ ← α Δθ + (1 − α) η g, θ ← θ + Δθ (eq 22–25); σ- and
     e-modification subtract σ (θ − θ₀), ν ‖ε‖ (θ − θ₀) from g (eq S1, S2);
     projection keeps ‖θ − θ₀‖ ≤ R with Δθ the step taken (eq S3).
     """
-    H, m = int(hp[0]), int(hp[1])
-    rule, alpha, eta = hp[2], hp[3], hp[4]
+    H, m = int(hp[HP_H]), int(hp[HP_M])
+    rule, alpha, eta = hp[HP_RULE], hp[HP_ALPHA], hp[HP_ETA]
     n_in, b1, w2, b2, P = offsets(H, m)
     theta, dtheta, g, theta0 = S[:P], S[P:2 * P], S[2 * P:3 * P], S[3 * P:4 * P]
     X = S[4 * P:4 * P + n_in]
@@ -92,9 +98,9 @@ def update(S, hp, eps):  # pragma: no cover - compiled
             theta[p] += dtheta[p]
         return
     if rule == 1.0 or rule == 2.0:                           # eq S1, S2
-        lam = hp[5]
+        lam = hp[HP_SIGMA]
         if rule == 2.0:
-            lam = hp[6] * np.sqrt(np.sum(eps * eps))
+            lam = hp[HP_NU] * np.sqrt(np.sum(eps * eps))
         for p in range(P):
             g[p] -= lam * (theta[p] - theta0[p])
     for p in range(P):
@@ -108,7 +114,7 @@ def update(S, hp, eps):  # pragma: no cover - compiled
         t = theta[p] - theta0[p] + dtheta[p]
         r2 += t * t
     r = np.sqrt(r2)
-    scale = hp[7] / r if r > hp[7] else 1.0
+    scale = hp[HP_RADIUS] / r if r > hp[HP_RADIUS] else 1.0
     for p in range(P):
         dev = theta[p] - theta0[p]
         new = (dev + dtheta[p]) * scale
@@ -119,7 +125,7 @@ def update(S, hp, eps):  # pragma: no cover - compiled
 @kernel
 def output(S, hp, x_t):  # pragma: no cover - compiled
     """Shift x_t (m,) into the delay line and run the network: Φ in S's phi (§4.2)."""
-    H, m = int(hp[0]), int(hp[1])
+    H, m = int(hp[HP_H]), int(hp[HP_M])
     n_in, _, _, _, P = offsets(H, m)
     X = S[4 * P:4 * P + n_in]
     for i in range(m):  # t−1 -> t−2, t -> t−1, then the new x_t
@@ -148,7 +154,7 @@ def fit(S, hp, X, target, order, losses):  # pragma: no cover - compiled
         order: (epochs, N) the samples' order in each epoch.
         losses: (epochs,) out, ½ mean ‖target − Φ‖² before each epoch.
     """
-    H, m = int(hp[0]), int(hp[1])
+    H, m = int(hp[HP_H]), int(hp[HP_M])
     n_in, _, _, _, P = offsets(H, m)
     theta = S[:P]
     Xs = S[4 * P:4 * P + n_in]
@@ -156,7 +162,7 @@ def fit(S, hp, X, target, order, losses):  # pragma: no cover - compiled
     phi = np.empty(m)
     eps = np.empty(m)
     paper = hp.copy()
-    paper[2] = 0.0
+    paper[HP_RULE] = 0.0
     S[P:2 * P] = 0.0
     N = X.shape[0]
     for e in range(order.shape[0]):

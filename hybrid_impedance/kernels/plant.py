@@ -7,12 +7,18 @@ Pinocchio's ``computeFrameJacobian`` and ``aba`` run between these kernels.
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
 
 from . import kernel
 
-#: Environment codes of :func:`wall_force`'s parameter vector (entry 0).
+#: Environment codes of :func:`wall_force`'s parameter vector (its slot E_CODE).
 FREE, MILLS_LOCKHORST, KELVIN_VOIGT, PYTHON = 0.0, 1.0, 2.0, -1.0
+
+#: Slots of the environment's parameter vector (8,): the code, the outward normal n
+#: (3 slots from E_NORMAL), n·point (m), and the law's three parameters a, b, c.
+E_CODE, E_NORMAL, E_OFFSET, E_A, E_B, E_C = 0, 1, 4, 5, 6, 7
 
 #: RK4's stage weights: stage i's state is y0 + c_i h k_i (eq of classical RK4).
 _RK4_C = (0.5, 0.5, 1.0)
@@ -38,7 +44,7 @@ def friction_and_slope(viscous, coulomb, v_s, dq, d, slope):  # pragma: no cover
 def wall_force(env, p, v, s, F, ds):  # pragma: no cover - compiled
     """The force F (3,) of a wall on the tool and its inner state's rate ds.
 
-    env = [code, n_x, n_y, n_z, n·point, a, b, c] with the outward normal n:
+    env = [code, n_x, n_y, n_z, n·point, a, b, c] (the E_* slots) with the outward normal n:
     Mills–Lockhorst (eq 8–9) a = K_e1 + K_e2, b = K_e2, c = K_e2 / B_e;
     Kelvin–Voigt a = K, b = B, c = contact offset; FREE: no force.
 
@@ -50,25 +56,26 @@ def wall_force(env, p, v, s, F, ds):  # pragma: no cover - compiled
         True when the wall pushes on the tool (F is zero otherwise).
     """
     F[0] = F[1] = F[2] = 0.0
-    code = env[0]
+    code = env[E_CODE]
     if code == FREE:
         return False
-    delta = env[4] - (env[1] * p[0] + env[2] * p[1] + env[3] * p[2])  # depth behind the plane
+    nx, ny, nz = env[E_NORMAL], env[E_NORMAL + 1], env[E_NORMAL + 2]
+    delta = env[E_OFFSET] - (nx * p[0] + ny * p[1] + nz * p[2])  # depth behind the plane
     if code == MILLS_LOCKHORST:
         x_i = s[0]
         if delta <= 0.0:
-            ds[0] = -env[7] * x_i                    # out of contact: relaxes to zero
+            ds[0] = -env[E_C] * x_i                    # out of contact: relaxes to zero
             return False
-        f = env[5] * delta - env[6] * x_i            # eq 8
-        ds[0] = env[7] * (delta - x_i)               # eq 9
+        f = env[E_A] * delta - env[E_B] * x_i          # eq 8
+        ds[0] = env[E_C] * (delta - x_i)               # eq 9
     else:
-        d = delta + env[7]
+        d = delta + env[E_C]
         if d <= 0.0:
             return False
-        f = env[5] * d - env[6] * (env[1] * v[0] + env[2] * v[1] + env[3] * v[2])
+        f = env[E_A] * d - env[E_B] * (nx * v[0] + ny * v[1] + nz * v[2])
     if f <= 0.0:  # unilateral: the wall only pushes
         return False
-    F[0], F[1], F[2] = f * env[1], f * env[2], f * env[3]
+    F[0], F[1], F[2] = f * nx, f * ny, f * nz
     return True
 
 
@@ -79,10 +86,10 @@ def wall_at(env, J, p, y, nq, n, F, ds):  # pragma: no cover - compiled
     The tool's velocity J_lin q̇ is formed only for a wall that uses it; with
     code PYTHON, F and ds were computed by a Python environment already.
     """
-    if env[0] == PYTHON:
+    if env[E_CODE] == PYTHON:
         return F[0] != 0.0 or F[1] != 0.0 or F[2] != 0.0
     vt = np.zeros(3)
-    if env[0] == KELVIN_VOIGT:
+    if env[E_CODE] == KELVIN_VOIGT:
         for r in range(3):
             acc = 0.0
             for j in range(n):
@@ -151,19 +158,28 @@ def complete_stage(scheme, i, y0, K, ddq, h, nq, ys, dq_inc):  # pragma: no cove
 #
 # One flat vector W holds everything a step of the Pinocchio plant keeps between
 # kernels, so that each kernel call passes a handful of arguments (numba's call
-# overhead is per argument). Its slots, in order (:func:`slots`):
+# overhead is per argument): a header of scalars (the P_* slots below), then the
+# arrays of :class:`PSlots` (:func:`slots` gives their offsets):
 #
-#   header [n, nq, ns, scheme (0 RK4, 1 Euler), h]   5
 #   env (8)   fr [b; f_c; v_s] (3n)   F (3)   ds (ns)   out [τ_net; d] (2n)
 #   inc (n)   K (4 × (2n + ns))   y (ny: the state)   ys (ny: the stage state)
 #   q_next (nq)   tau (n)                                     with ny = nq + n + ns
 
-HEADER = 5
+#: Header slots of W: joints n, configuration size nq, the environment's states ns, the
+#: scheme (0.0 RK4, 1.0 Euler), the step h (s), and 1.0 while the last stage of a step
+#: waits to be closed (the compiled loop closes it in the next period's sensing).
+P_N, P_NQ, P_NS, P_SCHEME, P_H, P_PENDING = range(6)
+HEADER = 6
+
+#: Start offsets of W's arrays (see the layout above), and its end; q_next is the
+#: configuration of the next Jacobian (the next stage's, or the step's result).
+PSlots = namedtuple("PSlots", ("env", "fr", "F", "ds", "out", "inc", "K", "y", "ys", "q_next",
+                               "tau", "end"))
 
 
 @kernel
 def slots(n, nq, ns):  # pragma: no cover - compiled
-    """Start offsets of W's slots: env, fr, F, ds, out, inc, K, y, ys, q_next, tau, end."""
+    """Offsets of W's arrays for n joints, nq configuration entries, ns environment states."""
     ny = nq + n + ns
     env = HEADER
     fr = env + 8
@@ -176,18 +192,18 @@ def slots(n, nq, ns):  # pragma: no cover - compiled
     ys = y + ny
     qn = ys + ny
     tau = qn + nq
-    return env, fr, F, ds, out, inc, K, y, ys, qn, tau, tau + n
+    return PSlots(env, fr, F, ds, out, inc, K, y, ys, qn, tau, tau + n)
 
 
 @kernel
 def _unpack(W):  # pragma: no cover - compiled
-    n, nq, ns = int(W[0]), int(W[1]), int(W[2])
+    n, nq, ns = int(W[P_N]), int(W[P_NQ]), int(W[P_NS])
     o = slots(n, nq, ns)
     ny = nq + n + ns
-    return (n, nq, ns, W[o[0]:o[1]], W[o[1]:o[2]].reshape((3, n)), W[o[2]:o[3]],
-            W[o[3]:o[4]], W[o[4]:o[5]], W[o[5]:o[6]],
-            W[o[6]:o[7]].reshape((4, 2 * n + ns)), W[o[7]:o[7] + ny], W[o[8]:o[8] + ny],
-            W[o[9]:o[10]], W[o[10]:o[11]])
+    return (n, nq, ns, W[o.env:o.fr], W[o.fr:o.F].reshape((3, n)), W[o.F:o.ds],
+            W[o.ds:o.out], W[o.out:o.inc], W[o.inc:o.K],
+            W[o.K:o.y].reshape((4, 2 * n + ns)), W[o.y:o.y + ny], W[o.ys:o.ys + ny],
+            W[o.q_next:o.tau], W[o.tau:o.end])
 
 
 @kernel
@@ -213,8 +229,9 @@ def plant_sense(W, J, p, mv):  # pragma: no cover - compiled
         mv[ny + 6 + i] = (J[0, i] * F[0] + J[1, i] * F[1] + J[2, i] * F[2]) if contact else 0.0
     mv[ny + 6 + n] = np.sqrt(F[0] * F[0] + F[1] * F[1] + F[2] * F[2]) if contact else 0.0
     mv[ny + 7 + n] = np.nan
-    if env[0] == MILLS_LOCKHORST or env[0] == KELVIN_VOIGT:
-        mv[ny + 7 + n] = env[4] - (env[1] * p[0] + env[2] * p[1] + env[3] * p[2])
+    if env[E_CODE] == MILLS_LOCKHORST or env[E_CODE] == KELVIN_VOIGT:
+        mv[ny + 7 + n] = env[E_OFFSET] - (env[E_NORMAL] * p[0] + env[E_NORMAL + 1] * p[1]
+                                          + env[E_NORMAL + 2] * p[2])
 
 
 @kernel
@@ -225,7 +242,7 @@ def plant_close(W, ddq, i):  # pragma: no cover - compiled
         True when the step is complete (y is the new state).
     """
     n, nq, ns, env, fr, F, ds, out, inc, K, y, ys, qn, tau = _unpack(W)
-    scheme, h = int(W[3]), W[4]
+    scheme, h = int(W[P_SCHEME]), W[P_H]
     done = scheme == 1 or i == 3
     if done:
         return complete_stage(scheme, i, y, K, ddq, h, nq, y, inc)
@@ -256,11 +273,11 @@ def plant_stage(W, J, p, ddq_prev, i):  # pragma: no cover - compiled
         True when the environment pushes on the tool.
     """
     n, nq, ns, env, fr, F, ds, out, inc, K, y, ys, qn, tau = _unpack(W)
-    scheme, h = int(W[3]), W[4]
+    scheme, h = int(W[P_SCHEME]), W[P_H]
     if i == 0:
         for j in range(ys.size):
             ys[j] = y[j]
-    elif env[0] != PYTHON:
+    elif env[E_CODE] != PYTHON:
         plant_close(W, ddq_prev, i - 1)
     contact = forces(env, fr, J, p, ys, nq, tau, F, ds, out)
     k = K[i]
@@ -276,3 +293,20 @@ def plant_stage(W, J, p, ddq_prev, i):  # pragma: no cover - compiled
             for j in range(n):
                 qn[j] = y[j] + inc[j]
     return contact
+
+
+@kernel
+def step_configuration(W):  # pragma: no cover - compiled
+    """The configuration the step will end at into q_next (nq == n), before its last ``aba``.
+
+    The configuration part of the step needs only the stages' velocities:
+    y + h/6 (v1 + 2 (v2 + v3) + v4) (RK4) or y + h v1 (Euler), the very expression
+    of :func:`complete_stage` (so the close writes the same bits into y), which lets
+    Python compute the next period's Jacobian before the step is closed.
+    """
+    n, nq, ns, env, fr, F, ds, out, inc, K, y, ys, qn, tau = _unpack(W)
+    scheme, h = int(W[P_SCHEME]), W[P_H]
+    c = h if scheme == 1 else h / 6.0
+    for j in range(n):
+        a = K[0, j] if scheme == 1 else K[0, j] + 2.0 * (K[1, j] + K[2, j]) + K[3, j]
+        qn[j] = y[j] + c * a

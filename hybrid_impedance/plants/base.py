@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -67,12 +68,57 @@ class PlantStep:
     tau_friction: np.ndarray
 
 
+@dataclass(frozen=True)
+class CompiledPlant:
+    """A plant's compiled pieces, for the simulation loop's fast path (:meth:`Plant.compiled`).
+
+    The loop calls Pinocchio (``computeFrameJacobian``, ``aba``) on ``model`` and
+    ``data`` with the arrays named here, and the kernels of
+    :mod:`hybrid_impedance.kernels.loop` on ``workspace``. All arrays are views
+    into the plant's own storage (the workspace, or Pinocchio's ``data``): what
+    the loop does through them is the plant's state.
+
+    Attributes:
+        workspace: the flat workspace of :mod:`hybrid_impedance.kernels.plant`
+            (its header slots ``P_*``, its arrays at :func:`~hybrid_impedance.kernels.
+            plant.slots`), the step h and the scheme set for this control period.
+        model, data, tool_id: Pinocchio's model and data of the true arm and the
+            tool frame's id.
+        q, dq: (n,) the state's joint angles (rad) and velocities (rad/s).
+        stage_q, stage_v, stage_tau: (n,) the integrator stage's configuration,
+            velocity and net torque τ − d(q̇) + J_linᵀ F (N·m): ``aba``'s inputs.
+        next_q: (n,) the configuration of the next Jacobian (the next stage's,
+            or the step's end).
+        tool_position: (3,) live view of the tool's position in ``data``, m (world).
+        ddq: (n,) live view of ``aba``'s result in ``data``, rad/s².
+        stages: integrator stages per step (4 RK4, 1 Euler).
+        period_stages: stages per control period (``stages`` × substeps).
+    """
+
+    workspace: np.ndarray
+    model: Any
+    data: Any
+    tool_id: int
+    q: np.ndarray
+    dq: np.ndarray
+    stage_q: np.ndarray
+    stage_v: np.ndarray
+    stage_tau: np.ndarray
+    next_q: np.ndarray
+    tool_position: np.ndarray
+    ddq: np.ndarray
+    stages: int
+    period_stages: int
+
+
 class Plant(ABC):
     """The protocol between the simulation loop and the arm it controls.
 
     The loop calls, once per run, :meth:`reset`; then per control sample
     :meth:`sense` (the state at t_k) and :meth:`advance` (hold τ_k over
-    [t_k, t_k + dt]). Nothing else of a plant is touched.
+    [t_k, t_k + dt]). Nothing else of a plant is touched, unless the plant
+    offers compiled pieces (:meth:`compiled`): then the loop may run those
+    instead of :meth:`sense` and :meth:`advance`, with the same result.
 
     Attributes:
         n: number of joints.
@@ -99,3 +145,12 @@ class Plant(ABC):
         Returns:
             The ground truth at the start of the period under tau.
         """
+
+    def compiled(self, dt: float) -> CompiledPlant | None:
+        """The plant's compiled pieces for control periods of dt (s), or None (the default).
+
+        Called after :meth:`reset`, once per run. None: the loop calls
+        :meth:`sense` and :meth:`advance` (a plant written in Python, another
+        simulator, a real arm).
+        """
+        return None

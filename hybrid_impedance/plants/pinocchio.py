@@ -15,7 +15,7 @@ import pinocchio as pin
 from ..errors import ParameterError
 from ..kernels import plant as _kp
 from ..robot.model import Friction, RobotModel
-from .base import Measurement, Plant, PlantStep
+from .base import CompiledPlant, Measurement, Plant, PlantStep
 from .environments import NO_FORCE, Environment
 from .integrators import flat_retract, imex_step, manifold_retract
 from .step_check import check_integration_step, implicit_joints, linear_terms
@@ -76,19 +76,19 @@ class PinocchioPlant(Plant):
         n, nq, ns = self.n, self.nq, self.n_env_states
         o = _kp.slots(n, nq, ns)
         ny = nq + n + ns
-        W = self._W = np.zeros(o[-1])
-        W[:_kp.HEADER] = (n, nq, ns, 0.0, 0.0)  # scheme and h: set per step
-        W[o[0]:o[1]] = (_kp.PYTHON, 0, 0, 0, 0, 0, 0, 0) if env is None else env
-        W[o[1]:o[2]] = fr.ravel()
-        self._env, self._fr = W[o[0]:o[1]], W[o[1]:o[2]].reshape(3, n)
-        self._F, self._ds = W[o[2]:o[3]], W[o[3]:o[4]]
-        self._out = W[o[4]:o[5]]
+        W = self._W = np.zeros(o.end)
+        W[_kp.P_N], W[_kp.P_NQ], W[_kp.P_NS] = n, nq, ns  # scheme and h: set per step
+        W[o.env:o.fr] = (_kp.PYTHON, 0, 0, 0, 0, 0, 0, 0) if env is None else env
+        W[o.fr:o.F] = fr.ravel()
+        self._env, self._fr = W[o.env:o.fr], W[o.fr:o.F].reshape(3, n)
+        self._F, self._ds = W[o.F:o.ds], W[o.ds:o.out]
+        self._out = W[o.out:o.inc]
         self._tau_net, self._d = self._out[:n], self._out[n:]
-        self._inc, self._K = W[o[5]:o[6]], W[o[6]:o[7]].reshape(4, 2 * n + ns)
-        self._y = W[o[7]:o[7] + ny]                   # the state [q; q̇; s]
-        self._ys = ys = W[o[8]:o[8] + ny]             # the stage state
+        self._inc, self._K = W[o.inc:o.K], W[o.K:o.y].reshape(4, 2 * n + ns)
+        self._y = W[o.y:o.y + ny]                     # the state [q; q̇; s]
+        self._ys = ys = W[o.ys:o.ys + ny]             # the stage state
         self._q, self._v = ys[:nq], ys[nq:nq + n]
-        self._q_next, self._tau = W[o[9]:o[10]], W[o[10]:o[11]]
+        self._q_next, self._tau = W[o.q_next:o.tau], W[o.tau:o.end]
         self._ddq0 = np.zeros(n)  # stage 0 has no stage before it to close
         # Pinocchio's data members are live views: the tool position is read through
         # this one, valid after every computeFrameJacobian on robot.data.
@@ -111,7 +111,26 @@ class PinocchioPlant(Plant):
         self._y[:nq] = self.robot.configuration(np.asarray(q0, dtype=float))
         self._y[nq:nq + n] = np.asarray(dq0, dtype=float)
         self._y[nq + n:] = self.environment.initial_state()
+        self._q_next[:] = self._y[:nq]  # the first Jacobian's configuration (compiled loop)
+        self._W[_kp.P_PENDING] = 0.0
         self._J = None
+
+    def compiled(self, dt: float) -> CompiledPlant | None:
+        """The compiled pieces of a control period dt (s): RK4 or Euler, a built-in wall.
+
+        None with a Python environment (called per stage from Python), continuous
+        joints (``pin.integrate`` between the stages) or ``imex``.
+        """
+        if self._python_env or not self.robot.flat or self.integrator not in ("rk4", "euler"):
+            return None
+        W, n = self._W, self.n
+        euler = self.integrator == "euler"
+        W[_kp.P_SCHEME], W[_kp.P_H] = (1.0 if euler else 0.0), dt / self.substeps
+        stages = 1 if euler else 4
+        robot = self.robot
+        return CompiledPlant(W, robot.model, robot.data, robot.tool_id, self._y[:n],
+                             self._y[n:2 * n], self._q, self._v, self._tau_net, self._q_next,
+                             self._p_tool, robot.data.ddq, stages, stages * self.substeps)
 
     def sense(self) -> Measurement:
         """The sensors' reading at the current instant."""
@@ -177,7 +196,7 @@ class PinocchioPlant(Plant):
         model, data, fid = robot.model, robot.data, robot.tool_id
         W, p, q, v, tau_net, q_next = (self._W, self._p_tool, self._q, self._v,
                                        self._tau_net, self._q_next)
-        W[3], W[4] = scheme, h
+        W[_kp.P_SCHEME], W[_kp.P_H] = scheme, h
         flat, python_env = robot.flat, self._python_env
         if J is None:
             J = self._jacobian(self._y)

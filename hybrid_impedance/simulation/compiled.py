@@ -1,121 +1,119 @@
-"""The closed loop for the built-in pieces: Pinocchio and the compiled kernels only.
+"""The compiled implementation of a control period, for the loop of :mod:`.loop`.
 
-When the plant is our :class:`~hybrid_impedance.plants.PinocchioPlant` (RK4 or
-Euler, a built-in wall, joints without continuous ones), the compensator and the
-acceleration estimator are built in and the sensors ideal,
-:func:`~hybrid_impedance.simulation.loop.simulate` runs this loop instead of the one
-through the plant protocol: the same equations (the same kernels, in the same
-order), without the protocol's records. Per control period it calls Pinocchio
-for what only Pinocchio computes and three fused kernels of
-:mod:`hybrid_impedance.kernels.loop` around the plant's integrator stages.
-Everything else (a user's plant, environment, compensator or estimator, or
-non-ideal sensors) takes the general loop, slower and otherwise the same.
+:func:`~hybrid_impedance.simulation.loop.simulate` has one loop; per control
+sample it asks a *period* to sense (the state into the run's record, and
+whether it is within its bounds) and to act (the control step, the torque
+check, the plant's step). This module's period is the fast one, used when the
+plant and the controller both offer compiled pieces
+(:meth:`~hybrid_impedance.plants.base.Plant.compiled`,
+:meth:`~hybrid_impedance.control.controller.HybridImpedanceController.compiled`)
+and the sensors are ideal. Per period it calls Pinocchio for what only
+Pinocchio computes (the floor's calls) and the fused kernels of
+:mod:`hybrid_impedance.kernels.loop`: ``run_sense``, ``run_control``, and
+``run_stage`` per later integrator stage. Every array that stays the same over
+the run reaches those kernels through one table of addresses, so a kernel call
+passes the table, the fresh Jacobians and integers.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 import pinocchio as pin
 
-from ..control.controller import HybridImpedanceController
-from ..errors import SimulationFault
+from ..control.controller import CompiledController, singular_jacobian_error
 from ..kernels import loop as _kloop
-from ..plants import PinocchioPlant, Plant
-from .limits import JointLimits
+from ..kernels.control import C_M
+from ..kernels.memory import address
+from ..kernels.plant import P_NS
+from ..plants.base import CompiledPlant
+from ..robot.model import KinematicState
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
-def compiled_loop(plant: Plant, controller: HybridImpedanceController,
-                  ideal_sensors: bool) -> Callable | None:
-    """The compiled loop for this plant and controller, or None when one piece is the user's."""
-    est = controller.model
-    if not (type(plant) is PinocchioPlant and plant.integrator in ("rk4", "euler")
-            and not plant._python_env and plant.robot.flat and est.flat and ideal_sensors
-            and controller._compiled is not None
-            and controller._kernel_fd != (False, False)):
-        return None
+class CompiledPeriod:
+    """A control period of compiled pieces, on the run's record (:func:`kernels.loop.record_slots`).
 
-    def run(t: np.ndarray, R_ref: np.ndarray, ref: np.ndarray, ctrl: np.ndarray,
-            eps: np.ndarray, p_tool: np.ndarray, rows: list, limits: JointLimits):
-        return _run(plant, controller, t, R_ref, ref, ctrl, eps, p_tool, rows, limits)
+    Args:
+        plant, controller: the pieces' compiled parts (their own storage).
+        bounds: the packed bounds (``JointLimits.kernel_bounds``).
+        record: (N + 1, width) the run's record (reference columns filled).
+        R_ref: (N, 3, 3) the reference orientations (for ``controller.prepare``).
+    """
 
-    return run
+    def __init__(self, plant: CompiledPlant, controller: CompiledController,
+                 bounds: np.ndarray, record: np.ndarray, R_ref: np.ndarray):
+        est = controller.model
+        M, h, p_est, self._R_est = est.live_views()
+        # Every array of the table stays referenced here (and unmoved) for the run.
+        arrays: list[np.ndarray] = [np.empty(0)] * _kloop.T_ARRAYS
+        arrays[_kloop.T_PLANT] = plant.workspace
+        arrays[_kloop.T_CONTROL] = controller.workspace
+        arrays[_kloop.T_NETWORK] = controller.network
+        arrays[_kloop.T_NETWORK_PARAMS] = controller.network_params
+        arrays[_kloop.T_BOUNDS] = bounds
+        arrays[_kloop.T_RECORD] = record
+        arrays[_kloop.T_TOOL] = plant.tool_position
+        arrays[_kloop.T_DDQ] = plant.ddq
+        arrays[_kloop.T_MASS] = M
+        arrays[_kloop.T_BIAS] = h
+        arrays[_kloop.T_EST_TOOL] = p_est
+        self._keep = arrays
+        T = self.table = np.zeros(_kloop.T_SIZE, dtype=np.int64)
+        for i, a in enumerate(arrays):
+            T[i], T[_kloop.T_SIZES + i] = address(a), a.size
+        T[_kloop.T_ROWS], T[_kloop.T_WIDTH] = record.shape
+        T[_kloop.T_STAGES], T[_kloop.T_PERIOD_STAGES] = plant.stages, plant.period_stages
+        self.plant, self.controller, self.record, self.R_ref = plant, controller, record, R_ref
+        self.slots = _kloop.record_slots(len(plant.q), int(plant.workspace[P_NS]),
+                                         int(controller.workspace[C_M]))
+        self._sigma = self.slots.ctrl + controller.record_size - 2  # σ_min in the record
+        self._J_plant = np.zeros((6, len(plant.q)))
+        #: the exception of a numerical failure (SINGULAR), for the fault's message
+        self.error: Exception | None = None
 
+    def sense(self, k: int) -> bool:
+        """The state at sample k into row k (after closing the last step); True within bounds."""
+        pk = self.plant
+        # the configuration is known before the step is closed (kernels.plant.step_configuration)
+        J = self._J_plant = pin.computeFrameJacobian(pk.model, pk.data, pk.next_q, pk.tool_id,
+                                                     _LWA)
+        return bool(_kloop.run_sense(self.table, J, k))
 
-def _run(plant: PinocchioPlant, controller: HybridImpedanceController, t: np.ndarray,
-         R_ref: np.ndarray, ref: np.ndarray, ctrl: np.ndarray, eps: np.ndarray, p_tool: np.ndarray,
-         rows: list, limits: JointLimits):
-    """The loop; returns (the sample reached, the fault or None, the angles used per row)."""
-    n, ns = plant.n, plant.n_env_states
-    ny = 2 * n + ns
-    dt = controller.dt
-    robot, est = plant.robot, controller.model
-    mp, dp, fid = robot.model, robot.data, robot.tool_id
-    me, de, fe = est.model, est.data, est.tool_id
-    Wp, Wc, p_plant = plant._W, controller._W, plant._p_tool
-    compiled = controller._compiled
-    if compiled is None:  # compiled_loop checked it
-        raise RuntimeError("the compiled loop needs a built-in compensator")
-    S, hp = compiled
-    M, h, p_est, R_est = est.live_views()
-    prepare = controller._prepare
-    q, dq = plant._y[:n], plant._y[n:2 * n]       # views: the plant's state in place
-    lim = limits.kernel_bounds()
-    eps_view = controller._eps
-    cfj, cat, ufp = pin.computeFrameJacobian, pin.computeAllTerms, pin.updateFramePlacement
-    gfj, gfca = pin.getFrameJacobian, pin.getFrameClassicalAcceleration
-    sense, control = _kloop.period_sense, _kloop.period_control
-    advance, scheme = plant._explicit, 1 if plant.integrator == "euler" else 0
-    reading = plant.reading
-    tau = plant._tau
-    N = len(t)
-    mv = np.empty((N, ny + 8 + n))
-    taus = np.empty((N, n))
-    for k in range(N):
-        J_plant = cfj(mp, dp, q, fid, _LWA)
-        row = mv[k]
-        if not sense(Wp, J_plant, p_plant, row, lim):
-            fault = limits.check_state(t[k], q.copy(), dq.copy(), plant._y[2 * n:].copy())
-            if fault is None:  # the kernel and JointLimits.check_state apply the same test
-                raise RuntimeError("the compiled state check and JointLimits disagree")
-            return k, fault, fault.values, _angles(rows)
-        cat(me, de, q, dq)
-        ufp(me, de, fe)
-        J = gfj(me, de, fe, _LWA)
-        jdq = gfca(me, de, fe, _LWA).vector.copy()
-        prepare(q, R_est, R_ref[k], None)
-        out = ctrl[k]
-        code = control(Wc, S, hp, J, jdq, M, h, p_est, dq, ref[k], row[ny:ny + 6], out, lim,
-                       taus[k], tau)
-        p_tool[k] = p_est
-        if k:
-            eps[k - 1] = eps_view
+    def act(self, k: int) -> int:
+        """The control step of sample k and the plant's step under its torque.
+
+        Returns:
+            A code of :mod:`hybrid_impedance.kernels.loop` (OK, SATURATED, or a fault's).
+        """
+        pk, est = self.plant, self.controller.model
+        model, data, fid = est.model, est.data, est.tool_id
+        # the controller's model terms (RobotModel.state's Pinocchio calls, eq 1–7),
+        # at the state the sensing just closed (pk.q, pk.dq are its views)
+        pin.computeAllTerms(model, data, pk.q, pk.dq)
+        pin.updateFramePlacement(model, data, fid)
+        J = pin.getFrameJacobian(model, data, fid, _LWA)
+        # (a copy: the vector is a view into a temporary Motion)
+        jdq = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector.copy()
+        if self.controller.prepare is not None:
+            self.controller.prepare(pk.q, self._R_est, self.R_ref[k])
+        code = int(_kloop.run_control(self.table, J, jdq, self._J_plant, k))
         if code < 0:
-            return (k, *_failure(code, controller, limits, t[k], out, q, dq), _angles(rows))
-        step = advance(dt, J_plant, scheme)
-        rows.append((reading(row), step, taus[k], None))
-    return N, None, None, _angles(rows)
+            if code == _kloop.SINGULAR:
+                self.error = singular_jacobian_error(float(self.record[k, self._sigma]))
+            return code
+        mp, dp, tid = pk.model, pk.data, pk.tool_id
+        aba, cfj, stage = pin.aba, pin.computeFrameJacobian, _kloop.run_stage
+        sq, sv, st, qn, T = pk.stage_q, pk.stage_v, pk.stage_tau, pk.next_q, self.table
+        for j in range(1, pk.period_stages):
+            aba(mp, dp, sq, sv, st)
+            stage(T, cfj(mp, dp, qn, tid, _LWA), j, k)
+        aba(mp, dp, sq, sv, st)  # the last stage's q̈ (live in pk.ddq): the next sensing closes
+        return code
 
-
-def _angles(rows: list) -> list:
-    return [r[0].q for r in rows]
-
-
-def _failure(code: int, controller: HybridImpedanceController, limits: JointLimits,
-             t: float, out: np.ndarray, q: np.ndarray, dq: np.ndarray
-             ) -> tuple[SimulationFault, dict]:
-    """The fault of a negative code of ``period_control``, and its event's values."""
-    from ..control.controller import _singular
-    from .loop import _numerical_failure
-
-    n = controller.model.n
-    if code == _kloop.SINGULAR:
-        fault = _numerical_failure(t, _singular(float(out[-2])), q, dq)
-        return fault, fault.values
-    torque_fault = limits.command(t, out[:n].copy())[2]
-    if torque_fault is None:  # the kernel and limits.command apply the same test
-        raise RuntimeError("the compiled torque check and JointLimits.command disagree")
-    return torque_fault, dict(torque_fault.values, q=q.tolist(), dq=dq.tolist())
+    def view(self, k: int) -> tuple[KinematicState, np.ndarray, None]:
+        """(the controller's state, the wrench (6,), no true velocity) at row k's sensing."""
+        r = self.slots
+        row = self.record[k]
+        state = self.controller.model.state(row[r.q:r.dq].copy(), row[r.dq:r.s].copy())
+        return state, row[r.wrench:r.tau_contact].copy(), None

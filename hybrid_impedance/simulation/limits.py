@@ -172,15 +172,19 @@ class JointLimits:
     def check_state(self, t: float, q: np.ndarray, dq: np.ndarray,
                     s: np.ndarray) -> SimulationFault | None:
         """A fault if the measured state is non-finite or out of bounds, else None."""
-        if _kl.state_ok(q, dq, s, self.q_lower, self.q_upper, self.dq_max):
+        if self.state_within(q, dq, s):
             return None
-        return self._state_fault(float(t), q, dq, s)
+        return self.state_fault(float(t), q, dq, s)
+
+    def state_within(self, q: np.ndarray, dq: np.ndarray, s: np.ndarray) -> bool:
+        """True when q (n,), q̇ (n,) are within their bounds and q, q̇, s are finite."""
+        return bool(_kl.state_ok(q, dq, s, self.q_lower, self.q_upper, self.dq_max))
 
     def kernel_bounds(self) -> np.ndarray:
         """The bounds :meth:`check_state` and :meth:`command` apply, packed for a kernel.
 
-        [q_lower (n); q_upper (n); q̇_max (n); τ fault level (n); τ saturation (n);
-        saturate (1)] (:mod:`hybrid_impedance.kernels.loop`).
+        The blocks ``B_*`` of :mod:`hybrid_impedance.kernels.limits`: [q_lower (n);
+        q_upper (n); q̇_max (n); τ fault level (n); τ saturation (n); saturate (1)].
         """
         return np.concatenate([self.q_lower, self.q_upper, self.dq_max, self._tau_ok,
                                self._tau_sat,
@@ -190,11 +194,19 @@ class JointLimits:
                 ) -> tuple[np.ndarray, bool, SimulationFault | None]:
         """(applied torque, saturated?, fault or None) for a commanded torque (n,)."""
         tau = np.empty(len(tau_cmd))
-        code = _kl.torque_check(tau_cmd, self._tau_ok, self._tau_sat,
-                                self.torque_mode == "saturate", tau)
+        code = self.command_into(tau_cmd, tau)
         if code == 2:
-            return tau_cmd, False, self._torque_fault(float(t), tau_cmd)
+            return tau_cmd, False, self.torque_fault(float(t), tau_cmd)
         return tau, code == 1, None
+
+    def command_into(self, tau_cmd: np.ndarray, out: np.ndarray) -> int:
+        """The torque to apply for a command (n,), N·m, into out (n,).
+
+        Returns:
+            0 as commanded, 1 saturated, 2 a fault (:meth:`torque_fault` says which).
+        """
+        return int(_kl.torque_check(tau_cmd, self._tau_ok, self._tau_sat,
+                                    self.torque_mode == "saturate", out))
 
     # -- diagnosis (only after a violation) -------------------------------------
 
@@ -205,7 +217,13 @@ class JointLimits:
         v.update(extra)
         return v
 
-    def _state_fault(self, t, q, dq, s) -> SimulationFault:
+    def state_fault(self, t: float, q: np.ndarray, dq: np.ndarray,
+                    s: np.ndarray) -> SimulationFault:
+        """The fault of a state that :meth:`state_within` refused, at time t (s).
+
+        Non-finite values first, then the first joint out of its position bounds,
+        else the joint furthest beyond its velocity bound.
+        """
         names, units = self.joint_names, self.units
         bad = ~np.isfinite(q) | ~np.isfinite(dq)
         if bad.any() or not np.isfinite(s).all():
@@ -234,7 +252,11 @@ class JointLimits:
             self._values(q, dq, joint=names[i], value=float(dq[i]),
                          bound=float(self.dq_max[i])))
 
-    def _torque_fault(self, t, tau) -> SimulationFault:
+    def torque_fault(self, t: float, tau: np.ndarray) -> SimulationFault:
+        """The fault of a torque command (n,), N·m, that :meth:`command` refused, at t (s).
+
+        A non-finite command first, then a diverged one, else a limit exceeded.
+        """
         names = self.joint_names
         unit = {"rad": "N·m", "m": "N"}
         nonfinite = ~np.isfinite(tau)

@@ -14,12 +14,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..control.controller import HybridImpedanceController
-from ..control.estimators import TaskSample
 from ..control.task import SampledReference
 from ..errors import SimulationFault, TaskError
 from ..kernels import control as _kc
+from ..kernels import loop as _kloop
 from ..plants import Plant
-from .compiled import compiled_loop as _compiled_loop
+from ..robot.model import KinematicState
+from .compiled import CompiledPeriod
 from .events import Event, logged_events, surface_side_event
 from .limits import JointLimits
 from .sensors import Sensors, SensorSpec, true_task
@@ -102,9 +103,17 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
              sensors: Sensors | None = None) -> SimulationResult:
     """Run the closed loop over the reference's time grid.
 
-    Per control sample t_k: ``plant.sense()`` (the state and the wrist
-    wrench), the controller's step on its own estimate, the torque limits,
-    then ``plant.advance(tau, dt)``. Nothing else of the plant is used.
+    Per control sample t_k: the plant's sensing (the state and the wrist
+    wrench) and the state check, the controller's step on its own estimate,
+    the torque limits, then the plant's step under the torque held over
+    [t_k, t_k+1]. A period is either the plant's protocol (``plant.sense()``,
+    ``plant.advance(tau, dt)``) with the controller called from Python, or,
+    when the plant and the controller both offer compiled pieces
+    (:meth:`~hybrid_impedance.plants.base.Plant.compiled`,
+    :meth:`~hybrid_impedance.control.controller.HybridImpedanceController.compiled`)
+    and the sensors are ideal, the same equations in the fused kernels of
+    :mod:`~hybrid_impedance.simulation.compiled`. The loop, the faults and ε's
+    log are the same for both.
 
     Args:
         plant: the true arm and its environment, behind the
@@ -140,17 +149,7 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
         limits = JointLimits.unbounded(n, names if len(names) == n else None,
                                        torque_limit, "none" if torque_limit is None
                                        else "saturate")
-
-    # The controller writes its record of step k into row k of `ctrl` (τ, x, ẋ, e,
-    # ė, ẍ_t, Φ, x_t, f_e, σ_min, λ²); the plant's readings are kept as references
-    # in a list and stacked once at the end (cheaper than row writes from Python).
-    ctrl = np.full((N, n + 8 * m + 2), np.nan)
-    eps = np.full((N, m), np.nan)
-    p_tool = np.full((N, 3), np.nan)
-    ref = np.hstack([reference.p, reference.v, reference.a, reference.f_d]).astype(float)
-    rows: list[tuple] = []
     events: list[Event] = []
-
     # The reference's own task coordinates (x + e only on translational axes: the
     # rotational error is a log map, not a difference of coordinates).
     x_ref = task.coordinates_batch(reference.p, reference.R)
@@ -162,106 +161,156 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
     if sensors is None:
         sensors = Sensors(SensorSpec(), n, dt)
     sensors.reset()
-    ideal = sensors.ideal
-    fast = _compiled_loop(plant, controller, ideal)
-    if fast is not None:
-        k, fault, fault_values, q_sensed = fast(reference.t, reference.R, ref, ctrl, eps,
-                                                p_tool, rows, limits)
-    else:
-        k, fault, fault_values, q_sensed = _loop(plant, controller, sensors, reference, ref,
-                                                 ctrl, eps, p_tool, rows, limits)
-    if fault is None:
-        # ε of the last interval, from the final velocity.
-        last = plant.sense()
-        if ideal:
-            final = est.state(config(last.q), last.dq)
-            dx = task.project(final.J) @ final.dq
-            x = task.coordinates(final.p_world_tool, final.R_world_tool)
-            eps[N - 1] = controller.measured_eps(TaskSample(x, dx, dx))
-        else:
-            sensed = sensors.measure(N, last.q, last.dq, last.wrench)
-            truth = true_task(est, task, config(last.q), last.dq, last.wrench, reference, N - 1)
-            final = est.state(config(sensed.q), sensed.dq)
-            eps[N - 1] = controller.measured_eps(TaskSample(
-                task.coordinates(final.p_world_tool, final.R_world_tool),
-                task.project(final.J) @ final.dq, truth.dx))
 
-    log = _stack_rows(rows, ctrl, eps, p_tool, n, m, plant.n_env_states)
+    # The run's record: one row per sample (kernels.loop.record_slots), the reference
+    # in, everything a period logs out; row N holds the sensing after the last interval.
+    r = _kloop.record_slots(n, plant.n_env_states, m)
+    record = np.full((N + 1, r.end), np.nan)
+    record[:N, r.ref:r.q] = np.hstack([reference.p, reference.v, reference.a, reference.f_d])
+    record[N, r.ref:r.q] = record[N - 1, r.ref:r.q]
+    period: CompiledPeriod | _ProtocolPeriod | None = None
+    if sensors.ideal:
+        pk, ck = plant.compiled(dt), controller.compiled()
+        if pk is not None and ck is not None:
+            period = CompiledPeriod(pk, ck, limits.kernel_bounds(), record, reference.R)
+    if period is None:
+        period = _ProtocolPeriod(plant, controller, sensors, limits, reference, record)
+
+    # The loop (one for every plant and controller): sense, check, act.
+    code, k = _kloop.OK, 0
+    for k in range(N + 1):
+        within = period.sense(k)
+        if k == N:
+            break
+        if not within:
+            code = _kloop.STATE_FAULT
+            break
+        code = period.act(k)
+        if code < 0:
+            break
+    fault, fault_values = _fault(code, k, period.error, reference, record, r, limits)
+    if fault is None:
+        # ε of the last interval: the controller's outer law at the state after it
+        # (the record's ε of a row is that of the interval that ends there).
+        state, w_e, dx_true = period.view(N)
+        controller.finish(record[N, r.ctrl:r.tau], state, record[N - 1, r.ref:r.q],
+                          reference.R[N - 1], w_e, dx_true)
+        k = N
+
+    log = _logs(record, r, n, m, k, period)
     log["x_ref"] = x_ref
-    j = len(rows)
+    q_used = log["q_meas"] if log["q_meas"] is not None else log["q"]
+    dq_used = log["dq_meas"] if log["dq_meas"] is not None else log["dq"]
 
     def kinematics(i):  # where the singularity damping switched: the controller's view
-        st = est.state(config(q_sensed[i]), log["dq_meas" if not ideal else "dq"][i])
+        st = est.state(config(q_used[i]), dq_used[i])
         return task.project(st.J), st.p_world_tool, log["q"][i], task.axes
 
-    events += logged_events(reference.t[:j], log["f_contact"][:j], log["tau"][:j],
-                            log["tau_cmd"][:j], log["damping"][:j], log["sigma_min"][:j],
+    events += logged_events(reference.t[:k], log["f_contact"][:k], log["tau"][:k],
+                            log["tau_cmd"][:k], log["damping"][:k], log["sigma_min"][:k],
                             limits.joint_names, limits.tau_limit, kinematics)
     if fault is not None:
         events.append(Event(float(fault.time), fault.kind, fault_values))
     for i in est.continuous_dofs:  # continuous angles, not wrapped at ±π
-        log["q"][:len(rows), i] = np.unwrap(log["q"][:len(rows), i])
+        log["q"][:k, i] = np.unwrap(log["q"][:k, i])
     result = SimulationResult(axes=task.axes, force_mask=task.force_mask, t=reference.t.copy(),
                               p_ref=reference.p.copy(), f_d=reference.f_d.copy(),
                               events=events, completed=fault is None, fault=fault, **log)
     return result if fault is None else result.truncated(k)
 
 
-def _loop(plant: Plant, controller: HybridImpedanceController, sensors: Sensors,
-          reference: SampledReference, ref: np.ndarray, ctrl: np.ndarray, eps: np.ndarray,
-          p_tool: np.ndarray, rows: list, limits: JointLimits):
-    """The closed loop through the plant protocol: any plant, sensors, estimator, compensator.
+class _ProtocolPeriod:
+    """A control period through the plant protocol: any plant, sensors, estimator, compensator.
 
-    Returns:
-        (the sample reached, the fault or None, its event's values, the joint angles the
-        controller used per row).
+    The same interface as :class:`~hybrid_impedance.simulation.compiled.CompiledPeriod`:
+    :meth:`sense` and :meth:`act` write sample k's row of the run's record.
     """
-    est, task, dt, n = controller.model, controller.task, controller.dt, plant.n
-    config, ideal = est.configuration, sensors.ideal
-    used: list[np.ndarray] = []
-    for k in range(len(reference.t)):
-        t = reference.t[k]
-        # The sensors at this instant: joint state and the wrist wrench f_e.
-        meas = plant.sense()
-        q, dq = meas.q, meas.dq
-        # Every cycle, like a real robot's controller: the measured state
-        # within its bounds (and finite) before it is used ...
-        fault = limits.check_state(t, q, dq, meas.env_state)
-        if fault is not None:
-            return k, fault, fault.values, used
-        # What the controller is given (the very arrays with ideal sensors); with
-        # other sensors the true task signals are logged beside (model kinematics).
-        if ideal:
-            truth, sensed, q_c, w_e = None, None, q, meas.wrench
-            state = est.state(config(q), dq, copy=False)
-        else:
-            sensed = sensors.measure(k, q, dq, meas.wrench)
-            truth = true_task(est, task, config(q), dq, meas.wrench, reference, k)
-            q_c, w_e = sensed.q, sensed.w_e
-            state = est.state(config(sensed.q), sensed.dq, copy=False)
-        out = ctrl[k]
+
+    def __init__(self, plant: Plant, controller: HybridImpedanceController, sensors: Sensors,
+                 limits: JointLimits, reference: SampledReference, record: np.ndarray):
+        self.plant, self.controller, self.sensors = plant, controller, sensors
+        self.limits, self.reference, self.record = limits, reference, record
+        est = controller.model
+        self.slots = _kloop.record_slots(plant.n, plant.n_env_states, controller.task.m)
+        self.ideal = sensors.ideal
+        #: per row with non-ideal sensors: (the true task signals, what the controller got)
+        self.pairs: list[tuple] = []
+        self.error: Exception | None = None
+        self._est, self._config = est, est.configuration
+
+    def sense(self, k: int) -> bool:
+        """The plant's reading at sample k into row k; True when the state is within bounds."""
+        meas = self.plant.sense()
+        r, row = self.slots, self.record[k]
+        row[r.q:r.dq], row[r.dq:r.s], row[r.s:r.wrench] = meas.q, meas.dq, meas.env_state
+        row[r.wrench:r.tau_contact], row[r.tau_contact:r.f_contact] = meas.wrench, \
+            meas.tau_contact
+        row[r.f_contact], row[r.penetration] = meas.f_contact, meas.penetration
+        self._meas = meas
+        return self.limits.state_within(meas.q, meas.dq, meas.env_state)
+
+    def view(self, k: int) -> tuple[KinematicState, np.ndarray, np.ndarray | None]:
+        """(the controller's state, the wrench (6,), the true task velocity or None) at k.
+
+        With ideal sensors the very arrays the plant sensed (the state's live
+        views: valid until the next call on the model); else what the sensors
+        give, the true task signals kept beside for the logs.
+        """
+        meas, est, config = self._meas, self._est, self._config
+        if self.ideal:
+            return est.state(config(meas.q), meas.dq, copy=False), meas.wrench, None
+        sensed = self.sensors.measure(k, meas.q, meas.dq, meas.wrench)
+        truth = true_task(est, self.controller.task, config(meas.q), meas.dq, meas.wrench,
+                          self.reference, min(k, len(self.reference.t) - 1))
+        self.pairs.append((truth, sensed))
+        return est.state(config(sensed.q), sensed.dq, copy=False), sensed.w_e, truth.dx
+
+    def act(self, k: int) -> int:
+        """The control step of sample k and ``plant.advance`` under its torque; a loop code."""
+        r, row = self.slots, self.record[k]
+        state, w_e, dx_true = self.view(k)
+        out = row[r.ctrl:r.tau]
         try:
-            controller.step_into(out, state, ref[k], reference.R[k], w_e,
-                                 None if truth is None else truth.dx)
+            self.controller.step_into(out, state, row[r.ref:r.q], self.reference.R[k], w_e,
+                                      dx_true)
         except (np.linalg.LinAlgError, ArithmeticError, TaskError) as exc:
-            fault = _numerical_failure(t, exc, q, dq)
-            return k, fault, fault.values, used
-        p_tool[k] = state.p_world_tool if truth is None else truth.p_world
-        if k > 0:
-            eps[k - 1] = controller._eps
-        # ... and the torque command within its bounds (saturated if so configured).
-        tau, _, fault = limits.command(t, out[:n])
-        if fault is not None:
-            return k, fault, dict(fault.values, q=q.tolist(), dq=dq.tolist()), used
-        # Hold tau over [t_k, t_k+1]; row k: state at t_k, and the plant's exact
-        # q̈(t_k) under the torque actually applied.
-        rows.append((meas, plant.advance(tau, dt), tau,
-                     None if truth is None else (truth, sensed)))
-        used.append(q_c)
-    return len(reference.t), None, None, used
+            self.error = exc
+            return _kloop.SINGULAR
+        row[r.p_tool:r.end] = state.p_world_tool if dx_true is None else \
+            self.pairs[-1][0].p_world
+        n = self.plant.n
+        tau = row[r.tau:r.ddq]
+        code = self.limits.command_into(out[:n], tau)
+        if code == 2:
+            return _kloop.TORQUE_FAULT
+        # Hold tau over [t_k, t_k+1]; row k: the plant's exact q̈(t_k) under it.
+        step = self.plant.advance(tau.copy(), self.controller.dt)
+        row[r.ddq:r.friction], row[r.friction:r.p_tool] = step.ddq, step.tau_friction
+        return code
 
 
-def _numerical_failure(t: float, exc: Exception, q: np.ndarray, dq: np.ndarray) -> SimulationFault:
+def _fault(code: int, k: int, error: Exception | None, reference: SampledReference,
+           record: np.ndarray, r, limits: JointLimits) -> tuple[SimulationFault | None, dict]:
+    """The fault of a period's code at sample k (None for OK, SATURATED), and its event's values.
+
+    The one place a fault is made, from the row's sensed state (and command).
+    """
+    if code >= 0:
+        return None, {}
+    t, row = float(reference.t[k]), record[k]
+    q, dq = row[r.q:r.dq].copy(), row[r.dq:r.s].copy()
+    if code == _kloop.STATE_FAULT:
+        fault = limits.state_fault(t, q, dq, row[r.s:r.wrench].copy())
+        return fault, fault.values
+    if code == _kloop.TORQUE_FAULT:
+        fault = limits.torque_fault(t, row[r.ctrl:r.ctrl + len(q)].copy())
+        return fault, dict(fault.values, q=q.tolist(), dq=dq.tolist())
+    fault = _numerical_failure(t, error, q, dq)
+    return fault, fault.values
+
+
+def _numerical_failure(t: float, exc: Exception | None, q: np.ndarray,
+                       dq: np.ndarray) -> SimulationFault:
     """The controller failed: singular (undamped) or overflowed; the run's samples are kept."""
     return SimulationFault("numerical_failure", float(t), f"the controller failed ({exc}); the "
                            "arm is at a singularity (raise task.singularity.max_damping) or "
@@ -269,44 +318,40 @@ def _numerical_failure(t: float, exc: Exception, q: np.ndarray, dq: np.ndarray) 
                                                  "dq": np.asarray(dq).tolist()})
 
 
-def _stack_rows(rows: list[tuple], ctrl: np.ndarray, eps: np.ndarray, p_tool: np.ndarray,
-                n: int, m: int, n_states: int) -> dict:
-    """The simulate loop's per-sample records as (N, ...) arrays.
-
-    Rows not reached (after a fault) stay NaN.
-    """
-    N = len(ctrl)
-
-    def full(*shape):
-        return np.full((N, *shape), np.nan)
-
-    k = len(rows)
-    log = dict(q=full(n), dq=full(n), ddq=full(n), tau=full(n), tau_friction=full(n),
-               tau_contact=full(n), f_contact=full(), penetration=full(),
-               env_state=full(n_states), p_world=p_tool, eps=eps, tau_cmd=ctrl[:, :n].copy())
-    for i, name in enumerate(_kc.OUT_FIELDS):
-        log[name] = ctrl[:, n + i * m:n + (i + 1) * m].copy()
-    log["sigma_min"], log["damping"] = ctrl[:, -2].copy(), ctrl[:, -1].copy()
-    if k:
-        meas, steps, taus, pairs = zip(*rows)
-        # one np.array of equal-shape arrays: cheaper than a slice assignment from a list
-        for name in ("q", "dq", "tau_contact") + (("env_state",) if n_states else ()):
-            log[name][:k] = np.array([getattr(r, name) for r in meas])
-        log["f_contact"][:k] = np.fromiter((r.f_contact for r in meas), float, k)
-        log["penetration"][:k] = np.fromiter((r.penetration for r in meas), float, k)
-        log["ddq"][:k] = np.array([s.ddq for s in steps])
-        log["tau_friction"][:k] = np.array([s.tau_friction for s in steps])
-        log["tau"][:k] = np.array(taus)
+def _logs(record: np.ndarray, r, n: int, m: int, k: int, period) -> dict:
+    """The run's record as the result's (N, ...) arrays; rows from k on (a fault) are NaN."""
+    N = len(record) - 1
+    rows = record[:N].copy()
+    rows[k:] = np.nan  # a fault's row was only partly written
+    ctrl = rows[:, r.ctrl:r.tau]
+    o = _kc.out_slots(n, m)
+    log: dict = dict(q=rows[:, r.q:r.dq], dq=rows[:, r.dq:r.s], env_state=rows[:, r.s:r.wrench],
+                     tau_contact=rows[:, r.tau_contact:r.f_contact],
+                     f_contact=rows[:, r.f_contact], penetration=rows[:, r.penetration],
+                     tau=rows[:, r.tau:r.ddq], ddq=rows[:, r.ddq:r.friction],
+                     tau_friction=rows[:, r.friction:r.p_tool], p_world=rows[:, r.p_tool:r.end],
+                     tau_cmd=ctrl[:, :n], sigma_min=ctrl[:, o.sigma_min],
+                     damping=ctrl[:, o.damping])
+    for i, name in enumerate(_kc.OUT_FIELDS[:-1]):
+        log[name] = ctrl[:, n + i * m:n + (i + 1) * m]
+    # ε of row i is that of [t_i, t_i+1], which the step at t_i+1 measured
+    eps = np.full((N, m), np.nan)
+    eps[:k] = record[1:k + 1, r.ctrl + o.eps:r.ctrl + o.sigma_min]
+    log["eps"] = eps
+    log = {name: np.ascontiguousarray(v) for name, v in log.items()}  # columns, not views
     log["dx_ref"] = log["dx"] + log["de"]
-    if k and pairs[0] is not None:
+    log["q_meas"] = log["dq_meas"] = None
+    pairs = getattr(period, "pairs", None)
+    if pairs:
         # Non-ideal sensors: the logged state is the true one, and the
         # measured one (what the controller used) gets its own arrays.
+        j = min(k, len(pairs))
         for name in ("x", "dx", "f_e"):
             log[f"{name}_meas"] = log[name].copy()
         for name in ("x", "dx", "e", "de", "f_e"):
-            log[name][:k] = [getattr(tr, name) for tr, _ in pairs]
-        log["dx_ref"][:k] = log["dx"][:k] + log["de"][:k]
-        log["q_meas"], log["dq_meas"] = full(n), full(n)
-        log["q_meas"][:k] = [ms.q for _, ms in pairs]
-        log["dq_meas"][:k] = [ms.dq for _, ms in pairs]
+            log[name][:j] = [getattr(tr, name) for tr, _ in pairs[:j]]
+        log["dx_ref"][:j] = log["dx"][:j] + log["de"][:j]
+        log["q_meas"], log["dq_meas"] = np.full((N, n), np.nan), np.full((N, n), np.nan)
+        log["q_meas"][:j] = [ms.q for _, ms in pairs[:j]]
+        log["dq_meas"][:j] = [ms.dq for _, ms in pairs[:j]]
     return log
