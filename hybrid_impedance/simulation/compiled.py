@@ -44,7 +44,7 @@ class CompiledPeriod:
     def __init__(self, plant: CompiledPlant, controller: CompiledController,
                  bounds: np.ndarray, record: np.ndarray, R_ref: np.ndarray):
         est = controller.model
-        M, h, p_est, self._R_est = est.live_views()
+        M, h, p_est, _ = est.live_views()
         # Every array of the table stays referenced here (and unmoved) for the run.
         arrays: list[np.ndarray] = [np.empty(0)] * _kloop.T_ARRAYS
         arrays[_kloop.T_PLANT] = plant.workspace
@@ -69,16 +69,24 @@ class CompiledPeriod:
                                          int(controller.workspace[C_M]))
         self._sigma = self.slots.ctrl + controller.record_size - 2  # σ_min in the record
         self._J_plant = np.zeros((6, len(plant.q)))
+        # what a period calls, bound once (a period is ~25 µs: lookups count)
+        self._state, self._prepare = est.state, controller.prepare
+        self._q = (plant.q, plant.dq)
+        self._jacobian, self._aba = pin.computeFrameJacobian, pin.aba
+        self._at_next = (plant.model, plant.data, plant.next_q, plant.tool_id, _LWA)
+        self._at_stage = (plant.model, plant.data, plant.stage_q, plant.stage_v,
+                          plant.stage_tau)
+        self._later_stages = range(1, plant.period_stages)
+        self._sense, self._control, self._stage = (_kloop.run_sense, _kloop.run_control,
+                                                   _kloop.run_stage)
         #: the exception of a numerical failure (SINGULAR), for the fault's message
         self.error: Exception | None = None
 
     def sense(self, k: int) -> bool:
         """The state at sample k into row k (after closing the last step); True within bounds."""
-        pk = self.plant
         # the configuration is known before the step is closed (kernels.plant.step_configuration)
-        J = self._J_plant = pin.computeFrameJacobian(pk.model, pk.data, pk.next_q, pk.tool_id,
-                                                     _LWA)
-        return bool(_kloop.run_sense(self.table, J, k))
+        J = self._J_plant = self._jacobian(*self._at_next)
+        return bool(self._sense(self.table, J, k))
 
     def act(self, k: int) -> int:
         """The control step of sample k and the plant's step under its torque.
@@ -86,29 +94,24 @@ class CompiledPeriod:
         Returns:
             A code of :mod:`hybrid_impedance.kernels.loop` (OK, SATURATED, or a fault's).
         """
-        pk, est = self.plant, self.controller.model
-        model, data, fid = est.model, est.data, est.tool_id
-        # the controller's model terms (RobotModel.state's Pinocchio calls, eq 1–7),
-        # at the state the sensing just closed (pk.q, pk.dq are its views)
-        pin.computeAllTerms(model, data, pk.q, pk.dq)
-        pin.updateFramePlacement(model, data, fid)
-        J = pin.getFrameJacobian(model, data, fid, _LWA)
-        # (a copy: the vector is a view into a temporary Motion)
-        jdq = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector.copy()
-        if self.controller.prepare is not None:
-            self.controller.prepare(pk.q, self._R_est, self.R_ref[k])
-        code = int(_kloop.run_control(self.table, J, jdq, self._J_plant, k))
+        q, dq = self._q
+        # the controller's model terms (eq 1–7) at the state the sensing just closed
+        # (q, dq are its views); M̂, ĥ and the tool position are the table's live views
+        st = self._state(q, dq, copy=False)
+        if self._prepare is not None:
+            self._prepare(q, st.R_world_tool, self.R_ref[k])
+        T = self.table
+        code = int(self._control(T, st.J, st.Jdot_dq, self._J_plant, k))
         if code < 0:
             if code == _kloop.SINGULAR:
                 self.error = singular_jacobian_error(float(self.record[k, self._sigma]))
             return code
-        mp, dp, tid = pk.model, pk.data, pk.tool_id
-        aba, cfj, stage = pin.aba, pin.computeFrameJacobian, _kloop.run_stage
-        sq, sv, st, qn, T = pk.stage_q, pk.stage_v, pk.stage_tau, pk.next_q, self.table
-        for j in range(1, pk.period_stages):
-            aba(mp, dp, sq, sv, st)
-            stage(T, cfj(mp, dp, qn, tid, _LWA), j, k)
-        aba(mp, dp, sq, sv, st)  # the last stage's q̈ (live in pk.ddq): the next sensing closes
+        aba, jacobian, stage = self._aba, self._jacobian, self._stage
+        stage_args, at_next = self._at_stage, self._at_next
+        for j in self._later_stages:
+            aba(*stage_args)
+            stage(T, jacobian(*at_next), j, k)
+        aba(*stage_args)  # the last stage's q̈ (live in pk.ddq): the next sensing closes it
         return code
 
     def view(self, k: int) -> tuple[KinematicState, np.ndarray, None]:

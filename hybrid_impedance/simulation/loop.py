@@ -178,14 +178,15 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
 
     # The loop (one for every plant and controller): sense, check, act.
     code, k = _kloop.OK, 0
+    sense, act = period.sense, period.act
     for k in range(N + 1):
-        within = period.sense(k)
+        within = sense(k)
         if k == N:
             break
         if not within:
             code = _kloop.STATE_FAULT
             break
-        code = period.act(k)
+        code = act(k)
         if code < 0:
             break
     fault, fault_values = _fault(code, k, period.error, reference, record, r, limits)
