@@ -92,12 +92,6 @@ def rk4_step(f: Derivative, y: np.ndarray, h: float, retract: Retract = flat_ret
     return retract(y, h / 6.0, k1 + 2.0 * (k2 + k3) + k4)
 
 
-def euler_step(f: Derivative, y: np.ndarray, h: float, retract: Retract = flat_retract,
-               k1: np.ndarray | None = None) -> np.ndarray:
-    """One explicit Euler step of ẏ = f(y)."""
-    return retract(y, h, f(y) if k1 is None else k1)
-
-
 FrictionLaw = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 
 
