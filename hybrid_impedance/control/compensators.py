@@ -11,12 +11,25 @@ import os
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 
 from ..errors import ParameterError
 from ..kernels import network as _kn
+
+
+class KernelState(NamedTuple):
+    """A compensator's arrays for the compiled control step (:mod:`..kernels.network`).
+
+    Attributes:
+        state: the network's flat state S (weights, their last step and gradient,
+            the delay line, the hidden layer, Φ); empty: no network (Φ = 0).
+        params: its parameters hp (8,), at the ``HP_*`` slots.
+    """
+
+    state: np.ndarray
+    params: np.ndarray
 
 
 class Compensator(ABC):
@@ -36,7 +49,7 @@ class Compensator(ABC):
     def update(self, eps: np.ndarray) -> None:
         """Learn from ε (m,), the error of the last output's control interval."""
 
-    def kernel_state(self) -> tuple[np.ndarray, np.ndarray] | None:
+    def kernel_state(self) -> KernelState | None:
         """(S, hp) of :mod:`hybrid_impedance.kernels.network` for the compiled control step.
 
         None (the default) for a compensator written in Python: the controller
@@ -64,9 +77,10 @@ class NoCompensator(Compensator):
         """Φ = 0."""
         return self._zero
 
-    def kernel_state(self) -> tuple[np.ndarray, np.ndarray] | None:
+    def kernel_state(self) -> KernelState | None:
         """No network: empty S (the compiled step sets Φ = 0); None for a subclass."""
-        return (np.zeros(0), np.zeros(8)) if self._compiled(NoCompensator) else None
+        return (KernelState(np.zeros(0), np.zeros(_kn.HP_SIZE))
+                if self._compiled(NoCompensator) else None)
 
 
 @dataclass
@@ -324,12 +338,12 @@ class NeuralCompensator(Compensator):
         self._load(self.initial_weights)
         self._X[:] = np.tile(np.asarray(x_t0, float), 3)
 
-    def kernel_state(self) -> tuple[np.ndarray, np.ndarray] | None:
+    def kernel_state(self) -> KernelState | None:
         """(S, hp): the network's flat state and parameters (valid until the next reset).
 
         None for a subclass that changes how Φ is made (it runs from Python).
         """
-        return (self._S, self._hp) if self._compiled(NeuralCompensator) else None
+        return KernelState(self._S, self._hp) if self._compiled(NeuralCompensator) else None
 
     def forward(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(A1, Φ) for an input X (3m,) or a batch (N, 3m)."""

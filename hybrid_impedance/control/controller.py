@@ -14,7 +14,7 @@ import numpy as np
 from ..errors import ParameterError, TaskError
 from ..kernels import control as _kc
 from ..robot.model import KinematicState, RobotModel
-from .compensators import Compensator
+from .compensators import Compensator, KernelState
 from .estimators import AccelerationEstimator, FiniteDifference, IdealAcceleration, TaskSample
 from .task import TaskSpace
 
@@ -330,7 +330,7 @@ class HybridImpedanceController:
         #: the length of a step's record (:meth:`step_into`'s ``out``), n + 9m + 2
         self.record_size = int(self._out.end)
         #: the compensator's compiled state (Compensator.kernel_state), set by reset()
-        self._network: tuple[np.ndarray, np.ndarray] | None = compensator.kernel_state()
+        self._network: KernelState | None = compensator.kernel_state()
 
     def reset(self, state: KinematicState) -> None:
         """Start a run at the given state: x_t = x, ẋ_t = ẋ, compensator reset."""
@@ -354,7 +354,7 @@ class HybridImpedanceController:
         if net is None or not (self._kernel_fd or self._oracle) or not self.model.flat:
             return None
         prepare = self.prepare if self._has_rot or self.nullspace is not None else None
-        return CompiledController(self._W, net[0], net[1], self.model, prepare,
+        return CompiledController(self._W, net.state, net.params, self.model, prepare,
                                   self.record_size)
 
     def step(self, state: KinematicState, p_ref: np.ndarray, R_ref: np.ndarray,
@@ -409,7 +409,7 @@ class HybridImpedanceController:
         self._inputs(state.q, state.R_world_tool, R_ref, dx_true)
         net = self._network
         if net is not None and W[_kc.C_ESTIMATE] == 1.0:
-            ok = _kc.control_step(W, net[0], net[1], state.J, state.Jdot_dq, state.M,
+            ok = _kc.control_step(W, net.state, net.params, state.J, state.Jdot_dq, state.M,
                                   state.h, state.p_world_tool, state.dq, ref, w_e, out)
         else:
             ok = self._python_step(out, state, ref, w_e, dx_true)
