@@ -1,6 +1,6 @@
 """Where one control period of the compiled loop goes: each piece timed alone.
 
-    python benchmarks/period_breakdown.py [--iters 5000]
+    python benchmarks/period_breakdown.py [--iters 5000] [--dispatch-only]
 
 On the paper's with-NN case (configs/paper.yaml), replaying the states of a
 closed-loop run, the median µs of: the Pinocchio calls alone (the floor's
@@ -179,6 +179,7 @@ def main(argv=None) -> int:
     r = sc.run(nn)
     print(f"{'the whole period in simulate (one with-NN run)':<52}"
           f"{(time.perf_counter() - t0) / len(r.t) * 1e6:>10.2f}")
+    _print_dispatch(dispatch_per_period(sc, nn))
     return 0
 
 
