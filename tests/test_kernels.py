@@ -266,6 +266,37 @@ def test_compiled_period_with_substeps_equals_the_protocol_period(integrator, su
                            equal_nan=True), name
 
 
+@pytest.mark.parametrize("kind", ["torque_limit", "velocity_limit", "torque_saturated"])
+def test_compiled_period_faults_like_the_protocol_period(kind):
+    """Both periods stop (or saturate) at the same sample with the same fault."""
+    from hybrid_impedance.simulation.limits import JointLimits
+    from hybrid_impedance.simulation.loop import simulate
+
+    sc = build_scenario(short_case(PAPER, "with_nn", 0.2))
+    if kind == "velocity_limit":
+        lim = JointLimits("q_1 q_2".split(), ("rad",) * 2, np.full(2, -np.inf),
+                          np.full(2, np.inf), np.full(2, 0.02), np.full(2, np.inf),
+                          np.full(2, np.inf))
+    else:
+        lim = JointLimits.unbounded(2, None, np.array([60.0, 13.0]),
+                                    "stop" if kind == "torque_limit" else "saturate")
+    nn = NeuralCompensator(NetworkWeights.random(2, 10, np.random.default_rng(3)), 0.08, 0.8)
+    slow = PythonNetwork(nn.initial_weights, nn.eta, nn.alpha, nn.learning)
+    runs = [simulate(sc.plant, sc.controller(c), sc.reference, sc.q0, limits=lim)
+            for c in (nn, slow)]
+    fast, slow = runs
+    assert len(fast) == len(slow) and fast.completed == slow.completed == (kind ==
+                                                                           "torque_saturated")
+    if kind != "torque_saturated":
+        assert fast.fault.kind == slow.fault.kind == kind
+        assert fast.fault.time == slow.fault.time
+        assert (fast.fault.time > 0) == (kind == "velocity_limit")  # torque: at the start
+        a, b = fast.events[-1].values, slow.events[-1].values
+        assert a.keys() == b.keys() and np.allclose(a["q"], b["q"], rtol=1e-12)
+    assert [(e.t, e.kind) for e in fast.events] == [(e.t, e.kind) for e in slow.events]
+    assert np.allclose(fast.tau, slow.tau, rtol=1e-12, atol=1e-12, equal_nan=True)
+
+
 def test_simulation_reads_no_private_member_of_another_object():
     """simulation/ uses the public API of the plants, the controller and the kernels."""
     import ast
