@@ -1,4 +1,4 @@
-"""Where one control period of the compiled loop goes: each piece timed alone.
+"""Where one control period goes on the fast path (the compiled period): each piece alone.
 
     python benchmarks/period_breakdown.py [--iters 5000] [--dispatch-only]
 

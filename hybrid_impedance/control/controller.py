@@ -181,6 +181,10 @@ def task_inverse(J_t: np.ndarray, M: np.ndarray, damping: SingularityDamping) ->
     return TaskInverse(LA, MJt, sigma, lam2)
 
 
+_C_ESTIMATE = _kc.C_ESTIMATE  # bound once: step_into reads it every step
+_control_step = _kc.control_step
+
+
 def singular_jacobian_error(sigma: float) -> TaskError:
     """The error of a singular task Jacobian (smallest singular value sigma) without damping."""
     return TaskError(f"the task Jacobian is singular (smallest singular value {sigma:.3g}) "
@@ -326,6 +330,7 @@ class HybridImpedanceController:
         self._rot = W[o.rot:o.R_task]
         W[o.R_task:o.end] = task.R_world_task.ravel()
         self._has_rot = any(a.startswith("r") for a in task.axes)
+        self._needs_prepare = self._has_rot or nullspace is not None
         self._out = _kc.out_slots(n, m)
         #: the length of a step's record (:meth:`step_into`'s ``out``), n + 9m + 2
         self.record_size = int(self._out.end)
@@ -353,7 +358,7 @@ class HybridImpedanceController:
         net = self._network
         if net is None or not (self._kernel_fd or self._oracle) or not self.model.flat:
             return None
-        prepare = self.prepare if self._has_rot or self.nullspace is not None else None
+        prepare = self.prepare if self._needs_prepare else None
         return CompiledController(self._W, net.state, net.params, self.model, prepare,
                                   self.record_size)
 
@@ -406,11 +411,15 @@ class HybridImpedanceController:
             TaskError: the task Jacobian is singular and the damping is off.
         """
         W = self._W
-        self._inputs(state.q, state.R_world_tool, R_ref, dx_true)
+        # where ε's ẍ comes from (see _inputs), inline: this is the hot path of a step
+        kernel = self._kernel_fd or (self._oracle and dx_true is None)
+        W[_C_ESTIMATE] = 1.0 if kernel else 0.0
+        if self._needs_prepare:
+            self.prepare(state.q, state.R_world_tool, R_ref)
         net = self._network
-        if net is not None and W[_kc.C_ESTIMATE] == 1.0:
-            ok = _kc.control_step(W, net.state, net.params, state.J, state.Jdot_dq, state.M,
-                                  state.h, state.p_world_tool, state.dq, ref, w_e, out)
+        if net is not None and kernel:
+            ok = _control_step(W, net.state, net.params, state.J, state.Jdot_dq, state.M,
+                               state.h, state.p_world_tool, state.dq, ref, w_e, out)
         else:
             ok = self._python_step(out, state, ref, w_e, dx_true)
         if not ok:
@@ -451,9 +460,10 @@ class HybridImpedanceController:
         The kernel's finite difference, unless a Python estimator, or the oracle
         given a true velocity that is not the measured one, provides it.
         """
-        self._W[_kc.C_ESTIMATE] = 1.0 if self._kernel_fd or (
+        self._W[_C_ESTIMATE] = 1.0 if self._kernel_fd or (
             self._oracle and dx_true is None) else 0.0
-        self.prepare(q, R_world_tool, R_ref)
+        if self._needs_prepare:
+            self.prepare(q, R_world_tool, R_ref)
 
     def _python_eps(self, out: np.ndarray, dx_true: np.ndarray | None) -> None:
         """ε from a Python estimator (or the oracle's true velocity), after the outer law."""

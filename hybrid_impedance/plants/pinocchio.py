@@ -111,7 +111,7 @@ class PinocchioPlant(Plant):
         self._y[:nq] = self.robot.configuration(np.asarray(q0, dtype=float))
         self._y[nq:nq + n] = np.asarray(dq0, dtype=float)
         self._y[nq + n:] = self.environment.initial_state()
-        self._q_next[:] = self._y[:nq]  # the first Jacobian's configuration (compiled loop)
+        self._q_next[:] = self._y[:nq]  # the first Jacobian's configuration (compiled period)
         self._W[_kp.P_PENDING] = 0.0
         self._J = None
 
