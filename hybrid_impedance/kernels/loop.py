@@ -1,4 +1,4 @@
-"""The fused kernels of one control period of the compiled loop (:mod:`..simulation.compiled`).
+"""The fused kernels of one compiled control period (:mod:`..simulation.compiled`).
 
 Each is a composition of the plant's, the controller's and the limits' own
 kernels (no equation is written here), fused so that a period costs two kernel

@@ -1,7 +1,7 @@
 """Arrays at addresses: how one kernel argument hands a period all its workspaces.
 
 numba's dispatch costs about 0.1–0.25 µs per array argument (it types and
-unboxes each), against almost nothing for an integer. The compiled loop
+unboxes each), against almost nothing for an integer. The compiled period
 (:mod:`hybrid_impedance.simulation.compiled`) therefore passes the arrays that
 stay the same over a run (the plant's and the controller's workspaces, the
 network, the bounds, the run's record, and the live views of Pinocchio's
@@ -10,7 +10,7 @@ network, the bounds, the run's record, and the live views of Pinocchio's
 :func:`array_at`.
 
 The caller keeps every array of the table alive, and unmoved, while a kernel
-may read it: the loop holds them for the run, and Pinocchio's ``data`` members
+may read it: the period holds them for the run, and Pinocchio's ``data`` members
 keep their storage for the life of the ``data`` object.
 """
 

@@ -167,7 +167,7 @@ def complete_stage(scheme, i, y0, K, ddq, h, nq, ys, dq_inc):  # pragma: no cove
 
 #: Header slots of W: joints n, configuration size nq, the environment's states ns, the
 #: scheme (0.0 RK4, 1.0 Euler), the step h (s), and 1.0 while the last stage of a step
-#: waits to be closed (the compiled loop closes it in the next period's sensing).
+#: waits to be closed (the compiled period closes it in the next period's sensing).
 P_N, P_NQ, P_NS, P_SCHEME, P_H, P_PENDING = range(6)
 HEADER = 6
 
