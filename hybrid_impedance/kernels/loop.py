@@ -8,10 +8,11 @@ torque check, the integrator's first stage) and :func:`run_stage` for every
 later stage.
 
 Every array that stays the same over a run reaches them through one ``int64``
-table (:class:`TableSlots`: addresses and sizes, viewed with
+table (its ``T_*`` slots: addresses, sizes, a few counts; the arrays viewed with
 :func:`.memory.array_at`), so a call passes the table, the Jacobians Pinocchio
-just made, and integers. The run's record has one row per control sample
-(:class:`RecordSlots`): the reference (input) and everything the period logs.
+just made, and integers: 5 calls and 12 array arguments per RK4 period. The
+run's record has one row per control sample (:class:`RecordSlots`): the
+reference (input) and everything the period logs.
 """
 
 from __future__ import annotations
