@@ -248,6 +248,71 @@ def test_compiled_loop_equals_the_protocol_loop(path):
     assert [(e.t, e.kind) for e in fast.events] == [(e.t, e.kind) for e in slow.events]
 
 
+@pytest.mark.parametrize("integrator, substeps", [("rk4", 3), ("euler", 2)])
+def test_compiled_period_with_substeps_equals_the_protocol_period(integrator, substeps):
+    """The fused period closes every substep and stage as plant.advance does."""
+    from hybrid_impedance.plants import PinocchioPlant as Plant
+
+    cc = short_case(PAPER, "with_nn", 0.3)
+    sc = build_scenario(cc)
+    p = sc.plant
+    sc.plant = Plant(p.robot, p.friction, p.environment, substeps, integrator)
+    nn = NeuralCompensator(NetworkWeights.random(2, 10, np.random.default_rng(3)), 0.08, 0.8)
+    slow = PythonNetwork(nn.initial_weights, nn.eta, nn.alpha, nn.learning)
+    fast, slow = sc.run(nn), sc.run(slow)
+    assert sc.plant.compiled(sc.dt) is not None and fast.completed and slow.completed
+    for name in ("q", "dq", "ddq", "tau", "tau_friction", "f_e", "eps", "env_state"):
+        assert np.allclose(getattr(fast, name), getattr(slow, name), rtol=1e-12, atol=1e-12,
+                           equal_nan=True), name
+
+
+@pytest.mark.parametrize("kind", ["torque_limit", "velocity_limit", "torque_saturated"])
+def test_compiled_period_faults_like_the_protocol_period(kind):
+    """Both periods stop (or saturate) at the same sample with the same fault."""
+    from hybrid_impedance.simulation.limits import JointLimits
+    from hybrid_impedance.simulation.loop import simulate
+
+    sc = build_scenario(short_case(PAPER, "with_nn", 0.2))
+    if kind == "velocity_limit":
+        lim = JointLimits("q_1 q_2".split(), ("rad",) * 2, np.full(2, -np.inf),
+                          np.full(2, np.inf), np.full(2, 0.02), np.full(2, np.inf),
+                          np.full(2, np.inf))
+    else:
+        lim = JointLimits.unbounded(2, None, np.array([60.0, 13.0]),
+                                    "stop" if kind == "torque_limit" else "saturate")
+    nn = NeuralCompensator(NetworkWeights.random(2, 10, np.random.default_rng(3)), 0.08, 0.8)
+    slow = PythonNetwork(nn.initial_weights, nn.eta, nn.alpha, nn.learning)
+    runs = [simulate(sc.plant, sc.controller(c), sc.reference, sc.q0, limits=lim)
+            for c in (nn, slow)]
+    fast, slow = runs
+    assert len(fast) == len(slow) and fast.completed == slow.completed == (kind ==
+                                                                           "torque_saturated")
+    if kind != "torque_saturated":
+        assert fast.fault.kind == slow.fault.kind == kind
+        assert fast.fault.time == slow.fault.time
+        assert (fast.fault.time > 0) == (kind == "velocity_limit")  # torque: at the start
+        a, b = fast.events[-1].values, slow.events[-1].values
+        assert a.keys() == b.keys() and np.allclose(a["q"], b["q"], rtol=1e-12)
+    assert [(e.t, e.kind) for e in fast.events] == [(e.t, e.kind) for e in slow.events]
+    assert np.allclose(fast.tau, slow.tau, rtol=1e-12, atol=1e-12, equal_nan=True)
+
+
+def test_simulation_reads_no_private_member_of_another_object():
+    """simulation/ uses the public API of the plants, the controller and the kernels."""
+    import ast
+
+    for path in sorted((ROOT / "hybrid_impedance" / "simulation").glob("*.py")):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Attribute) and node.attr.startswith("_") \
+                    and not node.attr.startswith("__"):
+                assert isinstance(node.value, ast.Name) and node.value.id in ("self", "np"), \
+                    f"{path.name}:{node.lineno}: .{node.attr}"
+            if isinstance(node, ast.ImportFrom) and node.level:
+                assert not any(a.name.startswith("_") for a in node.names), \
+                    f"{path.name}:{node.lineno}: imports a private name"
+
+
 _NOJIT = """
 import json, sys
 import numpy as np
@@ -290,7 +355,7 @@ def test_python_environment_gives_the_compiled_walls_physics(puma, rng):
     fr = Friction([0.4, 0.3], [0.5, 0.2], 0.05)
     compiled = PinocchioPlant(puma, fr, MillsLockhorstWall(*args))
     python = PinocchioPlant(puma, fr, PythonWall(*args))
-    assert python._python_env and not compiled._python_env
+    assert python.compiled(1e-3) is None and compiled.compiled(1e-3) is not None
     touched = 0
     for _ in range(20):
         y = np.concatenate([rng.uniform(-1.5, 1.5, 2), rng.normal(size=2),
