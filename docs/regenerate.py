@@ -608,8 +608,8 @@ def beyond_sensing_eps() -> str:
     """ε's RMS without the network and the contact losses of the sensing sweep."""
     cells = _sensing_cells()
     counts = sorted({k[0] for k in cells})
-    lines = ["| counts/rev | ε RMS without NN, σ = 0.01 N, m/s²: " + " | ".join(ESTIMATORS)
-             + " | most contact losses with NN (any σ, seed): " + " | ".join(ESTIMATORS) + " |",
+    lines = ["| counts/rev | " + " | ".join(f"ε RMS, {e}" for e in ESTIMATORS) + " | "
+             + " | ".join(f"contact losses, {e}" for e in ESTIMATORS) + " |",
              "|" + "---:|" * 9]
     for c in counts:
         eps = [rng([r["eps_final_rms"] for r in cells[(c, 0.01, e)]["without_nn"]],
