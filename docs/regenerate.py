@@ -43,6 +43,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import textwrap
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -395,7 +396,7 @@ def _margin(m: float) -> str:
 
 
 @generator("stability-map", "stability.md", "hic-sweep configs/sweep_stability.yaml, then "
-           "python -m hybrid_impedance.studies.stability_map", fast=True)
+           "python -m hybrid_impedance.studies.stability_map")
 def stability_map() -> str:
     """The measured stability map, grouped per wall and model scale into runs of equal verdict."""
     with tempfile.TemporaryDirectory() as tmp:
@@ -424,7 +425,8 @@ def stability_map() -> str:
     lines = ["| Ke N/m | B_d/B_crit | scale | κ | predicted margin | without NN | with NN |",
              "|---:|---:|---:|---:|---:|---|---|"]
     for g in groups:
-        margins = list(dict.fromkeys(_margin(m) for m in sorted((p[4] for p in g), key=abs)))
+        ordered = [p[4] for p in g] if len(g) == 2 else sorted((p[4] for p in g), key=abs)
+        margins = list(dict.fromkeys(_margin(m) for m in ordered))
         lines.append(f"| {pow10(g[0][0])} | {_span([f'{p[1]:.2g}' for p in g])} | {g[0][2]:.1f} | "
                      f"{g[0][3]:.2f} | {_span(margins) if len(margins) > 1 else margins[0]} | "
                      f"{g[0][5]} | {g[0][6]} |")
@@ -446,13 +448,14 @@ STARTERS = {
     "z1 (`gripperStator`, gripper locked)": ("z1_description/urdf/z1.urdf", "gripperStator",
                                              ["jointGripper"]),
 }
-_STARTER_DIR = Path(tempfile.mkdtemp(prefix="regen_starters_"))
 
 
 def starter(label: str) -> Path:
     """``hic-init URDF --tool FRAME --surface wall --duration 1``: the starter's path."""
     urdf, tool, lock = STARTERS[label]
-    out = _STARTER_DIR / f"{Path(urdf).stem}.yaml"
+    if "starters" not in _CACHE:
+        _CACHE["starters"] = tempfile.TemporaryDirectory(prefix="regen_starters_")
+    out = Path(_CACHE["starters"].name) / f"{Path(urdf).stem}.yaml"
     if not out.exists():
         python("-m", "hybrid_impedance.cli.init", urdf, "--tool", tool, "--surface", "wall",
                "--duration", "1", "--out", str(out), *(["--lock", *lock] if lock else []))
@@ -714,6 +717,17 @@ def differences(page: str, name: str, old: str, new: str) -> list[str]:
     return out
 
 
+def _wrap(body: str) -> str:
+    """Fill a generated block's paragraphs to 78 columns (tables as they are)."""
+    out = []
+    for line in body.splitlines():
+        if line.startswith("|") or len(line) <= 78:
+            out.append(line)
+        else:
+            out.append(textwrap.fill(line, 78, break_on_hyphens=False, break_long_words=False))
+    return "\n".join(out)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Regenerate, list or check the tables; the exit code."""
     ap = argparse.ArgumentParser(prog="python docs/regenerate.py",
@@ -757,7 +771,7 @@ def main(argv: list[str] | None = None) -> int:
             problems.append(f"docs/{t.page}: {t.name}: no <!-- regen:{t.name} --> markers")
             continue
         t0 = time.perf_counter()
-        new = t.make().strip("\n")
+        new = _wrap(t.make().strip("\n"))
         print(f"{t.name}: {time.perf_counter() - t0:.1f} s", file=sys.stderr)
         old = block.group("body").strip("\n")
         if args.check:
