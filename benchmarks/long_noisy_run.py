@@ -71,6 +71,7 @@ def _experiments(args):
     from hybrid_impedance.io.config import parse_config
 
     raw = yaml.safe_load((ROOT / "configs" / "paper.yaml").read_text())
+    raw["seed"] = args.seed
     raw["sensors"] = {"encoder": {"counts_per_rev": args.counts, "velocity": "finite_difference"},
                       "force": {"noise": args.ft_noise},
                       "acceleration": {"estimator": args.estimator}}
@@ -125,6 +126,8 @@ def main() -> None:
     p.add_argument("--counts", type=int, default=2**18)
     p.add_argument("--ft-noise", type=float, default=0.1)
     p.add_argument("--estimator", default="finite_difference")
+    p.add_argument("--seed", type=int, default=0,
+                   help="the case's seed: the F/T noise realisation (docs/beyond.md)")
     p.add_argument("--radius", type=float, nargs="+", default=[5.0],
                    help="radii of the projection runs")
     p.add_argument("--figure")
@@ -142,7 +145,7 @@ def main() -> None:
         Path(args.json).write_text(json.dumps(list(done.values())))
     cycle = 6.0
     print(f"sensors: encoder {args.counts} counts/rev (finite-difference velocity), F/T σ "
-          f"{args.ft_noise} N, estimator {args.estimator}")
+          f"{args.ft_noise} N, estimator {args.estimator}, seed {args.seed}")
     print("| rule | cycle | RMS(f_d − f_e), N | RMS(e_x), m | max ‖θ − θ₀‖ in cycle | "
           "‖θ‖ at end of cycle |")
     print("|---|---:|---:|---:|---:|---:|")

@@ -90,7 +90,8 @@ def times10(x: float, sig: int) -> str:
 def hand(x: float, sig: int, lo: float = 1e-3, hi: float = 1e4) -> str:
     """Plain ``.{sig}g`` between ``lo`` and ``hi``, else :func:`times10`."""
     if lo <= abs(x) < hi:
-        return f"{x:.{sig}g}"
+        plain = f"{x:.{sig}g}"
+        return plain if "e" not in plain else f"{x:.0f}"
     return times10(x, sig)
 
 
@@ -629,34 +630,60 @@ def beyond_sensing_eps() -> str:
     return "\n".join(lines)
 
 
+LONG_SEEDS = range(5)
+
+
 @generator("beyond-long-run", "beyond.md", "python benchmarks/long_noisy_run.py --duration 30 "
-           "--radius 5 3")
+           "--radius 5 3 --seed S, S = 0 … 4", seeded=True)
 def beyond_long_run() -> str:
-    """The 30-s back-and-forth run under the paper's rule and the projection."""
-    proc = python("benchmarks/long_noisy_run.py", "--duration", "30", "--radius", "5", "3")
+    """The 30-s back-and-forth run under the paper's rule and the projection, over 5 seeds."""
     label = {"backprop": "paper (backprop)", "projection R=5": "projection R = 5",
              "projection R=3": "projection R = 3"}
+    cycles: dict = {}
+    tot: dict = {}
+    keep = ROOT / "runs" / "long_noisy_run_seeds"     # the runs, for a closer look
+    keep.mkdir(parents=True, exist_ok=True)
+    for seed in LONG_SEEDS:
+        with tempfile.TemporaryDirectory() as tmp:     # a fresh file: the script reuses one
+            js = Path(tmp) / "runs.json"
+            proc = python("benchmarks/long_noisy_run.py", "--duration", "30", "--radius", "5",
+                          "3", "--seed", str(seed), "--json", str(js))
+            (keep / f"seed{seed}.json").write_text(js.read_text())
+        for line in proc.stdout.splitlines():
+            cells = [c.strip() for c in line.strip().strip("|").split("|")]
+            if line.startswith("|") and cells[0] in label:
+                cycles.setdefault((cells[0], int(cells[1])), []).append(
+                    [float(c) for c in cells[2:6]])
+        for line in proc.stderr.splitlines():
+            m = re.match(r"(\S+(?: R=\S+)?): completed (\w+), SSE\(f_e\) (\S+) N², "
+                         r"SSE\(pos\) (\S+) m², ‖θ₀‖ (\S+)", line)
+            if m:
+                tot.setdefault(m.group(1), []).append(
+                    (m.group(2) == "True", float(m.group(3)), float(m.group(4)),
+                     float(m.group(5))))
     lines = ["| rule | cycle | RMS(f_d − f_e), N | RMS(e_x), m | max ‖θ − θ₀‖ | ‖θ‖ at end |",
              "|---|---:|---:|---:|---:|---:|"]
-    for line in proc.stdout.splitlines():
-        cells = [c.strip() for c in line.strip().strip("|").split("|")]
-        if line.startswith("|") and cells[0] in label:
-            lines.append("| " + " | ".join([label[cells[0]]] + cells[1:]) + " |")
-    tot = {}
-    for line in proc.stderr.splitlines():
-        m = re.match(r"(\S+(?: R=\S+)?): completed (\w+), SSE\(f_e\) (\S+) N², SSE\(pos\) (\S+) m²",
-                     line)
-        if m:
-            tot[m.group(1)] = (m.group(2) == "True", float(m.group(3)), float(m.group(4)))
+    fmts = (lambda x: f"{x:.3g}", lambda x: f"{x:.2g}", lambda x: f"{x:.3g}",
+            lambda x: f"{x:.4g}")
+    for (rule, cycle), per_seed in cycles.items():
+        cols = list(zip(*per_seed))
+        lines.append(f"| {label[rule]} | {cycle} | "
+                     + " | ".join(rng(list(c), f) for c, f in zip(cols, fmts)) + " |")
 
     def both(k: str) -> str:
-        return f"{hand(tot[k][1], 4, hi=1e4)} N² and {hand(tot[k][2], 3, hi=1e4)} m²"
+        fe = [v[1] for v in tot[k]]
+        pos = [v[2] for v in tot[k]]
+        return (f"{rng(fe, lambda x: hand(x, 3, hi=1e4))} N² and "
+                f"{rng(pos, lambda x: hand(x, 2, hi=1e4))} m²")
 
-    done = all(v[0] for v in tot.values())
-    lines += ["", f"Over the 30 s: SSE(f_e) and SSE(pos) {both('backprop')} under the paper's "
-              f"rule, {both('projection R=5')} under the projection at R = 5, and "
-              f"{both('projection R=3')} at R = 3 ("
-              + ("every run completed" if done else "NOT every run completed") + ")."]
+    done = sum(v[0] for runs in tot.values() for v in runs)
+    n = sum(len(runs) for runs in tot.values())
+    norms = [v[3] for v in tot["backprop"]]
+    lines += ["", f"Over the 30 s (median (min–max) over the {len(LONG_SEEDS)} seeds): SSE(f_e) "
+              f"and SSE(pos) {both('backprop')} under the paper's rule, "
+              f"{both('projection R=5')} under the projection at R = 5, and "
+              f"{both('projection R=3')} at R = 3; {done} of {n} runs completed; "
+              f"‖θ₀‖ = {min(norms):.4g}–{max(norms):.4g}."]
     return "\n".join(lines)
 
 
@@ -777,14 +804,15 @@ def main(argv: list[str] | None = None) -> int:
         if args.check:
             problems += differences(t.page, t.name, old, new)
         elif old != new:
-            text = texts[t.page]
-            texts[t.page] = (text[:block.start("body")] + "\n" + new + "\n"
-                             + text[block.end("body"):])
+            # the page as it is now (it may have been edited while the table ran)
+            text = (docs / t.page).read_text()
+            now = _blocks(text).get(t.name)
+            if now is None:
+                problems.append(f"docs/{t.page}: {t.name}: markers gone while it ran")
+                continue
+            (docs / t.page).write_text(text[:now.start("body")] + "\n" + new + "\n"
+                                       + text[now.end("body"):])
             print(f"rewrote docs/{t.page}: {t.name}", file=sys.stderr)
-    if not args.check:
-        for page, text in texts.items():
-            if (docs / page).read_text() != text:
-                (docs / page).write_text(text)
     for p in problems:
         print(p)
     print(f"{len(chosen)} table(s) in {time.perf_counter() - start:.0f} s; "
