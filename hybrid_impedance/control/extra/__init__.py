@@ -1,0 +1,12 @@
+"""Per-sample model-error compensators (issue 19), to move into ``control/compensators/``.
+
+Each one is a :class:`~.base.StepCompensator`: ``reset(inp)`` at the first
+sample, then ``step(inp)`` at every sample, returning a task acceleration Φ
+and/or a joint torque. See ``docs/compensators.md``.
+"""
+
+from .base import CompensatorInput, CompensatorOutput, NoStepCompensator, StepCompensator
+from .momentum_observer import MomentumObserver, MomentumObserverCompensator
+
+__all__ = ["CompensatorInput", "CompensatorOutput", "MomentumObserver",
+           "MomentumObserverCompensator", "NoStepCompensator", "StepCompensator"]
