@@ -15,9 +15,11 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from scipy.linalg import expm
 
 from hybrid_impedance.control.extra import (
     CompensatorInput,
+    DisturbanceObserver,
     MomentumObserver,
     MomentumObserverCompensator,
 )
@@ -191,3 +193,84 @@ def test_momentum_observer_estimates_contact_wrench(ur5):
     # 150 samples = 15 time constants: lag residual e^{-15} ≈ 3e-7 of F
     print(f"F_hat - F = {np.round(F_hat - F, 6)}")
     assert np.allclose(F_hat, F, atol=1e-3 * np.abs(F).max())
+
+
+# --- 2. nonlinear disturbance observer -------------------------------------------------
+
+
+def observe(robot, comp, plant, controller, T, F=None):
+    """Run the observer alongside a controller (its output not fed back); d − d̂ per sample."""
+    n = robot.n
+    tau_prev = np.zeros(n)
+    w_e = np.zeros(6) if F is None else -np.asarray(F, float)
+    errs, states = [], []
+    for k in range(int(round(T / DT)) + 1):
+        inp = make_input(robot, k * DT, plant.q, plant.dq, tau_prev, w_e)
+        if k == 0:
+            comp.reset(inp)
+        errs.append(plant.d + comp.step(inp).tau)
+        states.append((plant.q.copy(), plant.dq.copy()))
+        tau_prev = controller(k * DT, plant.q, plant.dq) + inp.J.T @ w_e
+        plant.step(tau_prev)
+    return np.array(errs), states
+
+
+def test_disturbance_observer_error_is_expm_at_held_posture(puma):
+    """ė = −c M⁻¹ e: e(t) = expm(−c M⁻¹ t) e(0) while τ = g − d holds the arm (Chen et al.)."""
+    q0 = np.array([0.5, 1.1])
+    d = np.array([8.0, -3.0])
+    F = np.array([5.0, 0.0, -12.0, 0.0, 0.0, 0.0])
+    plant = Plant(puma, q0, d=d, wrench_on_tool=F)
+    g0 = pin.computeGeneralizedGravity(puma.model, puma.data, q0).copy()
+    comp = DisturbanceObserver(bandwidth=40.0)
+    errs, states = observe(puma, comp, plant, lambda t, q, dq: g0 - d, 0.2, F=F)
+    M0 = puma.mass_matrix(q0)
+    assert np.isclose(comp.c, 40.0 * np.linalg.eigvalsh(M0)[-1])
+    drift = max(np.abs(q - q0).max() for q, _ in states)
+    pred = np.array([expm(-comp.c * np.linalg.solve(M0, np.eye(2)) * k * DT) @ d
+                     for k in range(len(errs))])
+    dev = np.abs(errs - pred).max()
+    print(f"held: drift {drift:.1e} rad, max|e - expm(-Lt)e0| = {dev:.2e}, "
+          f"|e(0.2 s)| = {np.abs(errs[-1]).max():.2e}")
+    assert drift < 1e-9
+    assert dev < 1e-9 * np.abs(d).max()
+    # the slow mode: λ_max(M) / c = 1/40 s, so e(0.2 s) ≤ e^{-8} |d| · cond(M)^{1/2}
+    assert np.abs(errs[-1]).max() < np.exp(-8) * np.sqrt(np.linalg.cond(M0)) * np.abs(d).max()
+
+
+def test_disturbance_observer_meets_lyapunov_bound_while_moving(puma):
+    """‖e(t)‖ ≤ √(λ̄/λ) ‖e0‖ exp(−(c − ½ sup‖Ṁ‖) t / λ̄) on a moving arm (Chen et al.'s V)."""
+    q0 = np.array([0.3, 0.9])
+    d = np.array([5.0, 4.0])
+    plant = Plant(puma, q0, d=d)
+    comp = DisturbanceObserver(bandwidth=30.0)
+
+    def ctrl(t, q, dq):
+        return pd_gravity(puma, q, dq, q0 + 0.5 * np.sin(2 * np.pi * 1.5 * t + np.array([0, 1])))
+
+    errs, states = observe(puma, comp, plant, ctrl, 0.4)
+    lam = np.array([np.linalg.eigvalsh(puma.mass_matrix(q))[[0, -1]] for q, _ in states])
+    Mdot = max(np.linalg.norm(C + C.T, 2) for C in (
+        pin.computeCoriolisMatrix(puma.model, puma.data, q, dq).copy() for q, dq in states))
+    lo, hi = lam[:, 0].min(), lam[:, 1].max()
+    rate = (comp.c - 0.5 * Mdot) / hi
+    t = np.arange(len(errs)) * DT
+    bound = np.sqrt(hi / lo) * np.linalg.norm(d) * np.exp(-rate * t)
+    ratio = (np.linalg.norm(errs, axis=1) / bound).max()
+    print(f"moving: c = {comp.c:.1f}, sup|Mdot| = {Mdot:.1f}, rate {rate:.1f} 1/s, "
+          f"max ‖e‖/bound = {ratio:.3f}, ‖e(0.4 s)‖ = {np.linalg.norm(errs[-1]):.2e}")
+    assert rate > 0 and max(np.abs(dq).max() for _, dq in states) > 1.0
+    assert ratio <= 1.0
+
+
+def test_disturbance_observer_compensates_with_the_right_sign(puma):
+    """τ_c = −d̂ fed back: the PD's offset from d vanishes; the contact is not 'cancelled'."""
+    q0 = np.array([0.4, 0.8])
+    d = np.array([6.0, -4.0])
+    F = np.array([-15.0, 0.0, 10.0, 0.0, 0.0, 0.0])
+    taus, qs = run_loop(puma, puma, DisturbanceObserver(), Plant(puma, q0, d=d, wrench_on_tool=F),
+                        q0, 0.4, F=F)
+    err = np.abs(taus[-1] + d).max()
+    print(f"DOB fed back: |tau_c + d| = {err:.2e}, |q - q_ref| = {np.abs(qs[-1] - q0).max():.1e}")
+    assert err < 1e-3 * np.abs(d).max()
+    assert np.abs(qs[-1] - q0).max() < 1e-4
