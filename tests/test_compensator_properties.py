@@ -17,11 +17,13 @@ import pinocchio as pin
 import pytest
 from scipy.linalg import expm
 
+from hybrid_impedance.control.estimators import FilteredDifference
 from hybrid_impedance.control.extra import (
     CompensatorInput,
     DisturbanceObserver,
     MomentumObserver,
     MomentumObserverCompensator,
+    TimeDelayEstimation,
 )
 from hybrid_impedance.robot import example_robot_data_path, load_urdf
 
@@ -274,3 +276,76 @@ def test_disturbance_observer_compensates_with_the_right_sign(puma):
     print(f"DOB fed back: |tau_c + d| = {err:.2e}, |q - q_ref| = {np.abs(qs[-1] - q0).max():.1e}")
     assert err < 1e-3 * np.abs(d).max()
     assert np.abs(qs[-1] - q0).max() < 1e-4
+
+
+# --- 3. time-delay estimation ----------------------------------------------------------
+
+
+def test_time_delay_cancels_disturbance_after_one_sample_at_held_state(puma):
+    """τ_c = τ(t−L) − M̂ q̈(t−L) − ĥ − Jᵀw_e = −d exactly once one interval has passed."""
+    q0 = np.array([0.5, 1.1])
+    d = np.array([8.0, -3.0])
+    F = np.array([5.0, 0.0, -12.0, 0.0, 0.0, 0.0])
+    w_e = -F
+    plant = Plant(puma, q0, d=d, wrench_on_tool=F)
+    g0 = pin.computeGeneralizedGravity(puma.model, puma.data, q0).copy()
+    comp = TimeDelayEstimation()
+    tau_prev = np.zeros(2)
+    out = []
+    for k in range(4):
+        inp = make_input(puma, k * DT, plant.q, plant.dq, tau_prev, w_e)
+        if k == 0:
+            comp.reset(inp)
+        out.append(comp.step(inp).tau)
+        tau_prev = g0 - d + inp.J.T @ w_e  # what holds the arm (unknown to the compensator)
+        plant.step(tau_prev)
+    dev = max(np.abs(o + d).max() for o in out[1:])
+    print(f"TDE held: tau_c[0] = {out[0]}, max_k>=1 |tau_c + d| = {dev:.1e}")
+    assert np.all(out[0] == 0)
+    assert dev < 1e-10 * np.abs(d).max()
+
+
+def tde_run(puma, dt, T=0.3, acceleration=None):
+    q0 = np.array([0.3, 0.9])
+    d = np.array([5.0, 4.0])
+    plant = Plant(puma, q0, d=d)
+    comp = TimeDelayEstimation(acceleration)
+    tau_prev = np.zeros(2)
+    errs = []
+    for k in range(int(round(T / dt))):
+        t = k * dt
+        inp = make_input(puma, t, plant.q, plant.dq, tau_prev, dt=dt)
+        if k == 0:
+            comp.reset(inp)
+        tc = comp.step(inp).tau
+        if k > 0:
+            errs.append(np.abs(tc + d).max())
+        q_ref = q0 + 0.5 * np.sin(2 * np.pi * 1.5 * t + np.array([0, 1]))
+        tau_prev = pd_gravity(puma, plant.q, plant.dq, q_ref) + tc
+        plant.step(tau_prev, dt)
+    return np.array(errs), plant
+
+
+def test_time_delay_error_is_first_order_in_the_delay(puma):
+    """In motion τ_c = −d + O(L): halving L halves the error (the TDE's one approximation)."""
+    e1, _ = tde_run(puma, 1e-3)
+    e2, _ = tde_run(puma, 5e-4)
+    ratio = e1[10:].max() / e2[20:].max()
+    print(f"TDE moving: max|tau_c + d| = {e1[10:].max():.3g} (L = 1 ms), "
+          f"{e2[20:].max():.3g} (0.5 ms), ratio {ratio:.2f}")
+    assert e1.max() < 0.1 * 5.0
+    assert 1.7 < ratio < 2.3
+
+
+def test_time_delay_takes_a_project_estimator(puma):
+    """Any AccelerationEstimator plugs in: a 2nd-order Butterworth-filtered difference."""
+    e_fd, p_fd = tde_run(puma, 1e-3, T=0.5)
+    e_f, p_f = tde_run(puma, 1e-3, T=0.5, acceleration=FilteredDifference(1e-3, cutoff=100.0))
+    print(f"TDE filtered: after 0.1 s max|tau_c + d| = {e_f[100:].max():.3g}, mean "
+          f"{e_f[100:].mean():.3g} vs finite difference {e_fd[100:].mean():.3g}")
+    # τ(t−L) goes through the same filter: stable (q̈ filtered alone, this loop
+    # diverged), and past the filter's start (0.1 s) d (|d| = 5 N·m) is cancelled to
+    # a few per cent, as with the plain difference
+    assert np.isfinite(e_f).all() and np.abs(p_f.q).max() < 3.0
+    assert e_f[100:].max() < 0.1 * 5.0
+    assert e_f[100:].mean() < 0.05 * 5.0

@@ -8,6 +8,8 @@ and/or a joint torque. See ``docs/compensators.md``.
 from .base import CompensatorInput, CompensatorOutput, NoStepCompensator, StepCompensator
 from .disturbance_observer import DisturbanceObserver
 from .momentum_observer import MomentumObserver, MomentumObserverCompensator
+from .time_delay import TimeDelayEstimation
 
 __all__ = ["CompensatorInput", "CompensatorOutput", "DisturbanceObserver", "MomentumObserver",
-           "MomentumObserverCompensator", "NoStepCompensator", "StepCompensator"]
+           "MomentumObserverCompensator", "NoStepCompensator", "StepCompensator",
+           "TimeDelayEstimation"]
