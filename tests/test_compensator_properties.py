@@ -19,12 +19,14 @@ from scipy.linalg import expm
 
 from hybrid_impedance.control.estimators import FilteredDifference
 from hybrid_impedance.control.extra import (
+    AdaptiveInverseDynamics,
     CompensatorInput,
     DisturbanceObserver,
     MomentumObserver,
     MomentumObserverCompensator,
     TimeDelayEstimation,
 )
+from hybrid_impedance.control.extra.adaptive import body_parameters, pseudo_inertias
 from hybrid_impedance.robot import example_robot_data_path, load_urdf
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -349,3 +351,51 @@ def test_time_delay_takes_a_project_estimator(puma):
     assert np.isfinite(e_f).all() and np.abs(p_f.q).max() < 3.0
     assert e_f[100:].max() < 0.1 * 5.0
     assert e_f[100:].mean() < 0.05 * 5.0
+
+
+# --- 4. adaptive inverse dynamics ------------------------------------------------------
+
+
+def test_adaptive_identifies_and_stays_physical(puma):
+    """Persistent excitation, estimate ×1.2: the error in the regressor's row space falls
+    ≥ 10×, and every body's pseudo-inertia stays positive definite at every sample."""
+    est = puma.perturbed(1.2, 1.2, 1.2)
+    q0 = np.array([0.3, 0.8])
+    w = 2 * np.pi * np.array([[0.4, 0.9, 1.7], [0.6, 1.3, 2.1]])  # rad/s, per joint
+    A = np.array([[0.4, 0.2, 0.1], [0.5, 0.2, 0.1]])
+    plant = Plant(puma, q0)
+    plant.dq = (A * w).sum(1)  # start on the reference
+    comp = AdaptiveInverseDynamics()
+    pi_true = body_parameters(puma.model)
+    tau_prev = np.zeros(2)
+    Ys, min_eig = [], []
+    T = 10.0
+    for k in range(int(round(T / DT))):
+        t = k * DT
+        qd = q0 + (A * np.sin(w * t)).sum(1)
+        dqd = (A * w * np.cos(w * t)).sum(1)
+        ddqd = -(A * w * w * np.sin(w * t)).sum(1)
+        ddq_cmd = ddqd + 400 * (qd - plant.q) + 40 * (dqd - plant.dq)
+        inp = make_input(est, t, plant.q, plant.dq, tau_prev, ddq_cmd_prev=None)
+        # joint-space task: J_t = I, so the inner loop's q̈_cmd is ẍ_t
+        inp.J_task, inp.Jdot_dq_task, inp.xdd_t = np.eye(2), np.zeros(2), ddq_cmd
+        if k == 0:
+            comp.reset(inp)
+        tau = inp.M @ ddq_cmd + inp.h + comp.step(inp).tau
+        if k % 20 == 0:  # the true regressor along the run, for the identifiable subspace
+            a = plant.ddq(plant.q, plant.dq, tau)
+            Ys.append(pin.computeJointTorqueRegressor(puma.model, puma.data, plant.q,
+                                                      plant.dq, a).copy())
+        min_eig.append(min(np.linalg.eigvalsh(J)[0] for J in pseudo_inertias(comp.pi)))
+        plant.step(tau)
+        tau_prev = tau
+    _, S, Vt = np.linalg.svd(np.vstack(Ys))
+    V = Vt[S > 1e-8 * S[0]]
+    before = np.linalg.norm(V @ (comp.pi0 - pi_true))
+    after = np.linalg.norm(V @ (comp.pi - pi_true))
+    print(f"adaptive: rank {len(V)} of {len(pi_true)}, row-space error {before:.3f} -> "
+          f"{after:.4f} ({before / after:.1f}x); min pseudo-inertia eigenvalue "
+          f"{min(min_eig):.2e} (clip floor {comp.floor.min():.1e})")
+    assert before / after >= 10.0
+    # positive definite all along, and by the update itself (never at the clipping floor)
+    assert min(min_eig) > 2 * comp.floor.max()

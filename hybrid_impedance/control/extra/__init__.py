@@ -5,11 +5,12 @@ sample, then ``step(inp)`` at every sample, returning a task acceleration Φ
 and/or a joint torque. See ``docs/compensators.md``.
 """
 
+from .adaptive import AdaptiveInverseDynamics
 from .base import CompensatorInput, CompensatorOutput, NoStepCompensator, StepCompensator
 from .disturbance_observer import DisturbanceObserver
 from .momentum_observer import MomentumObserver, MomentumObserverCompensator
 from .time_delay import TimeDelayEstimation
 
-__all__ = ["CompensatorInput", "CompensatorOutput", "DisturbanceObserver", "MomentumObserver",
-           "MomentumObserverCompensator", "NoStepCompensator", "StepCompensator",
-           "TimeDelayEstimation"]
+__all__ = ["AdaptiveInverseDynamics", "CompensatorInput", "CompensatorOutput",
+           "DisturbanceObserver", "MomentumObserver", "MomentumObserverCompensator",
+           "NoStepCompensator", "StepCompensator", "TimeDelayEstimation"]

@@ -1,0 +1,175 @@
+"""Adaptive inverse dynamics on the estimate's inertial parameters (Craig, Hsu & Sastry 1987).
+
+Source: J. J. Craig, P. Hsu, S. S. Sastry, "Adaptive control of mechanical
+manipulators", IJRR 6(2), 1987. Chosen over Slotine & Li (IJRR 6(3), 1987)
+because it adapts the parameters of an inverse-dynamics (computed-torque) inner
+loop, which is what eq 15 and this project's controller are; Slotine–Li
+replaces the law itself (a sliding reference q̇_r in C(q, q̇) q̇_r).
+
+Parameters π (10 per body, Pinocchio's ``toDynamicParameters()``: m, m c,
+rotational inertia about the joint frame), regressor Y(q, q̇, q̈) (n, 10 nb) from
+``pin.computeJointTorqueRegressor``: M(q) q̈ + C q̇ + g = Y π. With the estimate's
+π̂_0 in the inner loop (M̂ q̈_cmd + ĥ = Y(q, q̇, q̈_cmd) π̂_0) the output
+
+    τ_c = Y(q, q̇, q̈_cmd) (π̂ − π̂_0)                                   (n,), N·m
+
+makes the command Y(q, q̇, q̈_cmd) π̂ + Jᵀ w_e, Craig's adaptive computed torque,
+and on the plant Y(q, q̇, q̈) π = τ − Jᵀ w_e Craig's error equation holds:
+
+    M(π̂) E = Y(q, q̇, q̈) π̃,   E = q̈_cmd − q̈,  π̃ = π − π̂
+
+(in a computed-torque loop E = ë + K_v ė + K_p e, Craig's E). Craig's law
+π̂̇ = Γ Yᵀ M(π̂)⁻¹ E gives V̇ = −2 ‖E‖² for V = π̃ᵀ Γ⁻¹ π̃; Craig et al. need
+M(π̂) invertible and project π̂ onto a known set.
+
+The set here: every body physically consistent, its pseudo-inertia
+J = [[½ tr(I) 1 − I, m c], [(m c)ᵀ, m]] (4 × 4, kg·m², kg·m, kg) positive
+definite. A constant Γ on the raw parameters with eigenvalue clipping of J
+fails: on the 2-DOF arm only some combinations are identifiable (I_yy but not
+I_zz), the gradient lowers I_yy, clipping raises it back, and the loop
+diverged in our trial. So Γ is the natural gradient of the pseudo-inertias'
+affine-invariant metric (Lee, Kwon & Park, "A natural adaptive control law for
+robot manipulators", IROS 2018; Wensing & Slotine, PLoS ONE 2020: the log-det
+Bregman divergence as Lyapunov function), applied with the exponential map:
+
+    G_b = ∂(gᵀπ)/∂J_b (4 × 4), g = Yᵀ M(π̂)⁻¹ E,
+    J_b ← J_b^½ expm(c J_b^½ G_b J_b^½) J_b^½,   c = γ Δ / (1 + γ Δ tr(H Γ_J Hᵀ)),
+
+H = M(π̂)⁻¹ Y, Γ_J the linear map g ↦ Δπ of J G J (per body, PD): positive
+definite at every sample by construction; to first order π̂ += c Γ_J g, Craig's
+law with Γ = γ Γ_J(π̂), normalised (Ioannou & Sun 1996 §4.3) so that the discrete
+step is a contraction of H π̃ whatever γ. As a safeguard J's eigenvalues are
+then clipped at ε_b = 10⁻³ λ_min(J_b(π̂_0)) (``pin.PseudoInertia.FromMatrix``).
+
+Gain rule (ours; the source leaves Γ to the designer): the metric makes the
+step relative to each body's own inertia, the normalisation bounds it, and γ
+(1/s per unit of tr(H Γ_J Hᵀ)) sets the fraction γΔ tr/(1 + γΔ tr) of the current
+error one step removes. Default γ = 0.05; on the 2-DOF test trajectory tr(H Γ_J Hᵀ)
+is large enough that γ from 0.005 to 10⁴ gave the same convergence (29–35× in 10 s).
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+import pinocchio as pin
+
+from .base import CompensatorInput, CompensatorOutput, StepCompensator
+
+CLIP_FRACTION = 1e-3
+
+
+def _basis() -> np.ndarray:
+    """T (10, 16): π = T vec(J) for a symmetric pseudo-inertia J (linear)."""
+    T = np.empty((10, 16))
+    for k in range(16):
+        E = np.zeros(16)
+        E[k] = 1.0
+        E = E.reshape(4, 4)
+        T[:, k] = pin.PseudoInertia.FromMatrix(0.5 * (E + E.T)).toDynamicParameters()
+    return T
+
+
+_T = _basis()
+
+
+def body_parameters(model: pin.Model) -> np.ndarray:
+    """(10 nb,) the dynamic parameters of every body, in joint order."""
+    return np.concatenate([model.inertias[i].toDynamicParameters()
+                           for i in range(1, model.njoints)])
+
+
+def pseudo_inertias(pi: np.ndarray) -> list[np.ndarray]:
+    """The 4 × 4 pseudo-inertia of each body's 10 parameters."""
+    return [pin.PseudoInertia.FromDynamicParameters(pi[10 * b:10 * b + 10]).toMatrix()
+            for b in range(len(pi) // 10)]
+
+
+def _sym_fn(J: np.ndarray, f) -> np.ndarray:
+    w, U = np.linalg.eigh(0.5 * (J + J.T))
+    return (U * f(w)) @ U.T
+
+
+class AdaptiveInverseDynamics(StepCompensator):
+    """Craig–Hsu–Sastry adaptation in the pseudo-inertia metric; τ_c = Y(q, q̇, q̈_cmd)(π̂ − π̂_0).
+
+    Args:
+        gamma: γ, 1/s (see the gain rule).
+    """
+
+    name: ClassVar[str] = "adaptive"
+
+    def __init__(self, gamma: float = 0.05):
+        if not gamma > 0:
+            raise ValueError("gamma must be positive")
+        self.gamma = float(gamma)
+        self.pi = np.zeros(0)
+        self._t = -np.inf
+
+    def reset(self, inp: CompensatorInput) -> None:
+        """π̂ = π̂_0, the estimate's bodies."""
+        model = inp.model.model
+        self.pi0 = body_parameters(model)
+        self.nb = len(self.pi0) // 10
+        self.floor = CLIP_FRACTION * np.array(
+            [np.linalg.eigvalsh(J)[0] for J in pseudo_inertias(self.pi0)])
+        self.pi = self.pi0.copy()
+        self.J = pseudo_inertias(self.pi)
+        self._model = model.copy()  # carries π̂, for M(π̂)
+        self._data = self._model.createData()
+        self._prev = (np.asarray(inp.q, float).copy(), np.asarray(inp.dq, float).copy(),
+                      inp.J.T @ inp.w_e)
+        self._t = inp.t
+
+    def regressor(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+        """(n, 10 nb) Y(q, q̇, q̈)."""
+        return pin.computeJointTorqueRegressor(self._model, self._data, q, dq, ddq).copy()
+
+    def adapt(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, tau: np.ndarray,
+              dt: float) -> None:
+        """One normalised natural-gradient step of Craig's law.
+
+        (q, q̇, q̈) the interval's mean state and acceleration, τ (n,) the joint
+        torque the plant received over it; E = M(π̂)⁻¹ (τ − Y π̂).
+        """
+        Y = self.regressor(q, dq, ddq)
+        M = pin.crba(self._model, self._data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        H = np.linalg.solve(M, Y)
+        g = H.T @ np.linalg.solve(M, tau - Y @ self.pi)
+        gains, Gs = [], []
+        for b, J in enumerate(self.J):
+            Gamma_b = _T @ np.kron(J, J) @ _T.T  # g_b ↦ Δπ_b of J G J, (10, 10)
+            Hb = H[:, 10 * b:10 * b + 10]
+            gains.append(float(np.trace(Hb @ Gamma_b @ Hb.T)))
+            Gs.append((_T.T @ g[10 * b:10 * b + 10]).reshape(4, 4))
+        c = self.gamma * dt / (1.0 + self.gamma * dt * sum(gains))
+        for b, (J, G) in enumerate(zip(self.J, Gs)):
+            R = _sym_fn(J, np.sqrt)
+            Jn = R @ _sym_fn(c * R @ (0.5 * (G + G.T)) @ R, np.exp) @ R
+            w, U = np.linalg.eigh(0.5 * (Jn + Jn.T))
+            Jn = (U * np.maximum(w, self.floor[b])) @ U.T
+            self.J[b] = Jn
+            p = pin.PseudoInertia.FromMatrix(Jn).toDynamicParameters()
+            self.pi[10 * b:10 * b + 10] = p
+            self._model.inertias[b + 1] = pin.Inertia.FromDynamicParameters(p)
+
+    def step(self, inp: CompensatorInput) -> CompensatorOutput:
+        """Adapt on the last interval, then τ_c for this sample."""
+        if not self.pi.size:
+            self.reset(inp)
+        q, dq = np.asarray(inp.q, float), np.asarray(inp.dq, float)
+        jw = inp.J.T @ inp.w_e
+        if inp.t - self._t >= 0.5 * inp.dt:
+            q0, dq0, jw0 = self._prev
+            a = (dq - dq0) / inp.dt
+            # the plant received τ − Jᵀ w_e; the interval's mean state by the midpoint
+            self.adapt(0.5 * (q0 + q), 0.5 * (dq0 + dq), a,
+                       inp.tau_prev - 0.5 * (jw + jw0), inp.dt)
+        self._t = inp.t
+        self._prev = (q.copy(), dq.copy(), jw)
+        Jt, M = inp.J_task, inp.M
+        MiJt = np.linalg.solve(M, Jt.T)
+        ddq_cmd = MiJt @ np.linalg.solve(Jt @ MiJt, inp.xdd_t - inp.Jdot_dq_task)
+        return CompensatorOutput(tau=self.regressor(q, dq, ddq_cmd) @ (self.pi - self.pi0))
