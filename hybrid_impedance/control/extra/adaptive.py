@@ -64,9 +64,8 @@ def _basis() -> np.ndarray:
     """T (10, 16): π = T vec(J) for a symmetric pseudo-inertia J (linear)."""
     T = np.empty((10, 16))
     for k in range(16):
-        E = np.zeros(16)
-        E[k] = 1.0
-        E = E.reshape(4, 4)
+        E = np.zeros((4, 4))
+        E.flat[k] = 1.0
         T[:, k] = pin.PseudoInertia.FromMatrix(0.5 * (E + E.T)).toDynamicParameters()
     return T
 
