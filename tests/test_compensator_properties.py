@@ -24,6 +24,7 @@ from hybrid_impedance.control.extra import (
     DisturbanceObserver,
     MomentumObserver,
     MomentumObserverCompensator,
+    RBFCompensator,
     TimeDelayEstimation,
 )
 from hybrid_impedance.control.extra.adaptive import body_parameters, pseudo_inertias
@@ -399,3 +400,64 @@ def test_adaptive_identifies_and_stays_physical(puma):
     assert before / after >= 10.0
     # positive definite all along, and by the update itself (never at the clipping floor)
     assert min(min_eig) > 2 * comp.floor.max()
+
+
+# --- 5. RBF network with e-modification -----------------------------------------------
+
+
+def rbf_noise_run(puma, kappa, N, seed=3, sigma_s=0.5):
+    """Ŵ's norm over a run in which s is white noise and x wanders over the grid."""
+    comp = RBFCompensator(rate=2000.0, kappa=kappa)
+    inp = make_input(puma, 0.0, np.array([0.5, 1.1]), np.zeros(2), np.zeros(2))
+    x0 = inp.x.copy()
+    comp.reset(inp)
+    rng = np.random.default_rng(seed)
+    noise = rng.normal(0.0, sigma_s, (N, 2))
+    norms = np.empty(N)
+    for k in range(N):
+        inp.t = k * DT
+        inp.x = x0 + 0.08 * np.array([np.sin(0.7 * k * DT), np.cos(1.1 * k * DT)])
+        inp.de = noise[k]  # e = 0: s = ė = pure measurement noise
+        comp.step(inp)
+        norms[k] = np.linalg.norm(comp.W)
+    return comp, norms
+
+
+def test_rbf_e_modification_bounds_weights_under_noise(puma):
+    """‖Ŵ‖_F ≤ φ_max/κ (= Φ_max/φ_max) all along; the plain gradient drifts past it."""
+    N = 60000
+    emod, n_e = rbf_noise_run(puma, None, N)
+    bound = emod.phi_max / emod.kappa
+    plain, n_p = rbf_noise_run(puma, 0.0, N)
+    q = N // 4
+    print(f"RBF: bound {bound:.3f}; e-mod max ‖W‖ {n_e.max():.3f} (at N/4 {n_e[q]:.3f}, "
+          f"end {n_e[-1]:.3f}); plain ‖W‖ at N/4 {n_p[q]:.3f}, end {n_p[-1]:.3f}")
+    assert n_e.max() <= bound * (1 + 1e-12)
+    assert n_e.max() > 0.2 * bound  # the noise does push the weights
+    assert n_p[-1] > 2 * bound      # the plain gradient leaves the e-mod bound
+    assert n_p[-1] > 1.4 * n_p[q]   # and keeps drifting (a random walk: ~ √k)
+    assert abs(n_e[-1] - n_e[q]) < 0.5 * bound
+
+
+def test_rbf_learns_a_constant_bias_on_both_axis_kinds(puma):
+    """Without noise s → 0 drives the output to cancel a constant Ψ (a sign check per axis)."""
+    comp = RBFCompensator()
+    inp = make_input(puma, 0.0, np.array([0.5, 1.1]), np.zeros(2), np.zeros(2))
+    inp.force_mask = np.array([True, False])
+    inp.f_d = np.array([10.0, 0.0])
+    comp.reset(inp)
+    psi = np.array([-3.0, 2.0])  # unmodelled task acceleration
+    v = np.zeros(2)
+    e, ve = 0.0, 0.0
+    for k in range(5000):  # a toy plant per axis: force axis ẍ = −B_d ẋ + (f_d − f_e) + Ψ + Φ,
+        inp.t = k * DT     # f_e = B_d ẋ_0 constant; impedance axis ë = −B ė − K e − Ψ − Φ
+        out = comp.step(inp).phi
+        v0 = v[0] + DT * (-100.0 * v[0] + 0.0 + psi[0] + out[0])
+        ve = ve + DT * (-100.0 * ve - 1000.0 * e - psi[1] - out[1])
+        e = e + DT * ve
+        v = np.array([v0, 0.0])
+        inp.dx = v
+        inp.f_e = np.array([10.0, 0.0])
+        inp.e, inp.de = np.array([0.0, e]), np.array([0.0, ve])
+    print(f"RBF bias: Phi = {out}, -Psi = {-psi}")
+    assert np.allclose(out, -psi, atol=0.05 * np.abs(psi).max())

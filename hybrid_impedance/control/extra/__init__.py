@@ -9,8 +9,10 @@ from .adaptive import AdaptiveInverseDynamics
 from .base import CompensatorInput, CompensatorOutput, NoStepCompensator, StepCompensator
 from .disturbance_observer import DisturbanceObserver
 from .momentum_observer import MomentumObserver, MomentumObserverCompensator
+from .rbf import RBFCompensator
 from .time_delay import TimeDelayEstimation
 
 __all__ = ["AdaptiveInverseDynamics", "CompensatorInput", "CompensatorOutput",
            "DisturbanceObserver", "MomentumObserver", "MomentumObserverCompensator",
-           "NoStepCompensator", "StepCompensator", "TimeDelayEstimation"]
+           "NoStepCompensator", "RBFCompensator", "StepCompensator",
+           "TimeDelayEstimation"]

@@ -1,0 +1,131 @@
+"""Radial-basis network with e-modification (Lewis, Jagannathan & Yeşildirek 1999).
+
+Source: F. L. Lewis, S. Jagannathan, A. Yeşildirek, *Neural Network Control of
+Robot Manipulators and Nonlinear Systems*, Taylor & Francis 1999 (the
+functional-link / RBF controller τ = Ŵᵀφ(x) + K_v r with the filtered error
+r = ė + Λe and e-modification, after Narendra & Annaswamy 1987); open code:
+byu-rad-lab/manipulator-adaptive-control ``rbfnn_adaptive_controller.py``.
+
+Output (task axes, m of them): Φ = Ŵᵀ φ(x) (m,), added to ẍ_t (m/s², rad/s²),
+or, with ``output="tau"``, a task force Ŵᵀφ(x) (N, N·m) mapped τ = J_tᵀ Ŵᵀφ(x).
+φ(x) (N,) Gaussians on the measured task coordinates x:
+
+    φ_j(x) = exp(−½ Σ_i ((x_i − c_ji)/σ_i)²),
+
+centres c on a grid of ``per_axis`` points per axis spanning x_0 ± half_width
+(x_0 the first sample; half_width default 0.1 m, or given per axis), σ_i the
+grid spacing (neighbours cross at e^{−½}). N = per_axis^m.
+
+Training signal s (m,), a velocity error, positive where more acceleration is
+needed: on impedance axes the filtered tracking error s = ė + Λ e with
+Λ = K_d/B_d (the corner of the target impedance's first-order part); on force
+axes the velocity error of eq 10's force dynamics M_d ẍ + B_d ẋ = f_d − f_e,
+whose steady motion is ẋ = (f_d − f_e)/B_d: s = (f_d − f_e)/B_d − ẋ.
+
+Update (Γ = γ I, e-modification):  Ŵ̇ = Γ (φ sᵀ − κ ‖s‖ Ŵ),  Ŵ (N, m).
+Over each interval φ, s are held and the ODE is solved exactly:
+
+    Ŵ_k = α Ŵ_{k−1} + (1 − α) φ ŝᵀ/κ,   α = exp(−γ κ ‖s‖ Δ),  ŝ = s/‖s‖,
+
+a convex combination of Ŵ_{k−1} and a matrix of norm ‖φ‖/κ, so for any s,
+noise included, ‖Ŵ_k‖_F ≤ max(‖Ŵ_0‖_F, φ_max/κ), φ_max = sup_x ‖φ(x)‖ (the
+continuous-time bound: d‖Ŵ‖²/dt ≤ 2γ‖s‖‖Ŵ‖(‖φ‖ − κ‖Ŵ‖) < 0 beyond it).
+κ = 0 is the plain gradient Ŵ_k = Ŵ_{k−1} + γ Δ φ sᵀ (a random walk under noise).
+
+Gain rule (the bound above): κ = φ_max² / Φ_max, so that from Ŵ_0 = 0
+‖Φ‖ ≤ ‖Ŵ‖_F ‖φ‖ ≤ Φ_max always; default Φ_max = 20 (m/s², or N with
+``output="tau"``). γ = λ / φ_max² (ours), so that a constant s at the busiest
+point grows Φ at λ s per second initially; default λ = 200 1/s².
+φ_max is exact: ‖φ‖² factorises over axes, each factor maximised on a fine grid.
+"""
+
+from __future__ import annotations
+
+from itertools import product
+from typing import ClassVar, Literal
+
+import numpy as np
+
+from .base import CompensatorInput, CompensatorOutput, StepCompensator
+
+
+class RBFCompensator(StepCompensator):
+    """Gaussian RBF network on x, trained on s with e-modification.
+
+    Args:
+        per_axis: centres per task axis (≥ 2).
+        half_width: grid half-width per axis around x_0, m (rad): scalar or (m,).
+        phi_max_out: Φ_max of the gain rule (bound on the output).
+        rate: λ of the gain rule, 1/s².
+        kappa: κ directly (None: the rule); 0 gives the plain gradient.
+        output: ``"phi"`` (task acceleration) or ``"tau"`` (joint torque J_tᵀ Ŵᵀφ).
+    """
+
+    name: ClassVar[str] = "rbf"
+
+    def __init__(self, per_axis: int = 3, half_width: float | np.ndarray = 0.1,
+                 phi_max_out: float = 20.0, rate: float = 200.0,
+                 kappa: float | None = None, output: Literal["phi", "tau"] = "phi"):
+        if per_axis < 2 or not phi_max_out > 0 or not rate > 0:
+            raise ValueError("per_axis >= 2, phi_max_out > 0 and rate > 0 are required")
+        if kappa is not None and kappa < 0:
+            raise ValueError("kappa must be >= 0")
+        if output not in ("phi", "tau"):
+            raise ValueError(f"output must be 'phi' or 'tau', not {output!r}")
+        self.per_axis = int(per_axis)
+        self.half_width = half_width
+        self.phi_max_out = float(phi_max_out)
+        self.rate = float(rate)
+        self.kappa_given = kappa
+        self.output = output
+        self.W = np.zeros((0, 0))
+
+    def reset(self, inp: CompensatorInput) -> None:
+        """Centres around x_0, gains by the rule, Ŵ = 0."""
+        x0 = np.asarray(inp.x, float)
+        m = x0.size
+        hw = np.broadcast_to(np.asarray(self.half_width, float), (m,))
+        axes = [np.linspace(x0[i] - hw[i], x0[i] + hw[i], self.per_axis) for i in range(m)]
+        self.centres = np.array(list(product(*axes)))  # (N, m)
+        self.sigma = 2 * hw / (self.per_axis - 1)
+        # ‖φ‖² = Π_i Σ_k exp(−((u_i − c_ik)/σ_i)²): the max of each factor on a fine grid
+        u = np.linspace(-1.5, 1.5, 3001)[:, None]
+        c = np.linspace(-1.0, 1.0, self.per_axis)[None, :]
+        g = np.exp(-(((u - c) * (self.per_axis - 1) / 2) ** 2)).sum(1).max()
+        self.phi_max = float(np.sqrt(g**m))
+        self.kappa = self.phi_max**2 / self.phi_max_out if self.kappa_given is None \
+            else self.kappa_given
+        self.gamma = self.rate / self.phi_max**2
+        self.W = np.zeros((len(self.centres), m))
+
+    def features(self, x: np.ndarray) -> np.ndarray:
+        """φ(x) (N,)."""
+        z = (np.asarray(x, float)[None, :] - self.centres) / self.sigma
+        return np.exp(-0.5 * np.sum(z * z, axis=1))
+
+    @staticmethod
+    def training_signal(inp: CompensatorInput) -> np.ndarray:
+        """The training signal s (m,): ė + (K_d/B_d) e, or (f_d − f_e)/B_d − ẋ on force axes."""
+        imp = inp.de + inp.Kd / inp.Bd * inp.e
+        force = (inp.f_d - inp.f_e) / inp.Bd - inp.dx
+        return np.where(inp.force_mask, force, imp)
+
+    def update(self, phi: np.ndarray, s: np.ndarray, dt: float) -> None:
+        """One exact interval of Ŵ̇ = γ(φ sᵀ − κ‖s‖Ŵ) with φ, s held."""
+        ns = float(np.linalg.norm(s))
+        if self.kappa == 0.0:
+            self.W += self.gamma * dt * np.outer(phi, s)
+        elif ns > 0.0:
+            a = np.exp(-self.gamma * self.kappa * ns * dt)
+            self.W = a * self.W + (1.0 - a) / (self.kappa * ns) * np.outer(phi, s)
+
+    def step(self, inp: CompensatorInput) -> CompensatorOutput:
+        """Train on this sample's s, then Φ = Ŵᵀφ(x) (or τ = J_tᵀ Ŵᵀφ)."""
+        if not self.W.size:
+            self.reset(inp)
+        phi = self.features(inp.x)
+        self.update(phi, self.training_signal(inp), inp.dt)
+        y = self.W.T @ phi
+        if self.output == "tau":
+            return CompensatorOutput(tau=inp.J_task.T @ y)
+        return CompensatorOutput(phi=y)
