@@ -24,6 +24,7 @@ from hybrid_impedance.control.extra import (
     DisturbanceObserver,
     MomentumObserver,
     MomentumObserverCompensator,
+    NoStepCompensator,
     RBFCompensator,
     TimeDelayEstimation,
 )
@@ -461,3 +462,35 @@ def test_rbf_learns_a_constant_bias_on_both_axis_kinds(puma):
         inp.e, inp.de = np.array([0.0, e]), np.array([0.0, ve])
     print(f"RBF bias: Phi = {out}, -Psi = {-psi}")
     assert np.allclose(out, -psi, atol=0.05 * np.abs(psi).max())
+
+
+# --- the interface on a 6-DOF arm ------------------------------------------------------
+
+
+@pytest.mark.parametrize("make", [
+    NoStepCompensator, MomentumObserverCompensator, DisturbanceObserver, TimeDelayEstimation,
+    AdaptiveInverseDynamics, RBFCompensator, lambda: RBFCompensator(output="tau")])
+def test_every_compensator_runs_through_the_interface_on_ur5(make, ur5):
+    """reset, then step per sample: outputs of the right shapes (Φ (m,), τ (n,)), finite."""
+    comp = make()
+    q0 = np.array([0.1, -1.2, 1.5, -0.8, 1.2, 0.3])
+    plant = Plant(ur5, q0, d=np.full(6, 0.5))
+    tau_prev = np.zeros(6)
+    ddq_prev = None
+    for k in range(20):
+        inp = make_input(ur5, k * DT, plant.q, plant.dq, tau_prev, ddq_cmd_prev=ddq_prev)
+        inp.e = np.full(3, 1e-3)
+        if k == 0:
+            comp.reset(inp)
+        out = comp.step(inp)
+        assert out.phi is None or (out.phi.shape == (3,) and np.isfinite(out.phi).all())
+        assert out.tau is None or (out.tau.shape == (6,) and np.isfinite(out.tau).all())
+        tau = pd_gravity(ur5, plant.q, plant.dq, q0) + (0 if out.tau is None else out.tau)
+        plant.step(tau)
+        tau_prev, ddq_prev = tau, np.zeros(6)
+    if isinstance(comp, NoStepCompensator):
+        assert out.phi is None and out.tau is None
+    elif isinstance(comp, RBFCompensator):
+        assert (out.phi if comp.output == "phi" else out.tau) is not None
+    else:
+        assert out.tau is not None and np.abs(out.tau).max() > 0
