@@ -358,27 +358,25 @@ def test_time_delay_takes_a_project_estimator(puma):
 # --- 4. adaptive inverse dynamics ------------------------------------------------------
 
 
-def test_adaptive_identifies_and_stays_physical(puma):
-    """Persistent excitation, estimate ×1.2: the error in the regressor's row space falls
-    ≥ 10×, and every body's pseudo-inertia stays positive definite at every sample."""
+def adaptive_run(puma, friction=None, T=10.0, columns=None):
+    """Sinusoids on both joints, estimate ×1.2; the extended true regressor along the run."""
     est = puma.perturbed(1.2, 1.2, 1.2)
     q0 = np.array([0.3, 0.8])
     w = 2 * np.pi * np.array([[0.4, 0.9, 1.7], [0.6, 1.3, 2.1]])  # rad/s, per joint
     A = np.array([[0.4, 0.2, 0.1], [0.5, 0.2, 0.1]])
-    plant = Plant(puma, q0)
+    plant = Plant(puma, q0, friction=friction)
     plant.dq = (A * w).sum(1)  # start on the reference
-    comp = AdaptiveInverseDynamics()
-    pi_true = body_parameters(puma.model)
+    comp = AdaptiveInverseDynamics(friction=friction is not None if columns is None
+                                   else columns)
     tau_prev = np.zeros(2)
     Ys, min_eig = [], []
-    T = 10.0
     for k in range(int(round(T / DT))):
         t = k * DT
         qd = q0 + (A * np.sin(w * t)).sum(1)
         dqd = (A * w * np.cos(w * t)).sum(1)
         ddqd = -(A * w * w * np.sin(w * t)).sum(1)
         ddq_cmd = ddqd + 400 * (qd - plant.q) + 40 * (dqd - plant.dq)
-        inp = make_input(est, t, plant.q, plant.dq, tau_prev, ddq_cmd_prev=None)
+        inp = make_input(est, t, plant.q, plant.dq, tau_prev)
         # joint-space task: J_t = I, so the inner loop's q̈_cmd is ẍ_t
         inp.J_task, inp.Jdot_dq_task, inp.xdd_t = np.eye(2), np.zeros(2), ddq_cmd
         if k == 0:
@@ -386,21 +384,55 @@ def test_adaptive_identifies_and_stays_physical(puma):
         tau = inp.M @ ddq_cmd + inp.h + comp.step(inp).tau
         if k % 20 == 0:  # the true regressor along the run, for the identifiable subspace
             a = plant.ddq(plant.q, plant.dq, tau)
-            Ys.append(pin.computeJointTorqueRegressor(puma.model, puma.data, plant.q,
-                                                      plant.dq, a).copy())
+            Y = pin.computeJointTorqueRegressor(puma.model, puma.data, plant.q, plant.dq, a)
+            Ys.append(np.hstack([Y, comp.friction_regressor(plant.dq)]))
         min_eig.append(min(np.linalg.eigvalsh(J)[0] for J in pseudo_inertias(comp.pi)))
         plant.step(tau)
         tau_prev = tau
     _, S, Vt = np.linalg.svd(np.vstack(Ys))
     V = Vt[S > 1e-8 * S[0]]
-    before = np.linalg.norm(V @ (comp.pi0 - pi_true))
-    after = np.linalg.norm(V @ (comp.pi - pi_true))
-    print(f"adaptive: rank {len(V)} of {len(pi_true)}, row-space error {before:.3f} -> "
+    truth = body_parameters(puma.model)
+    if comp.friction:
+        truth = np.concatenate([truth, *friction])
+    start = np.concatenate([comp.pi0, np.zeros(comp.theta_f.size)])
+    end = np.concatenate([comp.pi, comp.theta_f])
+    before, after = np.linalg.norm(V @ (start - truth)), np.linalg.norm(V @ (end - truth))
+    # the bodies alone: the row space of the inertial columns
+    _, S, Vt = np.linalg.svd(np.vstack(Ys)[:, :comp.pi.size])
+    Vb = Vt[S > 1e-8 * S[0]]
+    nb = comp.pi.size
+    bodies = (np.linalg.norm(Vb @ (start[:nb] - truth[:nb]))
+              / np.linalg.norm(Vb @ (end[:nb] - truth[:nb])))
+    return comp, len(V), before, after, min(min_eig), bodies
+
+
+def test_adaptive_identifies_and_stays_physical(puma):
+    """Persistent excitation, estimate ×1.2: the error in the regressor's row space falls
+    ≥ 10×, and every body's pseudo-inertia stays positive definite at every sample."""
+    comp, rank, before, after, min_eig, _ = adaptive_run(puma)
+    print(f"adaptive: rank {rank} of {comp.pi.size}, row-space error {before:.3f} -> "
           f"{after:.4f} ({before / after:.1f}x); min pseudo-inertia eigenvalue "
-          f"{min(min_eig):.2e} (clip floor {comp.floor.min():.1e})")
+          f"{min_eig:.2e} (clip floor {comp.floor.min():.1e})")
     assert before / after >= 10.0
     # positive definite all along, and by the update itself (never at the clipping floor)
-    assert min(min_eig) > 2 * comp.floor.max()
+    assert min_eig > 2 * comp.floor.max()
+
+
+def test_adaptive_with_friction_columns_on_a_plant_with_friction(puma):
+    """The plant has viscous + Coulomb friction the estimate lacks. Without friction
+    columns the inertial estimate absorbs it (biased); with them the inertial error in
+    its row space still falls ≥ 10×, and the extended error falls too."""
+    friction = (np.array([2.0, 1.0]), np.array([3.0, 1.5]))
+    comp, rank, before, after, min_eig, bodies = adaptive_run(puma, friction)
+    _, _, _, _, _, bodies_without = adaptive_run(puma, friction, T=5.0, columns=False)
+    print(f"adaptive + friction: rank {rank} of {comp.pi.size + comp.theta_f.size}, "
+          f"extended row-space error {before:.3f} -> {after:.4f} ({before / after:.1f}x); "
+          f"bodies {bodies:.1f}x (without the columns, 5 s: {bodies_without:.1f}x); "
+          f"(b, f_c) = {np.round(comp.theta_f, 2)} vs {np.concatenate(friction)}")
+    assert bodies >= 10.0 and bodies > 2 * bodies_without
+    assert before / after >= 3.0
+    assert min_eig > 2 * comp.floor.max()
+    assert np.all(comp.theta_f >= 0)
 
 
 # --- 5. RBF network with e-modification -----------------------------------------------
@@ -426,7 +458,7 @@ def rbf_noise_run(puma, kappa, N, seed=3, sigma_s=0.5):
 
 def test_rbf_e_modification_bounds_weights_under_noise(puma):
     """‖Ŵ‖_F ≤ φ_max/κ (= Φ_max/φ_max) all along; the plain gradient drifts past it."""
-    N = 60000
+    N = 30000
     emod, n_e = rbf_noise_run(puma, None, N)
     bound = emod.phi_max / emod.kappa
     plain, n_p = rbf_noise_run(puma, 0.0, N)

@@ -24,10 +24,12 @@ M(π̂) invertible and project π̂ onto a known set.
 
 The set here: every body physically consistent, its pseudo-inertia
 J = [[½ tr(I) 1 − I, m c], [(m c)ᵀ, m]] (4 × 4, kg·m², kg·m, kg) positive
-definite. A constant Γ on the raw parameters with eigenvalue clipping of J
-fails: on the 2-DOF arm only some combinations are identifiable (I_yy but not
-I_zz), the gradient lowers I_yy, clipping raises it back, and the loop
-diverged in our trial. So Γ is the natural gradient of the pseudo-inertias'
+definite. A constant Γ on the raw parameters (diag of each parameter's scale²)
+with eigenvalue clipping of J diverged in our trials on the 2-DOF arm; without
+clipping the gradient left the set at once (min eigenvalue −0.29). Our reading:
+only some combinations are identifiable (I_yy but not I_zz about a y-axis joint);
+lowering I_yy alone drives J's ½(I_xx + I_yy − I_zz) negative, and clipping
+raises I_yy back. So Γ is the natural gradient of the pseudo-inertias'
 affine-invariant metric (Lee, Kwon & Park, "A natural adaptive control law for
 robot manipulators", IROS 2018; Wensing & Slotine, PLoS ONE 2020: the log-det
 Bregman divergence as Lyapunov function), applied with the exponential map:
@@ -38,14 +40,31 @@ Bregman divergence as Lyapunov function), applied with the exponential map:
 H = M(π̂)⁻¹ Y, Γ_J the linear map g ↦ Δπ of J G J (per body, PD): positive
 definite at every sample by construction; to first order π̂ += c Γ_J g, Craig's
 law with Γ = γ Γ_J(π̂), normalised (Ioannou & Sun 1996 §4.3) so that the discrete
-step is a contraction of H π̃ whatever γ. As a safeguard J's eigenvalues are
+step is, to first order, a contraction of H π̃ whatever γ. As a safeguard J's eigenvalues are
 then clipped at ε_b = 10⁻³ λ_min(J_b(π̂_0)) (``pin.PseudoInertia.FromMatrix``).
+
+Per sample, Craig's E in its torque form (equal to q̈_cmd − q̈ under the law,
+and free of the O(Δ) mismatch between a held q̈_cmd and the interval's mean q̈):
+E = M(π̂)⁻¹ (τ_{k−1} − Jᵀ w̄_e − Y π̂), with Y and M(π̂) at the interval's
+midpoint state and mean acceleration a_k = (q̇_k − q̇_{k−1})/Δ, τ_{k−1} the whole
+torque applied (``tau_prev``). τ_c uses this sample's q̈_cmd: the task part of
+the inner loop, M̂⁻¹ J_tᵀ Λ̂ (ẍ_t − J̇_t q̇), Λ̂ = (J_t M̂⁻¹ J_tᵀ)⁻¹ (N̂ᵀ τ_0 is not
+in the interface).
+
+Friction (``friction=True``): 2 parameters per joint more, θ_f = (b, f_c) ≥ 0,
+with the project's model τ_f = b ⊙ q̇ + f_c ⊙ tanh(q̇/v_s) (v_s = 0.01 rad/s) as
+columns Y_f = [diag(q̇), diag(tanh(q̇/v_s))] appended to Y (the estimate has none:
+θ_f starts at 0); their step is Craig's Euclidean one, Γ_f = γ_f I, inside the
+same normalisation, then clipped at 0. γ_f = 100 (ours: on the 2-DOF test, γ_f = 1
+reached 10–60 % of the true θ_f in 10 s, 10⁴ left the inertial error 16× down
+against 25× with 100).
 
 Gain rule (ours; the source leaves Γ to the designer): the metric makes the
 step relative to each body's own inertia, the normalisation bounds it, and γ
 (1/s per unit of tr(H Γ_J Hᵀ)) sets the fraction γΔ tr/(1 + γΔ tr) of the current
 error one step removes. Default γ = 0.05; on the 2-DOF test trajectory tr(H Γ_J Hᵀ)
-is large enough that γ from 0.005 to 10⁴ gave the same convergence (29–35× in 10 s).
+is large enough that γ from 0.005 to 10⁴ gave about the same convergence (28–32×
+in 10 s in the row space of the regressor).
 """
 
 from __future__ import annotations
@@ -99,10 +118,15 @@ class AdaptiveInverseDynamics(StepCompensator):
 
     name: ClassVar[str] = "adaptive"
 
-    def __init__(self, gamma: float = 0.05):
-        if not gamma > 0:
-            raise ValueError("gamma must be positive")
+    def __init__(self, gamma: float = 0.05, friction: bool = False,
+                 smoothing_velocity: float = 0.01, gamma_f: float = 100.0):
+        if not gamma > 0 or not smoothing_velocity > 0:
+            raise ValueError("gamma and smoothing_velocity must be positive")
         self.gamma = float(gamma)
+        self.friction = bool(friction)
+        self.v_s = float(smoothing_velocity)
+        self.theta_f = np.zeros(0)
+        self.gamma_f = float(gamma_f)
         self.pi = np.zeros(0)
         self._t = -np.inf
 
@@ -114,7 +138,12 @@ class AdaptiveInverseDynamics(StepCompensator):
         self.floor = CLIP_FRACTION * np.array(
             [np.linalg.eigvalsh(J)[0] for J in pseudo_inertias(self.pi0)])
         self.pi = self.pi0.copy()
+        self.theta_f = np.zeros(2 * model.nv if self.friction else 0)
         self.J = pseudo_inertias(self.pi)
+        self._eig: list[tuple[np.ndarray, np.ndarray]] = []
+        for J in self.J:
+            w, U = np.linalg.eigh(J)
+            self._eig.append((w, U))
         self._model = model.copy()  # carries π̂, for M(π̂)
         self._data = self._model.createData()
         self._prev = (np.asarray(inp.q, float).copy(), np.asarray(inp.dq, float).copy(),
@@ -124,6 +153,12 @@ class AdaptiveInverseDynamics(StepCompensator):
     def regressor(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """(n, 10 nb) Y(q, q̇, q̈)."""
         return pin.computeJointTorqueRegressor(self._model, self._data, q, dq, ddq).copy()
+
+    def friction_regressor(self, dq: np.ndarray) -> np.ndarray:
+        """(n, 2n) Y_f = [diag(q̇), diag(tanh(q̇/v_s))] (empty without friction)."""
+        if not self.friction:
+            return np.zeros((len(dq), 0))
+        return np.hstack([np.diag(dq), np.diag(np.tanh(dq / self.v_s))])
 
     def adapt(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, tau: np.ndarray,
               dt: float) -> None:
@@ -135,20 +170,30 @@ class AdaptiveInverseDynamics(StepCompensator):
         Y = self.regressor(q, dq, ddq)
         M = pin.crba(self._model, self._data, q)
         M = np.triu(M) + np.triu(M, 1).T
+        Yf = self.friction_regressor(dq)
         H = np.linalg.solve(M, Y)
-        g = H.T @ np.linalg.solve(M, tau - Y @ self.pi)
-        gains, Gs = [], []
+        Hf = np.linalg.solve(M, Yf)
+        E = np.linalg.solve(M, tau - Y @ self.pi - Yf @ self.theta_f)
+        g = H.T @ E
+        n = len(E)
+        gains, Gs = 0.0, []
         for b, J in enumerate(self.J):
-            Gamma_b = _T @ np.kron(J, J) @ _T.T  # g_b ↦ Δπ_b of J G J, (10, 10)
-            Hb = H[:, 10 * b:10 * b + 10]
-            gains.append(float(np.trace(Hb @ Gamma_b @ Hb.T)))
-            Gs.append((_T.T @ g[10 * b:10 * b + 10]).reshape(4, 4))
-        c = self.gamma * dt / (1.0 + self.gamma * dt * sum(gains))
-        for b, (J, G) in enumerate(zip(self.J, Gs)):
-            R = _sym_fn(J, np.sqrt)
+            sl = slice(10 * b, 10 * b + 10)
+            # tr(H_b Γ_b H_bᵀ) = Σ_r tr((J X_r)²), X_r = ∂(h_r·π)/∂J for each row h_r of H_b
+            JX = J @ (H[:, sl] @ _T).reshape(n, 4, 4)
+            gains += float(np.einsum("rij,rji->", JX, JX))
+            Gs.append((g[sl] @ _T).reshape(4, 4))
+        gains += self.gamma_f * float(np.sum(Hf**2))
+        c = self.gamma * dt / (1.0 + self.gamma * dt * gains)
+        self.theta_f = np.maximum(self.theta_f + c * self.gamma_f * (Hf.T @ E), 0.0)
+        for b, G in enumerate(Gs):
+            w, U = self._eig[b]
+            R = (U * np.sqrt(w)) @ U.T
             Jn = R @ _sym_fn(c * R @ (0.5 * (G + G.T)) @ R, np.exp) @ R
             w, U = np.linalg.eigh(0.5 * (Jn + Jn.T))
-            Jn = (U * np.maximum(w, self.floor[b])) @ U.T
+            w = np.maximum(w, self.floor[b])
+            self._eig[b] = (w, U)
+            Jn = (U * w) @ U.T
             self.J[b] = Jn
             p = pin.PseudoInertia.FromMatrix(Jn).toDynamicParameters()
             self.pi[10 * b:10 * b + 10] = p
@@ -171,4 +216,5 @@ class AdaptiveInverseDynamics(StepCompensator):
         Jt, M = inp.J_task, inp.M
         MiJt = np.linalg.solve(M, Jt.T)
         ddq_cmd = MiJt @ np.linalg.solve(Jt @ MiJt, inp.xdd_t - inp.Jdot_dq_task)
-        return CompensatorOutput(tau=self.regressor(q, dq, ddq_cmd) @ (self.pi - self.pi0))
+        tau = self.regressor(q, dq, ddq_cmd) @ (self.pi - self.pi0)
+        return CompensatorOutput(tau=tau + self.friction_regressor(dq) @ self.theta_f)
