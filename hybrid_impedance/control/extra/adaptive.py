@@ -55,9 +55,9 @@ Friction (``friction=True``): 2 parameters per joint more, θ_f = (b, f_c) ≥ 0
 with the project's model τ_f = b ⊙ q̇ + f_c ⊙ tanh(q̇/v_s) (v_s = 0.01 rad/s) as
 columns Y_f = [diag(q̇), diag(tanh(q̇/v_s))] appended to Y (the estimate has none:
 θ_f starts at 0); their step is Craig's Euclidean one, Γ_f = γ_f I, inside the
-same normalisation, then clipped at 0. γ_f = 100 (ours: on the 2-DOF test, γ_f = 1
-reached 10–60 % of the true θ_f in 10 s, 10⁴ left the inertial error 16× down
-against 25× with 100).
+same normalisation, then clipped at 0. γ_f = 100 (ours: on the 2-DOF test after
+10 s, γ_f = 1 left b_1 and f_c1 below 10 % of their true values, and 10⁴ left the
+inertial error 16× down against 25× with 100).
 
 Gain rule (ours; the source leaves Γ to the designer): the metric makes the
 step relative to each body's own inertia, the normalisation bounds it, and γ
