@@ -13,8 +13,8 @@ dp/dt = L M q̈ it does not (auxiliary-variable form):
 The source's general design takes L = X⁻¹ M⁻¹, p = X⁻¹ q̇ with X a constant
 invertible matrix; the error e = d − d̂ of a constant d then obeys ė = −L e,
 globally exponentially stable when X + Xᵀ − Xᵀ Ṁ X > 0 (Lyapunov function
-V = eᵀ Xᵀ M X e). We take X = I / c (the choice of ext_observer, after
-Mohammadi et al. 2013: Y = X⁻¹ = k I):
+V = eᵀ Xᵀ M X e). We take X = I / c (the choice of ext_observer, whose
+comment credits Mohammadi et al.: Y = X⁻¹ = k I):
 
     p = c q̇,   L = c M⁻¹,   condition c > ½ sup‖Ṁ‖,
 
@@ -35,7 +35,8 @@ where ∫ M q̈ = Δp̃ − ∫ Ṁ q̇ (Ṁ = C + Cᵀ) gives the interval's me
 M q̈ + C q̇ + g from momentum increments, with the trapezoid on β: no q̈, q̇ is
 not differentiated. Exact for a constant d at a held posture; O(Δ²) otherwise.
 (Simpler holds lag: the z-form's input −p zero-order held is off by ½ c Δ q̈,
-and M̂(q_k)(q̇_k − q̇_{k−1})/Δ by ½ Ṁ Δ q̈, each a fraction of a N·m here;
+and M̂(q_k)(q̇_k − q̇_{k−1})/Δ for the mean M q̈ by ½ Ṁ Δ q̈; in the moving
+property test they left ‖e‖ at 0.28 and 0.045 N·m after 0.4 s, this one 3·10⁻⁵.
 ext_observer uses implicit Euler, z_k = (I + LΔ)⁻¹(z_{k−1} + LΔ u_k).)
 Start: z = −p(q̇_0), so d̂_0 = 0.
 
