@@ -46,6 +46,7 @@ nav:
   - Sweeps: sweeps.md
   - Stability: stability.md
   - Beyond the paper: beyond.md
+  - Compensators: compensators.md
   - Visualization: visualization.md
   - Errors: errors.md
   - Robustness: robustness.md

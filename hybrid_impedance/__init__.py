@@ -17,13 +17,16 @@ built-in and plug-in (see ``docs/api.md``); their names are re-exported here::
 from ._version import __version__ as __version__  # noqa: E402  (the one place it is written)
 from .control.compensators import (  # noqa: E402
     Compensator,
+    CompensatorInput,
+    CompensatorOutput,
     LearningRule,
     NetworkWeights,
     NeuralCompensator,
     NoCompensator,
+    StepCompensator,
 )
 from .control.controller import SingularityDamping  # noqa: E402
-from .control.estimators import AccelerationSpec  # noqa: E402
+from .control.estimators import AccelerationEstimator, AccelerationSpec, TaskSample  # noqa: E402
 from .errors import HybridImpedanceError, SimulationFault  # noqa: E402
 from .experiment.api import ContactExperiment  # noqa: E402
 from .experiment.run import CaseRun, ExperimentRun, Scenario, write_run_folder  # noqa: E402
@@ -40,7 +43,14 @@ from .registry import Entry  # noqa: E402
 from .robot.model import Friction, RobotModel  # noqa: E402
 from .robot.urdf import example_robot_data_dir, example_robot_data_path, load_urdf  # noqa: E402
 from .simulation.limits import JointLimits, Limits  # noqa: E402
-from .simulation.sensors import EncoderSpec, ForceSensorSpec, Sensor, SensorSpec  # noqa: E402
+from .simulation.sensors import (  # noqa: E402
+    EncoderSpec,
+    ForceSensorSpec,
+    Sensor,
+    SensorReading,
+    Sensors,
+    SensorSpec,
+)
 from .spec import (  # noqa: E402
     Case,
     Frame,
@@ -59,15 +69,17 @@ from .spec import (  # noqa: E402
 from .spec.references import ForceReference, Line, Pose, PoseReference, Ramp, Start  # noqa: E402
 
 __all__ = [
-    "AccelerationSpec", "EncoderSpec", "ForceSensorSpec", "Sensor", "SensorSpec",
-    "Case", "CaseRun", "Compensator", "ContactExperiment", "Entry", "Environment",
+    "AccelerationEstimator", "AccelerationSpec", "EncoderSpec", "ForceSensorSpec", "Sensor",
+    "SensorReading", "Sensors", "SensorSpec", "TaskSample",
+    "Case", "CaseRun", "Compensator", "CompensatorInput", "CompensatorOutput",
+    "ContactExperiment", "Entry", "Environment",
     "ExperimentRun", "ForceReference", "Frame", "FreeSpace", "Friction",
     "HybridImpedanceError", "JointLimits", "KelvinVoigtWall", "LearningRule", "Limits", "Line",
     "Measurement", "MillsLockhorstWall", "MujocoOptions", "NetworkInit", "NetworkWeights",
     "NeuralCompensator", "NeuralNetwork", "NoCompensation", "NoCompensator", "Nullspace",
     "Perturbation", "PlantChoice", "Pose", "PoseReference", "PinocchioPlant", "Plant",
     "PlantStep", "Ramp", "Robot", "RobotModel", "Scenario", "Simulation", "SimulationFault",
-    "SingularityDamping", "Spec", "Start", "Task", "Wall",
+    "SingularityDamping", "Spec", "Start", "StepCompensator", "Task", "Wall",
     "check_integration_step",
     "example_robot_data_dir", "example_robot_data_path", "load_urdf", "write_run_folder",
 ]

@@ -1,4 +1,4 @@
-"""Property tests of the per-sample compensators (hybrid_impedance.control.extra).
+"""Property tests of the per-sample compensators (hybrid_impedance.control.compensators).
 
 Each test simulates its own plant with Pinocchio's ABA (RK4, torque held over
 each control interval) and checks a property derived from the compensator's
@@ -17,18 +17,17 @@ import pinocchio as pin
 import pytest
 from scipy.linalg import expm
 
-from hybrid_impedance.control.estimators import FilteredDifference
-from hybrid_impedance.control.extra import (
+from hybrid_impedance.control.compensators import (
     AdaptiveInverseDynamics,
     CompensatorInput,
     DisturbanceObserver,
     MomentumObserver,
     MomentumObserverCompensator,
-    NoStepCompensator,
     RBFCompensator,
     TimeDelayEstimation,
 )
-from hybrid_impedance.control.extra.adaptive import body_parameters, pseudo_inertias
+from hybrid_impedance.control.compensators.adaptive import body_parameters, pseudo_inertias
+from hybrid_impedance.control.estimators import FilteredDifference
 from hybrid_impedance.robot import example_robot_data_path, load_urdf
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -155,7 +154,7 @@ def run_loop(robot, est, comp, plant, q_ref, T, F=None, tau_extra=None):
     for k in range(int(round(T / DT))):
         inp = make_input(est, k * DT, plant.q, plant.dq, tau_prev, w_e)
         if k == 0:
-            comp.reset(inp)
+            comp.start(inp)
         out = comp.step(inp)
         tau_c = np.zeros(n) if out.tau is None else out.tau
         # the inner loop's own contact feed-forward Jᵀ w_e, as controller.py applies it
@@ -213,7 +212,7 @@ def observe(robot, comp, plant, controller, T, F=None):
     for k in range(int(round(T / DT)) + 1):
         inp = make_input(robot, k * DT, plant.q, plant.dq, tau_prev, w_e)
         if k == 0:
-            comp.reset(inp)
+            comp.start(inp)
         errs.append(plant.d + comp.step(inp).tau)
         states.append((plant.q.copy(), plant.dq.copy()))
         tau_prev = controller(k * DT, plant.q, plant.dq) + inp.J.T @ w_e
@@ -299,7 +298,7 @@ def test_time_delay_cancels_disturbance_after_one_sample_at_held_state(puma):
     for k in range(4):
         inp = make_input(puma, k * DT, plant.q, plant.dq, tau_prev, w_e)
         if k == 0:
-            comp.reset(inp)
+            comp.start(inp)
         out.append(comp.step(inp).tau)
         tau_prev = g0 - d + inp.J.T @ w_e  # what holds the arm (unknown to the compensator)
         plant.step(tau_prev)
@@ -320,7 +319,7 @@ def tde_run(puma, dt, T=0.3, acceleration=None):
         t = k * dt
         inp = make_input(puma, t, plant.q, plant.dq, tau_prev, dt=dt)
         if k == 0:
-            comp.reset(inp)
+            comp.start(inp)
         tc = comp.step(inp).tau
         if k > 0:
             errs.append(np.abs(tc + d).max())
@@ -380,7 +379,7 @@ def adaptive_run(puma, friction=None, T=10.0, columns=None):
         # joint-space task: J_t = I, so the inner loop's q̈_cmd is ẍ_t
         inp.J_task, inp.Jdot_dq_task, inp.xdd_t = np.eye(2), np.zeros(2), ddq_cmd
         if k == 0:
-            comp.reset(inp)
+            comp.start(inp)
         tau = inp.M @ ddq_cmd + inp.h + comp.step(inp).tau
         if k % 20 == 0:  # the true regressor along the run, for the identifiable subspace
             a = plant.ddq(plant.q, plant.dq, tau)
@@ -443,7 +442,7 @@ def rbf_noise_run(puma, kappa, N, seed=3, sigma_s=0.5):
     comp = RBFCompensator(rate=2000.0, kappa=kappa)
     inp = make_input(puma, 0.0, np.array([0.5, 1.1]), np.zeros(2), np.zeros(2))
     x0 = inp.x.copy()
-    comp.reset(inp)
+    comp.start(inp)
     rng = np.random.default_rng(seed)
     noise = rng.normal(0.0, sigma_s, (N, 2))
     norms = np.empty(N)
@@ -478,7 +477,7 @@ def test_rbf_learns_a_constant_bias_on_both_axis_kinds(puma):
     inp = make_input(puma, 0.0, np.array([0.5, 1.1]), np.zeros(2), np.zeros(2))
     inp.force_mask = np.array([True, False])
     inp.f_d = np.array([10.0, 0.0])
-    comp.reset(inp)
+    comp.start(inp)
     psi = np.array([-3.0, 2.0])  # unmodelled task acceleration
     v = np.zeros(2)
     e, ve = 0.0, 0.0
@@ -500,7 +499,7 @@ def test_rbf_learns_a_constant_bias_on_both_axis_kinds(puma):
 
 
 @pytest.mark.parametrize("make", [
-    NoStepCompensator, MomentumObserverCompensator, DisturbanceObserver, TimeDelayEstimation,
+    MomentumObserverCompensator, DisturbanceObserver, TimeDelayEstimation,
     AdaptiveInverseDynamics, RBFCompensator, lambda: RBFCompensator(output="tau")])
 def test_every_compensator_runs_through_the_interface_on_ur5(make, ur5):
     """reset, then step per sample: outputs of the right shapes (Φ (m,), τ (n,)), finite."""
@@ -513,16 +512,45 @@ def test_every_compensator_runs_through_the_interface_on_ur5(make, ur5):
         inp = make_input(ur5, k * DT, plant.q, plant.dq, tau_prev, ddq_cmd_prev=ddq_prev)
         inp.e = np.full(3, 1e-3)
         if k == 0:
-            comp.reset(inp)
+            comp.start(inp)
         out = comp.step(inp)
         assert out.phi is None or (out.phi.shape == (3,) and np.isfinite(out.phi).all())
         assert out.tau is None or (out.tau.shape == (6,) and np.isfinite(out.tau).all())
         tau = pd_gravity(ur5, plant.q, plant.dq, q0) + (0 if out.tau is None else out.tau)
         plant.step(tau)
         tau_prev, ddq_prev = tau, np.zeros(6)
-    if isinstance(comp, NoStepCompensator):
-        assert out.phi is None and out.tau is None
-    elif isinstance(comp, RBFCompensator):
-        assert (out.phi if comp.output == "phi" else out.tau) is not None
+    if isinstance(comp, RBFCompensator):
+        assert (out.phi if comp.output_kind == "phi" else out.tau) is not None
     else:
         assert out.tau is not None and np.abs(out.tau).max() > 0
+
+
+# --- every built-in, from YAML, on the paper's task -------------------------------------
+
+
+def test_every_builtin_compensator_runs_from_yaml_and_beats_none(tmp_path):
+    """Each registered compensator by its ``type`` name: the run completes and cuts SSE(f_e)."""
+    import json
+
+    import yaml
+
+    from hybrid_impedance.cli import main
+    from hybrid_impedance.registry import COMPENSATORS
+
+    from .conftest import PAPER
+
+    cfg = yaml.safe_load(PAPER.read_text())
+    cfg["robot"]["urdf"] = str((PAPER.parent / cfg["robot"]["urdf"]).resolve())
+    cfg.pop("compare")
+    names = [n for n in COMPENSATORS.names() if n != "nn"]  # nn: the paper's own tests
+    assert {"momentum_observer", "disturbance_observer", "time_delay", "adaptive",
+            "rbf"} <= set(names)
+    cfg["cases"] = {n: {"compensator": {"type": n}} for n in names}
+    path = tmp_path / "all.yaml"
+    path.write_text(yaml.safe_dump(cfg, sort_keys=False))
+    assert main([str(path), "--out", str(tmp_path / "run"), "--no-figures"]) == 0
+    m = json.loads((tmp_path / "run" / "metrics.json").read_text())["cases"]
+    for n in names:
+        assert m[n]["completed"], n
+        if n != "none":
+            assert m[n]["sse_fe"] < m["none"]["sse_fe"] / 5, (n, m[n]["sse_fe"])

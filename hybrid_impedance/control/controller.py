@@ -14,7 +14,7 @@ import numpy as np
 from ..errors import ParameterError, TaskError
 from ..kernels import control as _kc
 from ..robot.model import KinematicState, RobotModel
-from .compensators import Compensator, KernelState
+from .compensators import Compensator, CompensatorInput, KernelState, StepCompensator
 from .estimators import AccelerationEstimator, FiniteDifference, IdealAcceleration, TaskSample
 from .task import TaskSpace
 
@@ -290,7 +290,7 @@ class HybridImpedanceController:
         if gains.Md.shape != (m,):
             raise ParameterError("gains", f"{gains.Md.size} gains for {m} task axes "
                                  f"{list(task.axes)}")
-        if compensator.m != m:
+        if compensator.m is not None and compensator.m != m:
             raise ParameterError("compensator", f"compensator has {compensator.m} outputs, "
                               f"the task has {m} axes")
         if m > model.n:
@@ -336,6 +336,9 @@ class HybridImpedanceController:
         self.record_size = int(self._out.end)
         #: the compensator's compiled state (Compensator.kernel_state), set by reset()
         self._network: KernelState | None = compensator.kernel_state()
+        # a per-sample compensator's memory of the last sample: τ and q̈_cmd, and k
+        self._tau_prev, self._ddq_cmd = np.zeros(n), np.zeros(n)
+        self._k = 0
 
     def reset(self, state: KinematicState) -> None:
         """Start a run at the given state: x_t = x, ẋ_t = ẋ, compensator reset."""
@@ -347,6 +350,7 @@ class HybridImpedanceController:
         W[o.dx_t:o.xdd_prev] = task.project(state.v_world_tool)
         self.compensator.reset(W[o.x_t:o.dx_t].copy())
         self._network = self.compensator.kernel_state()
+        self._tau_prev[:], self._ddq_cmd[:], self._k = 0.0, 0.0, 0
 
     def compiled(self) -> CompiledController | None:
         """The compiled pieces for the loop's fast path, or None.
@@ -486,8 +490,55 @@ class HybridImpedanceController:
         _kc.outer_law(W, state.J, state.dq, state.p_world_tool, ref, w_e, out)
         self._python_eps(out, dx_true)
         comp = self.compensator
+        if isinstance(comp, StepCompensator):
+            return self._per_sample_step(comp, out, state, ref, w_e, started)
         if started:
             comp.update(self._eps.copy())  # eq 22–26
         out[o.phi:o.x_t] = comp.output(out[o.x_t:o.f_e].copy())
         return bool(_kc.inverse_dynamics(W, state.M, state.h, state.J, state.Jdot_dq,
                                          state.dq, w_e, out))
+
+    def _per_sample_step(self, comp: StepCompensator, out: np.ndarray, state: KinematicState,
+                         ref: np.ndarray, w_e: np.ndarray, started: bool) -> bool:
+        """A per-sample compensator: its Φ joins ẍ_t (eq 15), its torque the command.
+
+        ``tau_prev`` is the last command (before any saturation by the limits, which
+        the controller does not see).
+        """
+        o, n = self._out, self.model.n
+        inp = self.sample_input(out, state, ref, w_e, started)
+        if self._k == 0:
+            comp.start(inp)
+        res = comp.step(inp)
+        out[o.phi:o.x_t] = 0.0 if res.phi is None else res.phi
+        ok = bool(_kc.inverse_dynamics(self._W, state.M, state.h, state.J, state.Jdot_dq,
+                                       state.dq, w_e, out))
+        if res.tau is not None:
+            out[:n] += res.tau
+        self._tau_prev[:] = out[:n]
+        # the inner loop's joint acceleration, τ = M̂ q̈_cmd + ĥ + Jᵀ w_e (eq 15 in joints)
+        self._ddq_cmd[:] = np.linalg.solve(state.M, out[:n] - state.h - state.J.T @ w_e)
+        self._k += 1
+        return ok
+
+    def sample_input(self, out: np.ndarray, state: KinematicState, ref: np.ndarray,
+                     w_e: np.ndarray, started: bool) -> CompensatorInput:
+        """What a per-sample compensator reads at this sample, from a step's record so far.
+
+        Args:
+            out: the step's record after the outer law (x, ẋ, e, ė, ẍ_t, f_e, ε filled).
+            state, ref, w_e: the step's inputs (see :meth:`step_into`).
+            started: whether an interval has ended (ε exists).
+        """
+        o, task, g = self._out, self.task, self.gains
+        J_task = task.project(state.J)
+        return CompensatorInput(
+            t=self._k * self.dt, dt=self.dt, q=state.q.copy(), dq=state.dq.copy(),
+            tau_prev=self._tau_prev.copy(), w_e=np.array(w_e, dtype=float),
+            M=state.M.copy(), h=state.h.copy(), J=state.J.copy(), J_task=J_task,
+            Jdot_dq_task=task.project(state.Jdot_dq),
+            eps=self._eps.copy() if started else None, x=out[o.x:o.dx].copy(),
+            dx=out[o.dx:o.e].copy(), e=out[o.e:o.de].copy(), de=out[o.de:o.xdd_t].copy(),
+            f_e=out[o.f_e:o.eps].copy(), f_d=np.asarray(ref[15:], dtype=float),
+            xdd_t=out[o.xdd_t:o.phi].copy(), force_mask=task.force_mask, Bd=g.Bd, Kd=g.Kd,
+            Md=g.Md, ddq_cmd_prev=self._ddq_cmd.copy() if self._k else None, model=self.model)

@@ -174,7 +174,7 @@ def make_compensator(spec: CompensatorChoice, m: int, baseline: Callable[[], Sim
         except ParameterError as exc:  # a factory's domain error, at its key
             raise ConfigError(f"compensator.{exc.key}" if exc.key else "compensator",
                               exc.message) from None
-    if comp.m != m:
+    if comp.m is not None and comp.m != m:
         raise ConfigError("compensator", f"compensator has {comp.m} outputs, the task "
                           f"has {m} axes")
     w0 = comp.initial_weights.copy() if isinstance(comp, NeuralCompensator) else None

@@ -1,8 +1,9 @@
-"""The compensator's section: none, or the paper's network with its init and learning rule.
+"""The compensator's section: none, the paper's network, or an observer, TDE, adaptive, RBF law.
 
-Both register here in :data:`~hybrid_impedance.registry.COMPENSATORS` with
-their factories; another package's compensator is a section type of its own
-(``compensator.type: <its name>``), chosen from the registry.
+Every built-in registers here in :data:`~hybrid_impedance.registry.COMPENSATORS`
+with its section type and factory (the compensators themselves are one file each
+in :mod:`hybrid_impedance.control.compensators`); another package's compensator is a
+section type of its own (``compensator.type: <its name>``), chosen from the registry.
 """
 
 from __future__ import annotations
@@ -13,11 +14,16 @@ import numpy as np
 from pydantic import Field, model_serializer, model_validator
 
 from ..control.compensators import (
+    AdaptiveInverseDynamics,
     Compensator,
+    DisturbanceObserver,
     LearningRule,
+    MomentumObserverCompensator,
     NetworkWeights,
     NeuralCompensator,
     NoCompensator,
+    RBFCompensator,
+    TimeDelayEstimation,
 )
 from ..errors import ConfigError, ParameterError
 from ..registry import COMPENSATORS, CompensatorContext, Entry
@@ -124,6 +130,83 @@ def default_type(v: Any) -> Any:
     return v
 
 
+class MomentumObserver(Spec):
+    """The generalized-momentum observer (De Luca & Mattone 2003), fed back as −r.
+
+    Attributes:
+        gain: K_O, the observer's bandwidth, 1/s: r follows the joint-torque model
+            error as a first-order lag e^{−K_O t}.
+    """
+
+    _key: ClassVar[str] = "compensator"
+    type: Literal["momentum_observer"] = "momentum_observer"
+    gain: PosFloat = 50.0
+
+
+class DisturbanceObserverSpec(Spec):
+    """The nonlinear disturbance observer of Chen, Ballance, Gawthrop & O'Reilly (2000).
+
+    Attributes:
+        bandwidth: ω_o, rad/s: c = ω_o λ_max(M̂(q_0)), so that L = c M̂⁻¹ decays at
+            ω_o along the arm's heaviest direction at the start.
+    """
+
+    _key: ClassVar[str] = "compensator"
+    type: Literal["disturbance_observer"] = "disturbance_observer"
+    bandwidth: PosFloat = 50.0
+
+
+class TimeDelay(Spec):
+    """Time-delay estimation (Youcef-Toumi & Ito 1990): the last sample's unknown dynamics.
+
+    No gain: L is the control period, M̄ the estimate's M̂(q); q̈(t − L) is the
+    finite difference of the measured joint velocity.
+    """
+
+    _key: ClassVar[str] = "compensator"
+    type: Literal["time_delay"] = "time_delay"
+
+
+class Adaptive(Spec):
+    """Adaptive inverse dynamics on the estimate's inertial parameters (Craig, Hsu & Sastry 1987).
+
+    Attributes:
+        gamma: the adaptation gain γ (dimensionless: a natural-gradient step on the
+            pseudo-inertias, which keeps every body physically consistent).
+        friction: also adapt viscous and Coulomb joint friction (the plant has friction
+            the estimate does not know).
+        gamma_f: the friction coefficients' gain, 1/s.
+        smoothing_velocity: the Coulomb term's tanh velocity scale, rad/s.
+    """
+
+    _key: ClassVar[str] = "compensator"
+    type: Literal["adaptive"] = "adaptive"
+    gamma: PosFloat = 0.05
+    friction: bool = False
+    gamma_f: PosFloat = 100.0
+    smoothing_velocity: PosFloat = 0.01
+
+
+class RadialBasis(Spec):
+    """A radial-basis network on the filtered tracking error with e-modification (Lewis et al.).
+
+    Attributes:
+        per_axis: Gaussian centres per task axis (a grid of per_axis^m).
+        half_width: the grid's half-width about the start x_0, m (rad on rotational axes).
+        phi_max: Φ_max of the gain rule, m/s² (the e-modification bounds ‖Φ‖ by it).
+        rate: λ, s⁻²: the learning gain γ = λ / φ_max².
+        output: ``phi`` (a task acceleration added to ẍ_t) or ``tau`` (a joint torque).
+    """
+
+    _key: ClassVar[str] = "compensator"
+    type: Literal["rbf"] = "rbf"
+    per_axis: Annotated[Int, Field(ge=2)] = 3
+    half_width: PosFloat = 0.1
+    phi_max: PosFloat = 20.0
+    rate: PosFloat = 200.0
+    output: Literal["phi", "tau"] = "phi"
+
+
 #: The ``compensator`` section: any registered compensator's spec (chosen by ``type``).
 CompensatorSpec = Annotated[NoCompensation | NeuralNetwork | Spec, COMPENSATORS.choice()]
 
@@ -162,3 +245,12 @@ def _network(spec: NeuralNetwork, ctx: CompensatorContext) -> Compensator:
 
 COMPENSATORS.register(Entry("none", NoCompensation, lambda spec, ctx: NoCompensator(ctx.m)))
 COMPENSATORS.register(Entry("nn", NeuralNetwork, _network))
+COMPENSATORS.register(Entry("momentum_observer", MomentumObserver,
+                            lambda spec, ctx: MomentumObserverCompensator(spec.gain)))
+COMPENSATORS.register(Entry("disturbance_observer", DisturbanceObserverSpec,
+                            lambda spec, ctx: DisturbanceObserver(spec.bandwidth)))
+COMPENSATORS.register(Entry("time_delay", TimeDelay, lambda spec, ctx: TimeDelayEstimation()))
+COMPENSATORS.register(Entry("adaptive", Adaptive, lambda spec, ctx: AdaptiveInverseDynamics(
+    spec.gamma, spec.friction, spec.smoothing_velocity, spec.gamma_f)))
+COMPENSATORS.register(Entry("rbf", RadialBasis, lambda spec, ctx: RBFCompensator(
+    spec.per_axis, spec.half_width, spec.phi_max, spec.rate, output=spec.output)))

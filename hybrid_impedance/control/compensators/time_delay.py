@@ -73,7 +73,7 @@ class TimeDelayEstimation(StepCompensator):
     def _sample(self) -> TaskSample:
         return TaskSample(x=self._P.copy(), dx=self._S.copy(), dx_true=self._S.copy())
 
-    def reset(self, inp: CompensatorInput) -> None:
+    def start(self, inp: CompensatorInput) -> None:
         """Start the estimate at the first sample (S_0 = −q̇_0, P_0 = 0)."""
         self._est = self.acceleration if self.acceleration is not None \
             else FiniteDifference(inp.dt)
@@ -86,7 +86,7 @@ class TimeDelayEstimation(StepCompensator):
     def step(self, inp: CompensatorInput) -> CompensatorOutput:
         """The add-on torque (zero at the first sample: no τ(t − L) yet)."""
         if self._est is None:
-            self.reset(inp)
+            self.start(inp)
         est = self._est
         assert est is not None
         if inp.t - self._t < 0.5 * inp.dt:  # the reset's own sample

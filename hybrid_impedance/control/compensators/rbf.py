@@ -46,6 +46,7 @@ from typing import ClassVar, Literal
 
 import numpy as np
 
+from ...errors import ParameterError
 from .base import CompensatorInput, CompensatorOutput, StepCompensator
 
 
@@ -67,20 +68,21 @@ class RBFCompensator(StepCompensator):
                  phi_max_out: float = 20.0, rate: float = 200.0,
                  kappa: float | None = None, output: Literal["phi", "tau"] = "phi"):
         if per_axis < 2 or not phi_max_out > 0 or not rate > 0:
-            raise ValueError("per_axis >= 2, phi_max_out > 0 and rate > 0 are required")
+            raise ParameterError("per_axis", "per_axis >= 2, phi_max_out > 0 and rate > 0 "
+                                 "are required")
         if kappa is not None and kappa < 0:
-            raise ValueError("kappa must be >= 0")
+            raise ParameterError("kappa", "must be >= 0")
         if output not in ("phi", "tau"):
-            raise ValueError(f"output must be 'phi' or 'tau', not {output!r}")
+            raise ParameterError("output", f"must be 'phi' or 'tau', not {output!r}")
         self.per_axis = int(per_axis)
         self.half_width = half_width
         self.phi_max_out = float(phi_max_out)
         self.rate = float(rate)
         self.kappa_given = kappa
-        self.output = output
+        self.output_kind = output  # (not `output`: that is the paper-form method)
         self.W = np.zeros((0, 0))
 
-    def reset(self, inp: CompensatorInput) -> None:
+    def start(self, inp: CompensatorInput) -> None:
         """Centres around x_0, gains by the rule, Ŵ = 0."""
         x0 = np.asarray(inp.x, float)
         m = x0.size
@@ -110,7 +112,7 @@ class RBFCompensator(StepCompensator):
         force = (inp.f_d - inp.f_e) / inp.Bd - inp.dx
         return np.where(inp.force_mask, force, imp)
 
-    def update(self, phi: np.ndarray, s: np.ndarray, dt: float) -> None:
+    def learn(self, phi: np.ndarray, s: np.ndarray, dt: float) -> None:
         """One exact interval of Ŵ̇ = γ(φ sᵀ − κ‖s‖Ŵ) with φ, s held."""
         ns = float(np.linalg.norm(s))
         if self.kappa == 0.0:
@@ -122,10 +124,10 @@ class RBFCompensator(StepCompensator):
     def step(self, inp: CompensatorInput) -> CompensatorOutput:
         """Train on this sample's s, then Φ = Ŵᵀφ(x) (or τ = J_tᵀ Ŵᵀφ)."""
         if not self.W.size:
-            self.reset(inp)
+            self.start(inp)
         phi = self.features(inp.x)
-        self.update(phi, self.training_signal(inp), inp.dt)
+        self.learn(phi, self.training_signal(inp), inp.dt)
         y = self.W.T @ phi
-        if self.output == "tau":
+        if self.output_kind == "tau":
             return CompensatorOutput(tau=inp.J_task.T @ y)
         return CompensatorOutput(phi=y)

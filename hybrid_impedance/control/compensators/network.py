@@ -1,86 +1,17 @@
-"""Compensators: the correction Φ added to the target acceleration (eq 15).
-
-A compensator sees the target positions x_t (the double integral of ẍ_t) and
-learns from the training signal ε = ẍ_t − ẍ (eq 18, 20, 21), which equals
-Ψ − Φ: the part of the model error it has not yet cancelled.
-"""
+"""The paper's network (§4.2, eq 16–26) and its bounded learning rules."""
 
 from __future__ import annotations
 
 import os
-from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, NamedTuple, get_args
+from typing import Literal, get_args
 
 import numpy as np
 
-from ..errors import ParameterError
-from ..kernels import network as _kn
-
-
-class KernelState(NamedTuple):
-    """A compensator's arrays for the compiled control step (:mod:`..kernels.network`).
-
-    Attributes:
-        state: the network's flat state S (weights, their last step and gradient,
-            the delay line, the hidden layer, Φ); empty: no network (Φ = 0).
-        params: its parameters hp (8,), at the ``HP_*`` slots.
-    """
-
-    state: np.ndarray
-    params: np.ndarray
-
-
-class Compensator(ABC):
-    """Produces Φ (m,), m/s² (rad/s² on rotational axes), from target positions."""
-
-    #: Task dimension m.
-    m: int
-
-    @abstractmethod
-    def reset(self, x_t0: np.ndarray) -> None:
-        """Start a run with the target position x_t0 (m,)."""
-
-    @abstractmethod
-    def output(self, x_t: np.ndarray) -> np.ndarray:
-        """Φ (m,) for the current target position x_t (m,)."""
-
-    def update(self, eps: np.ndarray) -> None:
-        """Learn from ε (m,), the error of the last output's control interval."""
-
-    def kernel_state(self) -> KernelState | None:
-        """(S, hp) of :mod:`hybrid_impedance.kernels.network` for the compiled control step.
-
-        None (the default) for a compensator written in Python: the controller
-        then calls :meth:`update` and :meth:`output` between its two kernels.
-        """
-        return None
-
-    def _compiled(self, base: type[Compensator]) -> bool:
-        """True unless how Φ is made was changed (a subclass of ``base`` or a patch)."""
-        own = _BUILTIN[base]
-        return all(getattr(type(self), name) is f for name, f in own.items())
-
-
-class NoCompensator(Compensator):
-    """Φ = 0: the plain hybrid impedance controller."""
-
-    def __init__(self, m: int):
-        self.m = m
-        self._zero = np.zeros(m)
-
-    def reset(self, x_t0: np.ndarray) -> None:
-        """Nothing to reset."""
-
-    def output(self, x_t: np.ndarray) -> np.ndarray:
-        """Φ = 0."""
-        return self._zero
-
-    def kernel_state(self) -> KernelState | None:
-        """No network: empty S (the compiled step sets Φ = 0); None for a subclass."""
-        return (KernelState(np.zeros(0), np.zeros(_kn.HP_SIZE))
-                if self._compiled(NoCompensator) else None)
+from ...errors import ParameterError
+from ...kernels import network as _kn
+from .base import Compensator, KernelState, register_builtin
 
 
 @dataclass
@@ -420,9 +351,4 @@ class NeuralCompensator(Compensator):
         return losses
 
 
-#: The built-in compensators' own methods, as defined here: a subclass or a patch that
-#: replaces one of them makes that compensator run from Python, through its methods.
-_METHODS = ("reset", "output", "update", "kernel_state")
-_BUILTIN: dict[type[Compensator], dict[str, Any]] = {
-    cls: {name: getattr(cls, name) for name in _METHODS}
-    for cls in (NoCompensator, NeuralCompensator)}
+register_builtin(NeuralCompensator)

@@ -74,6 +74,7 @@ from typing import ClassVar
 import numpy as np
 import pinocchio as pin
 
+from ...errors import ParameterError
 from .base import CompensatorInput, CompensatorOutput, StepCompensator
 
 CLIP_FRACTION = 1e-3
@@ -121,7 +122,7 @@ class AdaptiveInverseDynamics(StepCompensator):
     def __init__(self, gamma: float = 0.05, friction: bool = False,
                  smoothing_velocity: float = 0.01, gamma_f: float = 100.0):
         if not gamma > 0 or not smoothing_velocity > 0:
-            raise ValueError("gamma and smoothing_velocity must be positive")
+            raise ParameterError("gamma", "gamma and smoothing_velocity must be positive")
         self.gamma = float(gamma)
         self.friction = bool(friction)
         self.v_s = float(smoothing_velocity)
@@ -130,7 +131,7 @@ class AdaptiveInverseDynamics(StepCompensator):
         self.pi = np.zeros(0)
         self._t = -np.inf
 
-    def reset(self, inp: CompensatorInput) -> None:
+    def start(self, inp: CompensatorInput) -> None:
         """π̂ = π̂_0, the estimate's bodies."""
         model = inp.model.model
         self.pi0 = body_parameters(model)
@@ -202,7 +203,7 @@ class AdaptiveInverseDynamics(StepCompensator):
     def step(self, inp: CompensatorInput) -> CompensatorOutput:
         """Adapt on the last interval, then τ_c for this sample."""
         if not self.pi.size:
-            self.reset(inp)
+            self.start(inp)
         q, dq = np.asarray(inp.q, float), np.asarray(inp.dq, float)
         jw = inp.J.T @ inp.w_e
         if inp.t - self._t >= 0.5 * inp.dt:

@@ -125,7 +125,7 @@ class MomentumObserverCompensator(StepCompensator):
         self._contact = np.zeros(0)
         self._t = -np.inf
 
-    def reset(self, inp: CompensatorInput) -> None:
+    def start(self, inp: CompensatorInput) -> None:
         """A fresh observer on the estimate, at the first sample."""
         self.observer = MomentumObserver(inp.model, self.gain, inp.dt)
         self.observer.reset(inp.q, inp.dq)
@@ -135,7 +135,7 @@ class MomentumObserverCompensator(StepCompensator):
     def step(self, inp: CompensatorInput) -> CompensatorOutput:
         """τ_c = −r_k (n,), N·m."""
         if self.observer is None:
-            self.reset(inp)
+            self.start(inp)
         obs = self.observer
         assert obs is not None
         if inp.t - self._t < 0.5 * inp.dt:  # the reset's own sample: no interval yet

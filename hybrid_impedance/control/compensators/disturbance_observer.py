@@ -52,6 +52,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from ...errors import ParameterError
 from .base import (
     CompensatorInput,
     CompensatorOutput,
@@ -75,7 +76,7 @@ class DisturbanceObserver(StepCompensator):
 
     def __init__(self, bandwidth: float = DEFAULT_BANDWIDTH, c: float | None = None):
         if not bandwidth > 0 or (c is not None and not c > 0):
-            raise ValueError("bandwidth and c must be positive")
+            raise ParameterError("bandwidth", "bandwidth and c must be positive")
         self.bandwidth = float(bandwidth)
         self.c_given = c
         self.c = 0.0
@@ -91,7 +92,7 @@ class DisturbanceObserver(StepCompensator):
         M = inp.model.mass_matrix(inp.q)
         return np.stack([M @ inp.dq, C.T @ inp.dq - g])
 
-    def reset(self, inp: CompensatorInput) -> None:
+    def start(self, inp: CompensatorInput) -> None:
         """Set c from M̂(q_0) and start at d̂ = 0."""
         M = inp.model.mass_matrix(inp.q)
         self.c = self.c_given if self.c_given is not None else \
@@ -110,7 +111,7 @@ class DisturbanceObserver(StepCompensator):
     def step(self, inp: CompensatorInput) -> CompensatorOutput:
         """d̂_k from the interval that ended; τ_c = −d̂_k."""
         if not self.z.size:
-            self.reset(inp)
+            self.start(inp)
         if inp.t - self._t < 0.5 * inp.dt:  # the reset's own sample
             return CompensatorOutput(tau=-self.d_hat)
         self._t = inp.t
