@@ -52,18 +52,23 @@ from .simulation.sensors import (  # noqa: E402
     SensorSpec,
 )
 from .spec import (  # noqa: E402
+    AdaptiveSpec,
     Case,
+    DisturbanceObserverSpec,
     Frame,
+    MomentumObserverSpec,
     NetworkInit,
     NeuralNetwork,
     NoCompensation,
     Nullspace,
     Perturbation,
     PlantChoice,
+    RBFSpec,
     Robot,
     Simulation,
     Spec,
     Task,
+    TimeDelaySpec,
     Wall,
 )
 from .spec.references import ForceReference, Line, Pose, PoseReference, Ramp, Start  # noqa: E402
@@ -80,6 +85,7 @@ __all__ = [
     "Perturbation", "PlantChoice", "Pose", "PoseReference", "PinocchioPlant", "Plant",
     "PlantStep", "Ramp", "Robot", "RobotModel", "Scenario", "Simulation", "SimulationFault",
     "SingularityDamping", "Spec", "Start", "StepCompensator", "Task", "Wall",
+    "AdaptiveSpec", "DisturbanceObserverSpec", "MomentumObserverSpec", "RBFSpec", "TimeDelaySpec",
     "check_integration_step",
     "example_robot_data_dir", "example_robot_data_path", "load_urdf", "write_run_folder",
 ]

@@ -32,7 +32,6 @@
 # (the line above keeps the docstring rule off this notebook; the cell is not rendered)
 
 # %%
-import dataclasses
 import time
 
 import matplotlib.pyplot as plt
@@ -81,30 +80,19 @@ config = starter.config   # the YAML config as plain values (starter.yaml() is t
 # into exactly these objects):
 
 # %%
-wall_cfg, task_cfg, sim_cfg = config["wall"], config["task"], config["simulation"]
+wall_cfg, task_cfg = config["wall"], config["task"]
+friction = hi.Friction(**config["robot"]["friction"])
 
 
 def experiment(Ke: float = wall_cfg["Ke1"]) -> hi.ContactExperiment:
     """The starter experiment, on a wall of stiffness Ke (N/m)."""
-    return hi.ContactExperiment(
-        name=config["name"],
-        robot=arm,
-        wall=hi.MillsLockhorstWall(point=wall_cfg["point"], normal=wall_cfg["normal"],
-                                   Ke1=Ke, Ke2=Ke, Be=wall_cfg["Be"]),
-        task=hi.HybridTask(task_cfg["force_axes"], task_cfg["impedance_axes"],
-                           Md=task_cfg["Md"], Kd=task_cfg["Kd"], Bd=task_cfg["Bd"],
-                           tangent=wall_cfg["tangent"],
-                           singularity=hi.SingularityDamping(**task_cfg["singularity"])),
-        start=hi.Pose(**task_cfg["start"]),
-        seed_posture=task_cfg["seed_posture"],
-        motion=hi.Line(hi.Pose(**task_cfg["motion"]["end"]),
-                       duration=task_cfg["motion"]["duration"]),
-        force=hi.Ramp(**task_cfg["force"]),
-        estimate=hi.Perturbation(**config["estimate"]),
-        friction=hi.Friction(**config["robot"]["friction"]),
-        duration=sim_cfg["duration"],
-        integrator=sim_cfg["integrator"],
-    )
+    sections = {key: value for key, value in config.items() if key in hi.Case.model_fields}
+    return hi.ContactExperiment(**dict(
+        sections,
+        robot=hi.Robot.of(arm, friction),             # the arm loaded above, its friction
+        wall=hi.Wall(**dict(wall_cfg, Ke1=Ke, Ke2=Ke)),
+        compensator=hi.NoCompensation(),
+    ))
 
 
 exp = experiment()
@@ -168,8 +156,10 @@ for Ke, f0, f1, p0, p1 in rows:
 # ## 5. Swap the compensator
 #
 # A case is any compensator: the paper's network with other settings (here a
-# wider one with a bounded learning rule, σ-modification), or a `hi.Compensator`
-# of your own. A compensator gives Φ, an acceleration added in the inner loop
+# wider one with a bounded learning rule, σ-modification), a built-in of another
+# kind (time-delay estimation; the observers, the adaptive law and the RBF network
+# are `compensator.type` names too, see [compensators](../compensators.md)), or a
+# `hi.Compensator` of your own. A compensator gives Φ, an acceleration added in the inner loop
 # (eq 15), and learns from ε = Ψ − Φ, the part of the model error it has not yet
 # cancelled. The simplest learner lets Φ follow ε: Φ ← Φ + γ ε.
 
@@ -200,9 +190,10 @@ cases = {
     "wide_nn_sigma": hi.NeuralNetwork(hidden=20, learning=hi.LearningRule(
         "sigma_modification", sigma=1e-3)),
     "follow_eps": FollowEps(m),
+    "time_delay": hi.TimeDelaySpec(),   # a built-in per-sample compensator (no training)
 }
 t0 = time.perf_counter()
-swapped = dataclasses.replace(exp, name="swapped").run_cases(cases)
+swapped = exp.replace(name="swapped").run_cases(cases)
 print(f"{len(cases)} cases in {time.perf_counter() - t0:.1f} s")
 print(swapped.table())
 

@@ -21,12 +21,23 @@ them all, and the :class:`Experiment`, a config file).
 
 from .base import Spec, per_axis
 from .case import MAX_SUBSTEPS, Case, Experiment, Simulation
-from .compensator import CompensatorSpec, NetworkInit, NeuralNetwork, NoCompensation
+from .compensator import (
+    AdaptiveSpec,
+    CompensatorSpec,
+    DisturbanceObserverSpec,
+    MomentumObserverSpec,
+    NetworkInit,
+    NeuralNetwork,
+    NoCompensation,
+    RBFSpec,
+    TimeDelaySpec,
+)
 from .plant import Perturbation, PlantChoice, Robot, Scale, Wall
 from .references import Line, Pose, Ramp, Start
 from .task import Frame, Nullspace, Task
 
-__all__ = ["MAX_SUBSTEPS", "Case", "CompensatorSpec", "Experiment", "Frame", "Line",
+__all__ = ["MAX_SUBSTEPS", "AdaptiveSpec", "Case", "CompensatorSpec", "DisturbanceObserverSpec",
+           "MomentumObserverSpec", "RBFSpec", "TimeDelaySpec", "Experiment", "Frame", "Line",
            "NetworkInit", "NeuralNetwork", "NoCompensation", "Nullspace", "Perturbation",
            "PlantChoice", "Pose", "Ramp", "Robot", "Scale", "Simulation", "Spec", "Start",
            "Task", "Wall", "per_axis"]

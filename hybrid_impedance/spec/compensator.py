@@ -130,7 +130,7 @@ def default_type(v: Any) -> Any:
     return v
 
 
-class MomentumObserver(Spec):
+class MomentumObserverSpec(Spec):
     """The generalized-momentum observer (De Luca & Mattone 2003), fed back as −r.
 
     Attributes:
@@ -156,7 +156,7 @@ class DisturbanceObserverSpec(Spec):
     bandwidth: PosFloat = 50.0
 
 
-class TimeDelay(Spec):
+class TimeDelaySpec(Spec):
     """Time-delay estimation (Youcef-Toumi & Ito 1990): the last sample's unknown dynamics.
 
     No gain: L is the control period, M̄ the estimate's M̂(q); q̈(t − L) is the
@@ -167,7 +167,7 @@ class TimeDelay(Spec):
     type: Literal["time_delay"] = "time_delay"
 
 
-class Adaptive(Spec):
+class AdaptiveSpec(Spec):
     """Adaptive inverse dynamics on the estimate's inertial parameters (Craig, Hsu & Sastry 1987).
 
     Attributes:
@@ -187,7 +187,7 @@ class Adaptive(Spec):
     smoothing_velocity: PosFloat = 0.01
 
 
-class RadialBasis(Spec):
+class RBFSpec(Spec):
     """A radial-basis network on the filtered tracking error with e-modification (Lewis et al.).
 
     Attributes:
@@ -245,12 +245,12 @@ def _network(spec: NeuralNetwork, ctx: CompensatorContext) -> Compensator:
 
 COMPENSATORS.register(Entry("none", NoCompensation, lambda spec, ctx: NoCompensator(ctx.m)))
 COMPENSATORS.register(Entry("nn", NeuralNetwork, _network))
-COMPENSATORS.register(Entry("momentum_observer", MomentumObserver,
+COMPENSATORS.register(Entry("momentum_observer", MomentumObserverSpec,
                             lambda spec, ctx: MomentumObserverCompensator(spec.gain)))
 COMPENSATORS.register(Entry("disturbance_observer", DisturbanceObserverSpec,
                             lambda spec, ctx: DisturbanceObserver(spec.bandwidth)))
-COMPENSATORS.register(Entry("time_delay", TimeDelay, lambda spec, ctx: TimeDelayEstimation()))
-COMPENSATORS.register(Entry("adaptive", Adaptive, lambda spec, ctx: AdaptiveInverseDynamics(
+COMPENSATORS.register(Entry("time_delay", TimeDelaySpec, lambda spec, ctx: TimeDelayEstimation()))
+COMPENSATORS.register(Entry("adaptive", AdaptiveSpec, lambda spec, ctx: AdaptiveInverseDynamics(
     spec.gamma, spec.friction, spec.smoothing_velocity, spec.gamma_f)))
-COMPENSATORS.register(Entry("rbf", RadialBasis, lambda spec, ctx: RBFCompensator(
+COMPENSATORS.register(Entry("rbf", RBFSpec, lambda spec, ctx: RBFCompensator(
     spec.per_axis, spec.half_width, spec.phi_max, spec.rate, output=spec.output)))
