@@ -74,8 +74,12 @@ class FreeSpace(Environment):
         return np.array([_k.FREE, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
 
 
-def _compiled_force(env: np.ndarray, p_world, v_world, s, n_states: int):
-    """F and ṡ of a compiled wall, with the shared ``NO_FORCE`` out of contact."""
+def compiled_force(env: np.ndarray, p_world, v_world, s, n_states: int):
+    """F (3,), N, and ṡ (n_states,) of a plane wall's kernel parameters ``env`` at the tool.
+
+    The shared ``NO_FORCE`` out of contact. ``env`` is a wall's
+    :meth:`Environment.kernel_params` (surfaces pass their tangent plane's).
+    """
     F, ds = np.empty(3), np.zeros(n_states)
     v = np.zeros(3) if v_world is None else np.asarray(v_world, dtype=float)
     touch = _k.wall_force(env, np.asarray(p_world, dtype=float), v,
@@ -139,7 +143,7 @@ class MillsLockhorstWall(Environment):
 
     def force_and_rate(self, p_world, v_world, s):
         """The wall force along the normal (eq 8) and the rate of its inner state (eq 9)."""
-        return _compiled_force(self._params(), p_world, v_world, s, 1)
+        return compiled_force(self._params(), p_world, v_world, s, 1)
 
 
 def _unit_normal(normal) -> np.ndarray:
@@ -211,4 +215,4 @@ class KelvinVoigtWall(Environment):
 
     def force_and_rate(self, p_world, v_world, s):
         """The spring-damper force along the normal (ḋ = −n·v); no internal state."""
-        return _compiled_force(self._params(), p_world, v_world, s, 0)
+        return compiled_force(self._params(), p_world, v_world, s, 0)

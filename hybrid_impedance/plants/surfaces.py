@@ -19,8 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ParameterError
-from ..kernels import plant as _k
-from .environments import NO_FORCE, Environment, KelvinVoigtWall, MillsLockhorstWall
+from .environments import Environment, KelvinVoigtWall, MillsLockhorstWall, compiled_force
 
 PlaneContact = MillsLockhorstWall | KelvinVoigtWall
 """A plane wall whose contact law a curved or stepped surface uses."""
@@ -60,11 +59,7 @@ class _TangentPlaneSurface(Environment):
         point, normal = self.tangent_plane(p_world)
         env = np.array(self.contact.kernel_params(), dtype=float)  # a plane wall's: never None
         env[1:4], env[4] = normal, float(normal @ point)
-        F, ds = np.empty(3), np.zeros(self.n_states)
-        v = np.zeros(3) if v_world is None else np.asarray(v_world, dtype=float)
-        touch = _k.wall_force(env, np.asarray(p_world, dtype=float), v,
-                              np.asarray(s, dtype=float), F, ds)
-        return (F if touch else NO_FORCE), ds
+        return compiled_force(env, p_world, v_world, s, self.n_states)
 
 
 @dataclass
