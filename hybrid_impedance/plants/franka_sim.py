@@ -1,0 +1,259 @@
+"""A simulated FR3 that speaks libfranka's protocol, with the experiment's surface.
+
+franky-sim (Apache-2.0; `pip install franky-sim`) runs the FR3 in MuJoCo behind
+libfranka's network protocol (TCP 1337, UDP state and commands at 1 kHz
+wall-clock). This module embeds it, adds a box whose face is the experiment's
+surface to its scene before it starts, and logs the simulator's TRUE contact
+normal force on that box after every physics step, so a client's estimate
+(the momentum observer of :mod:`hybrid_impedance.plants.franka`) can be
+checked against it::
+
+    python -m hybrid_impedance.plants.franka_sim --point 0.5 0 0.44 --normal 0 0 1 \\
+        --log contact.npz
+
+It prints ``ready <host>`` once the server listens, runs until SIGINT or
+SIGTERM, and rewrites the log (an ``.npz`` of one row per physics step: ``t``
+(N,) the robot's time as the client reads it in ``RobotState.time``, s, NaN
+while no client is connected; ``session`` (N,) which connection (the time
+restarts at each); ``f_n`` (N,) the surface's normal contact force, N; ``q``
+(N, 7) the arm's joint angles, rad) every second and at the end.
+
+Only the simulator's own physics is used (franky-sim adds the robot's gravity
+to the commanded torque, as a real FR3 does; it does not enforce joint,
+velocity or torque limits beyond clipping the torque, and never raises a
+reflex).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+import threading
+import time
+import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+SURFACE_GEOM = "hic_surface"
+_MISSING = ("franky-sim is not installed: pip install 'hybrid-impedance[franka]' "
+            "(or pip install franky-sim)")
+
+
+def _quat_z_to(n: np.ndarray) -> list[float]:
+    """A quaternion (w, x, y, z) rotating +z onto the unit vector n."""
+    n = n / np.linalg.norm(n)
+    z = np.array([0.0, 0.0, 1.0])
+    c = float(z @ n)
+    if c < -1 + 1e-12:
+        return [0.0, 1.0, 0.0, 0.0]
+    axis = np.cross(z, n)
+    w = 1.0 + c
+    q = np.array([w, *axis])
+    return list(q / np.linalg.norm(q))
+
+
+class ContactLog:
+    """The surface's normal contact force after every physics step (the simulator's truth).
+
+    Args:
+        capacity: steps kept (at 1 kHz, 600 000 = 10 min); later steps are dropped.
+    """
+
+    def __init__(self, capacity: int = 600_000):
+        self.t = np.zeros(capacity)
+        self.f_n = np.zeros(capacity)
+        self.q = np.zeros((capacity, 7))
+        self.session = np.zeros(capacity, dtype=np.int32)
+        self.k = 0
+        self.server = None  # franky-sim's FrankaRobotServer: the state's message id
+        self._session = 0
+        self._last_id = -1
+        self._f6 = np.zeros(6)
+        self._geom = -1
+        self._qadr: np.ndarray | None = None
+        self._lock = threading.Lock()
+
+    def __call__(self, sim) -> None:
+        """franky-sim's post-step callback: sum mj_contactForce's normal over the surface's contacts."""
+        import mujoco
+
+        m, d = sim.model, sim.data
+        if self._qadr is None:
+            self._geom = m.geom(SURFACE_GEOM).id
+            self._qadr = np.array([m.jnt_qposadr[m.joint(f"robot0_fr3_joint{i}").id]
+                                   for i in range(1, 8)])
+        f = 0.0
+        for i in range(d.ncon):
+            c = d.contact[i]
+            if c.geom1 == self._geom or c.geom2 == self._geom:
+                mujoco.mj_contactForce(m, d, i, self._f6)
+                f += self._f6[0]
+        k = self.k
+        if k < len(self.t):
+            # the robot's clock as libfranka reads it: RobotState.time is the id of
+            # the state message (ms), which franky-sim resets at every connection;
+            # the state sent after this step carries the current id (franky-sim
+            # 1.0.4's private counter; NaN while no client is connected)
+            rs = self.server
+            mid = -1
+            if rs is not None and rs.udp_connected:
+                mid = int(getattr(rs, "_FrankaServer__message_id", -1))
+            if 0 <= mid < self._last_id:
+                self._session += 1
+            if mid >= 0:
+                self._last_id = mid
+            with self._lock:
+                self.t[k] = mid * 1e-3 if mid >= 0 else np.nan
+                self.session[k] = self._session
+                self.f_n[k] = f
+                self.q[k] = d.qpos[self._qadr]
+                self.k = k + 1
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the steps so far to ``path`` (.npz; atomically: a reader never sees half a file)."""
+        with self._lock:
+            k = self.k
+            t, f, q = self.t[:k].copy(), self.f_n[:k].copy(), self.q[:k].copy()
+            session = self.session[:k].copy()
+        path = Path(path)
+        tmp = path.with_name(path.name + ".tmp.npz")
+        np.savez(tmp, t=t, f_n=f, q=q, session=session)
+        os.replace(tmp, path)
+
+
+def link_side_torque(robot) -> None:
+    """Make the robot's ``tau_J`` what an FR3's joint torque sensors measure: the link-side torque.
+
+    franky-sim 1.0.4 reports as ``tau_J`` the torque it applies (the command
+    plus its gravity model), i.e. on the motor side of its MuJoCo joints'
+    friction (``frictionloss`` up to 1.137 N·m, viscous ``damping``) and rotor
+    ``armature``. An FR3's torque sensors sit after the gearbox: they read
+    the applied torque less what friction and the rotor's inertia take,
+    τ_J = τ_applied + qfrc_passive + qfrc_frictionloss − armature · q̈, which
+    is what the rigid-body links feel (M q̈ + C q̇ + g = τ_J + τ_ext). Patched
+    on this robot instance only (its ``_get_state``).
+    """
+    import mujoco
+    from franky_sim.base_simulator import InnerRobotState
+
+    original = robot._get_state
+    fric_type = int(mujoco.mjtConstraint.mjCNSTR_FRICTION_DOF)
+
+    def get_state():
+        st = original()
+        d, m = robot._data, robot._model
+        if d is None:
+            return st
+        dofs = robot._dof_addrs
+        fr = np.zeros(m.nv)
+        for i in np.flatnonzero(d.efc_type[:d.nefc] == fric_type):
+            fr[d.efc_id[i]] += d.efc_force[i]
+        tau = (np.asarray(robot._applied_torques) + d.qfrc_passive[dofs] + fr[dofs]
+               - m.dof_armature[dofs] * d.qacc[dofs])
+        return InnerRobotState(q=st.q, dq=st.dq, tau_j=tuple(float(v) for v in tau))
+
+    robot._get_state = get_state
+
+
+def add_surface(worldbody: ET.Element, point: Sequence[float], normal: Sequence[float],
+                half_size: Sequence[float] = (0.25, 0.35), thickness: float = 0.1) -> None:
+    """Add a fixed box whose +normal face is the plane through ``point`` (world, m).
+
+    Args:
+        worldbody: franky-sim's MJCF ``worldbody`` element (before the simulator starts).
+        point: (3,) a point of the surface, m.
+        normal: (3,) its outward normal (the side the arm is on).
+        half_size: the face's half extents, m.
+        thickness: the box's depth behind the face, m.
+    """
+    p = np.asarray(point, float)
+    n = np.asarray(normal, float)
+    n = n / np.linalg.norm(n)
+    centre = p - 0.5 * thickness * n
+    body = ET.SubElement(worldbody, "body", name="hic_surface_body",
+                         pos=" ".join(f"{v:.6g}" for v in centre),
+                         quat=" ".join(f"{v:.9g}" for v in _quat_z_to(n)))
+    ET.SubElement(body, "geom", name=SURFACE_GEOM, type="box",
+                  size=f"{half_size[0]:.6g} {half_size[1]:.6g} {0.5 * thickness:.6g}",
+                  contype="1", conaffinity="1", rgba="0.6 0.5 0.4 1")
+
+
+def serve(point: Sequence[float], normal: Sequence[float], log_path: str | os.PathLike | None,
+          ready=None, stop: threading.Event | None = None,
+          initial_q: Sequence[float] | None = None, tau_j: str = "link") -> None:
+    """Run franky-sim with the surface until ``stop`` is set (or SIGINT/SIGTERM in the main thread).
+
+    Args:
+        point, normal: the surface (see :func:`add_surface`).
+        log_path: where the contact log goes (None: not written).
+        ready: called with the server's host once it listens.
+        stop: set it to end the server.
+        initial_q: (7,) the arm's initial joint angles, rad (franky-sim's
+            default when None).
+        tau_j: ``link`` (the FR3's torque sensors: :func:`link_side_torque`)
+            or ``applied`` (franky-sim's own: the applied torque).
+    """
+    try:
+        from franky_sim import SimulationServer
+        from franky_sim.mujoco_simulator import MujocoSimulator
+    except ImportError:
+        raise SystemExit(_MISSING) from None
+    stop = stop or threading.Event()
+    log = ContactLog()
+    with MujocoSimulator() as sim:
+        robot = sim.add_robot() if initial_q is None else sim.add_robot(
+            initial_q=tuple(float(v) for v in initial_q))
+        if tau_j == "link":
+            link_side_torque(robot)
+        add_surface(sim.worldbody, point, normal)
+        sim.register_post_step_callback(log)
+        with SimulationServer(sim) as server:
+            log.server = server.robot_servers[0]
+            server.run_async()
+            if ready is not None:
+                ready(robot.hostname)
+            last = time.monotonic()
+            while not stop.wait(0.05):
+                if log_path is not None and time.monotonic() - last > 1.0:
+                    log.save(log_path)
+                    last = time.monotonic()
+        if log_path is not None:
+            log.save(log_path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The command: franky-sim with a surface, logging its true contact force."""
+    parser = argparse.ArgumentParser(
+        prog="python -m hybrid_impedance.plants.franka_sim",
+        description="franky-sim (libfranka's protocol on 127.0.0.1) with a surface; logs "
+                    "the surface's true contact normal force.")
+    parser.add_argument("--point", nargs=3, type=float, required=True, metavar=("X", "Y", "Z"),
+                        help="a point of the surface, world frame, m")
+    parser.add_argument("--normal", nargs=3, type=float, default=[0.0, 0.0, 1.0],
+                        metavar=("NX", "NY", "NZ"), help="its outward normal (default +z: a table)")
+    parser.add_argument("--log", metavar="FILE.npz", help="the contact log")
+    parser.add_argument("--q0", nargs=7, type=float, metavar="Q",
+                        help="initial joint angles, rad")
+    parser.add_argument("--tau-j", choices=("link", "applied"), default="link",
+                        help="what the state's tau_J is: the link-side torque an FR3's "
+                             "sensors measure (default) or franky-sim's applied torque")
+    args = parser.parse_args(argv)
+    stop = threading.Event()
+
+    def _stop(signum, frame):
+        stop.set()
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+    serve(args.point, args.normal, args.log,
+          ready=lambda host: print(f"ready {host}", flush=True), stop=stop,
+          initial_q=args.q0, tau_j=args.tau_j)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
