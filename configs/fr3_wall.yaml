@@ -62,6 +62,7 @@ plant:
     host: 127.0.0.1
     realtime: ignore
     wrench: observer
+    observer_gain: 200.0        # 1/s: 5 ms lag (franky-sim has no sensor noise; lower on a real arm, docs/robots.md)
 simulation:
   duration: 3.0
   control_period: 0.001

@@ -36,6 +36,7 @@ from __future__ import annotations
 import argparse
 import atexit
 import gc
+import logging
 import os
 import signal
 import sys
@@ -56,6 +57,7 @@ from .franka_options import FR3_DQ_MAX, FR3_Q_MAX, FR3_Q_MIN, FR3_TAU_MAX, Frank
 __all__ = ["FrankaPlant", "FrankaOptions", "resolve_urdf", "realtime_capable", "run_case",
            "load_case"]
 
+_log = logging.getLogger(__name__)
 SCHEME = "franky-sim://"
 _MISSING = ("pylibfranka is not installed: pip install 'hybrid-impedance[franka]' "
             "(or pip install pylibfranka)")
@@ -310,6 +312,8 @@ class FrankaPlant(Plant):
         self._t0 = state.time.to_sec() + 1e-3
         self._k = 0
         self._missed_run = 0
+        _log.info("run started: at the start posture after a %.2f s move (max error %.2g rad), "
+                  "observer tared", T, self.start_error)
 
     def sense(self) -> Measurement:
         """Block on readOnce; the arm's (q, q̇) and the estimated wrench of the tool on the surface."""
@@ -734,6 +738,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--host", help="override plant.franka.host")
     parser.add_argument("--record", metavar="FILE.npz", help="the per-cycle record")
     args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, stream=sys.stderr, format="%(message)s")
     try:
         case, options = load_case(args.config, args.case)
         if args.host:

@@ -125,6 +125,42 @@ class ContactLog:
         os.replace(tmp, path)
 
 
+def true_force(record: dict, log) -> np.ndarray:
+    """The simulator's true normal force at each of a client's samples.
+
+    Args:
+        record: a :meth:`~hybrid_impedance.plants.franka.FrankaPlant.record`
+            (its ``t``, ``robot_t0`` and ``q``).
+        log: the contact log (``np.load`` of the file :func:`serve` writes).
+
+    Returns:
+        (K,) N, NaN where the log has no such sample. The connection (the
+        log's ``session``) is the one whose joint angles match the record's.
+
+    Raises:
+        ValueError: no session of the log matches the record.
+    """
+    t_c = np.asarray(log["t"])
+    ok = np.isfinite(t_c)
+    t = np.round((np.asarray(record["t"]) + float(record["robot_t0"])) * 1000).astype(int)
+    q = np.asarray(record["q"])
+    best, best_err = None, np.inf
+    for s in np.unique(np.asarray(log["session"])[ok]):
+        rows = np.flatnonzero(ok & (np.asarray(log["session"]) == s))
+        lut = dict(zip(np.round(t_c[rows] * 1000).astype(int).tolist(), rows.tolist(),
+                       strict=True))
+        js = np.array([lut.get(int(v), -1) for v in t])
+        have = js >= 0
+        if have.sum() < 0.9 * len(t):
+            continue
+        err = float(np.abs(np.asarray(log["q"])[js[have]] - q[have]).max())
+        if err < best_err:
+            best, best_err = js, err
+    if best is None or best_err > 1e-4:
+        raise ValueError("no connection of the contact log matches the record's joint angles")
+    return np.where(best >= 0, np.asarray(log["f_n"])[best], np.nan)
+
+
 def link_side_torque(robot) -> None:
     """Make the robot's ``tau_J`` what an FR3's joint torque sensors measure: the link-side torque.
 
@@ -160,7 +196,8 @@ def link_side_torque(robot) -> None:
 
 
 def add_surface(worldbody: ET.Element, point: Sequence[float], normal: Sequence[float],
-                half_size: Sequence[float] = (0.25, 0.35), thickness: float = 0.1) -> None:
+                half_size: Sequence[float] = (0.25, 0.35), thickness: float = 0.1,
+                solref: Sequence[float] | None = None, friction: float = 0.0) -> None:
     """Add a fixed box whose +normal face is the plane through ``point`` (world, m).
 
     Args:
@@ -169,6 +206,11 @@ def add_surface(worldbody: ET.Element, point: Sequence[float], normal: Sequence[
         normal: (3,) its outward normal (the side the arm is on).
         half_size: the face's half extents, m.
         thickness: the box's depth behind the face, m.
+        solref: MuJoCo's (time constant s, damping ratio) of the contact
+            (None: MuJoCo's default, 0.02 s, 1).
+        friction: the surface's sliding friction coefficient, taken over the
+            finger pads' (``priority="1"``); 0 (default) is a frictionless
+            contact (``condim="1"``), as the experiment's wall model.
     """
     p = np.asarray(point, float)
     n = np.asarray(normal, float)
@@ -179,12 +221,16 @@ def add_surface(worldbody: ET.Element, point: Sequence[float], normal: Sequence[
                          quat=" ".join(f"{v:.9g}" for v in _quat_z_to(n)))
     ET.SubElement(body, "geom", name=SURFACE_GEOM, type="box",
                   size=f"{half_size[0]:.6g} {half_size[1]:.6g} {0.5 * thickness:.6g}",
-                  contype="1", conaffinity="1", rgba="0.6 0.5 0.4 1")
+                  contype="1", conaffinity="1", rgba="0.6 0.5 0.4 1", priority="1",
+                  condim="1" if friction == 0 else "3",
+                  friction=f"{max(friction, 0.0):.6g} 0.005 0.0001",
+                  **({} if solref is None else {"solref": f"{solref[0]:.6g} {solref[1]:.6g}"}))
 
 
 def serve(point: Sequence[float], normal: Sequence[float], log_path: str | os.PathLike | None,
           ready=None, stop: threading.Event | None = None,
-          initial_q: Sequence[float] | None = None, tau_j: str = "link") -> None:
+          initial_q: Sequence[float] | None = None, tau_j: str = "link",
+          solref: Sequence[float] | None = None, friction: float = 0.0) -> None:
     """Run franky-sim with the surface until ``stop`` is set (or SIGINT/SIGTERM in the main thread).
 
     Args:
@@ -196,6 +242,7 @@ def serve(point: Sequence[float], normal: Sequence[float], log_path: str | os.Pa
             default when None).
         tau_j: ``link`` (the FR3's torque sensors: :func:`link_side_torque`)
             or ``applied`` (franky-sim's own: the applied torque).
+        solref, friction: the surface's contact (see :func:`add_surface`).
     """
     try:
         from franky_sim import SimulationServer
@@ -209,7 +256,7 @@ def serve(point: Sequence[float], normal: Sequence[float], log_path: str | os.Pa
             initial_q=tuple(float(v) for v in initial_q))
         if tau_j == "link":
             link_side_torque(robot)
-        add_surface(sim.worldbody, point, normal)
+        add_surface(sim.worldbody, point, normal, solref=solref, friction=friction)
         sim.register_post_step_callback(log)
         with SimulationServer(sim) as server:
             log.server = server.robot_servers[0]
@@ -241,6 +288,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--tau-j", choices=("link", "applied"), default="link",
                         help="what the state's tau_J is: the link-side torque an FR3's "
                              "sensors measure (default) or franky-sim's applied torque")
+    parser.add_argument("--solref", nargs=2, type=float, metavar=("TIMECONST", "DAMPRATIO"),
+                        help="the surface's MuJoCo contact softness (default 0.02 s, 1)")
+    parser.add_argument("--friction", type=float, default=0.0, metavar="MU",
+                        help="the surface's sliding friction (default 0: frictionless, as the "
+                             "experiment's wall model)")
     args = parser.parse_args(argv)
     stop = threading.Event()
 
@@ -251,7 +303,7 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGINT, _stop)
     serve(args.point, args.normal, args.log,
           ready=lambda host: print(f"ready {host}", flush=True), stop=stop,
-          initial_q=args.q0, tau_j=args.tau_j)
+          initial_q=args.q0, tau_j=args.tau_j, solref=args.solref, friction=args.friction)
     return 0
 
 

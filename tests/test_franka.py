@@ -1,0 +1,296 @@
+"""The Franka plant against franky-sim, through libfranka's real protocol (pylibfranka).
+
+franky-sim runs in another process on loopback (``python -m
+hybrid_impedance.plants.franka_sim``), with the experiment's table and its true
+contact force logged. These tests FAIL (never skip) when pylibfranka or
+franky-sim are missing: ``pip install 'hybrid-impedance[franka]'``.
+
+They run one robot at a time (franky-sim's ports are fixed: TCP 1337); about
+two minutes on a quiet 2-core machine.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hybrid_impedance.errors import ParameterError, SimulationFault, URDFError
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / "configs" / "fr3_wall.yaml"
+TABLE = (0.5, 0.0, 0.44)  # the table top under configs/fr3_wall.yaml's wall (pads ~9 mm below the TCP)
+ENV = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+
+
+def _require_stack():
+    """Fail, never skip, without the Franka stack."""
+    missing = []
+    for mod in ("pylibfranka", "franky_sim"):
+        try:
+            __import__(mod)
+        except ImportError:
+            missing.append(mod)
+    if missing:
+        pytest.fail(f"{', '.join(missing)} not installed: pip install 'hybrid-impedance[franka]'")
+
+
+class Server:
+    """franky-sim with the table in a subprocess; the contact log in ``log``."""
+
+    def __init__(self, log: Path):
+        _require_stack()
+        self.log = log
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "hybrid_impedance.plants.franka_sim", "--point",
+             *map(str, TABLE), "--normal", "0", "0", "1", "--log", str(log)],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV, cwd=ROOT)
+        deadline = time.monotonic() + 90
+        line = ""
+        while time.monotonic() < deadline:
+            line = self.proc.stdout.readline()
+            if line.startswith("ready") or self.proc.poll() is not None:
+                break
+        if not line.startswith("ready"):
+            self.proc.kill()
+            pytest.fail(f"franky-sim did not start: {self.proc.stderr.read()[-2000:]}")
+
+    def stop(self) -> dict:
+        """SIGTERM (the log is written), then the log."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(30)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+        return dict(np.load(self.log)) if self.log.exists() else {}
+
+    def read_log(self) -> dict:
+        """The contact log as rewritten every second while the server runs."""
+        time.sleep(1.5)
+        return dict(np.load(self.log))
+
+    def kill(self) -> None:
+        self.proc.kill()
+        self.proc.wait(10)
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    s = Server(tmp_path_factory.mktemp("franky") / "contact.npz")
+    yield s
+    s.stop()
+
+
+@pytest.fixture(scope="module")
+def press(server):
+    """Both cases of configs/fr3_wall.yaml on the simulated FR3 (the with-NN case trains on the first)."""
+    from hybrid_impedance.plants.franka import load_case, run_case
+
+    out = {}
+    base = None
+    for name in ("without_nn", "with_nn"):
+        case, options = load_case(CONFIG, name)
+        t = time.monotonic()
+        run, plant = run_case(case, options, baseline=base)
+        base = base if base is not None else run.result
+        out[name] = (run, plant.record(), plant.timing(), time.monotonic() - t)
+    return out
+
+
+# ------------------------------------------------------------------ no robot needed
+
+
+def test_options_are_checked():
+    from hybrid_impedance.plants.franka_options import FrankaOptions
+
+    for bad, key in (({"realtime": "always"}, "realtime"), ({"wrench": "sensor"}, "wrench"),
+                     ({"lower_torque_thresholds": (1.0,) * 6}, "lower_torque_thresholds"),
+                     ({"upper_force_thresholds": (1.0,) * 6}, "upper_force_thresholds"),
+                     ({"max_missed": 0}, "max_missed"), ({"tau_margin": 1.5}, "tau_margin"),
+                     ({"host": ""}, "host")):
+        with pytest.raises(ParameterError) as e:
+            FrankaOptions(**bad)
+        assert e.value.key == key
+
+
+def test_the_fr3_urdf_comes_from_the_installed_franky_sim():
+    _require_stack()
+    from hybrid_impedance.plants.franka import resolve_urdf
+
+    assert resolve_urdf("franky-sim://fr3.urdf").is_file()
+    with pytest.raises(URDFError, match="no assets/nope.urdf"):
+        resolve_urdf("franky-sim://nope.urdf")
+
+
+def test_enforce_without_real_time_is_one_line_before_anything_moves():
+    _require_stack()
+    from hybrid_impedance.experiment.build import load_robot
+    from hybrid_impedance.plants.franka import FrankaPlant, load_case, realtime_capable
+
+    case, options = load_case(CONFIG, "without_nn", {"realtime": "enforce",
+                                                     "host": "127.0.0.9"})
+    capable, why = realtime_capable()
+    plant = FrankaPlant(load_robot(case.robot), None, options)
+    if capable:  # a PREEMPT_RT machine gets as far as the (absent) robot
+        with pytest.raises(SimulationFault, match="connection_refused"):
+            plant.connect()
+        return
+    with pytest.raises(ParameterError) as e:
+        plant.connect()
+    assert e.value.key == "realtime" and "\n" not in str(e.value) and why in str(e.value)
+    assert plant.robot is None  # nothing was connected
+
+
+def test_a_refused_connection_is_a_fault():
+    _require_stack()
+    from hybrid_impedance.experiment.build import load_robot
+    from hybrid_impedance.plants.franka import FrankaPlant, load_case
+
+    case, options = load_case(CONFIG, "without_nn", {"host": "127.0.0.9"})
+    plant = FrankaPlant(load_robot(case.robot), None, options)
+    with pytest.raises(SimulationFault) as e:
+        plant.reset(np.zeros(7), np.zeros(7))
+    assert e.value.kind == "connection_refused" and e.value.exit_code == 3
+    assert "127.0.0.9" in str(e.value)
+
+
+# ------------------------------------------------------------------ against franky-sim
+
+
+def test_the_arm_holds_still_under_gravity_compensation(server):
+    """τ = g(q) of the controller's (unperturbed) model: the plant sends τ − g = 0, the robot adds its own."""
+    import pinocchio as pin
+
+    from hybrid_impedance.experiment.build import load_robot
+    from hybrid_impedance.plants.franka import FrankaPlant, load_case
+
+    case, options = load_case(CONFIG, "without_nn")
+    robot = load_robot(case.robot)
+    est = robot.model
+    data = est.createData()
+    plant = FrankaPlant(robot, None, replace(options, tare_time=0.0))
+    q0 = np.array([0.0, 0.0, 0.0, -1.571, 0.0, 1.571, 0.785])
+    try:
+        plant.reset(q0, np.zeros(7))
+        for k in range(1000):
+            m = plant.sense()
+            if k == 0:
+                start = m.q
+            plant.advance(pin.computeGeneralizedGravity(est, data, m.q), 1e-3)
+        end = m.q
+    finally:
+        plant.close()
+    drift = np.abs(end - start).max()
+    assert drift < 2e-3, f"the arm drifted {drift:.2e} rad in 1 s"
+
+
+def test_the_fr3_presses_the_table_through_libfranka(press):
+    for name, (run, rec, timing, wall) in press.items():
+        assert run.result.completed, (name, run.result.fault)
+        assert len(rec["t"]) == 3001
+        # the run's per-cycle timing is kept
+        assert np.isfinite(rec["compute"][:3000]).all()
+        assert timing["success_rate_min"] >= 0.99, (name, timing)
+
+
+def test_the_observer_agrees_with_the_simulators_contact_force(server, press):
+    from hybrid_impedance.plants.franka_sim import true_force
+
+    log = server.read_log()
+    for name, (_, rec, _, _) in press.items():
+        f_true = true_force(rec, log)
+        touching = np.flatnonzero(f_true > 0)
+        assert len(touching), f"{name}: no contact"
+        after = slice(touching[0] + 200, None)  # 0.2 s after first contact: past the impact
+        rms = float(np.sqrt(np.nanmean((rec["f_n"][after] - f_true[after]) ** 2)))
+        assert rms < 0.5, f"{name}: observer vs simulator normal force RMS {rms:.3f} N"
+
+
+def test_the_network_improves_the_force_error(press):
+    none, nn = press["without_nn"][0].metrics, press["with_nn"][0].metrics
+    assert nn["sse_fe"] * 2 <= none["sse_fe"], (none["sse_fe"], nn["sse_fe"])
+
+
+# ------------------------------------------------------------------ faults
+
+
+def test_a_crossed_limit_stops_the_arm_before_the_command_is_sent(server):
+    from hybrid_impedance.plants.franka import load_case, run_case
+
+    case, options = load_case(CONFIG, "with_nn", {"tau_margin": 0.12})
+    with pytest.raises(SimulationFault) as e:
+        run_case(case, options)
+    assert e.value.kind == "torque_limit" and e.value.exit_code == 3
+    assert "not sent" in str(e.value) and "arm was sent a stop" in str(e.value)
+    plant = e.value.plant
+    assert plant.robot is None  # closed
+    rec = plant.record()
+    assert len(rec["t"]) == e.value.values["samples"] + 1 or len(rec["t"]) > 0
+
+
+def test_the_watchdog_stops_the_run_after_missed_deadlines(server):
+    from hybrid_impedance.plants.franka import load_case, run_case
+
+    # a 0.5 ms deadline: every 1 ms cycle misses it
+    case, options = load_case(CONFIG, "without_nn", {"deadline": 5e-4, "max_missed": 20})
+    with pytest.raises(SimulationFault) as e:
+        run_case(case, options)
+    assert e.value.kind == "deadline_missed" and "20 consecutive" in str(e.value)
+    assert len(e.value.plant.record()["t"]) <= 21
+
+
+def test_a_server_killed_mid_run_ends_the_run_cleanly(tmp_path, server):
+    from hybrid_impedance.plants.franka import load_case, run_case
+
+    server.stop()  # the module's server frees the ports; this test kills its own
+    own = Server(tmp_path / "contact.npz")
+    case, options = load_case(CONFIG, "without_nn")
+    threading.Timer(8.0, own.kill).start()  # warm-up, move and tare take about 3-5 s
+    t = time.monotonic()
+    with pytest.raises(SimulationFault) as e:
+        run_case(case, options)
+    assert e.value.kind in ("connection_lost", "robot_error"), e.value
+    assert e.value.exit_code == 3 and "lost" in str(e.value) or "libfranka" in str(e.value)
+    assert len(e.value.plant.record()["t"]) > 0  # the samples so far are kept
+    assert time.monotonic() - t < 60
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_stops_the_arm_and_keeps_the_samples(tmp_path, sig):
+    own = Server(tmp_path / "contact.npz")
+    rec = tmp_path / "record.npz"
+    try:
+        p = subprocess.Popen([sys.executable, "-m", "hybrid_impedance.plants.franka", str(CONFIG),
+                              "--record", str(rec)], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True, env=ENV, cwd=ROOT)
+        lines = []
+        while True:
+            line = p.stderr.readline()
+            lines.append(line)
+            if not line or line.startswith("run started"):
+                break
+        assert line.startswith("run started"), "".join(lines)
+        time.sleep(1.0)
+        p.send_signal(sig)
+        _, err = p.communicate(timeout=60)
+        assert p.returncode == 3, err
+        name = signal.Signals(sig).name
+        assert f"interrupted: {name} received" in err and "arm was sent a stop" in err
+        samples = np.load(rec)["t"]
+        assert 300 < len(samples) < 3001
+        # the robot is idle again (the stop reached it) and takes a new client
+        import pylibfranka as pf
+
+        state = pf.Robot("127.0.0.1", pf.RealtimeConfig.kIgnore).read_once()
+        assert state.robot_mode == pf.RobotMode.Idle
+    finally:
+        own.stop()
