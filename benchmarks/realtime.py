@@ -72,9 +72,9 @@ def controller_step(name: str, steps: int) -> dict:
     rec = np.empty(ctl._width)
     wrench = np.zeros((N, 6))  # what the plant's sensor gave (bench.py's reconstruction)
     for j in range(N):
-        F, _, _ = sc.plant.contact(log.q[j], log.dq[j], log.env_state[j])
+        F, _, _ = sc.plant.contact(log.q[j], log.dq[j], log.env_state[j])  # type: ignore[attr-defined]
         wrench[j, :3] = -F
-    out = {}
+    out: dict = {}
     for mode in ("collector", "frozen"):
         if mode == "frozen":
             gc.collect()
@@ -113,7 +113,7 @@ def robot_loop(seconds: float) -> dict:
                             "--point", "0.5", "0", "0.44", "--normal", "0", "0", "1"],
                            stdout=subprocess.PIPE, text=True, env=env, cwd=ROOT)
     try:
-        if not srv.stdout.readline().startswith("ready"):
+        if srv.stdout is None or not srv.stdout.readline().startswith("ready"):
             raise RuntimeError("franky-sim did not start")
         out = {}
         base = None

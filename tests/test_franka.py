@@ -11,6 +11,7 @@ two minutes on a quiet 2-core machine.
 
 from __future__ import annotations
 
+import logging
 import os
 import signal
 import subprocess
@@ -27,7 +28,8 @@ from hybrid_impedance.errors import ParameterError, SimulationFault, URDFError
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "configs" / "fr3_wall.yaml"
-TABLE = (0.5, 0.0, 0.44)  # the table top under configs/fr3_wall.yaml's wall (pads ~9 mm below the TCP)
+# the table top under configs/fr3_wall.yaml's wall (the finger pads touch ~9 mm below the TCP)
+TABLE = (0.5, 0.0, 0.44)
 ENV = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
 
 
@@ -92,7 +94,7 @@ def server(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def press(server):
-    """Both cases of configs/fr3_wall.yaml on the simulated FR3 (the with-NN case trains on the first)."""
+    """Both cases of configs/fr3_wall.yaml on the simulated FR3 (with-NN trains on the first)."""
     from hybrid_impedance.plants.franka import load_case, run_case
 
     out = {}
@@ -167,7 +169,7 @@ def test_a_refused_connection_is_a_fault():
 
 
 def test_the_arm_holds_still_under_gravity_compensation(server):
-    """τ = g(q) of the controller's (unperturbed) model: the plant sends τ − g = 0, the robot adds its own."""
+    """τ = g(q) of the unperturbed model: the plant sends τ − g = 0, the robot adds its own g."""
     import pinocchio as pin
 
     from hybrid_impedance.experiment.build import load_robot
@@ -194,7 +196,7 @@ def test_the_arm_holds_still_under_gravity_compensation(server):
 
 
 def test_the_fr3_presses_the_table_through_libfranka(press):
-    for name, (run, rec, timing, wall) in press.items():
+    for name, (run, rec, timing, _) in press.items():
         assert run.result.completed, (name, run.result.fault)
         assert len(rec["t"]) == 3001
         # the run's per-cycle timing is kept
@@ -223,18 +225,27 @@ def test_the_network_improves_the_force_error(press):
 # ------------------------------------------------------------------ faults
 
 
-def test_a_crossed_limit_stops_the_arm_before_the_command_is_sent(server):
+def test_a_crossed_limit_stops_the_arm_before_the_command_is_sent(server, press):
     from hybrid_impedance.plants.franka import load_case, run_case
 
-    case, options = load_case(CONFIG, "with_nn", {"tau_margin": 0.12})
+    # 8 % of Franka's torque limits: the with-NN run needs 10.8 % on fr3_joint6 (measured)
+    # once the force passes about 7 N, and less than 7 % before
+    case, options = load_case(CONFIG, "with_nn", {"tau_margin": 0.08})
     with pytest.raises(SimulationFault) as e:
-        run_case(case, options)
+        run_case(case, options, baseline=press["without_nn"][0].result)
     assert e.value.kind == "torque_limit" and e.value.exit_code == 3
     assert "not sent" in str(e.value) and "arm was sent a stop" in str(e.value)
+    assert e.value.time > 0.5  # mid-run, not during the approach
     plant = e.value.plant
     assert plant.robot is None  # closed
     rec = plant.record()
-    assert len(rec["t"]) == e.value.values["samples"] + 1 or len(rec["t"]) > 0
+    k = e.value.values["samples"]
+    assert len(rec["t"]) == k and np.isfinite(rec["tau"]).all()
+    # every command but the last was written, and none over the limit
+    assert rec["written"][:-1].all() and not rec["written"][-1]
+    limit = 0.08 * np.array([87] * 4 + [12] * 3)
+    assert (np.abs(rec["tau_sent"][:-1]) <= limit).all()
+    assert (np.abs(rec["tau_sent"][-1]) > limit).any()
 
 
 def test_the_watchdog_stops_the_run_after_missed_deadlines(server):
@@ -254,13 +265,28 @@ def test_a_server_killed_mid_run_ends_the_run_cleanly(tmp_path, server):
     server.stop()  # the module's server frees the ports; this test kills its own
     own = Server(tmp_path / "contact.npz")
     case, options = load_case(CONFIG, "without_nn")
-    threading.Timer(8.0, own.kill).start()  # warm-up, move and tare take about 3-5 s
+
+    class KillOnStart(logging.Handler):
+        def emit(self, record):
+            if record.getMessage().startswith("run started"):
+                threading.Timer(1.0, own.kill).start()  # 1 s into the 3 s run
+
+    log = logging.getLogger("hybrid_impedance.plants.franka")
+    handler, level = KillOnStart(), log.level
+    log.addHandler(handler)
+    log.setLevel(logging.INFO)
     t = time.monotonic()
-    with pytest.raises(SimulationFault) as e:
-        run_case(case, options)
-    assert e.value.kind in ("connection_lost", "robot_error"), e.value
-    assert e.value.exit_code == 3 and "lost" in str(e.value) or "libfranka" in str(e.value)
-    assert len(e.value.plant.record()["t"]) > 0  # the samples so far are kept
+    try:
+        with pytest.raises(SimulationFault) as e:
+            run_case(case, options)
+    finally:
+        log.removeHandler(handler)
+        log.setLevel(level)
+        own.kill()
+    assert e.value.kind == "connection_lost", e.value
+    assert e.value.exit_code == 3 and "was lost" in str(e.value)
+    k = len(e.value.plant.record()["t"])
+    assert 500 < k < 3001  # the samples so far are kept
     assert time.monotonic() - t < 60
 
 

@@ -316,7 +316,7 @@ class FrankaPlant(Plant):
                   "observer tared", T, self.start_error)
 
     def sense(self) -> Measurement:
-        """Block on readOnce; the arm's (q, q̇) and the estimated wrench of the tool on the surface."""
+        """Block on readOnce; the arm's (q, q̇) and the estimated wrench of the tool on the table."""
         t = float(self._k) * 1e-3
         state = self._read(t)
         now = time.perf_counter_ns()
@@ -361,6 +361,7 @@ class FrankaPlant(Plant):
                         f"{self._state_period * 1e3:.2f} ms on the robot's clock); is the "
                         "machine loaded, or not real-time?")
         self._write(sent, q, dq, t, moving=False)
+        self._rec.written[k] = k < self._rec.capacity
         return PlantStep(_NAN7, _NAN7)
 
     # ------------------------------------------------------------ the record
@@ -377,8 +378,9 @@ class FrankaPlant(Plant):
             reached); ``missed`` (K,) bool, ``robot_period`` over the
             deadline; ``success_rate`` (K,) the robot's
             ``control_command_success_rate``; ``q``, ``dq``, ``tau_J`` (K, 7);
-            ``tau`` (K, 7) the controller's torque, ``tau_sent`` (K, 7) what
-            was written (τ − g), N·m; ``wrench`` (K, 6) the wrench estimate;
+            ``tau`` (K, 7) the controller's torque, ``tau_sent`` (K, 7) the
+            command τ − g, N·m, and ``written`` (K,) bool, whether it was sent
+            (False on a command a limit refused); ``wrench`` (K, 6) the wrench estimate;
             ``f_n`` (K,) its normal component, N.
         """
         return self._rec.arrays(self._k)
@@ -401,7 +403,7 @@ class FrankaPlant(Plant):
     # ------------------------------------------------------------- stopping
 
     def close(self) -> None:
-        """End torque control (zero torque with ``motion_finished``); restore the collector and signals."""
+        """End torque control (zero torque, ``motion_finished``); restore the collector, signals."""
         if self._closed:
             return
         self._closed = True
@@ -568,6 +570,7 @@ class _Record:
         self.tau_sent = f((capacity, 7), np.nan)
         self.wrench = f((capacity, 6), np.nan)
         self.f_n = f(capacity, np.nan)
+        self.written = np.zeros(capacity + 1, dtype=bool)
         self.t0: float | None = None
 
     def sensed(self, k, state, q, dq, w, f_n, period, robot_period):
@@ -598,7 +601,7 @@ class _Record:
         k = min(k + (1 if k < self.capacity and np.isfinite(self.t[k]) else 0), self.capacity)
         out = {name: getattr(self, name)[:k].copy() for name in
                ("t", "period", "robot_period", "compute", "success_rate", "q", "dq", "tau_J",
-                "tau", "tau_sent", "wrench", "f_n")}
+                "tau", "tau_sent", "wrench", "f_n", "written")}
         out["missed"] = out["robot_period"] > 1.5e-3 + 1e-9
         out["robot_t0"] = np.array(np.nan if self.t0 is None else self.t0)
         return out
@@ -648,7 +651,7 @@ def load_case(path: str | os.PathLike, case: str = "without_nn",
 
 
 class _Offline(Plant):
-    """Our Pinocchio plant behind a plain wrapper: the loop takes its Python path, as with the robot."""
+    """Our Pinocchio plant behind a wrapper: the loop takes its Python path, as with the robot."""
 
     def __init__(self, inner: Plant):
         self.inner, self.n, self.joint_names = inner, inner.n, inner.joint_names

@@ -1,4 +1,4 @@
-"""Options of the Franka plant as plain values (importing this module loads neither libfranka nor MuJoCo)."""
+"""The Franka plant's options, plain values (this module loads neither libfranka nor MuJoCo)."""
 
 from __future__ import annotations
 

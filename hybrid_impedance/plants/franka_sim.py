@@ -1,4 +1,4 @@
-"""A simulated FR3 that speaks libfranka's protocol, with the experiment's surface.
+r"""A simulated FR3 that speaks libfranka's protocol, with the experiment's surface.
 
 franky-sim (Apache-2.0; `pip install franky-sim`) runs the FR3 in MuJoCo behind
 libfranka's network protocol (TCP 1337, UDP state and commands at 1 kHz
@@ -78,7 +78,7 @@ class ContactLog:
         self._lock = threading.Lock()
 
     def __call__(self, sim) -> None:
-        """franky-sim's post-step callback: sum mj_contactForce's normal over the surface's contacts."""
+        """franky-sim's post-step callback: the normal force summed over the surface's contacts."""
         import mujoco
 
         m, d = sim.model, sim.data
@@ -114,7 +114,7 @@ class ContactLog:
                 self.k = k + 1
 
     def save(self, path: str | os.PathLike) -> None:
-        """Write the steps so far to ``path`` (.npz; atomically: a reader never sees half a file)."""
+        """Write the steps so far to ``path`` (.npz, atomically: never half a file)."""
         with self._lock:
             k = self.k
             t, f, q = self.t[:k].copy(), self.f_n[:k].copy(), self.q[:k].copy()
@@ -219,12 +219,14 @@ def add_surface(worldbody: ET.Element, point: Sequence[float], normal: Sequence[
     body = ET.SubElement(worldbody, "body", name="hic_surface_body",
                          pos=" ".join(f"{v:.6g}" for v in centre),
                          quat=" ".join(f"{v:.9g}" for v in _quat_z_to(n)))
-    ET.SubElement(body, "geom", name=SURFACE_GEOM, type="box",
-                  size=f"{half_size[0]:.6g} {half_size[1]:.6g} {0.5 * thickness:.6g}",
-                  contype="1", conaffinity="1", rgba="0.6 0.5 0.4 1", priority="1",
-                  condim="1" if friction == 0 else "3",
-                  friction=f"{max(friction, 0.0):.6g} 0.005 0.0001",
-                  **({} if solref is None else {"solref": f"{solref[0]:.6g} {solref[1]:.6g}"}))
+    attrib = {"name": SURFACE_GEOM, "type": "box",
+              "size": f"{half_size[0]:.6g} {half_size[1]:.6g} {0.5 * thickness:.6g}",
+              "contype": "1", "conaffinity": "1", "rgba": "0.6 0.5 0.4 1", "priority": "1",
+              "condim": "1" if friction == 0 else "3",
+              "friction": f"{max(friction, 0.0):.6g} 0.005 0.0001"}
+    if solref is not None:
+        attrib["solref"] = f"{solref[0]:.6g} {solref[1]:.6g}"
+    ET.SubElement(body, "geom", attrib)
 
 
 def serve(point: Sequence[float], normal: Sequence[float], log_path: str | os.PathLike | None,
