@@ -66,6 +66,7 @@ plant:
 simulation:
   duration: 3.0
   control_period: 0.001
+  integrator: imex      # our own plant only (benchmarks, the warm-up): the starter's
 compensator:
   type: none
 cases:
