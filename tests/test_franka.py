@@ -196,12 +196,20 @@ def test_the_arm_holds_still_under_gravity_compensation(server):
 
 
 def test_the_fr3_presses_the_table_through_libfranka(press):
+    import gc
+
+    assert gc.isenabled()  # frozen and disabled while the arm was commanded, restored
     for name, (run, rec, timing, _) in press.items():
         assert run.result.completed, (name, run.result.fault)
-        assert len(rec["t"]) == 3001
+        assert len(rec["t"]) == 3001 and rec["written"][:3000].all()  # the last: sensed only
+        assert np.allclose(np.diff(rec["t"]), 1e-3)  # every robot tick, none skipped
         # the run's per-cycle timing is kept
         assert np.isfinite(rec["compute"][:3000]).all()
         assert timing["success_rate_min"] >= 0.99, (name, timing)
+        # CI thresholds (a quiet machine; measured under a load of 1.3-7 on 2 shared
+        # cores: compute p50 0.24-0.29 ms, 0-2 robot ticks missed in 3001)
+        assert timing["compute_p50_ms"] < 0.5, (name, timing)
+        assert timing["deadline_misses"] <= 30, (name, timing)
 
 
 def test_the_observer_agrees_with_the_simulators_contact_force(server, press):

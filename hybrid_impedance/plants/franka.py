@@ -184,7 +184,7 @@ class FrankaPlant(Plant):
         self._gc_was_enabled: bool | None = None
         self._closed = False
         self._k = 0
-        self._rec = _Record(capacity)
+        self._rec = _Record(capacity, self.options.deadline)
         self.move_time = 0.0         # s the approach move took
         self.start_error = np.nan    # rad, max |q − q0| when the run started
         self._stop_message = ""
@@ -255,7 +255,7 @@ class FrankaPlant(Plant):
             self._restore()
         self._closed = False
         self._signal = None
-        self._rec = _Record(self._rec.capacity)
+        self._rec = _Record(self._rec.capacity, self.options.deadline)
         if self.robot is None:
             self.connect()
         pf, o = self._pf, self.options
@@ -337,8 +337,10 @@ class FrankaPlant(Plant):
         period = (now - self._t_prev_read) * 1e-9 if self._t_prev_read else np.nan
         self._t_prev_read = now
         self._rec.sensed(self._k, state, q, dq, w, f_n, period, self._state_period)
-        self._t_read = now
         self._state = state
+        self._t_read = time.perf_counter_ns()
+        self._rec.sense_time[self._k] = (self._t_read - now) * 1e-9 \
+            if self._k < self._rec.capacity else 0.0
         self._wrench = w
         return Measurement(q, dq, w, r, f_c, np.nan, _NO_STATE)
 
@@ -389,7 +391,7 @@ class FrankaPlant(Plant):
         """Summary of :meth:`record`: compute and period percentiles (ms), misses, success rate."""
         rec = self.record()
         out: dict[str, float] = {"samples": float(len(rec["t"]))}
-        for name in ("compute", "period"):
+        for name in ("compute", "sense_time", "period"):
             v = rec[name][np.isfinite(rec[name])] * 1e3
             for p in (50, 99, 99.9):
                 out[f"{name}_p{p:g}_ms"] = float(np.percentile(v, p)) if len(v) else np.nan
@@ -555,13 +557,14 @@ class FrankaPlant(Plant):
 class _Record:
     """Preallocated per-cycle arrays (rows written in place: nothing the collector tracks)."""
 
-    def __init__(self, capacity: int):
-        self.capacity = capacity
+    def __init__(self, capacity: int, deadline: float = 1.5e-3):
+        self.capacity, self.deadline = capacity, deadline
         f = np.full
         self.t = f(capacity, np.nan)
         self.period = f(capacity, np.nan)
         self.robot_period = f(capacity, np.nan)
         self.compute = f(capacity, np.nan)
+        self.sense_time = f(capacity + 1, np.nan)
         self.success_rate = f(capacity, np.nan)
         self.q = f((capacity, 7), np.nan)
         self.dq = f((capacity, 7), np.nan)
@@ -600,9 +603,9 @@ class _Record:
         # the samples sensed: one more than commanded when the run ended in sense()
         k = min(k + (1 if k < self.capacity and np.isfinite(self.t[k]) else 0), self.capacity)
         out = {name: getattr(self, name)[:k].copy() for name in
-               ("t", "period", "robot_period", "compute", "success_rate", "q", "dq", "tau_J",
-                "tau", "tau_sent", "wrench", "f_n", "written")}
-        out["missed"] = out["robot_period"] > 1.5e-3 + 1e-9
+               ("t", "period", "robot_period", "compute", "sense_time", "success_rate", "q",
+                "dq", "tau_J", "tau", "tau_sent", "wrench", "f_n", "written")}
+        out["missed"] = out["robot_period"] > self.deadline + 1e-9
         out["robot_t0"] = np.array(np.nan if self.t0 is None else self.t0)
         return out
 
