@@ -137,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=10_000)
     parser.add_argument("--robot", action="store_true", help="also the loop against franky-sim")
     parser.add_argument("--seconds", type=float, default=30.0)
-    parser.add_argument("--arms", nargs="+", default=["paper", "panda_wall", "fr3"])
+    parser.add_argument("--arms", nargs="*", default=["paper", "panda_wall", "fr3"])
     args = parser.parse_args(argv)
     res: dict = {"load_before": os.getloadavg(), "cpus": os.cpu_count()}
     for arm in args.arms:
