@@ -256,6 +256,81 @@ def test_a_crossed_limit_stops_the_arm_before_the_command_is_sent(server, press)
     assert (np.abs(rec["tau_sent"][-1]) > limit).any()
 
 
+def test_a_robot_in_reflex_mode_is_refused_before_anything_moves(monkeypatch):
+    """franky-sim never enters Reflex: the robot is a stand-in here, libfranka's enum is real."""
+    _require_stack()
+    import pylibfranka as pf
+
+    from hybrid_impedance.experiment.build import load_robot
+    from hybrid_impedance.plants.franka import FrankaPlant, load_case
+
+    class InReflex:
+        def __init__(self, host, cfg):
+            pass
+
+        def read_once(self):
+            return type("S", (), {"robot_mode": pf.RobotMode.Reflex,
+                                  "current_errors": "cartesian_reflex"})()
+
+    monkeypatch.setattr(pf, "Robot", InReflex)
+    case, options = load_case(CONFIG, "without_nn")
+    plant = FrankaPlant(load_robot(case.robot), None, options)
+    with pytest.raises(SimulationFault) as e:
+        plant.reset(np.zeros(7), np.zeros(7))
+    assert e.value.kind == "robot_reflex" and "mode Reflex" in str(e.value)
+    assert "automatic_error_recovery" in str(e.value) and plant._ctl is None
+
+
+@pytest.mark.parametrize("how", ["control_exception", "reflex_mode"])
+def test_a_reflex_mid_run_stops_the_arm(server, how):
+    """A reflex mid-run, as libfranka reports it: its ControlException, or a state out of Move."""
+    import pylibfranka as pf
+
+    from hybrid_impedance.experiment.build import load_robot
+    from hybrid_impedance.plants.franka import FrankaPlant, load_case
+
+    case, options = load_case(CONFIG, "without_nn")
+    robot = load_robot(case.robot)
+    plant = FrankaPlant(robot, None, replace(options, tare_time=0.0))
+
+    class Reflex:  # the real control session, which reports a reflex once at its 300th state
+        def __init__(self, ctl):
+            self.ctl, self.n = ctl, 0
+
+        def readOnce(self):  # noqa: N802 (libfranka's name)
+            self.n += 1
+            state, period = self.ctl.readOnce()
+            if self.n != 300:
+                return state, period
+            if how == "control_exception":
+                raise pf.ControlException("libfranka: Motion aborted by reflex! "
+                                          "[\"cartesian_reflex\"]")
+            proxy = type("S", (), {"robot_mode": pf.RobotMode.Reflex, "last_motion_errors":
+                                   "cartesian_reflex", "time": state.time})()
+            return proxy, period
+
+        def writeOnce(self, cmd):  # noqa: N802
+            self.ctl.writeOnce(cmd)
+
+    q0 = np.array([0.0, 0.0, 0.0, -1.571, 0.0, 1.571, 0.785])
+    wrapper = None
+    with pytest.raises(SimulationFault) as e:
+        try:
+            plant.reset(q0, np.zeros(7))
+            plant._ctl = wrapper = Reflex(plant._ctl)
+            for _ in range(1000):
+                m = plant.sense()
+                plant.advance(plant._g, 1e-3)  # τ = g: the plant sends zero
+        finally:
+            plant.close()
+            if wrapper is not None:  # the session it holds keeps the connection open
+                wrapper.ctl = None
+    assert e.value.kind == "robot_reflex" and "arm was sent a stop" in str(e.value)
+    assert "cartesian_reflex" in str(e.value) and e.value.values["samples"] == 299
+    assert len(plant.record()["t"]) == 299  # the samples before the reflex
+    del m
+
+
 def test_the_watchdog_stops_the_run_after_missed_deadlines(server):
     from hybrid_impedance.plants.franka import load_case, run_case
 

@@ -123,6 +123,14 @@ def _import_pylibfranka():
     return pylibfranka
 
 
+def _libfranka_errors(pf) -> tuple[type[BaseException], ...]:
+    """Every exception pylibfranka raises (its classes do not share a base but RuntimeError)."""
+    return tuple(getattr(pf, n) for n in ("FrankaException", "CommandException",
+                                           "ControlException", "InvalidOperationException",
+                                           "NetworkException", "RealtimeException")
+                 if hasattr(pf, n))
+
+
 class FrankaPlant(Plant):
     """A Franka FR3 (or franky-sim) through libfranka's torque interface, at 1 kHz.
 
@@ -167,6 +175,7 @@ class FrankaPlant(Plant):
         self.model: Any = None       # libfranka's Model
         self._ctl: Any = None        # the active torque control
         self._pf: Any = None
+        self._errors: tuple[type[BaseException], ...] = ()
         self._state: Any = None      # the last RobotState read
         self._need_read = True       # the next libfranka call must be a readOnce
         self._tare = np.zeros(6)
@@ -207,15 +216,19 @@ class FrankaPlant(Plant):
                 raise ParameterError("realtime", f"enforce needs real-time scheduling and "
                                      f"{why}; use realtime: ignore on this machine")
         pf = self._pf = _import_pylibfranka()
+        self._errors = _libfranka_errors(pf)
         cfg = pf.RealtimeConfig.kEnforce if o.realtime == "enforce" else \
             pf.RealtimeConfig.kIgnore
         try:
             self.robot = pf.Robot(o.host, cfg)
         except pf.RealtimeException as exc:
             raise ParameterError("realtime", f"libfranka: {exc}") from None
-        except (pf.NetworkException, pf.FrankaException) as exc:
+        except pf.NetworkException as exc:
             raise SimulationFault("connection_refused", 0.0, f"cannot connect to the robot "
                                   f"at {o.host}: {exc}", {"host": o.host}) from None
+        except self._errors as exc:
+            raise SimulationFault("robot_error", 0.0, f"the robot at {o.host} refused the "
+                                  f"connection: {exc}", {"host": o.host}) from None
         state = self.robot.read_once()
         mode = state.robot_mode
         if mode not in (pf.RobotMode.Idle, pf.RobotMode.Move):
@@ -258,7 +271,7 @@ class FrankaPlant(Plant):
         self._rec = _Record(self._rec.capacity, self.options.deadline)
         if self.robot is None:
             self.connect()
-        pf, o = self._pf, self.options
+        o = self.options
         if np.any(q0 < self._q_lo) or np.any(q0 > self._q_hi):
             i = int(np.argmax((q0 < self._q_lo) | (q0 > self._q_hi)))
             raise SimulationFault("position_limit", 0.0, f"the start posture puts "
@@ -268,7 +281,7 @@ class FrankaPlant(Plant):
         self._freeze_gc()
         try:
             self._ctl = self.robot.start_torque_control()
-        except pf.FrankaException as exc:
+        except self._errors as exc:
             self._restore()
             raise SimulationFault("robot_reflex", 0.0, f"torque control refused: {exc}") \
                 from None
@@ -459,7 +472,7 @@ class FrankaPlant(Plant):
                         f"{self.options.host} was lost: {exc}")
         except pf.ControlException as exc:
             self._fault("robot_reflex", t, f"the robot stopped the motion (reflex): {exc}")
-        except pf.FrankaException as exc:
+        except self._errors as exc:
             self._fault("robot_error", t, f"libfranka: {exc}")
         self._need_read = False
         self._state_period = period.to_sec()
@@ -482,7 +495,7 @@ class FrankaPlant(Plant):
         except self._pf.NetworkException as exc:
             self._fault("connection_lost", t, f"the connection to the robot at "
                         f"{self.options.host} was lost: {exc}")
-        except self._pf.FrankaException as exc:
+        except self._errors as exc:
             self._fault("robot_error", t, f"libfranka refused the command: {exc}")
         self._need_read = True
 
