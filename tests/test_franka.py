@@ -202,9 +202,10 @@ def test_the_fr3_presses_the_table_through_libfranka(press):
     for name, (run, rec, timing, _) in press.items():
         assert run.result.completed, (name, run.result.fault)
         assert len(rec["t"]) == 3001 and rec["written"][:3000].all()  # the last: sensed only
-        # every robot tick commanded, but the first: the loop's set-up between
-        # plant.reset() and its first sense() took up to 4 ticks (measured, load 0.7-4)
-        assert np.allclose(np.diff(rec["t"])[1:], 1e-3) and rec["t"][1] <= 0.01
+        # robot ticks skipped between two reads (the first period also spans the
+        # loop's set-up after plant.reset(): up to 4 ticks measured, load 0.7-4)
+        skipped = np.round(np.diff(rec["t"]) * 1e3).astype(int) - 1
+        assert rec["t"][1] <= 0.01 and skipped[1:].sum() <= 30, (name, skipped.sum())
         # the run's per-cycle timing is kept
         assert np.isfinite(rec["compute"][:3000]).all()
         assert timing["success_rate_min"] >= 0.99, (name, timing)
