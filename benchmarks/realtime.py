@@ -45,7 +45,7 @@ from hybrid_impedance.io.config import parse_config  # noqa: E402
 
 def _case(name: str):
     if name == "fr3":
-        from hybrid_impedance.plants.franka import load_case
+        from hybrid_impedance.experiment.franka import load_case
 
         return load_case(ROOT / "configs" / "fr3_wall.yaml", "with_nn")[0]
     path = ROOT / "configs" / f"{name}.yaml"
@@ -106,7 +106,7 @@ def controller_step(name: str, steps: int) -> dict:
 
 def robot_loop(seconds: float) -> dict:
     """configs/fr3_wall.yaml's with-NN case for ``seconds`` s against franky-sim."""
-    from hybrid_impedance.plants.franka import load_case, run_case
+    from hybrid_impedance.experiment.franka import load_case, run_case
 
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     srv = subprocess.Popen([sys.executable, "-m", "hybrid_impedance.plants.franka_sim",

@@ -74,6 +74,10 @@ def _sections_of(annotation: Any) -> list[type]:
     if _is_section(annotation):
         return [annotation]
     out: list[type] = []
+    if typing.get_origin(annotation) is typing.Annotated:
+        for meta in typing.get_args(annotation)[1:]:  # a registry's choice: every entry's type
+            if hasattr(meta, "spec_types"):
+                out += [s for s in meta.spec_types() if _is_section(s) and s not in out]
     for arg in typing.get_args(annotation):
         if typing.get_origin(annotation) is typing.Annotated and arg is not typing.get_args(
                 annotation)[0]:
@@ -306,6 +310,9 @@ def _walk(cls: type, prefix: str, variant: str, rows: list[Row], seen: tuple) ->
         key = f"{prefix}.{name}" if prefix else name
         text = rst_to_markdown(description or docs.get(name, ""))
         sections = _sections_of(ann)
+        for m in meta:  # a registry's choice (pydantic keeps Annotated metadata apart)
+            if hasattr(m, "spec_types"):
+                sections += [s for s in m.spec_types() if _is_section(s) and s not in sections]
         if not text and len(sections) == 1:  # a section: what its class says it is
             text = rst_to_markdown(inspect.getdoc(sections[0]) or "").split("\n\n")[0]
             text = " ".join(text.split())

@@ -95,7 +95,7 @@ def server(tmp_path_factory):
 @pytest.fixture(scope="module")
 def press(server):
     """Both cases of configs/fr3_wall.yaml on the simulated FR3 (with-NN trains on the first)."""
-    from hybrid_impedance.plants.franka import load_case, run_case
+    from hybrid_impedance.experiment.franka import load_case, run_case
 
     out = {}
     base = None
@@ -136,7 +136,8 @@ def test_the_fr3_urdf_comes_from_the_installed_franky_sim():
 def test_enforce_without_real_time_is_one_line_before_anything_moves():
     _require_stack()
     from hybrid_impedance.experiment.build import load_robot
-    from hybrid_impedance.plants.franka import FrankaPlant, load_case, realtime_capable
+    from hybrid_impedance.experiment.franka import load_case
+    from hybrid_impedance.plants.franka import FrankaPlant, realtime_capable
 
     case, options = load_case(CONFIG, "without_nn", {"realtime": "enforce",
                                                      "host": "127.0.0.9"})
@@ -155,7 +156,8 @@ def test_enforce_without_real_time_is_one_line_before_anything_moves():
 def test_a_refused_connection_is_a_fault():
     _require_stack()
     from hybrid_impedance.experiment.build import load_robot
-    from hybrid_impedance.plants.franka import FrankaPlant, load_case
+    from hybrid_impedance.experiment.franka import load_case
+    from hybrid_impedance.plants.franka import FrankaPlant
 
     case, options = load_case(CONFIG, "without_nn", {"host": "127.0.0.9"})
     plant = FrankaPlant(load_robot(case.robot), None, options)
@@ -173,7 +175,8 @@ def test_the_arm_holds_still_under_gravity_compensation(server):
     import pinocchio as pin
 
     from hybrid_impedance.experiment.build import load_robot
-    from hybrid_impedance.plants.franka import FrankaPlant, load_case
+    from hybrid_impedance.experiment.franka import load_case
+    from hybrid_impedance.plants.franka import FrankaPlant
 
     case, options = load_case(CONFIG, "without_nn")
     robot = load_robot(case.robot)
@@ -237,7 +240,7 @@ def test_the_network_improves_the_force_error(press):
 
 
 def test_a_crossed_limit_stops_the_arm_before_the_command_is_sent(server, press):
-    from hybrid_impedance.plants.franka import load_case, run_case
+    from hybrid_impedance.experiment.franka import load_case, run_case
 
     # 8 % of Franka's torque limits: the with-NN run needs 10.8 % on fr3_joint6 (measured)
     # once the force passes about 7 N, and less than 7 % before
@@ -265,7 +268,8 @@ def test_a_robot_in_reflex_mode_is_refused_before_anything_moves(monkeypatch):
     import pylibfranka as pf
 
     from hybrid_impedance.experiment.build import load_robot
-    from hybrid_impedance.plants.franka import FrankaPlant, load_case
+    from hybrid_impedance.experiment.franka import load_case
+    from hybrid_impedance.plants.franka import FrankaPlant
 
     class InReflex:
         def __init__(self, host, cfg):
@@ -290,7 +294,8 @@ def test_a_reflex_mid_run_stops_the_arm(server, how):
     import pylibfranka as pf
 
     from hybrid_impedance.experiment.build import load_robot
-    from hybrid_impedance.plants.franka import FrankaPlant, load_case
+    from hybrid_impedance.experiment.franka import load_case
+    from hybrid_impedance.plants.franka import FrankaPlant
 
     case, options = load_case(CONFIG, "without_nn")
     robot = load_robot(case.robot)
@@ -335,7 +340,7 @@ def test_a_reflex_mid_run_stops_the_arm(server, how):
 
 
 def test_the_watchdog_stops_the_run_after_missed_deadlines(server):
-    from hybrid_impedance.plants.franka import load_case, run_case
+    from hybrid_impedance.experiment.franka import load_case, run_case
 
     # a 0.5 ms deadline: every 1 ms cycle misses it
     case, options = load_case(CONFIG, "without_nn", {"deadline": 5e-4, "max_missed": 20})
@@ -346,7 +351,7 @@ def test_the_watchdog_stops_the_run_after_missed_deadlines(server):
 
 
 def test_a_server_killed_mid_run_ends_the_run_cleanly(tmp_path, server):
-    from hybrid_impedance.plants.franka import load_case, run_case
+    from hybrid_impedance.experiment.franka import load_case, run_case
 
     server.stop()  # the module's server frees the ports; this test kills its own
     own = Server(tmp_path / "contact.npz")
@@ -381,8 +386,8 @@ def test_a_signal_stops_the_arm_and_keeps_the_samples(tmp_path, sig):
     own = Server(tmp_path / "contact.npz")
     rec = tmp_path / "record.npz"
     try:
-        p = subprocess.Popen([sys.executable, "-m", "hybrid_impedance.plants.franka", str(CONFIG),
-                              "--record", str(rec)], stdout=subprocess.PIPE,
+        p = subprocess.Popen([sys.executable, "-m", "hybrid_impedance.experiment.franka",
+                              str(CONFIG), "--record", str(rec)], stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True, env=ENV, cwd=ROOT)
         lines = []
         while True:

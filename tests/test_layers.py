@@ -33,6 +33,13 @@ LAYERS: list[tuple[str, ...]] = [
 ]
 RANK = {name: i for i, names in enumerate(LAYERS) for name in names}
 MAX_TOP_LEVEL_MODULES = 8
+#: Modules that reach into a third party's private members, and why (pinned versions).
+THIRD_PARTY_INTERNALS = {
+    # franky-sim 1.0.4 (pinned < 1.1 in the franka extra) reports the motor-side torque as
+    # tau_J; the test simulator patches its robot to report the link-side one, as a real
+    # FR3's torque sensors do (docs/robots.md).
+    "hybrid_impedance.plants.franka_sim",
+}
 
 
 def _modname(path: Path) -> str:
@@ -179,6 +186,9 @@ def _defined_private(tree: ast.AST) -> set[str]:
 @pytest.mark.parametrize("mod", sorted(MODULES))
 def test_no_private_member_of_another_module_is_read(mod):
     """``obj._x`` is allowed only for an ``_x`` this module defines (its own class's copy)."""
+    if mod in THIRD_PARTY_INTERNALS:  # the reason must still hold: it patches franky-sim
+        assert "franky_sim" in MODULES[mod].read_text()
+        return
     tree = ast.parse(MODULES[mod].read_text())
     own = _defined_private(tree)
     foreign = sorted({f"{ast.unparse(node.value)}.{node.attr}" for node in ast.walk(tree)

@@ -41,6 +41,10 @@ RECIPES = {
     "hic_ft_scale.py": ("hybrid_impedance.sensors", "ft_scale"),
 }
 
+#: The built-in compensators, in registration order (the messages list them so).
+BUILTIN_COMPENSATORS = ("none, nn, momentum_observer, disturbance_observer, time_delay, "
+                        "adaptive, rbf")
+
 
 def recipe_files() -> dict[str, str]:
     """File name → source of each ``# file: <name>`` python block of docs/api.md."""
@@ -164,7 +168,7 @@ def test_a_saved_plugin_config_repeats_the_run(site, plugin_runs, tmp_path):
 @pytest.mark.parametrize("case,expect", [
     ({"compensator": {"type": "eps_integrl"}},
      "cases.bad.compensator.type: unknown compensator 'eps_integrl' (did you mean "
-     "'eps_integral'?); valid: none, nn, eps_integral"),
+     "'eps_integral'?); valid: " + BUILTIN_COMPENSATORS + ", eps_integral"),
     ({"compensator": {"type": "eps_integral", "gain": -1}},
      "cases.bad.compensator.gain: Input should be greater than 0 (got -1)"),
     ({"plant": {"engine": "torque_gain", "gian": 1}},
@@ -217,7 +221,8 @@ def test_an_entry_registered_in_process_is_a_yaml_choice(paper_cfg):
             validate_case(dict(raw, compensator={"type": "halved", "gain": 0}))
     finally:
         registry.COMPENSATORS.unregister("halved")
-    with pytest.raises(ConfigError, match="unknown compensator 'halved'; valid: none, nn$"):
+    unknown = "unknown compensator 'halved'; valid: " + BUILTIN_COMPENSATORS + "$"
+    with pytest.raises(ConfigError, match=unknown):
         validate_case(dict(paper_cfg.base.model_dump(mode="json"),
                            compensator={"type": "halved"}))
 

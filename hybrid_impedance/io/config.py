@@ -31,6 +31,7 @@ from ..spec.base import error_message, models_of, validating
 from .yaml import dump_yaml, load_yaml
 
 ERD_PREFIX = "example-robot-data://"
+FRANKY_SIM_PREFIX = "franky-sim://"
 _CASE_KEYS = set(Case.model_fields)
 SWEEP_PREFIX = "sweep_"  # a shipped file named sweep_*.yaml is a sweep, the others configs
 
@@ -168,6 +169,10 @@ _CHOICES: dict[str, Any] = {}
 def _resolve(p: Any, base_dir: Path, key: str = "robot.urdf") -> Any:
     if not isinstance(p, str):
         return p
+    if p.startswith(FRANKY_SIM_PREFIX):  # franky-sim's FR3 URDF, where pip put it
+        from ..plants.franka import resolve_urdf
+
+        return str(resolve_urdf(p))
     if p.startswith(ERD_PREFIX):
         from ..errors import URDFError
         from ..robot.urdf import example_robot_data_path

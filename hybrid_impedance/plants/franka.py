@@ -16,7 +16,7 @@ the arm holds still under the controller when ĝ is right.
 
 The wrench: an FR3 has no wrist force sensor. ``wrench: observer`` runs the
 generalized-momentum observer (De Luca & Mattone 2003;
-:class:`~hybrid_impedance.control.extra.momentum_observer.MomentumObserver`)
+:class:`~hybrid_impedance.robot.momentum.MomentumObserver`)
 on q, q̇ and the measured joint torque ``tau_J`` with the nominal model, tares
 it while the arm holds still at the start posture, and maps its residual to
 the tool through the tool Jacobian. ``wrench: robot`` returns Franka's own
@@ -33,15 +33,12 @@ does not know about it): :func:`run_case` does it.
 
 from __future__ import annotations
 
-import argparse
 import atexit
 import gc
 import logging
 import os
 import signal
-import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -54,8 +51,7 @@ from .base import Measurement, Plant, PlantStep
 from .environments import Environment
 from .franka_options import FR3_DQ_MAX, FR3_Q_MAX, FR3_Q_MIN, FR3_TAU_MAX, FrankaOptions
 
-__all__ = ["FrankaPlant", "FrankaOptions", "resolve_urdf", "realtime_capable", "run_case",
-           "load_case"]
+__all__ = ["FrankaOptions", "FrankaPlant", "realtime_capable", "resolve_urdf"]
 
 _log = logging.getLogger(__name__)
 SCHEME = "franky-sim://"
@@ -164,7 +160,7 @@ class FrankaPlant(Plant):
         self.n_env_states = 0
         normal = getattr(environment, "normal", None)
         self._normal = None if normal is None else np.asarray(normal, float)
-        from ..control.extra.momentum_observer import MomentumObserver
+        from ..robot.momentum import MomentumObserver
         self.observer = MomentumObserver(self.nominal, self.options.observer_gain, 1e-3)
         o = self.options
         self._tau_max = np.asarray(FR3_TAU_MAX) * o.tau_margin
@@ -621,164 +617,3 @@ class _Record:
         out["missed"] = out["robot_period"] > self.deadline + 1e-9
         out["robot_t0"] = np.array(np.nan if self.t0 is None else self.t0)
         return out
-
-
-# --------------------------------------------------------------------- running
-
-
-def load_case(path: str | os.PathLike, case: str = "without_nn",
-              overrides: dict | None = None):
-    """A case of a franka config (``plant.engine: franka``) and its plant options.
-
-    Until the schema knows ``plant.engine: franka``, the ``plant`` section is
-    taken out here, ``franky-sim://`` URDFs are resolved, and the rest is
-    validated as usual.
-
-    Args:
-        path: the YAML config (e.g. ``configs/fr3_wall.yaml``).
-        case: the case's name.
-        overrides: ``plant.franka`` options to replace (e.g. ``{"host": ...}``).
-
-    Returns:
-        (the case, :class:`FrankaOptions`).
-    """
-    import copy
-
-    from ..io.config import parse_config
-    from ..io.yaml import load_yaml
-
-    path = Path(path)
-    raw = copy.deepcopy(load_yaml(path))
-    plant = raw.pop("plant", {}) or {}
-    if plant.get("engine", "franka") != "franka":
-        raise ParameterError("plant.engine", f"{path.name} is not a franka config")
-    opts = dict(plant.get("franka", {}) or {})
-    opts.update(overrides or {})
-    for key in ("lower_torque_thresholds", "upper_torque_thresholds", "lower_force_thresholds",
-                "upper_force_thresholds", "move_kp", "move_kd"):
-        if key in opts:
-            opts[key] = tuple(opts[key])
-    try:
-        options = FrankaOptions(**opts)
-    except TypeError as exc:
-        raise ParameterError("plant.franka", str(exc)) from None
-    raw["robot"]["urdf"] = str(resolve_urdf(raw["robot"]["urdf"]))
-    return parse_config(raw, path.parent).cases[case], options
-
-
-class _Offline(Plant):
-    """Our Pinocchio plant behind a wrapper: the loop takes its Python path, as with the robot."""
-
-    def __init__(self, inner: Plant):
-        self.inner, self.n, self.joint_names = inner, inner.n, inner.joint_names
-        self.n_env_states = inner.n_env_states
-
-    def reset(self, q0, dq0):
-        self.inner.reset(q0, dq0)
-
-    def sense(self):
-        return self.inner.sense()
-
-    def advance(self, tau, dt):
-        return self.inner.advance(tau, dt)
-
-
-def warm_up(case, duration: float = 0.05) -> None:
-    """Run the case for ``duration`` s on our own plant, through the loop's Python path.
-
-    The controller's numba kernels compile at their first call (measured: 9 s
-    on the first control sample of a cold cache, with the arm waiting);
-    warming them up before the robot moves keeps that out of the run.
-    """
-    from ..experiment.run import run_case as _run_case
-    from ..plants import make_plant
-    from ..spec import PlantChoice
-
-    def factory(robot, friction, wall, dt):
-        return _Offline(make_plant("pinocchio", robot, friction, wall, dt))
-
-    sim = case.simulation.model_copy(update={"duration": duration})
-    comp = case.compensator
-    if getattr(getattr(comp, "init", None), "method", None) == "offline":
-        comp = comp.model_copy(update={"init": comp.init.model_copy(update={"epochs": 1})})
-    _run_case(case.model_copy(update={"plant": PlantChoice(engine=factory), "simulation": sim,
-                                      "compensator": comp}))
-
-
-def run_case(case, options: FrankaOptions, *, baseline=None):
-    """Run one case on the robot; the plant is closed whatever happens.
-
-    Args:
-        case: a case from :func:`load_case`.
-        options: the plant's options.
-        baseline: the uncompensated run's ``SimulationResult`` of the same
-            case, if already run (the network's off-line initialisation
-            trains on it; without it, that run is made on the robot first).
-
-    Returns:
-        (the ``CaseRun``, the :class:`FrankaPlant` of the run: its
-        :meth:`~FrankaPlant.record` and :meth:`~FrankaPlant.timing`).
-
-    Raises:
-        SimulationFault: the run stopped (the plant, with the samples so far,
-            is the fault's ``plant`` attribute).
-    """
-    from ..experiment.run import run_case as _run_case
-    from ..spec import PlantChoice
-
-    made: list[FrankaPlant] = []
-
-    def factory(robot, friction, wall, dt):
-        made.append(FrankaPlant(robot, wall, options, dt))
-        return made[-1]
-
-    warm_up(case)
-    mine = case.model_copy(update={"plant": PlantChoice(engine=factory)})
-    cache = {} if baseline is None else {mine.uncompensated_key(): baseline}
-    try:
-        run = _run_case(mine, cache=cache)
-    except SimulationFault as exc:
-        if made:
-            made[-1].close()
-            exc.plant = made[-1]  # type: ignore[attr-defined]
-        raise
-    finally:
-        for p in made:
-            p.close()
-    return run, made[-1] if made else None
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Run a case of a franka config on the robot; write the per-cycle record; exit 3 on a fault."""
-    parser = argparse.ArgumentParser(prog="python -m hybrid_impedance.plants.franka",
-                                     description="Run a franka config's case on the robot.")
-    parser.add_argument("config")
-    parser.add_argument("--case", default="without_nn")
-    parser.add_argument("--host", help="override plant.franka.host")
-    parser.add_argument("--record", metavar="FILE.npz", help="the per-cycle record")
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, stream=sys.stderr, format="%(message)s")
-    try:
-        case, options = load_case(args.config, args.case)
-        if args.host:
-            options = replace(options, host=args.host)
-        plant = None
-        try:
-            run, plant = run_case(case, options)
-            print(f"completed: {run.result.completed}; " + ", ".join(
-                f"{k} {v:.4g}" for k, v in plant.timing().items()), flush=True)
-            return 0
-        except SimulationFault as exc:
-            plant = getattr(exc, "plant", None)
-            print(f"fault: {exc}", file=sys.stderr, flush=True)
-            return exc.exit_code
-        finally:
-            if args.record and plant is not None:
-                np.savez(args.record, **plant.record())
-    except HybridImpedanceError as exc:
-        print(f"error: {exc}", file=sys.stderr, flush=True)
-        return exc.exit_code
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -17,6 +17,7 @@ from ..errors import ParameterError
 from ..plants import ENGINES, PlantEngine, make_plant
 from ..plants.base import Plant
 from ..plants.environments import KelvinVoigtWall, MillsLockhorstWall
+from ..plants.franka_options import FrankaOptions
 from ..plants.options import MujocoOptions
 from ..registry import ENVIRONMENTS, PLANTS, Entry, PlantContext
 from ..robot.model import Friction, RobotModel
@@ -193,7 +194,32 @@ def _builtin_plant(spec: PlantChoice, ctx: PlantContext) -> Plant:
                       mujoco=spec.mujoco)
 
 
+class FrankaPlantChoice(Spec):
+    """A Franka FR3 through libfranka (``pip install 'hybrid-impedance[franka]'``).
+
+    The true arm is the robot (or franky-sim, which speaks its protocol): the
+    case's friction and wall describe nothing it simulates; the wall's normal
+    gives the normal force the run logs. docs/robots.md says how to run it.
+
+    Attributes:
+        franka: the robot's address, real-time mode, wrench source, limits and
+            collision thresholds (:class:`~hybrid_impedance.plants.franka_options.FrankaOptions`).
+    """
+
+    _key: ClassVar[str] = "plant"
+    engine: Literal["franka"] = "franka"
+    franka: FrankaOptions = FrankaOptions()
+
+
+def _franka_plant(spec: FrankaPlantChoice, ctx: PlantContext) -> Plant:
+    """The Franka plant (it connects when the run resets it, not here)."""
+    from ..plants.franka import FrankaPlant
+
+    return FrankaPlant(ctx.robot, ctx.environment, spec.franka, ctx.control_period)
+
+
 for _name in get_args(PlaneModel):
     ENVIRONMENTS.register(Entry(_name, Wall, Wall.build))
 for _name in ENGINES:
     PLANTS.register(Entry(_name, PlantChoice, _builtin_plant))
+PLANTS.register(Entry("franka", FrankaPlantChoice, _franka_plant))

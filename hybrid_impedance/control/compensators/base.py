@@ -28,9 +28,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
-import pinocchio as pin
 
-from ...errors import ParameterError
 from ...kernels import network as _kn
 
 if TYPE_CHECKING:
@@ -188,29 +186,9 @@ class StepCompensator(Compensator):
         """The output for sample k, from this and earlier samples only."""
 
 
-def coriolis_gravity(model: RobotModel, q: np.ndarray,
-                     dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(C(q, q̇), g(q)) of a model, (n, n) and (n,), copies (Pinocchio on ``model.data``)."""
-    C = pin.computeCoriolisMatrix(model.model, model.data, q, dq).copy()
-    g = pin.computeGeneralizedGravity(model.model, model.data, q).copy()
-    return C, g
-
-
 def contact_torque(inp: CompensatorInput) -> np.ndarray:
     """(n,) Jᵀ w_e: the joint torque the tool's measured contact wrench loads the arm with."""
     return inp.J.T @ inp.w_e
-
-
-def as_gain(value: float | np.ndarray, n: int, name: str) -> np.ndarray:
-    """A positive gain as an (n,) vector (a scalar is repeated).
-
-    Raises:
-        ValueError: wrong size or a non-positive entry.
-    """
-    k = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
-    if not np.all(np.isfinite(k)) or np.any(k <= 0):
-        raise ParameterError(name, f"must be positive and finite, got {value!r}")
-    return k
 
 
 #: The built-in compensators' own methods, as defined: a subclass or a patch that

@@ -53,12 +53,12 @@ from typing import ClassVar
 import numpy as np
 
 from ...errors import ParameterError
+from ...robot.momentum import coriolis_gravity
 from .base import (
     CompensatorInput,
     CompensatorOutput,
     StepCompensator,
     contact_torque,
-    coriolis_gravity,
 )
 
 DEFAULT_BANDWIDTH = 50.0  # rad/s

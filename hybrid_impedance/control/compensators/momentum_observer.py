@@ -33,75 +33,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from .base import (
-    CompensatorInput,
-    CompensatorOutput,
-    StepCompensator,
-    as_gain,
-    contact_torque,
-    coriolis_gravity,
-)
-
-DEFAULT_BANDWIDTH = 50.0  # rad/s
-
-
-class MomentumObserver:
-    """The residual r of the generalized momentum on a model (reusable outside the loop).
-
-    Feed it (q, q̇, τ) per sample, where τ is the torque applied over the interval
-    that ends at this sample; r estimates every joint torque the model does not
-    explain (τ_ext: contact, friction, model error).
-
-    Args:
-        model: the nominal model (``hybrid_impedance.robot.RobotModel``).
-        gain: K_O, 1/s, scalar or (n,).
-        dt: sample period, s.
-    """
-
-    def __init__(self, model, gain: float | np.ndarray = DEFAULT_BANDWIDTH,
-                 dt: float = 1e-3):
-        self.model = model
-        self.dt = float(dt)
-        self.K = as_gain(gain, model.n, "gain")
-        self._decay = np.exp(-self.K * self.dt)
-        self.r = np.zeros(model.n)
-        self._p: np.ndarray | None = None
-        self._beta = np.zeros(model.n)
-
-    def _terms(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(p, β) = (M q̇, Cᵀ q̇ − g) at (q, q̇)."""
-        C, g = coriolis_gravity(self.model, q, dq)
-        M = self.model.mass_matrix(q)
-        return M @ dq, C.T @ dq - g
-
-    def reset(self, q: np.ndarray, dq: np.ndarray) -> None:
-        """Start at the first sample: r = 0, p(0) = M(q) q̇."""
-        self.r = np.zeros(self.model.n)
-        self._p, self._beta = self._terms(np.asarray(q, float), np.asarray(dq, float))
-
-    def update(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """r_k (n,) N·m after the sample (q_k, q̇_k); τ (n,) was applied over the last interval."""
-        if self._p is None:
-            self.reset(q, dq)
-            return self.r.copy()
-        p, beta = self._terms(np.asarray(q, float), np.asarray(dq, float))
-        delta = (p - self._p) / self.dt - np.asarray(tau, float) - 0.5 * (beta + self._beta)
-        self.r = self._decay * self.r + (1.0 - self._decay) * delta
-        self._p, self._beta = p, beta
-        return self.r.copy()
-
-    def wrench_on_tool(self, J: np.ndarray, r: np.ndarray | None = None,
-                       rcond: float = 1e-6) -> np.ndarray:
-        """(6,) wrench F the environment applies to the tool, from τ_ext = Jᵀ F.
-
-        F = (Jᵀ)⁺ r, J (6, n) the tool Jacobian (LOCAL_WORLD_ALIGNED, so F is in
-        world axes at the tool point; the wrench of the tool on the environment,
-        the project's w_e, is −F). Only the part of F in J's range is seen; on
-        a redundant or singular arm the pseudo-inverse gives the least-norm one.
-        Meaningful when the model is nominal and the other τ_ext terms are small.
-        """
-        tau_ext = self.r if r is None else np.asarray(r, float)
-        return np.linalg.pinv(np.asarray(J, float).T, rcond=rcond) @ tau_ext
+from ...robot.momentum import DEFAULT_BANDWIDTH, MomentumObserver
+from .base import CompensatorInput, CompensatorOutput, StepCompensator, contact_torque
 
 
 class MomentumObserverCompensator(StepCompensator):

@@ -1,0 +1,103 @@
+"""The generalized-momentum residual of an arm's model (De Luca & Mattone, ICRA 2003).
+
+Pure dynamics on a :class:`~.model.RobotModel` (M, C, g from Pinocchio), below both
+the controller and the plants so that one implementation serves the
+``momentum_observer`` compensator (:mod:`hybrid_impedance.control.compensators.momentum_observer`,
+where the equations and their discretisation are written out) and the Franka plant's
+wrench estimate without a force sensor (:mod:`hybrid_impedance.plants.franka`).
+
+With p = M(q) q̇ (N·m·s): r(t) = K_O (p(t) − ∫₀ᵗ (τ + Cᵀ q̇ − g + r) ds − p(0)),
+ṙ = K_O (τ_ext − r), discretised exactly per sample (τ held, Cᵀq̇ − g by the trapezoid):
+r_k = e^{−K_O Δ} r_{k−1} + (1 − e^{−K_O Δ}) δ_k.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import ParameterError
+
+
+def coriolis_gravity(model, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(C(q, q̇), g(q)) of a model, (n, n) and (n,), copies (Pinocchio on ``model.data``)."""
+    C = pin.computeCoriolisMatrix(model.model, model.data, q, dq).copy()
+    g = pin.computeGeneralizedGravity(model.model, model.data, q).copy()
+    return C, g
+
+
+def positive_gain(value: float | np.ndarray, n: int, name: str) -> np.ndarray:
+    """A positive gain as an (n,) vector (a scalar is repeated).
+
+    Raises:
+        ParameterError: on ``name``: wrong size or a non-positive entry.
+    """
+    try:
+        k = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
+    except ValueError:
+        raise ParameterError(name, f"needs 1 or {n} values, got {value!r}") from None
+    if not np.all(np.isfinite(k)) or np.any(k <= 0):
+        raise ParameterError(name, f"must be positive and finite, got {value!r}")
+    return k
+
+
+DEFAULT_BANDWIDTH = 50.0  # rad/s
+
+
+class MomentumObserver:
+    """The residual r of the generalized momentum on a model (reusable outside the loop).
+
+    Feed it (q, q̇, τ) per sample, where τ is the torque applied over the interval
+    that ends at this sample; r estimates every joint torque the model does not
+    explain (τ_ext: contact, friction, model error).
+
+    Args:
+        model: the nominal model (``hybrid_impedance.robot.RobotModel``).
+        gain: K_O, 1/s, scalar or (n,).
+        dt: sample period, s.
+    """
+
+    def __init__(self, model, gain: float | np.ndarray = DEFAULT_BANDWIDTH,
+                 dt: float = 1e-3):
+        self.model = model
+        self.dt = float(dt)
+        self.K = positive_gain(gain, model.n, "gain")
+        self._decay = np.exp(-self.K * self.dt)
+        self.r = np.zeros(model.n)
+        self._p: np.ndarray | None = None
+        self._beta = np.zeros(model.n)
+
+    def _terms(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(p, β) = (M q̇, Cᵀ q̇ − g) at (q, q̇)."""
+        C, g = coriolis_gravity(self.model, q, dq)
+        M = self.model.mass_matrix(q)
+        return M @ dq, C.T @ dq - g
+
+    def reset(self, q: np.ndarray, dq: np.ndarray) -> None:
+        """Start at the first sample: r = 0, p(0) = M(q) q̇."""
+        self.r = np.zeros(self.model.n)
+        self._p, self._beta = self._terms(np.asarray(q, float), np.asarray(dq, float))
+
+    def update(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """r_k (n,) N·m after the sample (q_k, q̇_k); τ (n,) was applied over the last interval."""
+        if self._p is None:
+            self.reset(q, dq)
+            return self.r.copy()
+        p, beta = self._terms(np.asarray(q, float), np.asarray(dq, float))
+        delta = (p - self._p) / self.dt - np.asarray(tau, float) - 0.5 * (beta + self._beta)
+        self.r = self._decay * self.r + (1.0 - self._decay) * delta
+        self._p, self._beta = p, beta
+        return self.r.copy()
+
+    def wrench_on_tool(self, J: np.ndarray, r: np.ndarray | None = None,
+                       rcond: float = 1e-6) -> np.ndarray:
+        """(6,) wrench F the environment applies to the tool, from τ_ext = Jᵀ F.
+
+        F = (Jᵀ)⁺ r, J (6, n) the tool Jacobian (LOCAL_WORLD_ALIGNED, so F is in
+        world axes at the tool point; the wrench of the tool on the environment,
+        the project's w_e, is −F). Only the part of F in J's range is seen; on
+        a redundant or singular arm the pseudo-inverse gives the least-norm one.
+        Meaningful when the model is nominal and the other τ_ext terms are small.
+        """
+        tau_ext = self.r if r is None else np.asarray(r, float)
+        return np.linalg.pinv(np.asarray(J, float).T, rcond=rcond) @ tau_ext
