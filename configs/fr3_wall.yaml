@@ -81,3 +81,6 @@ cases:
         method: offline
         epochs: 20
         seed: 0
+  momentum_observer:         # an observer-based compensator (docs/compensators.md)
+    compensator:
+      type: momentum_observer

@@ -235,3 +235,23 @@ def test_internal_error_is_exit_1_with_a_report_hint(tmp_path, capsys, monkeypat
     assert "Traceback" in text and "RuntimeError" in text
     # the partial output stays, marked as such
     assert (tmp_path / "run.partial" / "PARTIAL").exists() and not (tmp_path / "run").exists()
+
+
+def test_a_ctrl_c_inside_a_pydantic_serializer_counts_as_an_interrupt():
+    """pydantic-core reports a KeyboardInterrupt in a function serializer by name only."""
+    from pydantic import BaseModel, model_serializer
+
+    from hybrid_impedance.cli.guard import _interrupted
+
+    class Section(BaseModel):
+        x: int = 1
+
+        @model_serializer(mode="wrap")
+        def _dump(self, handler):
+            raise KeyboardInterrupt
+
+    with pytest.raises(BaseException) as info:
+        Section().model_dump()
+    exc = info.value  # pydantic 2.x: a PydanticSerializationError naming the interrupt
+    assert isinstance(exc, KeyboardInterrupt) or _interrupted(exc), f"{type(exc).__name__}: {exc}"
+    assert not _interrupted(ValueError("Error calling function `f`: TypeError: no"))

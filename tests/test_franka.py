@@ -94,12 +94,12 @@ def server(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def press(server):
-    """Both cases of configs/fr3_wall.yaml on the simulated FR3 (with-NN trains on the first)."""
+    """The cases of configs/fr3_wall.yaml on the simulated FR3 (with-NN trains on the first)."""
     from hybrid_impedance.experiment.franka import load_case, run_case
 
     out = {}
     base = None
-    for name in ("without_nn", "with_nn"):
+    for name in ("without_nn", "with_nn", "momentum_observer"):
         case, options = load_case(CONFIG, name)
         t = time.monotonic()
         run, plant = run_case(case, options, baseline=base)
@@ -231,9 +231,11 @@ def test_the_observer_agrees_with_the_simulators_contact_force(server, press):
         assert rms < 0.5, f"{name}: observer vs simulator normal force RMS {rms:.3f} N"
 
 
-def test_the_network_improves_the_force_error(press):
-    none, nn = press["without_nn"][0].metrics, press["with_nn"][0].metrics
-    assert nn["sse_fe"] * 2 <= none["sse_fe"], (none["sse_fe"], nn["sse_fe"])
+def test_the_network_and_an_observer_improve_the_force_error(press):
+    none = press["without_nn"][0].metrics
+    for name in ("with_nn", "momentum_observer"):
+        comp = press[name][0].metrics
+        assert comp["sse_fe"] * 2 <= none["sse_fe"], (name, none["sse_fe"], comp["sse_fe"])
 
 
 # ------------------------------------------------------------------ faults

@@ -78,12 +78,17 @@ def _interrupted(exc: BaseException) -> bool:
 
     pydantic turns an exception raised in a serializer (a Ctrl-C landing
     while a config is dumped) into a ``PydanticSerializationError`` whose
-    cause is the interrupt: still an interrupt, not a bug.
+    cause is the interrupt, or (pydantic-core, from a function serializer) whose
+    message only names it ("Error calling function `f`: KeyboardInterrupt:"):
+    still an interrupt, not a bug.
     """
     seen = set()
     cur: BaseException | None = exc
     while cur is not None and id(cur) not in seen:
         if isinstance(cur, KeyboardInterrupt):
+            return True
+        if type(cur).__name__ == "PydanticSerializationError" and \
+                ": KeyboardInterrupt" in str(cur):
             return True
         seen.add(id(cur))
         cur = cur.__cause__ or cur.__context__
