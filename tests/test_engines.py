@@ -13,7 +13,7 @@ import pytest
 import yaml
 
 from hybrid_impedance.cli import main
-from hybrid_impedance.errors import ConfigError, ParameterError
+from hybrid_impedance.errors import ConfigError, ParameterError, SimulationFault
 from hybrid_impedance.experiment.run import run_case
 from hybrid_impedance.io.config import parse_config
 from hybrid_impedance.plants import (
@@ -206,6 +206,43 @@ def test_a_users_plant_runs_through_the_api():
     for name in ("q", "dq", "ddq", "tau", "f_e", "tau_friction", "penetration"):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
     assert cc.serialisable and not mine.serialisable  # no YAML form for a callable
+
+
+class LinkLost(Delayed):
+    """A robot-like plant whose link drops at a given sample, raising its own fault."""
+
+    def __init__(self, inner: Plant, where: str, at: int):
+        super().__init__(inner)
+        self.where, self.at = where, at
+
+    def sense(self) -> Measurement:
+        if self.where == "sense" and self.calls["sense"] == self.at:
+            raise SimulationFault("connection_lost", self.at * 1e-3, "the link dropped")
+        return super().sense()
+
+    def advance(self, tau, dt) -> PlantStep:
+        if self.where == "advance" and self.calls["advance"] == self.at:
+            raise SimulationFault("robot_reflex", self.at * 1e-3, "a reflex stopped the arm")
+        return super().advance(tau, dt)
+
+
+@pytest.mark.parametrize("where,kind", [("sense", "connection_lost"),
+                                        ("advance", "robot_reflex")])
+def test_a_plants_own_fault_ends_the_run_and_keeps_the_samples_before_it(where, kind):
+    from hybrid_impedance.spec import PlantChoice
+
+    raw = _raw(CONFIGS / "paper.yaml")
+    raw["simulation"]["duration"] = 0.3
+    cc = parse_config(raw, CONFIGS).cases["without_nn"]
+
+    def factory(robot, friction, wall, dt):
+        return LinkLost(make_plant("pinocchio", robot, friction, wall, dt), where, 120)
+
+    full = run_case(cc).result
+    r = run_case(cc.model_copy(update={"plant": PlantChoice(engine=factory)})).result
+    assert not r.completed and r.fault.kind == kind and r.events[-1].kind == kind
+    assert len(r) == 120 and np.array_equal(r.q, full.q[:120])  # the samples before it
+    assert np.array_equal(r.tau, full.tau[:120])
 
 
 # ------------------------------------------------------------ the paper's task

@@ -130,6 +130,8 @@ def run_case(case, options: FrankaOptions, *, baseline=None):
     cache = {} if baseline is None else {mine.uncompensated_key(): baseline}
     try:
         run = _run_case(mine, cache=cache)
+        if run.result.fault is not None:  # the loop kept the samples; the caller gets the fault
+            raise run.result.fault
     except SimulationFault as exc:
         if made:
             made[-1].close()

@@ -21,6 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..control.controller import CompiledController, singular_jacobian_error
+from ..errors import SimulationFault
 from ..kernels import loop as _kloop
 from ..kernels.control import C_M
 from ..kernels.memory import address
@@ -39,7 +40,13 @@ class CompiledPeriod:
         bounds: the packed bounds (``JointLimits.kernel_bounds``).
         record: (N + 1, width) the run's record (reference columns filled).
         R_ref: (N, 3, 3) the reference orientations (for ``controller.prepare``).
+
+    Attributes:
+        plant_fault: always None (the built-in plant raises no fault of its own; the
+            protocol period keeps a robot's).
     """
+
+    plant_fault: SimulationFault | None = None
 
     def __init__(self, plant: CompiledPlant, controller: CompiledController,
                  bounds: np.ndarray, record: np.ndarray, R_ref: np.ndarray):

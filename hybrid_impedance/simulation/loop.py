@@ -181,6 +181,9 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
     sense, act = period.sense, period.act
     for k in range(N + 1):
         within = sense(k)
+        if period.plant_fault is not None:  # the plant's own (a robot's link, a reflex)
+            code = _kloop.STATE_FAULT
+            break
         if k == N:
             break
         if not within:
@@ -189,7 +192,8 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
         code = act(k)
         if code < 0:
             break
-    fault, fault_values = _fault(code, k, period.error, reference, record, r, limits)
+    fault, fault_values = _fault(code, k, period.error, reference, record, r, limits,
+                                 period.plant_fault)
     if fault is None:
         # ε of the last interval: the controller's outer law at the state after it
         # (the record's ε of a row is that of the interval that ends there).
@@ -237,11 +241,18 @@ class _ProtocolPeriod:
         #: per row with non-ideal sensors: (the true task signals, what the controller got)
         self.pairs: list[tuple] = []
         self.error: Exception | None = None
+        #: a fault the plant raised from ``sense`` or ``advance`` (a real robot's: the link
+        #: lost, a reflex, a signal); the loop ends there and keeps the samples before it
+        self.plant_fault: SimulationFault | None = None
         self._est, self._config = est, est.configuration
 
     def sense(self, k: int) -> bool:
         """The plant's reading at sample k into row k; True when the state is within bounds."""
-        meas = self.plant.sense()
+        try:
+            meas = self.plant.sense()
+        except SimulationFault as fault:
+            self.plant_fault = fault
+            return False
         r, row = self.slots, self.record[k]
         row[r.q:r.dq], row[r.dq:r.s], row[r.s:r.wrench] = meas.q, meas.dq, meas.env_state
         row[r.wrench:r.tau_contact], row[r.tau_contact:r.f_contact] = meas.wrench, \
@@ -285,17 +296,25 @@ class _ProtocolPeriod:
         if code == 2:
             return _kloop.TORQUE_FAULT
         # Hold tau over [t_k, t_k+1]; row k: the plant's exact q̈(t_k) under it.
-        step = self.plant.advance(tau.copy(), self.controller.dt)
+        try:
+            step = self.plant.advance(tau.copy(), self.controller.dt)
+        except SimulationFault as fault:
+            self.plant_fault = fault
+            return _kloop.STATE_FAULT
         row[r.ddq:r.friction], row[r.friction:r.p_tool] = step.ddq, step.tau_friction
         return code
 
 
 def _fault(code: int, k: int, error: Exception | None, reference: SampledReference,
-           record: np.ndarray, r, limits: JointLimits) -> tuple[SimulationFault | None, dict]:
+           record: np.ndarray, r, limits: JointLimits,
+           plant_fault: SimulationFault | None = None) -> tuple[SimulationFault | None, dict]:
     """The fault of a period's code at sample k (None for OK, SATURATED), and its event's values.
 
-    The one place a fault is made, from the row's sensed state (and command).
+    The one place a fault is made, from the row's sensed state (and command), or the
+    plant's own fault as it raised it.
     """
+    if plant_fault is not None:
+        return plant_fault, dict(plant_fault.values)
     if code >= 0:
         return None, {}
     t, row = float(reference.t[k]), record[k]
