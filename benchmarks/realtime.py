@@ -46,8 +46,10 @@ from hybrid_impedance.io.config import parse_config  # noqa: E402
 def _case(name: str):
     if name == "fr3":
         from hybrid_impedance.experiment.franka import load_case
+        from hybrid_impedance.spec import PlantChoice
 
-        return load_case(ROOT / "configs" / "fr3_wall.yaml", "with_nn")[0]
+        case = load_case(ROOT / "configs" / "fr3_wall.yaml", "with_nn")[0]
+        return case.model_copy(update={"plant": PlantChoice()})  # the FR3 on our own plant
     path = ROOT / "configs" / f"{name}.yaml"
     return parse_config(yaml.safe_load(path.read_text()), path.parent).cases["with_nn"]
 
@@ -69,7 +71,7 @@ def controller_step(name: str, steps: int) -> dict:
     est = ctl.model
     ref = np.hstack([sc.reference.p, sc.reference.v, sc.reference.a, sc.reference.f_d])
     R, N = sc.reference.R, len(log)
-    rec = np.empty(ctl._width)
+    rec = np.empty(ctl.record_size)
     wrench = np.zeros((N, 6))  # what the plant's sensor gave (bench.py's reconstruction)
     for j in range(N):
         F, _, _ = sc.plant.contact(log.q[j], log.dq[j], log.env_state[j])  # type: ignore[attr-defined]

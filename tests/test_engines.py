@@ -444,3 +444,49 @@ def test_a_mujoco_experiment_round_trips_through_its_config():
     assert isinstance(w2, KelvinVoigtWall)
     for name in ("K", "B", "offset", "friction"):
         assert getattr(w2, name) == getattr(w, name)
+
+
+class Recording(Delayed):
+    """A real-time-like plant that keeps its own per-cycle record and timing summary."""
+
+    def __init__(self, inner: Plant):
+        super().__init__(inner)
+        self.t: list[float] = []
+
+    def reset(self, q0, dq0):
+        self.t = []
+        super().reset(q0, dq0)
+
+    def sense(self) -> Measurement:
+        self.t.append(len(self.t) * 1e-3)
+        return super().sense()
+
+    def record(self) -> dict:
+        return {"t": np.array(self.t), "compute": np.full(len(self.t), 1e-4)}
+
+    def timing(self) -> dict:
+        return {"samples": float(len(self.t)), "compute_p50_ms": 0.1, "unknown": float("nan")}
+
+
+def test_a_plants_own_record_goes_into_the_run_folder_and_metrics(tmp_path):
+    from hybrid_impedance.experiment.run import run_case, write_run_folder
+    from hybrid_impedance.spec import PlantChoice
+
+    raw = _raw(CONFIGS / "paper.yaml")
+    raw["simulation"]["duration"] = 0.2
+    cc = parse_config(raw, CONFIGS).cases["without_nn"]
+
+    def factory(robot, friction, wall, dt):
+        return Recording(make_plant("pinocchio", robot, friction, wall, dt))
+
+    run = run_case(cc.model_copy(update={"plant": PlantChoice(engine=factory)}))
+    assert run.metrics["plant_timing"] == {"samples": 201.0, "compute_p50_ms": 0.1,
+                                           "unknown": None}  # NaN saved as null
+    out = write_run_folder(tmp_path / "run", {"without_nn": run}, name="rec", figures=False)
+    with np.load(out / "without_nn_plant.npz") as f:
+        assert len(f["t"]) == 201 and np.allclose(f["compute"], 1e-4)
+    assert "plant_timing" in json.loads((out / "metrics.json").read_text())["cases"][
+        "without_nn"]
+    plain = write_run_folder(tmp_path / "plain", {"without_nn": run_case(cc)}, name="p",
+                             figures=False)
+    assert not (plain / "without_nn_plant.npz").exists()  # our plant keeps no record

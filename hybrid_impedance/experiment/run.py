@@ -11,6 +11,7 @@ built by its registered factory (:data:`~hybrid_impedance.registry.COMPENSATORS`
 
 from __future__ import annotations
 
+import io
 import os
 import sys
 from collections.abc import Callable, Mapping
@@ -21,6 +22,7 @@ import numpy as np
 
 from ..control.compensators import Compensator, NetworkWeights, NeuralCompensator, NoCompensator
 from ..errors import ConfigError, HybridImpedanceError, ParameterError, SimulationFault
+from ..plants.base import Plant
 from ..registry import COMPENSATORS, CompensatorContext
 from ..simulation.loop import Event, SimulationResult
 from ..spec import Case, Experiment, NeuralNetwork, NoCompensation
@@ -46,6 +48,8 @@ class CaseRun:
         training_losses: off-line training loss per epoch.
         config: the case, when it has a YAML form.
         seed: the seed of the case's random numbers (None when none were drawn).
+        plant_record: a real-time plant's per-cycle record of this case's run
+            (``<case>_plant.npz`` in the run folder), or None.
     """
 
     name: str
@@ -57,6 +61,7 @@ class CaseRun:
     training_losses: list[float] = field(default_factory=list)
     config: Case | None = None
     seed: int | None = None
+    plant_record: dict | None = None
 
 
 @dataclass
@@ -105,7 +110,9 @@ class ExperimentRun:
 
 def output_writers(runs: Mapping, *, compare: Mapping | None = None, figures: bool = True,
                    html: bool = False) -> list[Callable[[Path], object]]:
-    """What a run folder holds beside the logs: the figures, the HTML replays (opt-in).
+    """What a run folder holds beside the logs: figures, HTML replays (opt-in), plant records.
+
+    A real-time plant's per-cycle record goes to ``<case>_plant.npz``.
 
     Each is a callable ``writer(folder)`` for :meth:`~hybrid_impedance.io.run_folder.RunFolder.
     write`; matplotlib and meshcat are imported only when one runs.
@@ -117,6 +124,16 @@ def output_writers(runs: Mapping, *, compare: Mapping | None = None, figures: bo
 
             write_case_html(runs.values(), folder)
         writers.append(replays)
+    if any(getattr(r, "plant_record", None) is not None for r in runs.values()):
+        def plant_records(folder: Path) -> None:
+            from ..io.run_folder import atomic_write
+
+            for case, r in runs.items():
+                if r.plant_record is not None:
+                    buf = io.BytesIO()
+                    np.savez(buf, **r.plant_record)
+                    atomic_write(folder / f"{case}_plant.npz", buf.getvalue())
+        writers.append(plant_records)
     if figures:
         def pictures(folder: Path) -> None:
             from ..viz.figures import write_figures
@@ -206,7 +223,27 @@ def run_scenario(sc: Scenario, spec: CompensatorChoice, name: str,
     w1 = comp.w.copy() if isinstance(comp, NeuralCompensator) else None
     drawn = spec.seed_in(seed) if isinstance(spec, NeuralNetwork) \
         and spec.init.method != "file" else None
-    return CaseRun(name, sc, result, sc.metrics(result), w0, w1, losses, seed=drawn)
+    metrics = sc.metrics(result)
+    record = _plant_record(sc.plant)
+    if record is not None:  # a real-time plant's own per-cycle figures (this case's run)
+        metrics["plant_timing"] = {k: (None if not np.isfinite(v) else v)
+                                   for k, v in sc.plant.timing().items()}  # type: ignore[attr-defined]
+    return CaseRun(name, sc, result, metrics, w0, w1, losses, seed=drawn,
+                   plant_record=record)
+
+
+def _plant_record(plant: Plant) -> dict | None:
+    """A plant's own per-cycle record of the run it just made, if it keeps one.
+
+    A real robot's plant (:class:`~hybrid_impedance.plants.franka.FrankaPlant`) keeps
+    one (``record()``, ``timing()``: compute time, loop period, deadline misses,
+    success rate); None for a plant without, or one that did not run this case.
+    """
+    record, timing = getattr(plant, "record", None), getattr(plant, "timing", None)
+    if not (callable(record) and callable(timing)):
+        return None
+    rec = record()
+    return rec if len(rec.get("t", ())) else None
 
 
 def run_case(case: Case, *, cache: dict | None = None,
