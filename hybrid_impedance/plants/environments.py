@@ -118,7 +118,7 @@ class MillsLockhorstWall(Environment):
 
     def __post_init__(self):
         self.point = np.asarray(self.point, dtype=float)
-        self.normal = _unit_normal(self.normal)
+        self.normal = unit_vector(self.normal)
         for name in ("Ke1", "Ke2", "Be"):
             if not getattr(self, name) > 0:
                 raise ParameterError(name, f"must be positive, got {getattr(self, name)}")
@@ -146,11 +146,11 @@ class MillsLockhorstWall(Environment):
         return compiled_force(self._params(), p_world, v_world, s, 1)
 
 
-def _unit_normal(normal) -> np.ndarray:
-    """(3,) unit vector along ``normal``; a zero or non-finite one is refused."""
-    n = np.asarray(normal, dtype=float)
+def unit_vector(v, name: str = "normal") -> np.ndarray:
+    """(3,) unit vector along ``v``; a zero or non-finite one is refused on ``name``."""
+    n = np.asarray(v, dtype=float)
     if n.shape != (3,) or not np.all(np.isfinite(n)) or not np.any(n != 0):
-        raise ParameterError("normal", "must be a non-zero 3-vector")
+        raise ParameterError(name, "must be a non-zero 3-vector")
     if not 1e-150 < np.linalg.norm(n) < 1e150:
         n = n / np.max(np.abs(n))  # no overflow or underflow in the norm
     return n / np.linalg.norm(n)
@@ -190,7 +190,7 @@ class KelvinVoigtWall(Environment):
 
     def __post_init__(self):
         self.point = np.asarray(self.point, dtype=float)
-        self.normal = _unit_normal(self.normal)
+        self.normal = unit_vector(self.normal)
         if not self.K > 0:
             raise ParameterError("K", f"must be positive, got {self.K}")
         if not self.B >= 0:

@@ -19,18 +19,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ParameterError
-from .environments import Environment, KelvinVoigtWall, MillsLockhorstWall, compiled_force
+from .environments import (
+    Environment,
+    KelvinVoigtWall,
+    MillsLockhorstWall,
+    compiled_force,
+    unit_vector,
+)
 
 PlaneContact = MillsLockhorstWall | KelvinVoigtWall
 """A plane wall whose contact law a curved or stepped surface uses."""
-
-
-def _unit(v, name: str) -> np.ndarray:
-    u = np.asarray(v, dtype=float)
-    norm = float(np.linalg.norm(u)) if u.shape == (3,) else 0.0
-    if not (np.isfinite(norm) and norm > 0):
-        raise ParameterError(name, "must be a non-zero, finite 3-vector")
-    return u / norm
 
 
 class _TangentPlaneSurface(Environment):
@@ -90,7 +88,7 @@ class CylinderWall(_TangentPlaneSurface):
 
     def __post_init__(self):
         self.point = np.asarray(self.point, dtype=float)
-        self.axis = _unit(self.axis, "axis")
+        self.axis = unit_vector(self.axis, "axis")
         if not self.radius > 0:
             raise ParameterError("radius", f"must be positive, got {self.radius}")
         self._init_contact()
@@ -138,7 +136,7 @@ class SteppedWall(_TangentPlaneSurface):
 
     def __post_init__(self):
         self.point = np.asarray(self.point, dtype=float)
-        self.normal = _unit(self.normal, "normal")
+        self.normal = unit_vector(self.normal)
         t = np.asarray(self.tangent, dtype=float)
         t = t - self.normal * (self.normal @ t)
         if not np.linalg.norm(t) > 1e-9:
