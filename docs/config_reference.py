@@ -69,23 +69,31 @@ def _is_section(tp: Any) -> bool:
     return isinstance(tp, type) and (issubclass(tp, BaseModel) or dataclasses.is_dataclass(tp))
 
 
-def _sections_of(annotation: Any) -> list[type]:
-    """The section types (pydantic models, dataclasses) that an annotation admits."""
-    if _is_section(annotation):
-        return [annotation]
+def _choices(meta: Any) -> list[type]:
+    """A registry choice's section types (every entry's), from ``Annotated`` metadata."""
     out: list[type] = []
-    if typing.get_origin(annotation) is typing.Annotated:
-        for meta in typing.get_args(annotation)[1:]:  # a registry's choice: every entry's type
-            if hasattr(meta, "spec_types"):
-                out += [s for s in meta.spec_types() if _is_section(s) and s not in out]
-    for arg in typing.get_args(annotation):
-        if typing.get_origin(annotation) is typing.Annotated and arg is not typing.get_args(
-                annotation)[0]:
-            continue  # Annotated metadata
+    for m in meta:
+        if hasattr(m, "spec_types"):
+            out += [s for s in m.spec_types() if _is_section(s) and s not in out]
+    return out
+
+
+def _sections_of(annotation: Any, meta: Any = ()) -> list[type]:
+    """The section types (pydantic models, dataclasses) that an annotation admits.
+
+    ``meta``: the field's metadata, where pydantic keeps an ``Annotated``'s apart; a
+    registry's choice there or in the annotation admits every entry's type (after the
+    annotation's own).
+    """
+    out: list[type] = [annotation] if _is_section(annotation) else []
+    args = typing.get_args(annotation)
+    annotated = typing.get_origin(annotation) is typing.Annotated
+    for arg in args[:1] if annotated else args:
         if typing.get_origin(annotation) in (list, dict, tuple):
             continue  # a section inside a list is not a key path
         out += [s for s in _sections_of(arg) if s not in out]
-    return out
+    return out + [s for s in _choices([*meta, *(args[1:] if annotated else ())])
+                  if s not in out]
 
 
 def _constraints(meta: list) -> list[str]:
@@ -309,10 +317,7 @@ def _walk(cls: type, prefix: str, variant: str, rows: list[Row], seen: tuple) ->
     for name, ann, meta, default, description in _fields(cls):
         key = f"{prefix}.{name}" if prefix else name
         text = rst_to_markdown(description or docs.get(name, ""))
-        sections = _sections_of(ann)
-        for m in meta:  # a registry's choice (pydantic keeps Annotated metadata apart)
-            if hasattr(m, "spec_types"):
-                sections += [s for s in m.spec_types() if _is_section(s) and s not in sections]
+        sections = _sections_of(ann, meta)
         if not text and len(sections) == 1:  # a section: what its class says it is
             text = rst_to_markdown(inspect.getdoc(sections[0]) or "").split("\n\n")[0]
             text = " ".join(text.split())
