@@ -19,6 +19,30 @@ def add_version(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--version", action="version", version=f"hybrid-impedance {__version__}")
 
 
+def add_shipped_argument(parser: argparse.ArgumentParser, dest: str, kind: str,
+                         help: str) -> None:
+    """The command's file argument, which may also name a shipped file, and ``--list``."""
+    parser.add_argument(dest, nargs="?", help=help)
+    parser.add_argument("--list", action="store_true",
+                        help=f"list the shipped {kind}s (name and description) and exit")
+
+
+def listed(parser: argparse.ArgumentParser, args: argparse.Namespace, dest: str,
+           kind: str) -> bool:
+    """True when ``--list`` printed the shipped files of ``kind`` (``config`` or ``sweep``).
+
+    Without ``--list`` the file argument ``dest`` is required (argparse's usage error).
+    """
+    if args.list:
+        from ..io.config import shipped_list
+
+        print(shipped_list(kind))
+        return True
+    if getattr(args, dest) is None:
+        parser.error(f"the following arguments are required: {dest} (or --list)")
+    return False
+
+
 def _save_traceback(prog: str) -> str:
     """Write the current exception's traceback to a file; '' if that fails."""
     import tempfile

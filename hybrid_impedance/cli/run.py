@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 from ..errors import ConfigError
-from .guard import add_version, guarded_main
+from .guard import add_shipped_argument, add_version, guarded_main, listed
 
 
 def _add_viz_arguments(parser: argparse.ArgumentParser) -> None:
@@ -53,11 +53,8 @@ def _start_viz(args, cfg):
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="hic-run", description="Run a hybrid impedance control experiment from a YAML config.")
-    parser.add_argument("config", nargs="?",
-                        help="experiment config: a YAML file, or the name of a shipped config "
-                             "(see --list)")
-    parser.add_argument("--list", action="store_true",
-                        help="list the shipped configs (name and description) and exit")
+    add_shipped_argument(parser, "config", "config", "experiment config: a YAML file, or the "
+                         "name of a shipped config (see --list)")
     parser.add_argument("--out", help="run folder (default: runs/<config name>)")
     parser.add_argument("--case", action="append", dest="cases",
                         help="run only this case (repeatable)")
@@ -86,15 +83,11 @@ def run(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
 
-    from ..io.config import load_config, resolve_config, shipped_list
-
-    if args.list:
-        print(shipped_list("config"))
+    if listed(parser, args, "config", "config"):
         return 0
-    if args.config is None:
-        parser.error("the following arguments are required: config (or --list)")
 
     from .. import experiment
+    from ..io.config import load_config, resolve_config
     from ..io.run_folder import RunFolder, sse_table
 
     cfg = load_config(resolve_config(args.config))

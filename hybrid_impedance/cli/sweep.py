@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 
 from ..errors import ConfigError
-from .guard import add_version, guarded_main
+from .guard import add_shipped_argument, add_version, guarded_main, listed
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -27,10 +27,8 @@ def _parser() -> argparse.ArgumentParser:
         prog="hic-sweep",
         description="Run every case of an experiment at each point of a grid or Monte Carlo "
                     "sweep over config values, in parallel.")
-    parser.add_argument("sweep", nargs="?",
-                        help="sweep file (YAML), or the name of a shipped sweep (see --list)")
-    parser.add_argument("--list", action="store_true",
-                        help="list the shipped sweeps (name and description) and exit")
+    add_shipped_argument(parser, "sweep", "sweep",
+                         "sweep file (YAML), or the name of a shipped sweep (see --list)")
     parser.add_argument("--out", help="sweep folder (default: runs/<sweep name>)")
     parser.add_argument("--force", action="store_true", help="replace an existing folder")
     parser.add_argument("--workers", type=int, default=None,
@@ -141,13 +139,10 @@ def run(argv: list[str] | None = None) -> int:
     """``hic-sweep``'s work, given its arguments; returns the exit code."""
     parser = _parser()
     args = parser.parse_args(argv)
-    from ..io.config import resolve_config, shipped_list
-
-    if args.list:
-        print(shipped_list("sweep"))
+    if listed(parser, args, "sweep", "sweep"):
         return 0
-    if args.sweep is None:
-        parser.error("the following arguments are required: sweep (or --list)")
+    from ..io.config import resolve_config
+
     if args.workers is not None and args.workers < 1:
         raise ConfigError("--workers", f"must be at least 1, got {args.workers}")
 
