@@ -47,6 +47,7 @@ import pinocchio as pin
 
 from ..errors import HybridImpedanceError, ParameterError, SimulationFault, URDFError
 from ..robot.model import RobotModel
+from ..robot.momentum import MomentumObserver
 from .base import Measurement, Plant, PlantStep
 from .environments import Environment
 from .franka_options import FR3_DQ_MAX, FR3_Q_MAX, FR3_Q_MIN, FR3_TAU_MAX, FrankaOptions
@@ -160,7 +161,6 @@ class FrankaPlant(Plant):
         self.n_env_states = 0
         normal = getattr(environment, "normal", None)
         self._normal = None if normal is None else np.asarray(normal, float)
-        from ..robot.momentum import MomentumObserver
         self.observer = MomentumObserver(self.nominal, self.options.observer_gain, 1e-3)
         o = self.options
         self._tau_max = np.asarray(FR3_TAU_MAX) * o.tau_margin
