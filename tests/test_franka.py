@@ -55,6 +55,12 @@ class Server:
             [sys.executable, "-m", "hybrid_impedance.plants.franka_sim", "--point",
              *map(str, TABLE), "--normal", "0", "0", "1", "--log", str(log)],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV, cwd=ROOT)
+        # The simulated robot stands in for a separate machine with its own clock: on a
+        # machine of 2+ cores it gets the last core to itself, the controller the others
+        # (see `press`), so that neither steals the other's 1 ms.
+        cores = sorted(os.sched_getaffinity(0))
+        if len(cores) > 1:
+            os.sched_setaffinity(self.proc.pid, {cores[-1]})
         deadline = time.monotonic() + 90
         line = ""
         while time.monotonic() < deadline:
@@ -97,7 +103,17 @@ def press(server):
     """The cases of configs/fr3_wall.yaml on the simulated FR3 (with-NN trains on the first)."""
     from hybrid_impedance.experiment.franka import load_case, run_case
 
-    out = {}
+    cores = os.sched_getaffinity(0)
+    if len(cores) > 1:  # the controller off the simulated robot's core (see Server)
+        os.sched_setaffinity(0, set(sorted(cores)[:-1]))
+    try:
+        return _press_cases(load_case, run_case)
+    finally:
+        os.sched_setaffinity(0, cores)
+
+
+def _press_cases(load_case, run_case) -> dict:
+    out: dict = {}
     base = None
     for name in ("without_nn", "with_nn", "momentum_observer"):
         case, options = load_case(CONFIG, name)
