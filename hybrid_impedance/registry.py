@@ -10,6 +10,7 @@ registry              entry-point group                  tag key        YAML sec
 :data:`PLANTS`        ``hybrid_impedance.plants``        ``engine``     ``plant``
 :data:`ESTIMATORS`    ``hybrid_impedance.estimators``    ``estimator``  ``sensors.acceleration``
 :data:`SENSORS`       ``hybrid_impedance.sensors``       ``type``       ``sensors``
+:data:`SCENARIOS`     ``hybrid_impedance.scenarios``     ``name``       ``hic-bench --scenarios``
 ====================  =================================  =============  ==========================
 
 Each :class:`Entry` is a name, its spec type (a
@@ -47,7 +48,7 @@ if TYPE_CHECKING:
     from .robot.model import Friction, RobotModel
     from .simulation.loop import SimulationResult
 
-__all__ = ["COMPENSATORS", "ENVIRONMENTS", "ESTIMATORS", "PLANTS", "SENSORS",
+__all__ = ["COMPENSATORS", "ENVIRONMENTS", "ESTIMATORS", "PLANTS", "SCENARIOS", "SENSORS",
            "CompensatorContext", "Entry", "PlantContext", "Registry", "SectionError",
            "UnknownChoiceError"]
 
@@ -344,3 +345,7 @@ ESTIMATORS = Registry(
 SENSORS = Registry(
     "sensor", "hybrid_impedance.sensors", "type", "standard",
     "hybrid_impedance.simulation.sensors", "factory(spec, n: int, dt: float) -> Sensor")
+SCENARIOS = Registry(
+    "scenario", "hybrid_impedance.scenarios", "name", "paper",
+    "hybrid_impedance.bench.scenarios",
+    "factory(spec, arm: ArmFacts) -> list[Variant]")

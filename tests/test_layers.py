@@ -28,7 +28,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("viz",),
     ("experiment",),
     ("starter", "sweep"),
-    ("studies",),
+    ("studies", "bench"),
     ("cli", ""),  # "" is the package's own __init__ (the public API)
 ]
 RANK = {name: i for i, names in enumerate(LAYERS) for name in names}
