@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import ParameterError
+
 
 @dataclass
 class Measurement:
@@ -146,6 +148,31 @@ class Plant(ABC):
             The ground truth at the start of the period under tau.
         """
 
+    def attach_payload(self, mass: float, com_tool: np.ndarray,
+                       inertia_tool: np.ndarray) -> None:
+        """Fix a rigid payload to the tool, unknown to the controller, until :meth:`reset`.
+
+        Called by the loop between two control samples (before a sample's
+        :meth:`sense`); :meth:`reset` takes it off again. The default refuses:
+        a plant that can carry one overrides this (:attr:`takes_payload`).
+
+        Args:
+            mass: kg, > 0.
+            com_tool: (3,) the payload's centre of mass in the tool frame, m.
+            inertia_tool: (3, 3) its rotational inertia about that centre of
+                mass, in the tool frame's axes, kg·m² (symmetric, positive
+                semi-definite).
+
+        Raises:
+            ParameterError: ``payload``: this plant cannot take one.
+        """
+        raise ParameterError("payload", f"plant {type(self).__name__} cannot take a payload")
+
+    @property
+    def takes_payload(self) -> bool:
+        """Whether :meth:`attach_payload` is implemented (checked before a run starts)."""
+        return type(self).attach_payload is not Plant.attach_payload
+
     def compiled(self, dt: float) -> CompiledPlant | None:
         """The plant's compiled pieces for control periods of dt (s), or None (the default).
 
@@ -154,3 +181,26 @@ class Plant(ABC):
         simulator, a real arm).
         """
         return None
+
+
+def checked_payload(mass: float, com_tool: Any, inertia_tool: Any
+                    ) -> tuple[float, np.ndarray, np.ndarray]:
+    """(mass kg, com (3,) m, inertia (3, 3) kg·m²) of :meth:`Plant.attach_payload`, checked.
+
+    Raises:
+        ParameterError: ``mass`` not positive and finite, ``com`` not 3 finite
+            values, ``inertia`` not a symmetric positive semi-definite 3 × 3.
+    """
+    m = float(mass)
+    if not (np.isfinite(m) and m > 0):
+        raise ParameterError("mass", f"a payload's mass must be positive and finite, got {mass}")
+    c = np.asarray(com_tool, dtype=float)
+    if c.shape != (3,) or not np.all(np.isfinite(c)):
+        raise ParameterError("com", f"needs 3 finite values (m, tool frame), got {com_tool}")
+    inertia = np.asarray(inertia_tool, dtype=float)
+    if inertia.shape != (3, 3) or not np.all(np.isfinite(inertia)) \
+            or not np.allclose(inertia, inertia.T, atol=1e-12):
+        raise ParameterError("inertia", "needs a symmetric 3 x 3 matrix (kg·m², tool axes)")
+    if np.linalg.eigvalsh(inertia)[0] < -1e-12:
+        raise ParameterError("inertia", "is not positive semi-definite")
+    return m, c, inertia

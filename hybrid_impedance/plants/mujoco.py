@@ -29,7 +29,7 @@ import pinocchio as pin
 from ..errors import ParameterError, URDFError
 from ..robot.model import Friction, RobotModel
 from ..robot.urdf import UrdfSource, example_robot_data_dir
-from .base import Measurement, Plant, PlantStep
+from .base import Measurement, Plant, PlantStep, checked_payload
 from .environments import Environment, FreeSpace, KelvinVoigtWall
 from .options import MujocoOptions
 from .surfaces import CylinderWall, SteppedWall
@@ -189,6 +189,29 @@ def _quat_z_to(n: np.ndarray) -> np.ndarray:
     return q
 
 
+def _placement(quat_wxyz: np.ndarray, pos: np.ndarray) -> pin.SE3:
+    """The placement of a MuJoCo frame (a site in its body) as a Pinocchio SE3."""
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, np.asarray(quat_wxyz, float))
+    return pin.SE3(R.reshape(3, 3), np.asarray(pos, float))
+
+
+def _body_inertia(mass, ipos, iquat, inertia) -> pin.Inertia:
+    """A MuJoCo body's inertial parameters as a spatial inertia in the body frame."""
+    R = _placement(iquat, ipos).rotation
+    return pin.Inertia(float(mass), np.asarray(ipos, float), R @ np.diag(inertia) @ R.T)
+
+
+def _mujoco_inertial(I: pin.Inertia) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    """(mass, ipos (3,), iquat (4,) w x y z, principal inertia (3,)) of a spatial inertia."""
+    moments, axes = np.linalg.eigh(I.inertia)
+    if np.linalg.det(axes) < 0:
+        axes[:, 0] = -axes[:, 0]  # a rotation: the principal axes, right-handed
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(axes).reshape(-1))
+    return float(I.mass), I.lever.copy(), quat, np.maximum(moments, 0.0)
+
+
 class MujocoPlant(Plant):
     """The true arm and its surface in MuJoCo, behind the plant protocol.
 
@@ -247,11 +270,13 @@ class MujocoPlant(Plant):
         self._xpos_tool = d.site_xpos[self._site]
         self._tau = np.zeros(self.n)
         self._f6 = np.zeros(6)
+        #: the tool body's (mass, ipos, iquat, inertia) without the payload, while one is on
+        self._unloaded: tuple[np.ndarray, ...] | None = None
 
     # ---- building
 
     def _compile(self, src: UrdfSource) -> mujoco.MjModel:
-        opt, env = self.options, self.environment
+        opt = self.options
         try:
             spec = mujoco.MjSpec.from_string(_urdf_text(src))
         except Exception as exc:  # MuJoCo raises bare ValueErrors
@@ -282,14 +307,18 @@ class MujocoPlant(Plant):
         if model.nv != self.robot.n:
             raise ParameterError("robot", f"MuJoCo's model of {src.path.name} has "
                                  f"{model.nv} joints, Pinocchio's {self.robot.n}")
-        law = _contact_law(env)
+        self._set_contact_law(model)
+        return model
+
+    def _set_contact_law(self, model: mujoco.MjModel) -> None:
+        """The contact pairs' solref giving f = K d + B ḋ at the model's current masses."""
+        law = _contact_law(self.environment)
         if law is not None:
             # MuJoCo's contact stiffness and damping are per unit of the tool
-            # body's inverse weight, computed by the compiler from the masses
+            # body's inverse weight, computed by the compiler (or mj_setConst) from the masses
             w = float(model.body_invweight0[model.geom_bodyid[model.geom(_TOOL_GEOM).id], 0])
-            i = opt.impedance
+            i = self.options.impedance
             model.pair_solref[:] = [-law.K * (1 - i) * w, -law.B * (1 - i) * w]
-        return model
 
     def _add_contact(self, spec: mujoco.MjSpec) -> None:
         """The only contact pair: a sphere at the tool frame and the wall's plane."""
@@ -325,10 +354,51 @@ class MujocoPlant(Plant):
     def reset(self, q0: np.ndarray, dq0: np.ndarray) -> None:
         """Put the arm at (q0, dq0) with its environment at rest."""
         m, d = self.model, self.data
+        self._detach_payload()
         mujoco.mj_resetData(m, d)
         self._qpos[:] = q0
         self._qvel[:] = dq0
         self._tau = np.zeros(self.n)
+
+    def attach_payload(self, mass: float, com_tool: np.ndarray,
+                       inertia_tool: np.ndarray) -> None:
+        """Fix a rigid payload to the tool until :meth:`reset` (replacing one attached before).
+
+        The body that carries the tool site takes the payload's mass: its mass,
+        centre of mass and principal inertia (``body_mass``, ``body_ipos``,
+        ``body_iquat``, ``body_inertia``) become those of the body and the
+        payload together (a welded body of its own would be fused into its
+        parent by the compiler), then ``mj_setConst`` recomputes what the
+        compiler derived from the masses (the inverse weights the contact's
+        solref is scaled by, which is set again).
+
+        Args:
+            mass: kg; com_tool: (3,) m, tool frame; inertia_tool: (3, 3) kg·m²
+                about the payload's centre of mass, tool axes.
+        """
+        mass, com, inertia = checked_payload(mass, com_tool, inertia_tool)
+        self._detach_payload()
+        m, b, s = self.model, self.model.site_bodyid[self._site], self._site
+        saved = tuple(a[b].copy() for a in (m.body_mass, m.body_ipos, m.body_iquat,
+                                            m.body_inertia))
+        total = _body_inertia(*saved) + _placement(m.site_quat[s], m.site_pos[s]).act(
+            pin.Inertia(mass, com, inertia))
+        self._set_body(b, *_mujoco_inertial(total))
+        self._unloaded = saved
+
+    def _detach_payload(self) -> None:
+        """The tool body's inertial parameters as they were before :meth:`attach_payload`."""
+        if self._unloaded is not None:
+            self._set_body(self.model.site_bodyid[self._site], *self._unloaded)
+            self._unloaded = None
+
+    def _set_body(self, b: int, mass, ipos, iquat, inertia) -> None:
+        """Body b's inertial parameters, and the constants MuJoCo derives from them."""
+        m = self.model
+        m.body_mass[b], m.body_ipos[b], m.body_iquat[b], m.body_inertia[b] = (
+            mass, ipos, iquat, inertia)
+        mujoco.mj_setConst(m, mujoco.MjData(m))  # scratch data: the run's state is left alone
+        self._set_contact_law(m)
 
     def _apply(self, tau: np.ndarray) -> np.ndarray:
         """qfrc_applied = τ − d(q̇) at the current velocity; returns d(q̇)."""

@@ -15,7 +15,7 @@ import pinocchio as pin
 from ..errors import ParameterError
 from ..kernels import plant as _kp
 from ..robot.model import Friction, RobotModel
-from .base import CompiledPlant, Measurement, Plant, PlantStep
+from .base import CompiledPlant, Measurement, Plant, PlantStep, checked_payload
 from .environments import NO_FORCE, Environment
 from .integrators import flat_retract, imex_step, manifold_retract
 from .step_check import check_integration_step, implicit_joints, linear_terms
@@ -42,10 +42,19 @@ class PinocchioPlant(Plant):
         environment: what the tool touches.
         substeps: integration steps per control period.
         integrator: ``"rk4"``, ``"euler"`` or ``"imex"``.
+        own_model: integrate a copy of ``robot``'s Pinocchio model (the default),
+            so that a payload (:meth:`attach_payload`) never shows in the
+            ``robot`` given, which the builder's cache shares with other cases;
+            False shares it (the plant of :func:`_split_plants`, which must see
+            its parent plant's payload).
+
+    Attributes:
+        robot: the plant's own :class:`RobotModel` (a copy of the one given,
+            unless ``own_model`` is False).
     """
 
     def __init__(self, robot: RobotModel, friction: Friction, environment: Environment,
-                 substeps: int = 1, integrator: str = "rk4"):
+                 substeps: int = 1, integrator: str = "rk4", *, own_model: bool = True):
         if integrator not in INTEGRATORS:
             raise ParameterError("integrator", f"unknown integrator '{integrator}'; "
                                  f"valid: {', '.join(INTEGRATORS)}")
@@ -55,7 +64,11 @@ class PinocchioPlant(Plant):
         if getattr(environment, "friction", 0.0) > 0:
             raise ParameterError("friction", "the pinocchio plant's walls are frictionless; "
                                  "surface friction needs plant.engine: mujoco")
+        if own_model:
+            robot = RobotModel(robot.model.copy(), robot.tool_frame, source=robot.source)
         self.robot = robot
+        #: (parent joint, its inertia without the payload) while a payload is attached
+        self._unloaded: tuple[int, pin.Inertia] | None = None
         self.friction = friction
         self.environment = environment
         self.substeps = int(substeps)
@@ -114,6 +127,36 @@ class PinocchioPlant(Plant):
         self._q_next[:] = self._y[:nq]  # the first Jacobian's configuration (compiled period)
         self._W[_kp.P_PENDING] = 0.0
         self._J = None
+        self._detach_payload()
+
+    def attach_payload(self, mass: float, com_tool: np.ndarray,
+                       inertia_tool: np.ndarray) -> None:
+        """Fix a rigid payload to the tool until :meth:`reset` (replacing one attached before).
+
+        Its spatial inertia, placed at the tool frame in the frame's parent
+        joint, is added to that joint body's ``model.inertias`` of the plant's
+        own model, which ``aba`` reads on every call (the compiled period's
+        too: it calls ``pin.aba`` on this model between its kernels).
+
+        Args:
+            mass: kg; com_tool: (3,) m, tool frame; inertia_tool: (3, 3) kg·m²
+                about the payload's centre of mass, tool axes.
+        """
+        m, c, inertia = checked_payload(mass, com_tool, inertia_tool)
+        self._detach_payload()
+        model = self.robot.model
+        frame = model.frames[self.robot.tool_id]
+        j = frame.parentJoint
+        unloaded = pin.Inertia(model.inertias[j])  # a copy: the model's entry is a reference
+        model.inertias[j] = unloaded + frame.placement.act(pin.Inertia(m, c, inertia))
+        self._unloaded = (j, unloaded)
+
+    def _detach_payload(self) -> None:
+        """The parent joint body's inertia as it was before :meth:`attach_payload`."""
+        if self._unloaded is not None:
+            j, unloaded = self._unloaded
+            self.robot.model.inertias[j] = unloaded
+            self._unloaded = None
 
     def compiled(self, dt: float) -> CompiledPlant | None:
         """The compiled pieces of a control period dt (s): RK4 or Euler, a built-in wall.
@@ -295,7 +338,7 @@ def _split_plants(plant: PinocchioPlant, y, h):
     keep = (~mask).astype(float)
     b, c = np.broadcast_to(fr.viscous, (plant.n,)), np.broadcast_to(fr.coulomb, (plant.n,))
     free = PinocchioPlant(robot, Friction(b * keep, c * keep, fr.smoothing_velocity),
-                          plant.environment)
+                          plant.environment, own_model=False)  # its payload is the plant's
     law = Friction(b * mask, c * mask, fr.smoothing_velocity).torque_and_slope
     return h, free, law
 
