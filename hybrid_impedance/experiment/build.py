@@ -31,6 +31,7 @@ from ..robot.model import Friction, RobotModel
 from ..simulation.limits import JointLimits
 from ..simulation.loop import SimulationResult, simulate
 from ..simulation.metrics import compute_metrics, posture_metrics
+from ..simulation.payload import ScheduledPayload, check_plant_takes
 from ..simulation.sensors import SensorSpec
 from ..spec import Case, per_axis
 from ..spec.references import hold
@@ -58,6 +59,8 @@ class Scenario:
     #: the ``sensors`` section (a registered one), its seed resolved (the case's when it
     #: names none); its ``acceleration``, if it has one, chooses ε's estimator
     sensors: Any = SensorSpec()
+    #: the ``payload`` section as the loop takes it (None: no payload)
+    payload: ScheduledPayload | None = None
 
     def controller(self, compensator: Compensator) -> HybridImpedanceController:
         """The hybrid impedance controller of this scenario with Φ = ``compensator``.
@@ -78,7 +81,7 @@ class Scenario:
         """
         sensors = SENSORS.build(self.sensors, self.robot.n, self.dt)
         return simulate(self.plant, self.controller(compensator), self.reference, self.q0,
-                        limits=self.limits, sensors=sensors)
+                        limits=self.limits, sensors=sensors, payload=self.payload)
 
     def metrics(self, result: SimulationResult) -> dict:
         """The metrics of a run of this scenario (``metrics.json``'s per-case record).
@@ -264,7 +267,22 @@ def build_scenario(case: Case) -> Scenario:
     return Scenario(robot, estimate, plant, wall, task, gains, reference,
                     q0, float(sim.control_period), nullspace, tk.singularity, sim.substeps,
                     sim.integrator, _limits(case, robot), float(sim.eps_tolerance),
-                    _sensors(case, n))
+                    _sensors(case, n), _payload(case, plant))
+
+
+def _payload(case: Case, plant: Plant) -> ScheduledPayload | None:
+    """The case's payload for the loop, refused here when the plant cannot take one."""
+    p = case.payload
+    if p is None:
+        return None
+    payload = ScheduledPayload(float(p.at), float(p.mass), np.asarray(p.com, float),
+                               np.diag(np.asarray(p.inertia, float)))
+    try:
+        check_plant_takes(plant, payload)
+    except ParameterError as exc:
+        engine = getattr(case.plant, "engine", type(case.plant).__name__)
+        raise ConfigError("payload", f"plant.engine '{engine}': {exc.message}") from None
+    return payload
 
 
 def _environment(case: Case) -> Environment:

@@ -11,7 +11,9 @@ from .events import Event
 from .limits import JointLimits, Limits
 from .loop import SimulationResult, simulate
 from .metrics import compute_metrics, posture_metrics
+from .payload import ScheduledPayload
 from .sensors import EncoderSpec, ForceSensorSpec, Sensor, Sensors, SensorSpec
 
-__all__ = ["EncoderSpec", "Event", "ForceSensorSpec", "JointLimits", "Limits", "Sensor", "Sensors",
-           "SensorSpec", "SimulationResult", "compute_metrics", "posture_metrics", "simulate"]
+__all__ = ["EncoderSpec", "Event", "ForceSensorSpec", "JointLimits", "Limits",
+           "ScheduledPayload", "Sensor", "Sensors", "SensorSpec", "SimulationResult",
+           "compute_metrics", "posture_metrics", "simulate"]

@@ -28,7 +28,9 @@ class Event:
             warning: the surface's normal points away from the arm's base side),
             ``singularity_damping_on``,
             ``singularity_damping_off``, ``torque_saturated`` (a saturation
-            episode starts), ``torque_saturation_ended``, or a fault kind
+            episode starts), ``torque_saturation_ended``, ``payload_attached``
+            (an unmodelled payload fixed to the tool: its mass, kg, com, m,
+            inertia, kg·m²; :mod:`.payload`), or a fault kind
             (``non_finite``, ``position_limit``, ``velocity_limit``,
             ``torque_limit``, ``torque_divergence``, ``numerical_failure``).
         values: context (numbers, names).

@@ -23,6 +23,7 @@ from ..robot.model import KinematicState
 from .compiled import CompiledPeriod
 from .events import Event, logged_events, surface_side_event
 from .limits import JointLimits
+from .payload import ScheduledPayload, check_plant_takes
 from .sensors import Sensor, Sensors, SensorSpec, true_task
 
 __all__ = ["Event", "SimulationResult", "simulate"]
@@ -100,7 +101,8 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
              q0: np.ndarray, dq0: np.ndarray | None = None, *,
              torque_limit: np.ndarray | None = None,
              limits: JointLimits | None = None,
-             sensors: Sensor | None = None) -> SimulationResult:
+             sensors: Sensor | None = None,
+             payload: ScheduledPayload | None = None) -> SimulationResult:
     """Run the closed loop over the reference's time grid.
 
     Per control sample t_k: the plant's sensing (the state and the wrist
@@ -130,6 +132,10 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
             non-finite values are faults).
         sensors: what the controller is given of the sensed state and
             wrench (default: ideal sensors, the true values).
+        payload: an unmodelled payload the plant's tool takes mid-run, at the
+            first sample t_k ≥ ``payload.at`` before its sensing (a
+            ``payload_attached`` event); refused before the run when the
+            plant cannot take one.
 
     Returns:
         The logs. When a state or torque crosses its bound, or a value is not
@@ -149,6 +155,8 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
         limits = JointLimits.unbounded(n, names if len(names) == n else None,
                                        torque_limit, "none" if torque_limit is None
                                        else "saturate")
+    check_plant_takes(plant, payload)
+    k_payload = -1 if payload is None else payload.sample(reference.t)
     events: list[Event] = []
     # The reference's own task coordinates (x + e only on translational axes: the
     # rotational error is a log map, not a difference of coordinates).
@@ -180,6 +188,8 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
     code, k = _kloop.OK, 0
     sense, act = period.sense, period.act
     for k in range(N + 1):
+        if k == k_payload:  # the plant's tool takes it between two samples
+            events.append(payload.attach(plant, reference.t[k]))  # type: ignore[union-attr]
         within = sense(k)
         if period.plant_fault is not None:  # the plant's own (a robot's link, a reflex)
             code = _kloop.STATE_FAULT
@@ -216,6 +226,7 @@ def simulate(plant: Plant, controller: HybridImpedanceController, reference: Sam
                             limits.joint_names, limits.tau_limit, kinematics)
     if fault is not None:
         events.append(Event(float(fault.time), fault.kind, fault_values))
+    events.sort(key=lambda e: e.t)  # the payload's among the logged ones (a stable sort)
     for i in est.continuous_dofs:  # continuous angles, not wrapped at ±π
         log["q"][:k, i] = np.unwrap(log["q"][:k, i])
     result = SimulationResult(axes=task.axes, force_mask=task.force_mask, t=reference.t.copy(),

@@ -13,7 +13,7 @@ section with its own options. docs/design.md argues the choice;
 CONTRIBUTING.md says how to add a section (one type, one field on ``Case``).
 
 One module per part of a config file, every name importable from here:
-:mod:`.plant` (``robot``, ``estimate``, ``wall``, ``plant``), :mod:`.task`
+:mod:`.plant` (``robot``, ``estimate``, ``wall``, ``plant``, ``payload``), :mod:`.task`
 (``task``, its axes, gains and posture impedance), :mod:`.compensator`
 (``compensator``), :mod:`.case` (``simulation``, the :class:`Case` that holds
 them all, and the :class:`Experiment`, a config file).
@@ -32,12 +32,12 @@ from .compensator import (
     RBFSpec,
     TimeDelaySpec,
 )
-from .plant import Perturbation, PlantChoice, Robot, Scale, Wall
+from .plant import Payload, Perturbation, PlantChoice, Robot, Scale, Wall
 from .references import Line, Pose, Ramp, Start
 from .task import Frame, Nullspace, Task
 
 __all__ = ["MAX_SUBSTEPS", "AdaptiveSpec", "Case", "CompensatorSpec", "DisturbanceObserverSpec",
            "MomentumObserverSpec", "RBFSpec", "TimeDelaySpec", "Experiment", "Frame", "Line",
-           "NetworkInit", "NeuralNetwork", "NoCompensation", "Nullspace", "Perturbation",
+           "NetworkInit", "NeuralNetwork", "NoCompensation", "Nullspace", "Payload", "Perturbation",
            "PlantChoice", "Pose", "Ramp", "Robot", "Scale", "Simulation", "Spec", "Start",
            "Task", "Wall", "per_axis"]

@@ -18,7 +18,7 @@ from ..simulation.limits import Limits, TorqueMode
 from ..simulation.sensors import SensorSpec
 from .base import Int, KeyedValueError, Live, PosFloat, Seed, Spec, omit_defaults
 from .compensator import CompensatorSpec, NoCompensation, default_type
-from .plant import Perturbation, PlantChoice, Robot, Wall
+from .plant import Payload, Perturbation, PlantChoice, Robot, Wall
 from .references import Line, Ramp
 from .task import Task
 
@@ -92,6 +92,8 @@ class Case(Spec):
         plant: the true arm's engine (:class:`PlantChoice`, or a plug-in's section).
         compensator: Φ (:class:`NoCompensation`, :class:`NeuralNetwork`, or a plug-in's).
         sensors: between the plant and the controller (a registered section).
+        payload: an unmodelled payload the tool takes mid-run (:class:`Payload`;
+            None, the default: none).
         seed: of every random draw that names no seed of its own.
     """
 
@@ -106,15 +108,28 @@ class Case(Spec):
     compensator: CompensatorSpec = NoCompensation()
     sensors: Annotated[SensorSpec | Spec, SENSORS.choice()] = SensorSpec()
     seed: Seed = 0
+    payload: Payload | None = None
 
     @field_validator("compensator", mode="before")
     @classmethod
     def _default_compensator(cls, v: Any) -> Any:
         return default_type(v)
 
+    @model_validator(mode="after")
+    def _payload_in_run(self) -> Case:
+        if self.payload is not None:
+            sim = self.simulation
+            last = (sim.n_samples - 1) * sim.control_period
+            if self.payload.at > last + 1e-9 * sim.control_period:
+                raise KeyedValueError("payload.at", f"{self.payload.at:g} s is not inside the "
+                                      f"run: its last control sample is at {last:g} s "
+                                      f"(simulation.duration {sim.duration:g} s)")
+        return self
+
     @model_serializer(mode="wrap")
     def _omit_ideal_sensors(self, handler: Any) -> Any:
-        out = omit_defaults(handler(self), self, "sensors")  # ideal sensors: as before
+        # ideal sensors, no payload: saved configs as before
+        out = omit_defaults(handler(self), self, "sensors", "payload")
         sensors = out.get("sensors") if isinstance(out, dict) else None
         if isinstance(sensors, dict) and sensors.get(SENSORS.tag) == SENSORS.default:
             sensors.pop(SENSORS.tag)  # the built-in sensors' tag: saved configs as before

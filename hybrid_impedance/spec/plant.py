@@ -173,6 +173,37 @@ class Wall(Spec):
                                   float(self.Be))  # type: ignore[arg-type]
 
 
+class Payload(Spec):
+    """An unmodelled rigid payload fixed to the tool mid-run; the controller is not told.
+
+    The simulated plants (``pinocchio``, ``mujoco``) carry it from the first
+    control sample at or after ``at`` to the end of the run (docs/engines.md);
+    a plant that cannot take one (``franka``) is refused before the run.
+
+    Attributes:
+        mass: kg, > 0.
+        at: when it is attached, s (≥ 0, within the run's control samples).
+        com: its centre of mass in the tool frame, m.
+        inertia: its principal moments about its centre of mass along the tool
+            frame's axes, kg·m² ([0, 0, 0]: a point mass).
+    """
+
+    _key: ClassVar[str] = "payload"
+    mass: PosFloat
+    at: NonNegFloat
+    com: Vec3 = [0.0, 0.0, 0.0]
+    inertia: Annotated[list[NonNegFloat], Field(min_length=3, max_length=3)] = [0.0, 0.0, 0.0]
+
+    @model_validator(mode="after")
+    def _triangle(self) -> Payload:
+        a, b, c = sorted(self.inertia)
+        if c > a + b + 1e-12 * max(c, 1.0):
+            raise KeyedValueError("inertia", f"principal moments {list(self.inertia)} are "
+                                  "not a rigid body's: the largest exceeds the sum of the "
+                                  "other two")
+        return self
+
+
 class PlantChoice(Spec):
     """The physics engine of the true arm: ours (``pinocchio``) or ``mujoco``.
 
