@@ -279,9 +279,11 @@ def _payload(case: Case, plant: Plant) -> ScheduledPayload | None:
                                np.diag(np.asarray(p.inertia, float)))
     try:
         check_plant_takes(plant, payload)
-    except ParameterError as exc:
+    except ParameterError:
         engine = getattr(case.plant, "engine", type(case.plant).__name__)
-        raise ConfigError("payload", f"plant.engine '{engine}': {exc.message}") from None
+        raise ConfigError("payload", f"plant.engine '{engine}' ({type(plant).__name__}) "
+                          "cannot take a payload; the simulated plants (pinocchio, mujoco) "
+                          "can") from None
     return payload
 
 
