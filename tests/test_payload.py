@@ -183,13 +183,15 @@ def test_a_run_is_the_unloaded_one_up_to_the_attach_sample_and_differs_after(pap
 
 
 def test_the_compiled_period_sees_the_payload_as_the_protocol_period_does(paper_runs):
-    """The compiled path calls pin.aba on the plant's model: the payload is in it."""
+    """The compiled path calls pin.aba on the plant's model: the payload is in it.
+
+    The two periods are bitwise the same with the payload (measured: 0.0), as without.
+    """
     _, loaded, _, r1 = paper_runs
     scenario = build_scenario(_paper(payload={"mass": 2.7, "at": 1.5}))
     scenario.plant.compiled = lambda dt: None  # the protocol period, from Python
     r = scenario.run(NoCompensator(2))
-    assert np.max(np.abs(r.q - r1.q)) < 1e-9
-    assert np.max(np.abs(r.f_e - r1.f_e)) < 1e-6
+    assert np.array_equal(r.q, r1.q) and np.array_equal(r.f_e, r1.f_e)
 
 
 def test_reset_detaches_the_payload(paper_runs):
