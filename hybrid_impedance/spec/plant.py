@@ -182,10 +182,10 @@ class Payload(Spec):
 
     Attributes:
         mass: kg, > 0.
-        at: when it is attached, s (≥ 0, within the run's control samples).
+        at: when it is attached, s; ≥ 0, at most the run's last control sample.
         com: its centre of mass in the tool frame, m.
         inertia: its principal moments about its centre of mass along the tool
-            frame's axes, kg·m² ([0, 0, 0]: a point mass).
+            frame's axes, kg·m²; [0, 0, 0]: a point mass.
     """
 
     _key: ClassVar[str] = "payload"
