@@ -131,3 +131,103 @@ def test_mujoco_refuses_what_it_cannot_model(puma):
                            "concave")):
         with pytest.raises(ParameterError, match=message):
             MujocoPlant(puma, Friction.none(2), wall)
+
+
+# ---- the YAML sections: wall.model cylinder and stepped
+
+def _paper_with_wall(wall, frame=True, **top):
+    import yaml
+
+    from hybrid_impedance.io.config import parse_config
+
+    from .conftest import PAPER
+
+    raw = yaml.safe_load(PAPER.read_text())
+    raw.pop("cases"), raw.pop("compare")
+    raw["wall"] = wall
+    if frame:  # the paper's task frame: z into the wall (+x), x up (+z)
+        raw["task"]["frame"] = {"rotation": [[0, 0, 1], [0, -1, 0], [1, 0, 0]],
+                                "position": [0.432, 0, 0]}
+    raw["simulation"]["duration"] = 0.05
+    for k, v in top.items():
+        raw[k] = v
+    return parse_config(raw, PAPER.parent).base
+
+
+CYL = {"model": "cylinder", "point": [1.432, 0, 0], "axis": [0, 1, 0], "radius": 1.0,
+       "Ke1": K1, "Ke2": K2, "Be": B}
+STEP = {"model": "stepped", "point": [0.432, 0, 0], "normal": [-1, 0, 0], "tangent": [0, 0, 1],
+        "at": 0.2, "depth": 0.002, "law": "kelvin_voigt", "K": 1e4, "B": 100.0,
+        "contact_offset": 0.001, "friction": 0.3}
+
+
+def _same(a, b):
+    assert type(a) is type(b)
+    for k, v in vars(a).items():
+        w = getattr(b, k)
+        if hasattr(v, "__dataclass_fields__"):
+            _same(v, w)
+        else:
+            np.testing.assert_array_equal(v, w, err_msg=k)
+
+
+def test_yaml_cylinder_and_step_build_what_the_constructors_build():
+    from hybrid_impedance.experiment.build import build_scenario
+
+    sc = build_scenario(_paper_with_wall(CYL))
+    _same(sc.environment, CylinderWall(np.array([1.432, 0, 0]), [0, 1, 0], 1.0,
+                                       MillsLockhorstWall(np.zeros(3), [0, 0, 1], K1, K2, B)))
+    sc = build_scenario(_paper_with_wall(STEP, frame=False))
+    kv = KelvinVoigtWall(np.zeros(3), [0, 0, 1], 1e4, 100.0, 0.001, 0.3)
+    _same(sc.environment, SteppedWall(np.array([0.432, 0, 0]), [-1, 0, 0], [0, 0, 1], 0.2,
+                                      0.002, kv))
+    # without task.frame the step's plane gives the frame, as a plane wall's does
+    np.testing.assert_allclose(sc.task.R_world_task, [[0, 0, 1], [0, -1, 0], [1, 0, 0]],
+                               atol=1e-12)
+
+
+@pytest.mark.parametrize("wall", [CYL, {**STEP, "friction": 0.0}], ids=["cylinder", "stepped"])
+@pytest.mark.parametrize("engine", ["pinocchio", "mujoco"])
+def test_yaml_surfaces_run_on_both_engines(wall, engine):
+    from hybrid_impedance.control.compensators import NoCompensator
+    from hybrid_impedance.experiment.build import build_scenario
+
+    if engine == "mujoco":  # MuJoCo's contact is the spring-damper
+        wall = {k: v for k, v in wall.items() if k not in ("Ke1", "Ke2", "Be")} | \
+            {"law": "kelvin_voigt", "K": 1e4, "B": 100.0}
+    plant = {"engine": engine, "mujoco": {"timestep": 0.00025}}
+    sc = build_scenario(_paper_with_wall(wall, plant=plant))
+    res = sc.run(NoCompensator(sc.task.m))
+    assert res.completed and len(res) == 50
+
+
+@pytest.mark.parametrize("change, key", [
+    ({"radiu": 1.0}, "wall.radiu: unknown key"),
+    ({"K": 1e4}, "wall.K: is not a parameter of law mills_lockhorst"),
+    ({"Be": None}, "wall.Be: required key is missing"),
+    ({"law": "hertz"}, "wall.law:"),
+    ({"radius": -1.0}, "wall.radius:"),
+    ({"axis": [0, 1]}, "wall.axis:"),
+    ({"axis": [0, 0, 0]}, "wall.axis:"),
+    ({"friction": 0.3}, "wall.friction:"),
+])
+def test_bad_surface_keys_are_one_line_naming_the_key(change, key):
+    from hybrid_impedance.errors import ConfigError
+    from hybrid_impedance.experiment.build import build_scenario
+
+    wall = {k: v for k, v in (CYL | change).items() if v is not None}
+    with pytest.raises(ConfigError) as err:
+        build_scenario(_paper_with_wall(wall))
+    assert str(err.value).startswith(key) and "\n" not in str(err.value), str(err.value)
+
+
+def test_bad_step_keys_name_the_key():
+    from hybrid_impedance.errors import ConfigError
+    from hybrid_impedance.experiment.build import build_scenario
+
+    for change, key in (({"tangent": [-2, 0, 0]}, "wall.tangent:"), ({"at": None}, "wall.at:"),
+                        ({"law": "mills_lockhorst"}, "wall.Ke1: required key is missing")):
+        wall = {k: v for k, v in (STEP | change).items() if v is not None}
+        with pytest.raises(ConfigError) as err:
+            build_scenario(_paper_with_wall(wall))
+        assert str(err.value).startswith(key) and "\n" not in str(err.value), str(err.value)

@@ -2,7 +2,8 @@
 
 The built-in walls and engines register here, in
 :data:`~hybrid_impedance.registry.ENVIRONMENTS` and
-:data:`~hybrid_impedance.registry.PLANTS`.
+:data:`~hybrid_impedance.registry.PLANTS` (the ``cylinder`` and ``stepped``
+surfaces in :mod:`.surfaces`, imported here).
 """
 
 from __future__ import annotations
@@ -13,7 +14,6 @@ from typing import Annotated, Any, ClassVar, Literal, get_args
 import numpy as np
 from pydantic import Field, PrivateAttr, model_validator
 
-from ..errors import ParameterError
 from ..plants import ENGINES, PlantEngine, make_plant
 from ..plants.base import Plant
 from ..plants.environments import KelvinVoigtWall, MillsLockhorstWall
@@ -21,7 +21,8 @@ from ..plants.franka_options import FrankaOptions
 from ..plants.options import MujocoOptions
 from ..registry import ENVIRONMENTS, PLANTS, Entry, PlantContext
 from ..robot.model import Friction, RobotModel
-from .base import Finite, KeyedValueError, NonNegFloat, PosFloat, Spec, Vec3
+from .base import Finite, NonNegFloat, PosFloat, Spec, Vec3
+from .surfaces import PlaneModel, build_law, check_law
 
 Scale = PosFloat | Annotated[list[PosFloat], Field(min_length=1)]
 
@@ -105,10 +106,6 @@ def _plain(v: Any) -> Any:
     return float(a) if a.ndim == 0 else a.tolist()
 
 
-#: The built-in plane walls (``wall.model``).
-PlaneModel = Literal["mills_lockhorst", "kelvin_voigt"]
-
-
 class Wall(Spec):
     """A plane wall, and the task frame's x direction on it.
 
@@ -141,17 +138,7 @@ class Wall(Spec):
 
     @model_validator(mode="after")
     def _model_keys(self) -> Wall:
-        need = ("Ke1", "Ke2", "Be") if self.model == "mills_lockhorst" else ("K", "B")
-        other = ("K", "B") if self.model == "mills_lockhorst" else ("Ke1", "Ke2", "Be")
-        for key in need:
-            if getattr(self, key) is None:
-                raise KeyedValueError(key, f"required key is missing (wall.model {self.model} "
-                                      f"needs {', '.join(need)})")
-        for key in other:
-            if getattr(self, key) is not None:
-                raise KeyedValueError(key, f"is not a parameter of wall.model {self.model}")
-        if self.model == "mills_lockhorst" and self.contact_offset:
-            raise KeyedValueError("contact_offset", "only for wall.model kelvin_voigt")
+        check_law(self, self.model, "wall.model")
         return self
 
     def build(self) -> MillsLockhorstWall | KelvinVoigtWall:
@@ -160,17 +147,7 @@ class Wall(Spec):
         Raises:
             ParameterError: on this section's key (``normal``, ``friction``).
         """
-        if self.model == "kelvin_voigt":
-            return KelvinVoigtWall(np.array(self.point), np.array(self.normal),
-                                   float(self.K), float(self.B),  # type: ignore[arg-type]
-                                   self.contact_offset, self.friction)
-        if self.friction:
-            raise ParameterError("friction", "the mills_lockhorst wall is frictionless; "
-                                 "surface friction needs wall.model: kelvin_voigt on "
-                                 "plant.engine: mujoco")
-        return MillsLockhorstWall(np.array(self.point), np.array(self.normal),
-                                  float(self.Ke1), float(self.Ke2),  # type: ignore[arg-type]
-                                  float(self.Be))  # type: ignore[arg-type]
+        return build_law(self, self.model, self.point, self.normal, "wall.model")
 
 
 class PlantChoice(Spec):
