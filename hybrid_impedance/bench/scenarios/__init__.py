@@ -10,7 +10,17 @@ from __future__ import annotations
 from typing import Any
 
 from ...registry import SCENARIOS
-from . import paper  # noqa: F401  (registers the built-in)
+from . import (  # noqa: F401  (each registers its built-in)
+    curved,
+    friction,
+    inclined,
+    offset,
+    paper,
+    payload,
+    recontact,
+    sensing,
+    stiffness,
+)
 from .base import PAPER_REACH, ArmFacts, ScenarioSpec, Variant, arm_facts
 
 __all__ = ["PAPER_REACH", "ArmFacts", "ScenarioSpec", "Variant", "arm_facts", "scenario_spec",

@@ -21,7 +21,8 @@ from ...errors import ConfigError
 from ...spec import Case
 from ...spec.base import Spec
 
-__all__ = ["PAPER_REACH", "ArmFacts", "ScenarioSpec", "Variant", "arm_facts"]
+__all__ = ["PAPER_REACH", "ArmFacts", "ScenarioSpec", "Variant", "arm_facts", "law_keys",
+           "plane_wall", "vec"]
 
 #: The paper's arm's reach, m (two links of 0.432 m): lengths of a scenario are the
 #: paper's for arms up to this size and scaled with the reach above it.
@@ -105,6 +106,35 @@ class ArmFacts:
         """The controller's task frame as a ``task.frame`` override (YAML form)."""
         return {"task": {"frame": {"rotation": self.R_world_task.tolist(),
                                    "position": self.p_world_task.tolist()}}}
+
+
+def plane_wall(arm: ArmFacts, scenario: str) -> dict[str, Any]:
+    """The arm config's wall section in YAML form, which must be a plane :class:`~...spec.Wall`.
+
+    Raises:
+        ConfigError: on ``wall``, naming the scenario, when the wall is another
+            surface or an environment object.
+    """
+    from ...spec import Wall
+
+    wall = arm.case.wall
+    if not isinstance(wall, Wall):
+        raise ConfigError("wall", f"scenario '{scenario}' transforms a plane wall (wall.model "
+                          f"mills_lockhorst or kelvin_voigt); the arm config's wall is a "
+                          f"{type(wall).__name__}")
+    return wall.model_dump(mode="json")
+
+
+def law_keys(wall: dict[str, Any]) -> dict[str, Any]:
+    """A plane wall section's contact law as a surface's keys (``law``, its parameters, μ)."""
+    law = wall.get("model", "mills_lockhorst")
+    keys = ("Ke1", "Ke2", "Be") if law == "mills_lockhorst" else ("K", "B", "contact_offset")
+    return {"law": law, **{k: wall[k] for k in keys}, "friction": wall.get("friction", 0.0)}
+
+
+def vec(v: Any) -> list[float]:
+    """A vector in YAML form (plain floats)."""
+    return [float(x) for x in np.asarray(v, dtype=float).ravel()]
 
 
 def _reach(robot) -> float:
