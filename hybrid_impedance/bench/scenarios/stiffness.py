@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, ClassVar, Literal
 
 from pydantic import Field
@@ -24,6 +25,13 @@ class StiffnessScenario(ScenarioSpec):
     is robustness to environment stiffness (the "unknown/varying environment
     stiffness" test: Seraji & Colbaugh 1997, Jung, Hsia & Bonitz 2004).
 
+    The plant's integration step follows the wall, the gains do not: on our
+    plant the Mills–Lockhorst internal state relaxes at λ = K_e2 / B_e (eq 9),
+    1e4 s⁻¹ at 1e6 N/m with the paper's B_e = 100 N·s/m, which explicit RK4 at
+    1 ms cannot follow (hλ = 10: the run ends ``non_finite``). A variant whose
+    λ h exceeds 1 sets ``simulation.integration_step`` to the control period
+    divided by ceil(λ · control_period) (1e-4 s at 1e6 N/m on the paper's arm).
+
     Attributes:
         values: the stiffnesses, N/m (one variant each; label ``f"{K:.0e}"``).
     """
@@ -33,14 +41,29 @@ class StiffnessScenario(ScenarioSpec):
     summary: ClassVar[str] = "wall stiffness 1e3 to 1e6 N/m, unknown to the controller"
 
 
+def integration_step(arm: ArmFacts, Ke2: float, Be: float) -> float | None:
+    """The step our plant needs for a Mills–Lockhorst wall state (λ h ≤ 1); None: the case's."""
+    sim = arm.case.simulation
+    dt = float(sim.control_period)
+    substeps = math.ceil(dt * Ke2 / Be - 1e-9)
+    if arm.engine != "pinocchio" or substeps <= sim.substeps:
+        return None
+    return dt / substeps
+
+
 def stiffness(spec: StiffnessScenario, arm: ArmFacts) -> list[Variant]:
-    """One variant per stiffness (the wall section's law keys only)."""
+    """One variant per stiffness (the wall's law keys, and the step our plant needs)."""
     wall = plane_wall(arm, spec.name)
     out = []
     for k in spec.values:
         k = float(k)
-        law = {"Ke1": k, "Ke2": k} if wall["model"] == "mills_lockhorst" else {"K": k}
-        out.append(Variant(f"{k:.0e}", {"wall": law}, {"stiffness": k}))
+        over: dict = {"wall": {"Ke1": k, "Ke2": k} if wall["model"] == "mills_lockhorst"
+                      else {"K": k}}
+        h = integration_step(arm, k, float(wall["Be"])) if wall["model"] == "mills_lockhorst" \
+            else None
+        if h is not None:
+            over["simulation"] = {"integration_step": h}
+        out.append(Variant(f"{k:.0e}", over, {"stiffness": k}))
     return out
 
 
