@@ -22,7 +22,7 @@ from ..plants.options import MujocoOptions
 from ..registry import ENVIRONMENTS, PLANTS, Entry, PlantContext
 from ..robot.model import Friction, RobotModel
 from .base import Finite, NonNegFloat, PosFloat, Spec, Vec3
-from .surfaces import PlaneModel, build_law, check_law
+from .surfaces import CylinderSurface, PlaneModel, SteppedSurface, build_law, check_law
 
 Scale = PosFloat | Annotated[list[PosFloat], Field(min_length=1)]
 
@@ -197,6 +197,8 @@ def _franka_plant(spec: FrankaPlantChoice, ctx: PlantContext) -> Plant:
 
 for _name in get_args(PlaneModel):
     ENVIRONMENTS.register(Entry(_name, Wall, Wall.build))
+for _surface in (CylinderSurface, SteppedSurface):  # after the planes: the default stays first
+    ENVIRONMENTS.register(Entry(_surface.model_fields["model"].default, _surface, _surface.build))
 for _name in ENGINES:
     PLANTS.register(Entry(_name, PlantChoice, _builtin_plant))
 PLANTS.register(Entry("franka", FrankaPlantChoice, _franka_plant))

@@ -1,6 +1,7 @@
 """The surfaces that are not one plane, as ``wall`` sections: ``cylinder`` and ``stepped``.
 
-Each is an entry of :data:`~hybrid_impedance.registry.ENVIRONMENTS` (``wall.model``)
+Each is an entry of :data:`~hybrid_impedance.registry.ENVIRONMENTS` (``wall.model``;
+registered by :mod:`.plant`, after the plane walls)
 whose section holds its geometry and the contact law of its plane template
 (``law``: the paper's ``mills_lockhorst`` with ``Ke1``, ``Ke2``, ``Be``, or
 ``kelvin_voigt`` with ``K``, ``B``, ``contact_offset``; ``friction`` as a plane
@@ -23,7 +24,6 @@ from pydantic import model_validator
 from ..errors import ParameterError
 from ..plants.environments import KelvinVoigtWall, MillsLockhorstWall
 from ..plants.surfaces import CylinderWall, SteppedWall
-from ..registry import ENVIRONMENTS, Entry
 from .base import Finite, KeyedValueError, NonNegFloat, PosFloat, Spec, Vec3
 
 __all__ = ["CylinderSurface", "PlaneModel", "SteppedSurface", "build_law", "check_law"]
@@ -174,6 +174,3 @@ class SteppedSurface(_SurfaceLaw):
                            np.array(self.tangent, dtype=float), float(self.at),
                            float(self.depth), self.contact())
 
-
-ENVIRONMENTS.register(Entry("cylinder", CylinderSurface, CylinderSurface.build))
-ENVIRONMENTS.register(Entry("stepped", SteppedSurface, SteppedSurface.build))
