@@ -15,7 +15,6 @@ from hybrid_impedance.io.config import merge, parse_config
 from hybrid_impedance.plants.environments import KelvinVoigtWall, MillsLockhorstWall
 from hybrid_impedance.plants.surfaces import CylinderWall, SteppedWall
 from hybrid_impedance.registry import SCENARIOS
-from hybrid_impedance.spec import Case
 
 from .conftest import CONFIGS
 
@@ -57,7 +56,7 @@ def test_every_scenario_is_registered_with_a_summary_and_a_docstring():
 
 
 @pytest.mark.parametrize("arm", ARMS)
-@pytest.mark.parametrize("name", [n for n in NAMES if n != "payload"])
+@pytest.mark.parametrize("name", NAMES)
 def test_each_scenario_validates_builds_and_keeps_the_controllers_frame(arm, name):
     facts, base, built = _built(arm, name)
     assert built
@@ -115,7 +114,7 @@ def test_curved_normal_starts_as_the_plane_and_turns_20_degrees_over_the_slide(a
 
 
 @pytest.mark.parametrize("arm", ARMS)
-def test_recontact_step_is_at_half_the_slide_and_2_mm_times_scale_deep(arm):
+def test_recontact_step_is_at_half_the_slide_and_2_mm_deep(arm):
     facts, _, [(v, sc)] = _built(arm, "recontact")
     wall = sc.environment
     assert isinstance(wall, SteppedWall)
@@ -125,8 +124,7 @@ def test_recontact_step_is_at_half_the_slide_and_2_mm_times_scale_deep(arm):
     assert wall.penetration(facts.p_start + (half - 1e-6) * facts.slide) == \
         pytest.approx(0.0, abs=1e-12)
     assert wall.penetration(facts.p_start + (half + 1e-6) * facts.slide) == \
-        pytest.approx(-2e-3 * facts.scale, abs=1e-12)
-    assert facts.scale == 1.0 or arm != "paper"  # 2 mm exactly on the paper's arm
+        pytest.approx(-2e-3, abs=1e-12)
 
 
 @pytest.mark.parametrize("arm", ARMS)
@@ -165,8 +163,8 @@ def test_payload_is_10_percent_of_the_moving_links_at_half_the_run(arm):
     [v] = variants("payload", facts)
     assert v.overrides == {"payload": {"mass": pytest.approx(0.1 * links, rel=1e-12),
                                        "at": pytest.approx(0.5 * facts.duration)}}
-    if "payload" in Case.model_fields:  # the section is merged from another branch
-        build_scenario(_case(arm, v.overrides))
+    sc = build_scenario(_case(arm, v.overrides))
+    assert sc.payload is not None and sc.payload.mass == pytest.approx(0.1 * links, rel=1e-12)
 
 
 def test_sensing_sets_the_three_sensors():
@@ -205,7 +203,7 @@ def _run(name, duration=2.2, **options):
 
 
 @pytest.mark.parametrize("name", ["stiffness", "inclined", "curved", "friction", "recontact",
-                                  "sensing"])
+                                  "sensing", "payload"])
 def test_each_scenario_runs_to_the_end_on_the_papers_arm(name):
     res = _run(name)
     assert res.completed and res.fault is None, res.fault

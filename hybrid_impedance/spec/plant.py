@@ -21,7 +21,7 @@ from ..plants.franka_options import FrankaOptions
 from ..plants.options import MujocoOptions
 from ..registry import ENVIRONMENTS, PLANTS, Entry, PlantContext
 from ..robot.model import Friction, RobotModel
-from .base import Finite, NonNegFloat, PosFloat, Spec, Vec3
+from .base import Finite, KeyedValueError, NonNegFloat, PosFloat, Spec, Vec3
 from .surfaces import CylinderSurface, PlaneModel, SteppedSurface, build_law, check_law
 
 Scale = PosFloat | Annotated[list[PosFloat], Field(min_length=1)]
