@@ -23,6 +23,7 @@ from .execute import (
            connect,
            default_workers,
            failed_rows,
+           run_payloads,
            run_point,
            run_sweep,
            security_from_files,
@@ -33,4 +34,5 @@ from .table import failure_summary, point_table, table, write_csv, write_parquet
 
 __all__ = ["Sweep", "SweepSpec", "apply_assignments", "connect", "default_workers", "failed_rows",
            "failure_summary", "load_sweep", "make_points", "parse_sweep", "point_table",
-           "run_point", "run_sweep", "security_from_files", "table", "write_csv", "write_parquet"]
+           "run_payloads", "run_point", "run_sweep", "security_from_files", "table", "write_csv",
+           "write_parquet"]

@@ -73,7 +73,7 @@ def run_point(payload: dict) -> list[dict]:
 # ---------------------------------------------------------------------------
 # Executing a sweep
 
-Done = Callable[[int, list[dict]], None]
+Done = Callable[[Any, list[dict]], None]
 
 
 def default_workers() -> int:
@@ -91,7 +91,8 @@ def _kernels_cached() -> bool:
     return any(Path(kernel_cache_dir()).glob("**/loop.period_control-*.nbi"))
 
 
-def _run_local(payloads: list[dict], workers: int, done: Done) -> None:
+def _run_local(payloads: list[dict], workers: int, done: Done,
+               fn: Callable[[dict], list[dict]] = run_point) -> None:
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
@@ -99,7 +100,7 @@ def _run_local(payloads: list[dict], workers: int, done: Done) -> None:
     ex = ProcessPoolExecutor(max_workers=max(1, min(workers, len(payloads))),
                              mp_context=multiprocessing.get_context("spawn"))
     try:
-        futures = {ex.submit(run_point, p): p for p in payloads}
+        futures = {ex.submit(fn, p): p for p in payloads}
         for fut in as_completed(futures):
             p = futures[fut]
             try:
@@ -185,14 +186,15 @@ def connect(address: str, security=None):
                           f"{address}: {msg}") from None
 
 
-def _run_dask(payloads: list[dict], client, done: Done) -> None:
+def _run_dask(payloads: list[dict], client, done: Done,
+              fn: Callable[[dict], list[dict]] = run_point, prefix: str = "hic-sweep") -> None:
     from distributed import as_completed
 
     token = hashlib.sha1(f"{time.time_ns()}{os.getpid()}".encode()).hexdigest()[:10]
     futures: dict = {}
     try:
         for p in payloads:
-            fut = client.submit(run_point, p, key=f"hic-sweep-{token}-{p['point']}", pure=False)
+            fut = client.submit(fn, p, key=f"{prefix}-{token}-{p['point']}", pure=False)
             futures[fut.key] = (fut, p)
         for fut in as_completed([f for f, _ in futures.values()], loop=client.loop):
             p = futures[fut.key][1]
@@ -206,6 +208,72 @@ def _run_dask(payloads: list[dict], client, done: Done) -> None:
         for fut, _ in futures.values():
             fut.cancel()
         raise
+
+
+def run_payloads(payloads: list[dict], *, fn: Callable[[dict], list[dict]] = run_point,
+                 workers: int | None = None, scheduler=None, progress: bool = True,
+                 on_point: Done | None = None, desc: str = "", key: str = "hic-sweep",
+                 bar_total: int | None = None) -> None:
+    """Run ``fn`` on every payload, in local processes or on Dask; report each as it ends.
+
+    The executor under :func:`run_sweep` and ``hic-bench``: a payload is plain
+    data with a ``point`` (its id) and its ``cases``; ``fn`` (a module-level
+    function, so that it pickles) turns it into rows. Local processes are
+    started once and reused for every payload (each pays its start and the
+    numba kernels' load once); payloads are handed out in the order given, so
+    a caller that puts its longest first gets a short tail.
+
+    Args:
+        fn: the worker function (default :func:`run_point`).
+        workers: local processes (default: every core this process may use).
+            Ignored with ``scheduler``.
+        scheduler: a Dask scheduler's address or a connected ``distributed.Client``.
+        progress: show a progress bar (tqdm, on stderr) of ``bar_total`` points
+            (default: the payloads).
+        on_point: called in this process with (point, rows) as each payload ends;
+            a worker that died or a task that failed gives error rows
+            (:func:`failed_rows`).
+        desc: the progress bar's label.
+        key: prefix of the Dask task keys.
+    """
+    from tqdm.auto import tqdm
+
+    payloads = list(payloads)
+    failed = 0
+    bar = tqdm(total=len(payloads) if bar_total is None else bar_total, unit="point",
+               desc=desc, disable=not progress, dynamic_ncols=True, smoothing=0.1)
+
+    def done(i, rows: list[dict]) -> None:
+        nonlocal failed
+        failed += any(r["status"] != "ok" for r in rows)
+        bar.update(1)
+        if failed:
+            bar.set_postfix(failed=failed, refresh=False)
+        if on_point is not None:
+            on_point(i, rows)
+
+    try:
+        if not payloads:
+            return
+        if isinstance(scheduler, str):
+            client = connect(scheduler)
+            try:
+                _run_dask(payloads, client, done, fn, key)
+            finally:
+                client.close()
+        elif scheduler is not None:
+            _run_dask(payloads, scheduler, done, fn, key)
+        else:
+            n = workers or default_workers()
+            if n > 1 and len(payloads) > 1 and not _kernels_cached():
+                # An empty kernel cache: the first point runs here and compiles the
+                # kernels once, so that the workers load them instead of each
+                # compiling the same code at the same time.
+                first = payloads.pop(0)
+                done(first["point"], fn(first))
+            _run_local(payloads, n, done, fn)
+    finally:
+        bar.close()
 
 
 def run_sweep(sweep: Sweep, *, workers: int | None = None, scheduler=None,
@@ -229,50 +297,23 @@ def run_sweep(sweep: Sweep, *, workers: int | None = None, scheduler=None,
         columns, ``status`` (``ok``, ``fault`` or ``error``), ``error_type``,
         ``error``, the metrics, ``wall_s``.
     """
-    from tqdm.auto import tqdm
-
     results: dict[int, list[dict]] = {}
-    failed = 0
-    bar = tqdm(total=len(sweep.points), unit="point", desc=sweep.name, disable=not progress,
-               dynamic_ncols=True, smoothing=0.1)
 
     def done(i: int, rows: list[dict]) -> None:
-        nonlocal failed
         values = sweep.points[i]
         rows = [{"point": r["point"], "case": r["case"], **values,
                  **{k: v for k, v in r.items() if k not in ("point", "case")}} for r in rows]
         results[i] = rows
-        failed += any(r["status"] != "ok" for r in rows)
-        bar.update(1)
-        if failed:
-            bar.set_postfix(failed=failed, refresh=False)
         if on_point is not None:
             on_point(i, rows)
 
-    try:
-        for i, (etype, msg) in sorted(sweep.invalid.items()):
-            done(i, [{"point": i, "case": c, "status": "error", "error_type": etype,
-                      "error": msg, "wall_s": None} for c in sweep.cases])
-        payloads = [sweep.payload(i) for i in builtin_range(len(sweep.points))
-                    if i not in sweep.invalid]
-        if payloads:
-            if isinstance(scheduler, str):
-                client = connect(scheduler)
-                try:
-                    _run_dask(payloads, client, done)
-                finally:
-                    client.close()
-            elif scheduler is not None:
-                _run_dask(payloads, scheduler, done)
-            else:
-                n = workers or default_workers()
-                if n > 1 and len(payloads) > 1 and not _kernels_cached():
-                    # An empty kernel cache: the first point runs here and compiles the
-                    # kernels once, so that the workers load them instead of each
-                    # compiling the same code at the same time.
-                    first = payloads.pop(0)
-                    done(first["point"], run_point(first))
-                _run_local(payloads, n, done)
-    finally:
-        bar.close()
+    invalid = [(i, [{"point": i, "case": c, "status": "error", "error_type": etype,
+                     "error": msg, "wall_s": None} for c in sweep.cases])
+               for i, (etype, msg) in sorted(sweep.invalid.items())]
+    payloads = [sweep.payload(i) for i in builtin_range(len(sweep.points))
+                if i not in sweep.invalid]
+    for i, rows in invalid:  # recorded as failed, not run (hic-sweep warned of them)
+        done(i, rows)
+    run_payloads(payloads, workers=workers, scheduler=scheduler, progress=progress,
+                 on_point=done, desc=sweep.name, bar_total=len(payloads))
     return [r for i in sorted(results) for r in results[i]]
