@@ -14,6 +14,7 @@ from __future__ import annotations
 import io
 import os
 import sys
+import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -33,6 +34,8 @@ from .build import Scenario, build_scenario
 #: A case's compensator: a registered section (``NoCompensation()``, ``NeuralNetwork()``,
 #: a plug-in's) or a live :class:`Compensator`.
 CompensatorChoice = Spec | Compensator
+#: ``cache[(BASELINE_LOOP_S, key)]``: s the shared uncompensated run of ``key`` took.
+BASELINE_LOOP_S = "loop_s"
 
 
 @dataclass
@@ -50,6 +53,11 @@ class CaseRun:
         seed: the seed of the case's random numbers (None when none were drawn).
         plant_record: a real-time plant's per-cycle record of this case's run
             (``<case>_plant.npz`` in the run folder), or None.
+        loop_s: s of wall time of this case's closed-loop simulation (the
+            compensated run only: a network's off-line stage is not in it; for
+            the uncompensated case the shared baseline's own run, timed once),
+            or None when nothing was simulated for it. Never part of
+            ``metrics`` (which stay deterministic).
     """
 
     name: str
@@ -62,6 +70,7 @@ class CaseRun:
     config: Case | None = None
     seed: int | None = None
     plant_record: dict | None = None
+    loop_s: float | None = None
 
 
 @dataclass
@@ -213,13 +222,16 @@ def run_scenario(sc: Scenario, spec: CompensatorChoice, name: str,
                  baseline: Callable[[], SimulationResult], seed: int = 0) -> CaseRun:
     """Run one case of a built scenario; ``baseline`` returns its uncompensated run."""
     comp, w0, losses = make_compensator(spec, sc.task.m, baseline, seed)
+    loop_s = None
     if isinstance(spec, NoCompensation):
         result = baseline()
     elif w0 is not None and not all(np.all(np.isfinite(a)) for a in (w0.W1, w0.B1, w0.W2,
                                                                        w0.B2)):
         result = _diverged(baseline(), losses)
     else:
+        t0 = time.perf_counter()
         result = sc.run(comp)
+        loop_s = time.perf_counter() - t0
     w1 = comp.w.copy() if isinstance(comp, NeuralCompensator) else None
     drawn = spec.seed_in(seed) if isinstance(spec, NeuralNetwork) \
         and spec.init.method != "file" else None
@@ -229,7 +241,7 @@ def run_scenario(sc: Scenario, spec: CompensatorChoice, name: str,
         metrics["plant_timing"] = {k: (None if not np.isfinite(v) else v)
                                    for k, v in sc.plant.timing().items()}  # type: ignore[attr-defined]
     return CaseRun(name, sc, result, metrics, w0, w1, losses, seed=drawn,
-                   plant_record=record)
+                   plant_record=record, loop_s=loop_s)
 
 
 def _plant_record(plant: Plant) -> dict | None:
@@ -259,11 +271,15 @@ def run_case(case: Case, *, cache: dict | None = None,
 
     def baseline() -> SimulationResult:
         if key not in cache:
+            t0 = time.perf_counter()
             cache[key] = sc.run(NoCompensator(sc.task.m))
+            cache[(BASELINE_LOOP_S, key)] = time.perf_counter() - t0  # timed once, shared
         return cache[key]
 
     run = run_scenario(sc, case.compensator, case.name, baseline, case.seed)
     run.config = case
+    if isinstance(case.compensator, NoCompensation):
+        run.loop_s = cache.get((BASELINE_LOOP_S, key))
     return run
 
 
