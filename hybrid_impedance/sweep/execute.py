@@ -18,7 +18,8 @@ from .spec import builtin_range
 # Running a point (in a worker process)
 
 
-def _error_fields(exc: BaseException) -> dict:
+def error_fields(exc: BaseException) -> dict:
+    """A failed row's status, error_type and error (one line) for an exception."""
     # One line for the table: a multi-line message (Dask's, for one) is joined, not cut.
     msg = " ".join(line.strip() for line in str(exc).splitlines() if line.strip())
     if len(msg) > 500:
@@ -29,7 +30,7 @@ def _error_fields(exc: BaseException) -> dict:
 
 def failed_rows(payload: dict, exc: BaseException, wall_s: float | None = None) -> list[dict]:
     """One error row per case of a point that could not run at all."""
-    return [{"point": payload["point"], "case": c, **_error_fields(exc), "wall_s": wall_s}
+    return [{"point": payload["point"], "case": c, **error_fields(exc), "wall_s": wall_s}
             for c in payload["cases"]]
 
 
@@ -57,7 +58,7 @@ def run_point(payload: dict) -> list[dict]:
         try:
             run = run_case(cfg.cases[name], cache=cache)
         except Exception as exc:
-            row.update(_error_fields(exc))
+            row.update(error_fields(exc))
         else:
             fault = run.result.fault
             if fault is None:

@@ -1,0 +1,37 @@
+"""The faults the benchmark expects, with their reasons (docs/benchmark.md).
+
+A run that ends in a fault listed here is a known limit of that compensator in that
+scenario on that arm, not a regression: ``hic-bench`` exits 0 when every fault it saw
+is listed (3 otherwise), and the acceptance test (``tests/test_hic_bench.py``) accepts
+it. Keys are (compensator, scenario, arm); ``"*"`` matches any.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+__all__ = ["EXPECTED_FAULTS", "expected_reason", "unexpected"]
+
+#: (compensator, scenario, arm) → (fault kind or "*", why).
+EXPECTED_FAULTS: dict[tuple[str, str, str], tuple[str, str]] = {}
+
+
+def expected_reason(compensator: str, scenario: str, arm: str, kind: str | None) -> str | None:
+    """Why a fault of ``kind`` is expected in this cell, or None if it is not."""
+    for (c, s, a), (k, why) in EXPECTED_FAULTS.items():
+        if c in ("*", compensator) and s in ("*", scenario) and a in ("*", arm) \
+                and k in ("*", kind):
+            return why
+    return None
+
+
+def _kind(row: dict) -> str | None:
+    fault = row.get("fault")
+    return fault.get("kind") if isinstance(fault, dict) else None
+
+
+def unexpected(rows: Sequence[dict]) -> list[dict]:
+    """The rows that are neither ok nor an expected fault (an ``error`` is never expected)."""
+    return [r for r in rows if r["status"] == "error" or (
+        r["status"] == "fault" and expected_reason(r["compensator"], r["scenario"], r["arm"],
+                                                   _kind(r)) is None)]

@@ -1,0 +1,91 @@
+"""The leaderboard: per arm, scenario and variant, each compensator's medians over seeds.
+
+Statistics are over the runs that ended ``ok``; a run that stopped on a fault
+(its metrics cover fewer samples) or raised is counted in the ``faults`` /
+``errors`` columns, never hidden and never mixed into the medians. Compensators
+are ranked by the median SSE(f_e); one with no ``ok`` run ranks last.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+__all__ = ["KEY_METRICS", "group_stats", "leaderboard_markdown", "quartiles"]
+
+#: (column, heading) of the leaderboard's metrics, the ranking's first.
+KEY_METRICS = [("sse_fe", "SSE(f_e) N²"), ("rms_fe_error", "RMS f err N"),
+               ("impact_overshoot", "overshoot N"), ("force_settling_time", "settle s"),
+               ("fe_steady_error", "steady err N"), ("rms_pos_error", "RMS pos err m"),
+               ("rms_torque", "RMS τ N·m"), ("contact_losses", "contact losses"),
+               ("cost_us", "cost µs")]
+
+
+def quartiles(values: Sequence[float]) -> tuple[float, float, float] | None:
+    """(25th percentile, median, 75th percentile), numpy's linear rule; None if empty."""
+    v = [float(x) for x in values if x is not None and math.isfinite(float(x))]
+    if not v:
+        return None
+    q1, q2, q3 = np.percentile(v, [25, 50, 75])
+    return float(q1), float(q2), float(q3)
+
+
+def group_stats(rows: Sequence[dict], compensators: Sequence[str] | None = None
+                ) -> dict[tuple[str, str, str], list[dict]]:
+    """(arm, scenario, variant) → one record per compensator, ranked.
+
+    A record: ``compensator``, ``runs``, ``ok``, ``faults``, ``errors``, and per
+    key metric ``(q1, median, q3)`` or None; ranked by the median SSE(f_e).
+    """
+    groups: dict[tuple[str, str, str], dict[str, list[dict]]] = {}
+    for r in rows:
+        g = groups.setdefault((r["arm"], r["scenario"], r["variant"]), {})
+        g.setdefault(r["compensator"], []).append(r)
+    out = {}
+    for key, by_comp in groups.items():
+        order = [c for c in (compensators or []) if c in by_comp] + \
+            [c for c in by_comp if c not in (compensators or [])]
+        recs = []
+        for c in order:
+            rs = by_comp[c]
+            ok = [r for r in rs if r["status"] == "ok"]
+            rec = {"compensator": c, "runs": len(rs), "ok": len(ok),
+                   "faults": sum(r["status"] == "fault" for r in rs),
+                   "errors": sum(r["status"] == "error" for r in rs)}
+            for m, _ in KEY_METRICS:
+                rec[m] = quartiles([r.get(m) for r in ok])
+            recs.append(rec)
+        recs.sort(key=lambda rec: (rec["sse_fe"] is None,
+                                   rec["sse_fe"][1] if rec["sse_fe"] else 0.0))
+        out[key] = recs
+    return out
+
+
+def _fmt(q: tuple[float, float, float] | None) -> str:
+    if q is None:
+        return "—"
+    return f"{q[1]:.3g} [{q[2] - q[0]:.2g}]"
+
+
+def leaderboard_markdown(rows: Sequence[dict], compensators: Sequence[str] | None = None) -> str:
+    """The leaderboard as Markdown: one table per arm, scenario and variant."""
+    stats = group_stats(rows, compensators)
+    lines = ["# hic-bench leaderboard", "",
+             "Per arm, scenario and variant: each compensator's median over seeds and, in "
+             "brackets, the interquartile range (75th − 25th percentile), over the runs that "
+             "ended ok; ranked by the median SSE(f_e). Runs that stopped on a fault or raised "
+             "are counted, not included in the statistics.", ""]
+    head = ["rank", "compensator", "ok/runs", "faults", "errors"] + [h for _, h in KEY_METRICS]
+    for (arm, scenario, variant), recs in sorted(stats.items()):
+        title = f"{scenario}" + (f" {variant}" if variant else "")
+        lines += [f"## {arm}: {title}", "", "| " + " | ".join(head) + " |",
+                  "|" + "---|" * len(head)]
+        for i, rec in enumerate(recs, 1):
+            cells = [str(i) if rec["sse_fe"] else "—", rec["compensator"],
+                     f"{rec['ok']}/{rec['runs']}", str(rec["faults"]), str(rec["errors"])]
+            cells += [_fmt(rec[m]) for m, _ in KEY_METRICS]
+            lines.append("| " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
