@@ -182,7 +182,11 @@ def load_arm(arg: str, engine: str | None = None) -> Arm:
         ConfigError: no such file or shipped name (lists them), an invalid
             config, or a plant that is not a simulator (a real robot's).
     """
-    path = resolve_config(arg, "config")
+    try:
+        path = resolve_config(arg, "config")
+    except ConfigError as exc:
+        msg = str(exc).split(": ", 1)[-1].replace("hic-run --list", "hic-bench --list")
+        raise ConfigError("--arms", msg) from None
     raw = load_yaml(path)
     if not isinstance(raw, dict):
         raise ConfigError("--arms", f"{arg}: the config must be a mapping")

@@ -23,7 +23,7 @@ KEY_METRICS = [("sse_fe", "SSE(f_e) N²"), ("rms_fe_error", "RMS f err N"),
                ("cost_us", "cost µs")]
 
 
-def quartiles(values: Sequence[float]) -> tuple[float, float, float] | None:
+def quartiles(values: Sequence[float | None]) -> tuple[float, float, float] | None:
     """(25th percentile, median, 75th percentile), numpy's linear rule; None if empty."""
     v = [float(x) for x in values if x is not None and math.isfinite(float(x))]
     if not v:

@@ -26,8 +26,9 @@ from ..errors import ConfigError
 from ..sweep import error_fields, run_payloads
 from .grid import Grid, Point
 
-__all__ = ["DETERMINISTIC_EXCLUDE", "JOURNAL", "TRACE_SAMPLES", "BenchResult", "finish_rows",
-           "read_journal", "run_bench", "run_bench_point", "write_outputs"]
+__all__ = ["DETERMINISTIC_EXCLUDE", "JOURNAL", "TRACE_SAMPLES", "BenchResult", "check_out",
+           "columns", "finish_rows", "read_journal", "run_bench", "run_bench_point",
+           "write_outputs"]
 
 JOURNAL = "journal.jsonl"
 #: Samples kept of each run's normal-force trace (``traces/<point>.npz``).
@@ -164,7 +165,7 @@ def finish_rows(point: Point, rows: list[dict]) -> list[dict]:
 def _write_traces(folder: Path, point: Point, rows: list[dict]) -> None:
     from ..io.run_folder import atomic_write
 
-    arrays: dict[str, np.ndarray] = {}
+    arrays: dict[str, Any] = {}
     for r in rows:
         tr = r.get("trace")
         if tr:
@@ -215,6 +216,34 @@ class _Journal:
         self.f.close()
 
 
+def check_out(grid: Grid, out: str | os.PathLike, force: bool = False) -> None:
+    """Refuse a folder that holds another grid's journal, or files that are no journal.
+
+    Raises:
+        ConfigError: (unless ``force``) one line saying so and how to go on.
+    """
+    out = Path(out)
+    if force or not out.exists():
+        return
+    header = None
+    journal = out / JOURNAL
+    if journal.exists():
+        with open(journal) as f:
+            first = f.readline()
+        try:
+            header = json.loads(first)
+        except ValueError:
+            header = {}
+    h = grid.hash()
+    if header is not None and header.get("hash") != h:
+        raise ConfigError("--out", f"{out} holds the journal of another grid (hash "
+                          f"{str(header.get('hash'))[:12]}, this one {h[:12]}); pass --force "
+                          "to discard it, or another --out")
+    if header is None and any(out.iterdir()):
+        raise ConfigError("--out", f"{out} exists and holds no hic-bench journal; pass --force "
+                          "to replace it, or another --out")
+
+
 class BenchResult:
     """What :func:`run_bench` did: the rows (grid order), how many points ran now."""
 
@@ -240,16 +269,10 @@ def run_bench(grid: Grid, out: str | os.PathLike, *, workers: int | None = None,
     out = Path(out)
     journal = out / JOURNAL
     h = grid.hash()
+    check_out(grid, out, force)
     if force and out.exists():
         shutil.rmtree(out)
     header, done = read_journal(journal)
-    if header is not None and header.get("hash") != h:
-        raise ConfigError("--out", f"{out} holds the journal of another grid (hash "
-                          f"{str(header.get('hash'))[:12]}, this one {h[:12]}); pass --force "
-                          "to discard it, or another --out")
-    if header is None and out.exists() and any(out.iterdir()):
-        raise ConfigError("--out", f"{out} exists and holds no hic-bench journal; pass --force "
-                          "to replace it, or another --out")
     (out / "traces").mkdir(parents=True, exist_ok=True)
     log = _Journal(journal, {"journal": "hic-bench", "hash": h, "grid": grid.description()})
     by_index = {p.index: p for p in grid.points}

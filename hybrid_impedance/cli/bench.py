@@ -63,7 +63,8 @@ def _list() -> str:
     lines = ["scenarios:"]
     for name in SCENARIOS.names():
         spec = SCENARIOS.entry(name).spec
-        engine = f" [needs plant.engine {spec.engine}]" if getattr(spec, "engine", None) else ""
+        need = getattr(spec, "engine", None)
+        engine = f" [needs plant.engine {need}]" if need else ""
         lines.append(f"  {name:<14} {getattr(spec, 'summary', '')}{engine}")
     lines += ["compensators:", "  " + " ".join(COMPENSATORS.names()),
               "arms (shipped configs; default: " + " ".join(DEFAULT_ARMS) +
@@ -88,11 +89,12 @@ def run(argv: list[str] | None = None) -> int:
     if args.dry_run:
         print(grid.summary())
         return 0
-    from ..bench.runner import run_bench, write_outputs
+    from ..bench.runner import check_out, run_bench, write_outputs
     from ..io.run_folder import atomic_write, provenance
     from ..sweep import connect, default_workers
 
     out = Path(args.out) if args.out else Path("runs") / "bench"
+    check_out(grid, out, args.force)  # before connecting or saying anything
     client = connect(args.scheduler) if args.scheduler else None
     workers = None if client is not None else (args.workers or default_workers())
     where = f"Dask scheduler {args.scheduler}" if client else f"{workers} local process(es)"

@@ -34,7 +34,7 @@ def relative_sse_heatmap(ratio: np.ndarray, compensators: Sequence[str],
     finite = ratio[np.isfinite(ratio) & (ratio > 0)]
     lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.1, 10.0)
     span = max(abs(np.log10(lo)), abs(np.log10(hi)), 1.0)
-    with plt.rc_context(RC_PARAMS):
+    with plt.rc_context(RC_PARAMS):  # type: ignore[arg-type]
         fig, ax = plt.subplots(figsize=(3.6 + 0.8 * len(columns),
                                                  1.6 + 0.42 * len(compensators)),
                                layout="constrained")
@@ -63,7 +63,7 @@ def force_trace_figure(panels: Sequence[tuple[str, dict, tuple | None]],
     n = max(1, len(panels))
     cols = min(n, 3)
     rows = -(-n // cols)
-    with plt.rc_context(RC_PARAMS):
+    with plt.rc_context(RC_PARAMS):  # type: ignore[arg-type]
         fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 2.8 * rows),
                                  layout="constrained", squeeze=False)
         for ax, (sub, traces, fd) in zip(axes.flat, panels):
