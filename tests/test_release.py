@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 import hybrid_impedance
+from hybrid_impedance.cli import bench as cli_bench
 from hybrid_impedance.cli import init as cli_init
 from hybrid_impedance.cli import run as cli_run
 from hybrid_impedance.cli import sweep as cli_sweep
@@ -29,8 +30,8 @@ else:  # pragma: no cover - the test extra installs tomli there
 PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())
 
 
-@pytest.mark.parametrize("cli", [cli_run, cli_sweep, cli_init], ids=["hic-run", "hic-sweep",
-                                                                     "hic-init"])
+@pytest.mark.parametrize("cli", [cli_run, cli_sweep, cli_init, cli_bench],
+                         ids=["hic-run", "hic-sweep", "hic-init", "hic-bench"])
 def test_version_flag_of_every_command_line(cli, capsys):
     with pytest.raises(SystemExit) as exc:
         cli.main(["--version"])
