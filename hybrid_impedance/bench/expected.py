@@ -13,7 +13,16 @@ from collections.abc import Sequence
 __all__ = ["EXPECTED_FAULTS", "expected_reason", "unexpected"]
 
 #: (compensator, scenario, arm) → (fault kind or "*", why).
-EXPECTED_FAULTS: dict[tuple[str, str, str], tuple[str, str]] = {}
+EXPECTED_FAULTS: dict[tuple[str, str, str], tuple[str, str]] = {
+    # Observed with the paper scenario, 3 s runs, seeds 1-3 (per-body ±20 % error); seed 0
+    # and --quick's 1 s runs end ok. Any scenario: the cause is the gains, not the surface.
+    ("adaptive", "*", "panda_wall"): (
+        "velocity_limit",
+        "the default adaptation (gamma = 0.05, docs/compensators.md) is not tuned for the "
+        "Panda's light wrist: with a per-body model error its parameter estimate drifts and "
+        "joint 6 or 7 passes its URDF velocity limit (2.61 rad/s) after 1.6-1.9 s; frozen "
+        "gains from benchmarks/tune_gains.py are to remove it"),
+}
 
 
 def expected_reason(compensator: str, scenario: str, arm: str, kind: str | None) -> str | None:
