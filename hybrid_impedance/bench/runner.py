@@ -26,11 +26,13 @@ from ..errors import ConfigError
 from ..sweep import error_fields, run_payloads
 from .grid import Grid, Point
 
-__all__ = ["DETERMINISTIC_EXCLUDE", "JOURNAL", "TRACE_SAMPLES", "BenchResult", "check_out",
-           "columns", "finish_rows", "read_journal", "run_bench", "run_bench_point",
+__all__ = ["DETERMINISTIC_EXCLUDE", "EXECUTOR_ERRORS", "JOURNAL", "TRACE_SAMPLES", "BenchResult",
+           "check_out", "columns", "finish_rows", "read_journal", "run_bench", "run_bench_point",
            "write_outputs"]
 
 JOURNAL = "journal.jsonl"
+#: Error types of a point that the executor lost (not journaled: a resume reruns it).
+EXECUTOR_ERRORS = ("BrokenProcessPool", "KilledWorker", "CancelledError", "CommClosedError")
 #: Samples kept of each run's normal-force trace (``traces/<point>.npz``).
 TRACE_SAMPLES = 300
 #: Columns that are timings, not results (left out when two runs are compared).
@@ -283,7 +285,10 @@ def run_bench(grid: Grid, out: str | os.PathLike, *, workers: int | None = None,
         p = by_index[i]
         _write_traces(out / "traces", p, rows)
         table_rows = finish_rows(p, rows)
-        log.write({"point": p.key, "rows": table_rows})
+        if not all(r.get("error_type") in EXECUTOR_ERRORS for r in rows):
+            log.write({"point": p.key, "rows": table_rows})
+        # else the executor failed, not the point (a worker killed by the same Ctrl-C):
+        # in this run's tables, not in the journal, so that running again retries it
         done[p.key] = table_rows
         if on_point is not None:
             on_point(p, table_rows)
