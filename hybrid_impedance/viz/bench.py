@@ -20,6 +20,9 @@ from .style import CASE_COLORS, RC_PARAMS, save_figure  # noqa: E402
 
 __all__ = ["force_trace_figure", "relative_sse_heatmap"]
 
+#: The case colours, then more: the benchmark compares seven compensators or more.
+COLORS = CASE_COLORS + ["#7f7f7f", "#bcbd22", "#e377c2", "#8c564b", "#17becf"]
+
 
 def relative_sse_heatmap(ratio: np.ndarray, compensators: Sequence[str],
                          columns: Sequence[str], path: str | os.PathLike,
@@ -70,7 +73,7 @@ def force_trace_figure(panels: Sequence[tuple[str, dict, tuple | None]],
             if fd is not None:
                 ax.plot(fd[0], fd[1], "k--", lw=1.0, label="f_d")
             for i, (comp, (t, fe)) in enumerate(traces.items()):
-                ax.plot(t, fe, color=CASE_COLORS[i % len(CASE_COLORS)], lw=1.0, label=comp)
+                ax.plot(t, fe, color=COLORS[i % len(COLORS)], lw=1.0, label=comp)
             ax.set_title(sub)
             ax.set_xlabel("t (s)")
             ax.set_ylabel("f_e (N)")
