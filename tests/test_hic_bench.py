@@ -220,6 +220,15 @@ def test_another_grid_in_the_same_folder_is_refused_unless_forced(tmp_path, caps
     assert cli_bench.main(other + ["--force"]) == 0
 
 
+def test_the_kernel_cache_probe_names_a_kernel_that_exists():
+    """The executor runs the first point in the parent only when the kernel cache is empty."""
+    from hybrid_impedance.sweep.execute import KERNEL_PROBE
+
+    module, name = KERNEL_PROBE.split(".")
+    source = (ROOT / "hybrid_impedance" / "kernels" / f"{module}.py").read_text()
+    assert f"\ndef {name}(" in source
+
+
 def test_importing_the_bench_runner_loads_no_matplotlib():
     code = ("import sys, hybrid_impedance.bench.runner, hybrid_impedance.cli.bench; "
             "print('matplotlib' in sys.modules)")

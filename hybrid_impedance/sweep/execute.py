@@ -85,11 +85,17 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
+#: The kernel whose cache index says the compiled loop was compiled here (``kernels/loop.py``'s
+#: ``run_control``; tests/test_hic_bench.py checks that it still exists: a stale name made
+#: every parallel run compute its first point alone in the parent, the workers waiting).
+KERNEL_PROBE = "loop.run_control"
+
+
 def _kernels_cached() -> bool:
     """True when the compiled loop's kernels are in the on-disk cache already."""
     from ..cache import kernel_cache_dir  # (without importing numba here)
 
-    return any(Path(kernel_cache_dir()).glob("**/loop.period_control-*.nbi"))
+    return any(Path(kernel_cache_dir()).glob(f"**/{KERNEL_PROBE}-*.nbi"))
 
 
 def _run_local(payloads: list[dict], workers: int, done: Done,
