@@ -35,11 +35,14 @@ class ScenarioSpec(Spec):
     Class attributes:
         engine: the plant engine the scenario needs (it sets it), or None: it
             runs on the arm config's own engine (``pinocchio`` or ``mujoco``).
+        engine_reason: what ``engine`` models that the others do not (for the
+            refusal's message).
         summary: one line for ``hic-bench --list`` and the docs.
     """
 
     name: str
     engine: ClassVar[str | None] = None
+    engine_reason: ClassVar[str] = ""
     summary: ClassVar[str] = ""
 
 

@@ -36,6 +36,7 @@ class FrictionScenario(ScenarioSpec):
     name: Literal["friction"] = "friction"
     mu: NonNegFloat = 0.3
     engine: ClassVar[str | None] = "mujoco"
+    engine_reason: ClassVar[str] = "surface friction"
     summary: ClassVar[str] = "Coulomb friction mu = 0.3 along the wall (MuJoCo, spring-damper wall)"
 
 
