@@ -175,8 +175,12 @@ class Grid:
                 "cases": list(self.compensators)}
 
 
-def load_arm(arg: str, engine: str | None = None) -> Arm:
+def load_arm(arg: str, engine: str | None = None, duration: float | None = None) -> Arm:
     """An arm config by shipped name or path; ``engine`` forces its plant engine.
+
+    ``duration`` (s) shortens its runs to at most that: the scenarios then see
+    the shortened run (its reference's end, its half-time), so that a quick
+    grid's events (a payload, a step) still happen inside it.
 
     Raises:
         ConfigError: no such file or shipped name (lists them), an invalid
@@ -200,6 +204,10 @@ def load_arm(arg: str, engine: str | None = None) -> Arm:
                           f"({' or '.join(ENGINES)})")
     if engine is not None and engine != own:
         data = merge(data, {"plant": {"engine": engine}})
+    if duration is not None:
+        sim = dict(data.get("simulation") or {})
+        sim["duration"] = min(duration, float(sim.get("duration", duration)))
+        data["simulation"] = sim
     try:
         base = parse_config(dict(data, cases={"base": {}}), path.parent, name=label)
         facts = arm_facts(base.base)
@@ -271,7 +279,7 @@ def build_grid(arms: list[str] | None = None, scenarios: list[str] | None = None
     gains = load_gains() if gains is None else gains
     seeds = 1 if quick else seeds
     length = duration if duration is not None else QUICK_DURATION if quick else None
-    arm_list = [load_arm(a, engine) for a in (arms or DEFAULT_ARMS)]
+    arm_list = [load_arm(a, engine, length) for a in (arms or DEFAULT_ARMS)]
     labels = [a.label for a in arm_list]
     if len(set(labels)) != len(labels):
         raise ConfigError("--arms", f"two arms have the same name: {', '.join(labels)}")
