@@ -35,19 +35,21 @@ from hybrid_impedance.bench.grid import GAINS_FILE, build_grid, load_gains  # no
 from hybrid_impedance.bench.runner import run_bench_point  # noqa: E402
 from hybrid_impedance.sweep import run_payloads  # noqa: E402
 
-#: Per compensator: its candidates (each a ``compensator`` section). A log-spaced grid
-#: around the default of each gain rule (docs/compensators.md), two factors of 2 to 4 each
-#: way.
+#: Per compensator: its candidates (each a ``compensator`` section): log-spaced around
+#: the default of each gain rule (docs/compensators.md), widened until the best is inside
+#: the grid or at a bound: an observer's bandwidth at most about half the Nyquist rate of
+#: the 1 kHz sampling (π/Δ ≈ 3142 rad/s; measured on this scenario, 3200 rad/s gains
+#: 1 % in SSE(f_e) over 1600).
 CANDIDATES: dict[str, list[dict]] = {
     "momentum_observer": [{"type": "momentum_observer", "gain": g}
-                          for g in (12.5, 25.0, 50.0, 100.0, 200.0, 400.0)],
+                          for g in (25.0, 50.0, 100.0, 200.0, 400.0, 800.0, 1600.0)],
     "disturbance_observer": [{"type": "disturbance_observer", "bandwidth": w}
-                             for w in (12.5, 25.0, 50.0, 100.0, 200.0, 400.0)],
-    "adaptive": [{"type": "adaptive", "gamma": g} for g in (0.01, 0.05, 0.2, 1.0)]
+                             for w in (25.0, 50.0, 100.0, 200.0, 400.0, 800.0, 1600.0)],
+    "adaptive": [{"type": "adaptive", "gamma": g} for g in (0.2, 1.0, 5.0, 20.0)]
     + [{"type": "adaptive", "gamma": g, "friction": True, "gamma_f": gf}
-       for g, gf in itertools.product((0.01, 0.05, 0.2, 1.0), (10.0, 100.0, 1000.0))],
+       for g, gf in itertools.product((1.0, 5.0, 10.0, 20.0, 50.0, 100.0), (10.0, 100.0))],
     "rbf": [{"type": "rbf", "rate": r, "phi_max": p}
-            for r, p in itertools.product((50.0, 200.0, 800.0, 3200.0), (5.0, 20.0, 80.0))],
+            for r, p in itertools.product((800.0, 1600.0, 3200.0), (80.0, 320.0, 1280.0))],
 }
 FIXED = ("none", "nn", "time_delay")
 

@@ -1,7 +1,8 @@
 """The benchmark's scenarios: named transformations of an arm's case (one file each).
 
-Each built-in registers itself in :data:`~hybrid_impedance.registry.SCENARIOS`
-on import; :func:`variants` turns a name (or a section) and an arm into the
+The built-ins are registered in :data:`~hybrid_impedance.registry.SCENARIOS`
+here, in the issue's order (the order of ``hic-bench --list``, of the grid and
+of the leaderboard); :func:`variants` turns a name (or a section) and an arm into the
 runs the benchmark makes.
 """
 
@@ -10,7 +11,7 @@ from __future__ import annotations
 from typing import Any
 
 from ...registry import SCENARIOS
-from . import (  # noqa: F401  (each registers its built-in)
+from . import (
     curved,
     friction,
     inclined,
@@ -22,6 +23,10 @@ from . import (  # noqa: F401  (each registers its built-in)
     stiffness,
 )
 from .base import PAPER_REACH, ArmFacts, ScenarioSpec, Variant, arm_facts
+
+for _module in (paper, stiffness, offset, inclined, curved, friction, payload, recontact,
+                sensing):
+    SCENARIOS.register(_module.ENTRY)
 
 __all__ = ["PAPER_REACH", "ArmFacts", "ScenarioSpec", "Variant", "arm_facts", "scenario_spec",
            "variants"]

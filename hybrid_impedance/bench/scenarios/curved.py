@@ -8,7 +8,7 @@ import numpy as np
 from pydantic import Field
 
 from ...io.config import merge
-from ...registry import SCENARIOS, Entry
+from ...registry import Entry
 from ...spec.base import PosFloat
 from .base import ArmFacts, ScenarioSpec, Variant, law_keys, plane_wall, vec
 
@@ -61,4 +61,4 @@ def curved(spec: CurvedScenario, arm: ArmFacts) -> list[Variant]:
                     {"radius": R, "turn_deg": float(spec.turn_deg)})]
 
 
-ENTRY = SCENARIOS.register(Entry("curved", CurvedScenario, curved))
+ENTRY = Entry("curved", CurvedScenario, curved)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import ClassVar, Literal
 
-from ...registry import SCENARIOS, Entry
+from ...registry import Entry
 from ...spec.base import NonNegFloat
 from .base import ArmFacts, ScenarioSpec, Variant, plane_wall
 
@@ -53,4 +53,4 @@ def friction(spec: FrictionScenario, arm: ArmFacts) -> list[Variant]:
     return [Variant("", over, {"mu": float(spec.mu)})]
 
 
-ENTRY = SCENARIOS.register(Entry("friction", FrictionScenario, friction))
+ENTRY = Entry("friction", FrictionScenario, friction)

@@ -8,7 +8,7 @@ import numpy as np
 
 from ...errors import ConfigError
 from ...io.config import merge
-from ...registry import SCENARIOS, Entry
+from ...registry import Entry
 from ...spec.base import Finite
 from .base import ArmFacts, ScenarioSpec, Variant, plane_wall, vec
 
@@ -54,4 +54,4 @@ def inclined(spec: InclinedScenario, arm: ArmFacts) -> list[Variant]:
     return [Variant("", merge(over, arm.frame()), {"angle_deg": float(spec.angle_deg)})]
 
 
-ENTRY = SCENARIOS.register(Entry("inclined", InclinedScenario, inclined))
+ENTRY = Entry("inclined", InclinedScenario, inclined)

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import ClassVar, Literal
 
 from ...io.config import merge
-from ...registry import SCENARIOS, Entry
+from ...registry import Entry
 from ...spec.base import PosFloat
 from .base import ArmFacts, ScenarioSpec, Variant, plane_wall, vec
 
@@ -42,4 +42,4 @@ def offset(spec: OffsetScenario, arm: ArmFacts) -> list[Variant]:
     return [Variant("", merge(over, arm.frame()), {"offset": d})]
 
 
-ENTRY = SCENARIOS.register(Entry("offset", OffsetScenario, offset))
+ENTRY = Entry("offset", OffsetScenario, offset)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import ClassVar, Literal
 
-from ...registry import SCENARIOS, Entry
+from ...registry import Entry
 from .base import ArmFacts, ScenarioSpec, Variant
 
 
@@ -20,4 +20,4 @@ def paper(spec: PaperScenario, arm: ArmFacts) -> list[Variant]:
     return [Variant("", {})]
 
 
-ENTRY = SCENARIOS.register(Entry("paper", PaperScenario, paper))
+ENTRY = Entry("paper", PaperScenario, paper)

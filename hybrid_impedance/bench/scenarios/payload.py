@@ -6,7 +6,7 @@ from typing import Annotated, ClassVar, Literal
 
 from pydantic import Field
 
-from ...registry import SCENARIOS, Entry
+from ...registry import Entry
 from ...spec.base import PosFloat
 from .base import ArmFacts, ScenarioSpec, Variant
 
@@ -38,4 +38,4 @@ def payload(spec: PayloadScenario, arm: ArmFacts) -> list[Variant]:
     return [Variant("", {"payload": {"mass": m, "at": t}}, {"mass": m, "at": t})]
 
 
-ENTRY = SCENARIOS.register(Entry("payload", PayloadScenario, payload))
+ENTRY = Entry("payload", PayloadScenario, payload)

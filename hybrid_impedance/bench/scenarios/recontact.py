@@ -6,7 +6,7 @@ from typing import ClassVar, Literal
 
 from ...errors import ConfigError
 from ...io.config import merge
-from ...registry import SCENARIOS, Entry
+from ...registry import Entry
 from ...spec.base import PosFloat
 from .base import ArmFacts, ScenarioSpec, Variant, law_keys, plane_wall, vec
 
@@ -47,4 +47,4 @@ def recontact(spec: RecontactScenario, arm: ArmFacts) -> list[Variant]:
     return [Variant("", merge(over, arm.frame()), {"depth": depth, "at": at})]
 
 
-ENTRY = SCENARIOS.register(Entry("recontact", RecontactScenario, recontact))
+ENTRY = Entry("recontact", RecontactScenario, recontact)

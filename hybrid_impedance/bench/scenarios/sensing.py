@@ -6,7 +6,7 @@ from typing import Annotated, ClassVar, Literal
 
 from pydantic import Field
 
-from ...registry import SCENARIOS, Entry
+from ...registry import Entry
 from ...spec.base import NonNegFloat
 from .base import ArmFacts, ScenarioSpec, Variant
 
@@ -47,4 +47,4 @@ def sensing(spec: SensingScenario, arm: ArmFacts) -> list[Variant]:
                                "counts_per_rev": float(spec.counts_per_rev)})]
 
 
-ENTRY = SCENARIOS.register(Entry("sensing", SensingScenario, sensing))
+ENTRY = Entry("sensing", SensingScenario, sensing)

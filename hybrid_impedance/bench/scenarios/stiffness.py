@@ -7,7 +7,7 @@ from typing import Annotated, ClassVar, Literal
 
 from pydantic import Field
 
-from ...registry import SCENARIOS, Entry
+from ...registry import Entry
 from ...spec.base import PosFloat
 from .base import ArmFacts, ScenarioSpec, Variant, plane_wall
 
@@ -67,4 +67,4 @@ def stiffness(spec: StiffnessScenario, arm: ArmFacts) -> list[Variant]:
     return out
 
 
-ENTRY = SCENARIOS.register(Entry("stiffness", StiffnessScenario, stiffness))
+ENTRY = Entry("stiffness", StiffnessScenario, stiffness)
