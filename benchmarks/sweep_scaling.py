@@ -2,6 +2,7 @@
 
     python benchmarks/sweep_scaling.py [SWEEP.yaml] [--workers 2] [--repeats 2]
     python benchmarks/sweep_scaling.py --bench "--arms paper --seeds 4" [--workers 2]
+    python benchmarks/sweep_scaling.py ... --ceiling   # and the machine's own ceiling
 
 Runs ``hic-sweep`` (as a user would, in a subprocess) alternately with 1 and
 with N workers and prints, per run, the wall time, the CPU time of the
@@ -9,6 +10,9 @@ sweep's processes and the load average before it; then the speed-up
 T1 / TN and the parallel efficiency T1 / (N TN) from the best run of each.
 CPU / wall well below the worker count means other processes (or idle
 workers) took the difference: read the load column before trusting a figure.
+``--ceiling`` measures, before each pair, what N busy plain processes get of N
+cores on this machine (one fixed job alone, then N copies at once): on a
+shared or hyper-threaded machine that is below 1, and no executor can beat it.
 
 ``--bench ARGS`` times ``hic-bench ARGS`` instead (``--no-figures``, a fresh
 ``--out`` each run), the same way.
@@ -68,6 +72,35 @@ def run_bench_once(bench_args: str, workers: int, out: Path) -> dict:
             "load_before": load, "rows": meta["runs"], "rows_ok": None}
 
 
+#: A fixed CPU-bound job (interpreted loop and small matrix products, as a simulation's
+#: period), for the machine's own ceiling: N copies at once against one alone.
+CEILING_JOB = """
+import time, numpy as np
+t = time.perf_counter(); s = 0.0
+for i in range(8_000_000): s += i * 0.5
+a = np.random.default_rng(0).standard_normal((6, 6))
+for i in range(300_000): a = 0.5 * (a @ a.T) / (1.0 + np.abs(a).max())
+print(time.perf_counter() - t)
+"""
+
+
+def ceiling(workers: int) -> dict:
+    """The machine's own parallel efficiency: one job alone, then ``workers`` at once.
+
+    No executor, no imports of this package: what N busy processes get of N cores
+    here (a shared or hyper-threaded machine gives less than 1).
+    """
+    def run(n: int) -> list[float]:
+        procs = [subprocess.Popen([sys.executable, "-c", CEILING_JOB], stdout=subprocess.PIPE,
+                                  text=True) for _ in range(n)]
+        return [float(p.communicate()[0]) for p in procs]
+
+    alone = run(1)[0]
+    together = run(workers)
+    return {"alone_s": alone, "together_s": together,
+            "efficiency": alone / max(together)}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("sweep", nargs="?", default=str(ROOT / "configs" / "sweep_uncertainty.yaml"))
@@ -76,10 +109,20 @@ def main() -> None:
     ap.add_argument("--json", type=Path)
     ap.add_argument("--bench", metavar="ARGS",
                     help="time hic-bench ARGS (one quoted string) instead of a sweep")
+    ap.add_argument("--ceiling", action="store_true",
+                    help="before each pair, measure the machine's own efficiency (N copies "
+                         "of a fixed CPU-bound job at once against one alone)")
     args = ap.parse_args()
-    runs = []
+    runs: list[dict] = []
+    ceilings: list[float] = []
     with tempfile.TemporaryDirectory() as tmp:
         for _ in range(args.repeats):
+            if args.ceiling:
+                c = ceiling(args.workers)
+                ceilings.append(c["efficiency"])
+                print(f"ceiling: one job alone {c['alone_s']:.2f} s, {args.workers} at once "
+                      + ", ".join(f"{t:.2f}" for t in c["together_s"]) + " s: the machine's "
+                      f"efficiency {c['efficiency']:.2f}", flush=True)
             for w in (1, args.workers):
                 if args.bench is not None:
                     r = run_bench_once(args.bench, w, Path(tmp) / f"w{w}")
@@ -95,9 +138,14 @@ def main() -> None:
     print(f"best: 1 worker {t1:.2f} s, {args.workers} workers {tn:.2f} s; speed-up "
           f"{speedup:.2f}, parallel efficiency {speedup / args.workers:.2f} "
           f"({os.cpu_count()} cores)")
+    if ceilings:
+        best = max(ceilings)
+        print(f"the machine's own efficiency (best of {len(ceilings)}): {best:.2f}; the "
+              f"executor's, relative to it: {speedup / args.workers / best:.2f}")
     if args.json:
         args.json.write_text(json.dumps({"runs": runs, "speedup": speedup,
-                                         "efficiency": speedup / args.workers}, indent=2))
+                                         "efficiency": speedup / args.workers,
+                                         "ceilings": ceilings}, indent=2))
 
 
 if __name__ == "__main__":

@@ -153,6 +153,10 @@ def test_leaderboard_ranks_by_hand_computed_medians():
     assert "| 1 | y | 3/4 | 1 | 0 | 2 [49] |" in md  # the fault counted, not hidden
     assert "| 3 | none | 4/4 | 0 | 0 | 25 [15] |" in md
     assert "| — | z | 0/1 | 0 | 1 | — |" in md
+    # the summary: each median over none's (y 2/25 = 0.08 with its fault, x 4/25 = 0.16)
+    assert "| y | 0.08 (1 f) | 1 |" in md and "| x | 0.16 | 0 |" in md
+    assert "| none | 1 | 0 |" in md and "| z | — (1 f) | 0 |" in md
+    assert "| best | y | |" in md
 
 
 def test_cost_column():

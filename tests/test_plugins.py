@@ -39,6 +39,7 @@ RECIPES = {
     "hic_torque_gain.py": ("hybrid_impedance.plants", "torque_gain"),
     "hic_ema.py": ("hybrid_impedance.estimators", "ema"),
     "hic_ft_scale.py": ("hybrid_impedance.sensors", "ft_scale"),
+    "hic_press_harder.py": ("hybrid_impedance.scenarios", "press_harder"),
 }
 
 #: The built-in compensators, in registration order (the messages list them so).
@@ -154,6 +155,33 @@ def test_plugins_do_what_they_say(plugin_runs):
     # any wall: the Hunt-Crossley contact reaches the desired force too
     hc = read_csv(plugin_runs["b"] / "hc.csv")
     assert hc["f_e_z"][-1] == pytest.approx(10.0, rel=0.05)
+
+
+def test_a_scenario_plugin_runs_in_hic_bench(site, tmp_path):
+    """docs/api.md's scenario, installed by its entry point, runs in hic-bench by name."""
+    env = dict(os.environ, MPLBACKEND="Agg",
+               PYTHONPATH=os.pathsep.join([str(site), str(ROOT)]))
+    bench = [sys.executable, "-m", "hybrid_impedance.cli.bench"]
+    listed = subprocess.run(bench + ["--list"], capture_output=True, text=True, env=env,
+                            timeout=600)
+    assert listed.returncode == 0 and "press_harder" in listed.stdout, listed.stderr
+    out = tmp_path / "bench"
+    proc = subprocess.run(bench + ["--arms", "paper", "--scenarios", "paper", "press_harder",
+                                   "--compensators", "none", "time_delay", "--quick",
+                                   "--workers", "1", "--no-progress", "--no-figures",
+                                   "--out", str(out)], capture_output=True, text=True,
+                          env=env, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    with open(out / "results.csv") as f:
+        rows = list(csv.DictReader(f))
+    harder = [r for r in rows if r["scenario"] == "press_harder"]
+    assert len(harder) == 2 and all(r["status"] == "ok" for r in harder)
+    assert all(json.loads(r["values"]) == {"force_end": 20.0} for r in harder)
+    # the doubled ramp (to 20 N in 3 s; its first second here), which time-delay estimation
+    # tracks: the force at the end of the run is about twice the paper ramp's
+    paper = {r["compensator"]: r for r in rows if r["scenario"] == "paper"}
+    td = next(r for r in harder if r["compensator"] == "time_delay")
+    assert float(td["fe_tail_min"]) > 1.5 * float(paper["time_delay"]["fe_tail_min"]) > 0
 
 
 def test_a_saved_plugin_config_repeats_the_run(site, plugin_runs, tmp_path):
@@ -285,7 +313,7 @@ def test_each_contributing_recipe_names_a_tested_file_and_test():
     text = (ROOT / "CONTRIBUTING.md").read_text()
     recipes = re.findall(r"^#### (Add .*?)\n(.*?)(?=^#{2,4} )", text, re.S | re.M)
     assert [r[0] for r in recipes] == ["Add a compensator", "Add an environment", "Add a plant",
-                                       "Add an estimator or sensor"]
+                                       "Add an estimator or sensor", "Add a benchmark scenario"]
     module = sys.modules[__name__]
     for title, body in recipes:
         files = re.findall(r"`(hic_\w+\.py)`", body)

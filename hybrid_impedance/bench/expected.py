@@ -14,14 +14,27 @@ __all__ = ["EXPECTED_FAULTS", "expected_reason", "unexpected"]
 
 #: (compensator, scenario, arm) → (fault kind or "*", why).
 EXPECTED_FAULTS: dict[tuple[str, str, str], tuple[str, str]] = {
-    # Observed with the paper scenario, 3 s runs, seeds 1-3 (per-body ±20 % error); seed 0
-    # and --quick's 1 s runs end ok. Any scenario: the cause is the gains, not the surface.
-    ("adaptive", "*", "panda_wall"): (
+    # Measured in the default run (docs/benchmark.md, 2026-12-17): every seed, at 0.27-0.36 s
+    # (UR5) and 0.6-0.9 s (Panda); the same in --quick. With its on-line step off (eta
+    # 1e-9) the run completes (SSE(f_e) 2243 N², no better than none), and with
+    # e-modification (nu 0.1) too: the paper's plain rule is what diverges.
+    ("nn", "sensing", "ur5_wall"): (
         "velocity_limit",
-        "the default adaptation (gamma = 0.05, docs/compensators.md) is not tuned for the "
-        "Panda's light wrist: with a per-body model error its parameter estimate drifts and "
-        "joint 6 or 7 passes its URDF velocity limit (2.61 rad/s) after 1.6-1.9 s; frozen "
-        "gains from benchmarks/tune_gains.py are to remove it"),
+        "the paper's on-line backpropagation (eq 22-26, no bound) learns from an ε made of "
+        "quantized encoders, unfiltered F/T noise and a Kalman acceleration; on the 6-D "
+        "tasks its weights drift until a wrist joint passes its URDF velocity limit; the "
+        "bounded rules (compensator.learning) keep it running"),
+    ("nn", "sensing", "panda_wall"): (
+        "velocity_limit",
+        "as on the UR5: the paper's unbounded on-line rule on a noisy ε drives a wrist joint "
+        "past its URDF velocity limit"),
+    # Measured in the default run: paper arm seeds 0, 1, 2, 4 (2.2-2.8 s), UR5 seeds 1, 2
+    # (2.5-2.6 s); the Panda's seeds end ok.
+    ("adaptive", "sensing", "*"): (
+        "velocity_limit",
+        "the adaptation gain frozen by benchmarks/tune_gains.py on the noise-free paper task "
+        "(gamma 100, friction columns) integrates the sensors' noise into the parameter "
+        "estimate, which drifts until a joint passes its URDF velocity limit late in the run"),
 }
 
 

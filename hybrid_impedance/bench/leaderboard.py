@@ -13,7 +13,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-__all__ = ["KEY_METRICS", "group_stats", "leaderboard_markdown", "quartiles"]
+__all__ = ["KEY_METRICS", "group_stats", "leaderboard_markdown", "quartiles",
+           "summary_markdown"]
 
 #: (column, heading) of the leaderboard's metrics, the ranking's first.
 KEY_METRICS = [("sse_fe", "SSE(f_e) N²"), ("rms_fe_error", "RMS f err N"),
@@ -69,16 +70,66 @@ def _fmt(q: tuple[float, float, float] | None) -> str:
     return f"{q[1]:.3g} [{q[2] - q[0]:.2g}]"
 
 
+def _ratio(rec: dict, none: dict | None) -> str:
+    """A compensator's median SSE(f_e) over ``none``'s, with its faults (``2 f``)."""
+    faults = rec["faults"] + rec["errors"]
+    mark = f" ({faults} f)" if faults else ""
+    if rec["sse_fe"] is None:
+        return "—" + mark
+    if none is None or none["sse_fe"] is None or not none["sse_fe"][1] > 0:
+        return f"{rec['sse_fe'][1]:.3g} N²" + mark
+    return f"{rec['sse_fe'][1] / none['sse_fe'][1]:.3g}" + mark
+
+
+def summary_markdown(rows: Sequence[dict], compensators: Sequence[str] | None = None) -> str:
+    """Per arm, compensator × scenario: the median SSE(f_e) relative to ``none``'s.
+
+    A cell reads ``0.003`` (the compensator's median over seeds, of its ok runs,
+    divided by ``none``'s at the same scenario and variant), ``(2 f)`` counting
+    the seeds that faulted or raised; the last column counts the scenarios where
+    the compensator ranks first, and the last row names each column's best.
+    """
+    stats = group_stats(rows, compensators)
+    arms = list(dict.fromkeys(a for a, _, _ in stats))
+    lines = []
+    for arm in arms:
+        keys = [k for k in stats if k[0] == arm]
+        comps = list(dict.fromkeys(rec["compensator"] for k in keys for rec in stats[k]))
+        order = [c for c in (compensators or []) if c in comps] + \
+            [c for c in comps if c not in (compensators or [])]
+        heads = [f"{s}" + (f" {v}" if v else "") for _, s, v in keys]
+        lines += [f"### {arm}", "", "| compensator | " + " | ".join(heads) + " | best in |",
+                  "|---|" + "---:|" * len(keys) + "---:|"]
+        best = [next((r["compensator"] for r in stats[k] if r["sse_fe"]), "—") for k in keys]
+        for c in order:
+            cells = []
+            for k in keys:
+                recs = {r["compensator"]: r for r in stats[k]}
+                cells.append(_ratio(recs[c], recs.get("none")) if c in recs else "")
+            wins = sum(b == c for b in best)
+            lines.append(f"| {c} | " + " | ".join(cells) + f" | {wins} |")
+        lines += ["| best | " + " | ".join(best) + " | |", ""]
+    return "\n".join(lines)
+
+
 def leaderboard_markdown(rows: Sequence[dict], compensators: Sequence[str] | None = None) -> str:
-    """The leaderboard as Markdown: one table per arm, scenario and variant."""
+    """The leaderboard as Markdown: a summary per arm, then one table per arm, scenario, variant.
+
+    Tables follow the rows' order (the grid's: arms, then scenarios, then variants).
+    """
     stats = group_stats(rows, compensators)
     lines = ["# hic-bench leaderboard", "",
+             "## Summary: median SSE(f_e) relative to none", "",
+             "Per arm, each compensator's median SSE(f_e) over the seeds that ended ok, "
+             "divided by none's at the same scenario and variant (below 1: better than no "
+             "compensation); (k f): k seeds faulted or raised and are not in the median.", "",
+             summary_markdown(rows, compensators), "",
              "Per arm, scenario and variant: each compensator's median over seeds and, in "
              "brackets, the interquartile range (75th − 25th percentile), over the runs that "
              "ended ok; ranked by the median SSE(f_e). Runs that stopped on a fault or raised "
              "are counted, not included in the statistics.", ""]
     head = ["rank", "compensator", "ok/runs", "faults", "errors"] + [h for _, h in KEY_METRICS]
-    for (arm, scenario, variant), recs in sorted(stats.items()):
+    for (arm, scenario, variant), recs in stats.items():
         title = f"{scenario}" + (f" {variant}" if variant else "")
         lines += [f"## {arm}: {title}", "", "| " + " | ".join(head) + " |",
                   "|" + "---|" * len(head)]
