@@ -121,7 +121,14 @@ def test_dry_run_and_list(capsys):
     assert cli_bench.main(["--arms", "paper", "--seeds", "2", "--dry-run"]) == 0
     out = capsys.readouterr().out
     n = len(COMPENSATORS.names())
-    assert f"{2 * len(SCENARIOS.names())} point(s) × {n} compensator(s)" in out
+    from hybrid_impedance.bench.grid import load_arm
+    from hybrid_impedance.bench.scenarios import variants
+
+    facts = load_arm("paper").facts
+    points = 2 * sum(len(variants(s, facts)) for s in SCENARIOS.names())
+    assert points == 2 * (len(SCENARIOS.names()) + 3)  # the stiffness scenario's 4 walls
+    assert f"{points} point(s) × {n} compensator(s) ({', '.join(COMPENSATORS.names())}) " \
+        f"= {points * n} run(s)" in out
     assert cli_bench.main(["--list"]) == 0
     out = capsys.readouterr().out
     for name in (*SCENARIOS.names(), *COMPENSATORS.names(), *DEFAULT_ARMS):
