@@ -117,6 +117,12 @@ def _run_local(payloads: list[dict], workers: int, done: Done,
             done(p["point"], rows)
     except BaseException:
         ex.shutdown(wait=False, cancel_futures=True)
+        # An interrupt stops the points under way too (their rows are not finished, so
+        # nothing finished is lost): without this the workers ran on, measured, through
+        # the queued points after a SIGINT sent to this process alone, and the exit
+        # waited for them.
+        for child in multiprocessing.active_children():
+            child.terminate()
         raise
     ex.shutdown(wait=True)
 
