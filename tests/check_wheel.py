@@ -1,7 +1,8 @@
 """What a built wheel must hold: ``python tests/check_wheel.py dist/hybrid_impedance-*.whl``.
 
 Every module of the source tree's packages (a subpackage missing from
-pyproject.toml's list is missing here), every shipped config and the paper's
+pyproject.toml's list is missing here), every YAML file beside the code (the
+benchmark's frozen gains), every shipped config and the paper's
 URDF byte for byte under ``hybrid_impedance/_data/``, the version of
 ``hybrid_impedance.__version__`` (written in ``_version.py``); and nothing else
 at the top level (no tests/, runs/, benchmarks/, docs/), no compiled files. Prints
@@ -36,6 +37,8 @@ def expected_files() -> dict[str, Path]:
     for init in PACKAGE.rglob("__init__.py"):  # the packages, wherever they are nested
         for module in init.parent.glob("*.py"):
             files[module.relative_to(ROOT).as_posix()] = module
+    for data in PACKAGE.rglob("*.yaml"):  # package data beside the code (bench/gains.yaml)
+        files[data.relative_to(ROOT).as_posix()] = data
     for folder, pattern in DATA.items():
         for f in (ROOT / folder).glob(pattern):
             files[f"hybrid_impedance/_data/{folder}/{f.name}"] = f
