@@ -127,10 +127,15 @@ def run(argv: list[str] | None = None) -> int:
         from ..bench.expected import unexpected
 
         worse = unexpected(bad)
+        ids = {id(r) for r in worse}
         for r in bad[:10]:
-            print(f"hic-bench: {r['status']}: {r['arm']}/{r['scenario']}/{r['variant'] or '-'}"
-                  f"/s{r['seed']}/{r['compensator']}: {r['error_type']}: {r['error']}",
-                  file=sys.stderr)
+            known = "" if id(r) in ids else " (expected: docs/benchmark.md, Expected faults)"
+            print(f"hic-bench: {r['status']}{known}: {r['arm']}/{r['scenario']}/"
+                  f"{r['variant'] or '-'}/s{r['seed']}/{r['compensator']}: {r['error_type']}: "
+                  f"{r['error']}", file=sys.stderr)
+        if len(bad) > 10:
+            print(f"hic-bench: ... {len(bad) - 10} more not ok ({len(worse)} unexpected in all); "
+                  f"results.csv has every row", file=sys.stderr)
         return 3 if worse else 0
     return 0
 
