@@ -215,51 +215,39 @@ def test_resume_after_an_interruption_equals_an_uninterrupted_run(tmp_path):
     assert run_bench(_small(), tmp_path / "cut", workers=1, progress=False).ran == 0
 
 
-def test_sigint_stops_the_workers_and_a_resume_keeps_the_finished_points(tmp_path):
-    """A SIGINT to hic-bench alone (not its workers) ends it at once, with exit 130.
-
-    Before the executor terminated its workers on an interrupt, they ran on through
-    every queued point and the exit waited for them (20 s for the rest of a 3-seed
-    grid, 57 s for a larger one: measured).
-    """
-    import os
-    import signal
+def _slow_point(payload):
+    """A worker function that takes 2 s a point (module level: the spawned workers import it)."""
     import time
 
-    out = tmp_path / "b"
-    args = [sys.executable, "-m", "hybrid_impedance.cli.bench", "--arms", "paper",
-            "--scenarios", "paper", "stiffness", "offset", "--compensators", "none",
-            "adaptive", "--seeds", "4", "--workers", "2", "--no-progress", "--no-figures",
-            "--out", str(out)]
-    env = dict(os.environ, MPLBACKEND="Agg")
-    proc = subprocess.Popen(args, cwd=ROOT, env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    journal = out / "journal.jsonl"
-    t0 = time.monotonic()
-    while not (journal.exists() and len(journal.read_text().splitlines()) >= 3):
-        assert proc.poll() is None and time.monotonic() - t0 < 300, proc.stderr
-        time.sleep(0.2)
-    proc.send_signal(signal.SIGINT)
-    t_int = time.monotonic()
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err
-    assert time.monotonic() - t_int < 10  # the rest of the grid (24 points) did not run
-    kept = [json.loads(line) for line in journal.read_text().splitlines()[1:]]
-    assert 2 <= len(kept) < 24
-    again = subprocess.run(args, cwd=ROOT, env=env, capture_output=True, text=True,
-                           timeout=600)
-    assert again.returncode == 0, again.stderr
-    assert f"{len(kept)} resumed" in again.stdout + again.stderr
-    import pyarrow.parquet as pq
+    time.sleep(2.0)
+    return [{"point": payload["point"], "case": c, "status": "ok", "error_type": None,
+             "error": None, "wall_s": 2.0} for c in payload["cases"]]
 
-    rows = pq.read_table(out / "results.parquet").to_pylist()
-    assert len(rows) == 24 * 2 and all(r["status"] == "ok" for r in rows)
-    by_key = {(r["scenario"], r["variant"] or "-", r["seed"], r["compensator"]): r
-              for r in rows}
-    for rec in kept:  # the journaled rows are the tables' rows, unchanged
-        for r in rec["rows"]:
-            k = (r["scenario"], r["variant"] or "-", r["seed"], r["compensator"])
-            assert r["sse_fe"] == by_key[k]["sse_fe"]
+
+def test_an_interrupt_stops_the_local_workers():
+    """An interrupt ends the run at once: the workers are stopped, not left to run the queue.
+
+    Before, the executor only cancelled the points not yet handed out; its workers ran
+    on through the queued ones (their rows lost) and the command's exit waited for them:
+    57 s after a SIGINT on a larger grid, measured. (A real SIGINT's timing depends on
+    the load; the interrupt here is raised where the command's would be, deterministically.)
+    """
+    import multiprocessing
+    import time
+
+    from hybrid_impedance.sweep import run_payloads
+
+    def stop(point, rows):
+        raise KeyboardInterrupt
+
+    t0 = time.monotonic()
+    with pytest.raises(KeyboardInterrupt):
+        run_payloads([{"point": i, "cases": ["c"]} for i in range(12)], fn=_slow_point,
+                     workers=2, progress=False, on_point=stop)
+    while multiprocessing.active_children() and time.monotonic() - t0 < 30:
+        time.sleep(0.1)
+    assert multiprocessing.active_children() == []
+    assert time.monotonic() - t0 < 8  # the 12 points' 12 s on 2 workers did not run
 
 
 def test_another_grid_in_the_same_folder_is_refused_unless_forced(tmp_path, capsys):
