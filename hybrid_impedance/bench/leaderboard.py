@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -52,9 +53,9 @@ def group_stats(rows: Sequence[dict], compensators: Sequence[str] | None = None
         for c in order:
             rs = by_comp[c]
             ok = [r for r in rs if r["status"] == "ok"]
-            rec = {"compensator": c, "runs": len(rs), "ok": len(ok),
-                   "faults": sum(r["status"] == "fault" for r in rs),
-                   "errors": sum(r["status"] == "error" for r in rs)}
+            rec: dict[str, Any] = {"compensator": c, "runs": len(rs), "ok": len(ok),
+                                   "faults": sum(r["status"] == "fault" for r in rs),
+                                   "errors": sum(r["status"] == "error" for r in rs)}
             for m, _ in KEY_METRICS:
                 rec[m] = quartiles([r.get(m) for r in ok])
             recs.append(rec)
