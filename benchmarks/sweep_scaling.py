@@ -35,13 +35,13 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run_once(sweep: Path, workers: int, out: Path) -> dict:
+def _timed(argv: list[str], workers: int, rows: str) -> dict:
+    """Run one command (``--out`` among ``argv``); its wall and CPU time, its meta.json's counts."""
+    out = Path(argv[argv.index("--out") + 1])
     load = os.getloadavg()[0]
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "hybrid_impedance.cli.sweep", str(sweep),
-                           "--workers", str(workers), "--out", str(out), "--force",
-                           "--no-progress", "--no-figure"], cwd=ROOT, capture_output=True,
+    proc = subprocess.run([sys.executable, "-m", *argv], cwd=ROOT, capture_output=True,
                           text=True)
     wall = time.perf_counter() - t0
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -50,26 +50,20 @@ def run_once(sweep: Path, workers: int, out: Path) -> dict:
     meta = json.loads((out / "meta.json").read_text())
     cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
     return {"workers": workers, "wall_s": wall, "sweep_s": meta["wall_s"], "cpu_s": cpu,
-            "load_before": load, "rows": meta["rows"], "rows_ok": meta["rows_ok"]}
+            "load_before": load, "rows": meta[rows], "rows_ok": meta.get("rows_ok")}
+
+
+def run_once(sweep: Path, workers: int, out: Path) -> dict:
+    return _timed(["hybrid_impedance.cli.sweep", str(sweep), "--workers", str(workers),
+                   "--out", str(out), "--force", "--no-progress", "--no-figure"],
+                  workers, "rows")
 
 
 def run_bench_once(bench_args: str, workers: int, out: Path) -> dict:
     shutil.rmtree(out, ignore_errors=True)
-    load = os.getloadavg()[0]
-    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "hybrid_impedance.cli.bench",
-                           *shlex.split(bench_args), "--workers", str(workers), "--out",
-                           str(out), "--no-progress", "--no-figures"], cwd=ROOT,
-                          capture_output=True, text=True)
-    wall = time.perf_counter() - t0
-    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    if proc.returncode not in (0, 3):
-        raise SystemExit(proc.stderr)
-    meta = json.loads((out / "meta.json").read_text())
-    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
-    return {"workers": workers, "wall_s": wall, "sweep_s": meta["wall_s"], "cpu_s": cpu,
-            "load_before": load, "rows": meta["runs"], "rows_ok": None}
+    return _timed(["hybrid_impedance.cli.bench", *shlex.split(bench_args), "--workers",
+                   str(workers), "--out", str(out), "--no-progress", "--no-figures"],
+                  workers, "runs")
 
 
 #: A fixed CPU-bound job (interpreted loop and small matrix products, as a simulation's

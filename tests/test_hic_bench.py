@@ -5,8 +5,6 @@ registries hold and accepts only ``ok`` or a fault listed in bench/expected.py.
 """
 
 import json
-import subprocess
-import sys
 from typing import ClassVar, Literal
 
 import numpy as np
@@ -273,14 +271,6 @@ def test_the_kernel_cache_probe_names_a_kernel_that_exists():
     module, name = KERNEL_PROBE.split(".")
     source = (ROOT / "hybrid_impedance" / "kernels" / f"{module}.py").read_text()
     assert f"\ndef {name}(" in source
-
-
-def test_importing_the_bench_runner_loads_no_matplotlib():
-    code = ("import sys, hybrid_impedance.bench.runner, hybrid_impedance.cli.bench; "
-            "print('matplotlib' in sys.modules)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True, cwd=ROOT).stdout.strip()
-    assert out == "False"
 
 
 def test_quick_covers_every_cell_ok_or_an_expected_fault(tmp_path):

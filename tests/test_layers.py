@@ -206,7 +206,9 @@ def test_control_code_never_imports_the_plant_or_the_wall():
 
 
 def test_importing_the_simulation_loads_neither_matplotlib_nor_meshcat():
-    code = ("import sys, hybrid_impedance.simulation, hybrid_impedance.experiment; "
+    # the benchmark's workers import its runner and command: they draw no figure
+    code = ("import sys, hybrid_impedance.simulation, hybrid_impedance.experiment, "
+            "hybrid_impedance.bench.runner, hybrid_impedance.cli.bench; "
             "print(sorted(m for m in ('matplotlib', 'meshcat') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, cwd=ROOT).stdout.strip()

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
-from ..sweep import error_fields, run_payloads
+from ..sweep import case_rows, run_payloads
 from .grid import Grid, Point
 
 __all__ = ["DETERMINISTIC_EXCLUDE", "EXECUTOR_ERRORS", "JOURNAL", "TRACE_SAMPLES", "BenchResult",
@@ -100,7 +100,7 @@ def run_bench_point(payload: dict) -> list[dict]:
     ``baseline_loop_s`` and ``baseline_samples`` (the shared uncompensated
     run's), and ``trace`` (the downsampled normal force, for the figures).
     """
-    from ..experiment.run import BASELINE_LOOP_S, run_case
+    from ..experiment.run import BASELINE_LOOP_S
     from ..io.config import parse_config
     from ..sweep import failed_rows
 
@@ -111,24 +111,9 @@ def run_bench_point(payload: dict) -> list[dict]:
         return failed_rows(payload, exc, time.perf_counter() - t0)
     _warm_up(payload)
     cache: dict = {}
-    rows = []
-    for name in payload["cases"]:
-        t = time.perf_counter()
-        row: dict[str, Any] = {"point": payload["point"], "case": name}
-        try:
-            run = run_case(cfg.cases[name], cache=cache)
-        except Exception as exc:
-            row.update(error_fields(exc), loop_s=None, trace=None)
-        else:
-            fault = run.result.fault
-            if fault is None:
-                row.update(status="ok", error_type=None, error=None)
-            else:
-                row.update(status="fault", error_type=type(fault).__name__, error=str(fault))
-            row.update(run.metrics)
-            row.update(loop_s=run.loop_s, trace=_trace(run.result))
-        row["wall_s"] = time.perf_counter() - t
-        rows.append(row)
+    rows = case_rows(payload, cfg.cases, cache, extra=lambda run: (
+        {"loop_s": None, "trace": None} if run is None
+        else {"loop_s": run.loop_s, "trace": _trace(run.result)}))
     base = [(k, v) for k, v in cache.items() if isinstance(k, tuple) and k[0] == BASELINE_LOOP_S]
     b_s = base[0][1] if base else None
     b_n = len(cache[base[0][0][1]].t) if base else None

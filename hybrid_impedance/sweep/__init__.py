@@ -20,6 +20,7 @@ it is the only place where a sweep file becomes objects.
 """
 
 from .execute import (
+           case_rows,
            connect,
            default_workers,
            error_fields,
@@ -33,8 +34,7 @@ from .points import Sweep, apply_assignments, load_sweep, make_points, parse_swe
 from .spec import SweepSpec
 from .table import failure_summary, point_table, table, write_csv, write_parquet
 
-__all__ = ["Sweep", "SweepSpec", "apply_assignments", "connect", "default_workers", "error_fields",
-           "failed_rows",
-           "failure_summary", "load_sweep", "make_points", "parse_sweep", "point_table",
-           "run_payloads", "run_point", "run_sweep", "security_from_files", "table", "write_csv",
-           "write_parquet"]
+__all__ = ["Sweep", "SweepSpec", "apply_assignments", "case_rows", "connect", "default_workers",
+           "error_fields", "failed_rows", "failure_summary", "load_sweep", "make_points",
+           "parse_sweep", "point_table", "run_payloads", "run_point", "run_sweep",
+           "security_from_files", "table", "write_csv", "write_parquet"]

@@ -43,29 +43,47 @@ def run_point(payload: dict) -> list[dict]:
     whose simulation stopped on a fault keeps the metrics of the samples it
     has, with status ``fault``.
     """
-    from ..experiment.run import run_case
-
     t0 = time.perf_counter()
     try:
         cfg = parse_config(payload["config"], payload["base_dir"], name=payload["name"])
     except Exception as exc:
         return failed_rows(payload, exc, time.perf_counter() - t0)
-    cache: dict = {}  # the uncompensated run doubles as the NN's off-line training data
+    return case_rows(payload, cfg.cases, cache={})
+
+
+def case_rows(payload: dict, cases: dict, cache: dict,
+              extra: Callable[[Any], dict] | None = None) -> list[dict]:
+    """Run ``payload["cases"]`` of a parsed point's ``cases``; one row per case.
+
+    A case that raises is an ``error`` row with the error's type and message,
+    and the other cases still run; a case whose simulation stopped on a fault
+    keeps the metrics of the samples it has, with status ``fault``. ``cache``
+    is shared by the cases (the uncompensated run doubles as the network's
+    off-line training data). ``extra(run)``, given the case's
+    :class:`~hybrid_impedance.experiment.run.CaseRun` (None when the case
+    raised), adds columns to its row; ``wall_s`` is each case's own time.
+    """
+    from ..experiment.run import run_case
+
     rows = []
     for name in payload["cases"]:
         t = time.perf_counter()
         row: dict[str, Any] = {"point": payload["point"], "case": name}
+        done = None
         try:
-            run = run_case(cfg.cases[name], cache=cache)
+            run = run_case(cases[name], cache=cache)
         except Exception as exc:
             row.update(error_fields(exc))
         else:
+            done = run
             fault = run.result.fault
             if fault is None:
                 row.update(status="ok", error_type=None, error=None)
             else:
                 row.update(status="fault", error_type=type(fault).__name__, error=str(fault))
             row.update(run.metrics)
+        if extra is not None:
+            row.update(extra(done))
         row["wall_s"] = time.perf_counter() - t
         rows.append(row)
     return rows
