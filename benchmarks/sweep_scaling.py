@@ -78,21 +78,28 @@ print(time.perf_counter() - t)
 """
 
 
-def ceiling(workers: int) -> dict:
+def ceiling(workers: int, trials: int = 3) -> dict:
     """The machine's own parallel efficiency: one job alone, then ``workers`` at once.
 
     No executor, no imports of this package: what N busy processes get of N cores
-    here (a shared or hyper-threaded machine gives less than 1).
+    here (a shared or hyper-threaded machine gives less than 1). Each is timed
+    ``trials`` times, interleaved, and the best of each kept: on a shared host one
+    short job alone varied 2.5-4.5 s from one trial to the next (measured), so a
+    single pair can read anything from 0.7 to 1.4.
     """
     def run(n: int) -> list[float]:
         procs = [subprocess.Popen([sys.executable, "-c", CEILING_JOB], stdout=subprocess.PIPE,
                                   text=True) for _ in range(n)]
         return [float(p.communicate()[0]) for p in procs]
 
-    alone = run(1)[0]
-    together = run(workers)
-    return {"alone_s": alone, "together_s": together,
-            "efficiency": alone / max(together)}
+    alone, together = [], []
+    for _ in range(trials):
+        alone.append(run(1)[0])
+        together.append(run(workers))
+    best_alone = min(alone)
+    best_together = min(together, key=max)
+    return {"alone_s": best_alone, "together_s": best_together,
+            "efficiency": best_alone / max(best_together)}
 
 
 def main() -> None:
@@ -114,7 +121,8 @@ def main() -> None:
             if args.ceiling:
                 c = ceiling(args.workers)
                 ceilings.append(c["efficiency"])
-                print(f"ceiling: one job alone {c['alone_s']:.2f} s, {args.workers} at once "
+                print(f"ceiling (best of 3 trials each): one job alone {c['alone_s']:.2f} s, "
+                      f"{args.workers} at once "
                       + ", ".join(f"{t:.2f}" for t in c["together_s"]) + " s: the machine's "
                       f"efficiency {c['efficiency']:.2f}", flush=True)
             for w in (1, args.workers):
