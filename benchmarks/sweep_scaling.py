@@ -35,9 +35,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _timed(argv: list[str], workers: int, rows: str) -> dict:
-    """Run one command (``--out`` among ``argv``); its wall and CPU time, its meta.json's counts."""
-    out = Path(argv[argv.index("--out") + 1])
+def _timed(argv: list[str], workers: int, out: Path, rows: str) -> dict:
+    """Run one command writing ``out``; its wall and CPU time, and its meta.json's counts."""
     load = os.getloadavg()[0]
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
@@ -56,14 +55,14 @@ def _timed(argv: list[str], workers: int, rows: str) -> dict:
 def run_once(sweep: Path, workers: int, out: Path) -> dict:
     return _timed(["hybrid_impedance.cli.sweep", str(sweep), "--workers", str(workers),
                    "--out", str(out), "--force", "--no-progress", "--no-figure"],
-                  workers, "rows")
+                  workers, out, "rows")
 
 
 def run_bench_once(bench_args: str, workers: int, out: Path) -> dict:
     shutil.rmtree(out, ignore_errors=True)
     return _timed(["hybrid_impedance.cli.bench", *shlex.split(bench_args), "--workers",
                    str(workers), "--out", str(out), "--no-progress", "--no-figures"],
-                  workers, "runs")
+                  workers, out, "runs")
 
 
 #: A fixed CPU-bound job (interpreted loop and small matrix products, as a simulation's
@@ -98,7 +97,7 @@ def ceiling(workers: int, trials: int = 3) -> dict:
         together.append(run(workers))
     best_alone = min(alone)
     best_together = min(together, key=max)
-    return {"alone_s": best_alone, "together_s": best_together,
+    return {"alone_s": best_alone, "together_s": best_together, "trials": trials,
             "efficiency": best_alone / max(best_together)}
 
 
@@ -121,8 +120,8 @@ def main() -> None:
             if args.ceiling:
                 c = ceiling(args.workers)
                 ceilings.append(c["efficiency"])
-                print(f"ceiling (best of 3 trials each): one job alone {c['alone_s']:.2f} s, "
-                      f"{args.workers} at once "
+                print(f"ceiling (best of {c['trials']} trials each): one job alone "
+                      f"{c['alone_s']:.2f} s, {args.workers} at once "
                       + ", ".join(f"{t:.2f}" for t in c["together_s"]) + " s: the machine's "
                       f"efficiency {c['efficiency']:.2f}", flush=True)
             for w in (1, args.workers):

@@ -7,12 +7,15 @@ import os
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..errors import ConfigError
 from ..io.config import parse_config
 from .points import Sweep
 from .spec import builtin_range
+
+if TYPE_CHECKING:
+    from ..experiment.run import CaseRun
 
 # ---------------------------------------------------------------------------
 # Running a point (in a worker process)
@@ -52,7 +55,7 @@ def run_point(payload: dict) -> list[dict]:
 
 
 def case_rows(payload: dict, cases: dict, cache: dict,
-              extra: Callable[[Any], dict] | None = None) -> list[dict]:
+              extra: Callable[[CaseRun | None], dict] | None = None) -> list[dict]:
     """Run ``payload["cases"]`` of a parsed point's ``cases``; one row per case.
 
     A case that raises is an ``error`` row with the error's type and message,
@@ -69,13 +72,12 @@ def case_rows(payload: dict, cases: dict, cache: dict,
     for name in payload["cases"]:
         t = time.perf_counter()
         row: dict[str, Any] = {"point": payload["point"], "case": name}
-        done = None
+        run = None
         try:
             run = run_case(cases[name], cache=cache)
         except Exception as exc:
             row.update(error_fields(exc))
         else:
-            done = run
             fault = run.result.fault
             if fault is None:
                 row.update(status="ok", error_type=None, error=None)
@@ -83,7 +85,7 @@ def case_rows(payload: dict, cases: dict, cache: dict,
                 row.update(status="fault", error_type=type(fault).__name__, error=str(fault))
             row.update(run.metrics)
         if extra is not None:
-            row.update(extra(done))
+            row.update(extra(run))
         row["wall_s"] = time.perf_counter() - t
         rows.append(row)
     return rows
