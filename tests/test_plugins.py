@@ -157,8 +157,8 @@ def test_plugins_do_what_they_say(plugin_runs):
     assert hc["f_e_z"][-1] == pytest.approx(10.0, rel=0.05)
 
 
-def test_a_scenario_plugin_runs_in_hic_bench(site, tmp_path):
-    """docs/api.md's scenario, installed by its entry point, runs in hic-bench by name."""
+def test_scenario_and_compensator_plugins_run_in_hic_bench(site, tmp_path):
+    """docs/api.md's scenario and compensator, installed by entry points, run in hic-bench."""
     env = dict(os.environ, MPLBACKEND="Agg",
                PYTHONPATH=os.pathsep.join([str(site), str(ROOT)]))
     bench = [sys.executable, "-m", "hybrid_impedance.cli.bench"]
@@ -167,21 +167,26 @@ def test_a_scenario_plugin_runs_in_hic_bench(site, tmp_path):
     assert listed.returncode == 0 and "press_harder" in listed.stdout, listed.stderr
     out = tmp_path / "bench"
     proc = subprocess.run(bench + ["--arms", "paper", "--scenarios", "paper", "press_harder",
-                                   "--compensators", "none", "time_delay", "--quick",
-                                   "--workers", "1", "--no-progress", "--no-figures",
+                                   "--compensators", "none", "time_delay", "eps_integral",
+                                   "--quick", "--workers", "1", "--no-progress", "--no-figures",
                                    "--out", str(out)], capture_output=True, text=True,
                           env=env, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     with open(out / "results.csv") as f:
         rows = list(csv.DictReader(f))
+    # docs/api.md's compensator plug-in joins the grid by its name, with {type: <name>}
+    assert {r["compensator"] for r in rows} == {"none", "time_delay", "eps_integral"}
+    assert all(r["status"] == "ok" for r in rows), [r["error"] for r in rows]
     harder = [r for r in rows if r["scenario"] == "press_harder"]
-    assert len(harder) == 2 and all(r["status"] == "ok" for r in harder)
+    assert len(harder) == 3
     assert all(json.loads(r["values"]) == {"force_end": 20.0} for r in harder)
     # the doubled ramp (to 20 N in 3 s; its first second here), which time-delay estimation
     # tracks: the force at the end of the run is about twice the paper ramp's
     paper = {r["compensator"]: r for r in rows if r["scenario"] == "paper"}
     td = next(r for r in harder if r["compensator"] == "time_delay")
     assert float(td["fe_tail_min"]) > 1.5 * float(paper["time_delay"]["fe_tail_min"]) > 0
+    # the plug-in acted: integrating ε changes the force tracking from none's
+    assert float(paper["eps_integral"]["sse_fe"]) != float(paper["none"]["sse_fe"])
 
 
 def test_a_saved_plugin_config_repeats_the_run(site, plugin_runs, tmp_path):
