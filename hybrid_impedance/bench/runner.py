@@ -23,7 +23,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
-from ..sweep import case_rows, run_payloads
+from ..io.config import merge, parse_config
+from ..sweep import case_rows, failed_rows, run_payloads
 from .grid import Grid, Point
 
 __all__ = ["DETERMINISTIC_EXCLUDE", "EXECUTOR_ERRORS", "JOURNAL", "TRACE_SAMPLES", "BenchResult",
@@ -67,7 +68,6 @@ def _warm_up(payload: dict) -> None:
     compensator's cost look negative there).
     """
     from ..experiment.run import run_case
-    from ..io.config import merge, parse_config
 
     plant = payload["config"].get("plant") or {}
     engine = str(plant.get("engine", "pinocchio")) if isinstance(plant, dict) else "?"
@@ -101,8 +101,6 @@ def run_bench_point(payload: dict) -> list[dict]:
     run's), and ``trace`` (the downsampled normal force, for the figures).
     """
     from ..experiment.run import BASELINE_LOOP_S
-    from ..io.config import parse_config
-    from ..sweep import failed_rows
 
     t0 = time.perf_counter()
     try:
