@@ -20,12 +20,11 @@ may import are docs/design.md's layer table. The public names are re-exported he
     arm = hi.load_urdf("my_arm.urdf", "tool")
 """
 
+# every built-in registers from the package's own entry points (entry_points.BUILTINS, the
+# list pyproject.toml's entry points mirror), before any look-up: importing the package
+# registers them all, then a registry's first look-up loads the plug-ins
+from . import entry_points as _entry_points  # noqa: E402, F401
 from ._version import __version__ as __version__  # noqa: E402  (the one place it is written)
-
-# the benchmark's scenarios register in registry.SCENARIOS from their own modules, as the
-# other registries' built-ins do from spec/, control/ and simulation/ (imported here too):
-# importing the package registers every built-in before any look-up
-from .bench import scenarios as _bench_scenarios  # noqa: E402, F401
 from .control.compensators import (  # noqa: E402
     Compensator,
     CompensatorInput,

@@ -1,48 +1,56 @@
 """Plug-ins by name: one registry at each choice point of a config.
 
-A choice point is a config section that names what to build by a tag key:
+A choice point is a config section that names what to build by a tag key; each
+registry's factory is ``factory(spec, ctx)`` with the context record of its row:
 
-====================  =================================  =============  ==========================
-registry              entry-point group                  tag key        YAML section
-====================  =================================  =============  ==========================
-:data:`COMPENSATORS`  ``hybrid_impedance.compensators``  ``type``       ``compensator``
-:data:`ENVIRONMENTS`  ``hybrid_impedance.environments``  ``model``      ``wall``
-:data:`PLANTS`        ``hybrid_impedance.plants``        ``engine``     ``plant``
-:data:`ESTIMATORS`    ``hybrid_impedance.estimators``    ``estimator``  ``sensors.acceleration``
-:data:`SENSORS`       ``hybrid_impedance.sensors``       ``type``       ``sensors``
-:data:`SCENARIOS`     ``hybrid_impedance.scenarios``     ``name``       ``hic-bench --scenarios``
-====================  =================================  =============  ==========================
+===================  =================  =============  =========================  ==================
+registry             group              tag key        YAML section               ``ctx``
+===================  =================  =============  =========================  ==================
+``COMPENSATORS``     ``.compensators``  ``type``       ``compensator``            CompensatorContext
+``ENVIRONMENTS``     ``.environments``  ``model``      ``wall``                   EnvironmentContext
+``PLANTS``           ``.plants``        ``engine``     ``plant``                  PlantContext
+``ESTIMATORS``       ``.estimators``    ``estimator``  ``sensors.acceleration``   EstimatorContext
+``SENSORS``          ``.sensors``       ``type``       ``sensors``                SensorContext
+``SCENARIOS``        ``.scenarios``     ``name``       ``hic-bench --scenarios``  ScenarioContext
+``CONTACT_LAWS``     ``.contact_laws``  ``law``        ``wall.law``               ContactLawContext
+===================  =================  =============  =========================  ==================
+
+(an entry-point group is ``hybrid_impedance`` followed by its column's suffix).
 
 Each :class:`Entry` is a name, its spec type (a
 :class:`~hybrid_impedance.spec.base.Spec` subclass, or a frozen dataclass,
 whose tag field is ``Literal["<name>"]``, with its own validated options) and
-its factory, which turns a spec into the runtime object (the arguments of each
-registry's factory are in its ``signature``). This module imports nothing of the
-package but :mod:`hybrid_impedance.errors`, for typing neither (docs/design.md's
-layer table puts it at the bottom): the built-in entries register themselves
-from their own modules (:mod:`hybrid_impedance.spec.compensator`,
-:mod:`hybrid_impedance.spec.plant`, :mod:`hybrid_impedance.control.estimators`,
-:mod:`hybrid_impedance.simulation.sensors`,
-:mod:`hybrid_impedance.bench.scenarios`), which importing the package imports,
-so any import of this module finds them registered. A third-party package
-registers through its entry-point group, named after the entry, whose object is
-the :class:`Entry`::
+its factory, which turns a spec and the registry's context into the runtime
+object. This module imports nothing of the package but
+:mod:`hybrid_impedance.errors`, for typing neither (docs/design.md's layer
+table puts it at the bottom), and names no module. The built-ins are the
+package's own entry points: each an ``*ENTRY`` beside its section type, listed in
+``pyproject.toml`` under the groups below and registered, in that order, by
+``hybrid_impedance.entry_points`` (which importing the package imports, so any
+import of this module finds them registered; the install's metadata is not read
+for them, since it may be stale). A third-party package registers through its
+entry-point group, named after the entry, whose object is the :class:`Entry`::
 
     [project.entry-points."hybrid_impedance.compensators"]
     deadband = "my_package.deadband:ENTRY"
 
 Entry points are loaded once, lazily, on the registry's first use: before the
-first config is validated, after the built-ins (listed first). The schema's
-sections that are choices validate through the registry
-(``Annotated[..., COMPENSATORS.choice()]``), so a plug-in's name is valid in
-YAML with its own options, checked at their key; an unknown name is one line
-that lists the registered ones.
+first config is validated, after the built-ins; a plug-in may not take a
+built-in's name. The schema's sections that are choices validate through the
+registry (``Annotated[..., COMPENSATORS.choice()]``), so a plug-in's name is
+valid in YAML with its own options, checked at their key; an unknown name is one
+line that lists the registered ones. A factory of an earlier release's signature
+(``factory(spec)``, ``factory(spec, dt)``, ``factory(spec, n, dt)``,
+``factory(spec, arm)``) is still called so, with one ``FutureWarning`` when it
+registers.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import typing
+import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from importlib import metadata
@@ -50,9 +58,10 @@ from typing import Any
 
 from .errors import PluginError, UnknownNameError
 
-__all__ = ["COMPENSATORS", "ENVIRONMENTS", "ESTIMATORS", "PLANTS", "SCENARIOS", "SENSORS",
-           "CompensatorContext", "Entry", "PlantContext", "Registry", "SectionError",
-           "UnknownChoiceError"]
+__all__ = ["COMPENSATORS", "CONTACT_LAWS", "ENVIRONMENTS", "ESTIMATORS", "PLANTS", "SCENARIOS",
+           "SENSORS", "CompensatorContext", "ContactLawContext", "Entry", "EnvironmentContext",
+           "EstimatorContext", "PlantContext", "Registry", "ScenarioContext", "SectionError",
+           "SensorContext", "UnknownChoiceError"]
 
 
 class UnknownChoiceError(UnknownNameError, ValueError):
@@ -137,6 +146,58 @@ class PlantContext:
     integrator: str
 
 
+@dataclass(frozen=True)
+class EnvironmentContext:
+    """What an environment factory is given beside its section: nothing yet.
+
+    A record all the same, so that every registry's factory is ``factory(spec,
+    ctx)`` and a field added later (what a wall may need of the case) breaks no
+    plug-in.
+    """
+
+
+@dataclass(frozen=True)
+class ContactLawContext:
+    """What a contact law's factory is given beside its section: nothing yet (as above)."""
+
+
+@dataclass(frozen=True)
+class EstimatorContext:
+    """What an acceleration estimator's factory is given beside its section.
+
+    Attributes:
+        dt: the control period, s (the estimator runs once per period).
+    """
+
+    dt: float
+
+
+@dataclass(frozen=True)
+class SensorContext:
+    """What a sensor factory is given beside its section.
+
+    Attributes:
+        n: joints of the arm (the encoders' size).
+        dt: the control period, s.
+    """
+
+    n: int
+    dt: float
+
+
+@dataclass(frozen=True)
+class ScenarioContext:
+    """What a benchmark scenario's factory is given beside its section.
+
+    Attributes:
+        arm: the arm the scenario transforms, a
+            :class:`~hybrid_impedance.bench.scenarios.base.ArmFacts` (typed ``Any``:
+            the registry imports nothing above it).
+    """
+
+    arm: Any  # ArmFacts
+
+
 def _tag_values(spec: type, tag: str) -> tuple[Any, ...]:
     """The values a spec type's tag field admits (its ``Literal``'s arguments)."""
     fields = getattr(spec, "model_fields", None)
@@ -164,22 +225,36 @@ class Registry:
         group: the entry-point group third parties register in.
         tag: the key of the section that names the entry.
         default: the entry of a section that gives no tag.
-        signature: the factory's arguments, for documentation and messages.
+        context: the type of the factory's second argument (a frozen dataclass).
+        returns: what a factory returns, for documentation and messages.
+        legacy: the context's fields the factories of an earlier release took
+            as positional arguments (``("n", "dt")``: ``factory(spec, n, dt)``),
+            or None. Such a factory is still called so, with one
+            ``FutureWarning`` when it registers (see :meth:`register`).
 
-    The built-ins register from their own modules (see the module's docstring);
-    the registry names no module.
+    The built-ins register from the package's own list (``hybrid_impedance.entry_points``,
+    its entry points); the registry names no module.
     """
 
-    def __init__(self, kind: str, group: str, tag: str, default: str, signature: str):
+    def __init__(self, kind: str, group: str, tag: str, default: str, context: type,
+                 returns: str = "Any", legacy: tuple[str, ...] | None = None):
         self.kind, self.group, self.tag, self.default = kind, group, tag, default
-        self.signature = signature
+        self.context, self.legacy = context, legacy
+        self.signature = f"factory(spec, ctx: {context.__name__}) -> {returns}"
         self._entries: dict[str, Entry] = {}
+        self._calls: dict[str, Callable[[Any, Any], Any]] = {}
         self._ready = False
 
     # ---- registering
 
     def register(self, entry: Entry) -> Entry:
         """Add ``entry``; returns it.
+
+        A factory of the earlier signature of this registry (``factory(spec)``
+        for an environment, ``factory(spec, dt)`` for an estimator whose second
+        parameter is named ``dt``, ``factory(spec, n, dt)`` for sensors,
+        ``factory(spec, arm)`` for a scenario whose second parameter is named
+        ``arm``) is called with the context's fields, and warned about once, here.
 
         Raises:
             PluginError: the name is taken by another entry, or the spec's tag
@@ -195,19 +270,47 @@ class Registry:
         if entry.name not in _tag_values(entry.spec, self.tag):
             raise PluginError(f"{self.kind} '{entry.name}': {_where(entry.spec)} needs a "
                               f"field {self.tag}: Literal[\"{entry.name}\"]")
+        self._calls[entry.name] = self._caller(entry)
         self._entries[entry.name] = entry
         return entry
+
+    def _caller(self, entry: Entry) -> Callable[[Any, Any], Any]:
+        """``factory(spec, ctx)``, or the earlier signature's adapter (one warning)."""
+        factory, legacy = entry.factory, self.legacy
+        if legacy is None or not _takes_old_arguments(factory, legacy):
+            return factory
+        old = ", ".join(("spec", *legacy))
+        warnings.warn(f"{self.kind} '{entry.name}' ({_where(entry.spec)}): factory({old}) is "
+                      f"the signature of hybrid-impedance 0.x; write factory(spec, ctx: "
+                      f"{self.context.__name__}) and read "
+                      f"{', '.join('ctx.' + k for k in legacy) or 'nothing from ctx'} "
+                      "(the old one will be refused in a later release)",
+                      FutureWarning, stacklevel=3)
+        return lambda spec, ctx: factory(spec, *(getattr(ctx, k) for k in legacy))
 
     def unregister(self, name: str) -> None:
         """Remove an entry (tests, interactive sessions); unknown names are ignored."""
         self._entries.pop(name, None)
+        self._calls.pop(name, None)
 
     def _ensure(self) -> None:
-        """Load the entry points, once (the built-ins are registered by then)."""
+        """Load the plug-ins' entry points, once (the built-ins are registered by then).
+
+        The package's own entry points (``hybrid_impedance.*`` objects) are
+        skipped: they are the built-ins, registered from the package's list
+        (``hybrid_impedance.entry_points``, checked against ``pyproject.toml`` by a
+        test), so a stale or missing install's metadata changes nothing.
+
+        Raises:
+            PluginError: a plug-in fails to load, is not named after its entry,
+                or takes a name already registered (a built-in's: it would replace it).
+        """
         if self._ready:
             return
         self._ready = True
         for ep in metadata.entry_points(group=self.group):
+            if ep.value.split(":")[0].split(".")[0] == "hybrid_impedance":
+                continue
             try:
                 obj = ep.load()
             except Exception as exc:  # a plug-in's import error is the user's to fix
@@ -216,6 +319,12 @@ class Registry:
             if isinstance(obj, Entry) and obj.name != ep.name:
                 raise PluginError(f"{self.group} plug-in '{ep.name}' ({ep.value}) is an "
                                   f"entry named '{obj.name}'; name the entry point after it")
+            old = self._entries.get(ep.name)
+            if old is not None and old != obj:
+                raise PluginError(f"{self.group} plug-in '{ep.name}' ({ep.value}) takes the "
+                                  f"name of the {self.kind} '{ep.name}' already registered "
+                                  f"({_where(old.spec)}), which it may not replace; "
+                                  "rename it")
             self.register(obj)
 
     # ---- looking up
@@ -245,9 +354,17 @@ class Registry:
         name = getattr(spec, self.tag, self.default)
         return self.entry(name if isinstance(name, str) else self.default)
 
-    def build(self, spec: Any, *args: Any) -> Any:
-        """The runtime object of a validated section: its entry's factory(spec, *args)."""
-        return self.entry_of(spec).factory(spec, *args)
+    def build(self, spec: Any, ctx: Any) -> Any:
+        """The runtime object of a validated section: its entry's ``factory(spec, ctx)``.
+
+        Raises:
+            TypeError: ``ctx`` is not this registry's context record.
+        """
+        if not isinstance(ctx, self.context):
+            raise TypeError(f"{self.kind} factories take a {self.context.__name__}, "
+                            f"got {type(ctx).__name__}")
+        entry = self.entry_of(spec)
+        return self._calls[entry.name](spec, ctx)
 
     def spec_types(self) -> tuple[type, ...]:
         """The spec types of every entry (one each, in order)."""
@@ -342,21 +459,42 @@ def _where(spec: type) -> str:
     return f"{spec.__module__}.{spec.__qualname__}"
 
 
+def _takes_old_arguments(factory: Callable[..., Any], legacy: tuple[str, ...]) -> bool:
+    """Whether ``factory`` has the earlier positional signature ``(spec, *legacy)``.
+
+    By count; where the count is the new one's (two), by the second parameter's
+    name (``dt``, ``arm``: the earlier documented ones), since ``ctx`` and ``dt``
+    cannot be told apart otherwise.
+    """
+    try:
+        params = list(inspect.signature(factory).parameters.values())
+    except (TypeError, ValueError):  # a builtin without a signature: the new one
+        return False
+    if any(p.kind is p.VAR_POSITIONAL for p in params):
+        return False
+    positional = [p for p in params if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)]
+    if len(positional) != 1 + len(legacy):
+        return False
+    return len(legacy) != 1 or positional[1].name == legacy[0]
+
+
 COMPENSATORS = Registry(
-    "compensator", "hybrid_impedance.compensators", "type", "none",
-    "factory(spec, ctx: CompensatorContext) -> Compensator")
+    "compensator", "hybrid_impedance.compensators", "type", "none", CompensatorContext,
+    "Compensator")
 ENVIRONMENTS = Registry(
     "environment", "hybrid_impedance.environments", "model", "mills_lockhorst",
-    "factory(spec) -> Environment")
+    EnvironmentContext, "Environment", legacy=())
 PLANTS = Registry(
-    "plant", "hybrid_impedance.plants", "engine", "pinocchio",
-    "factory(spec, ctx: PlantContext) -> Plant")
+    "plant", "hybrid_impedance.plants", "engine", "pinocchio", PlantContext, "Plant")
 ESTIMATORS = Registry(
-    "estimator", "hybrid_impedance.estimators", "estimator", "ideal",
-    "factory(spec, dt: float) -> AccelerationEstimator")
+    "estimator", "hybrid_impedance.estimators", "estimator", "ideal", EstimatorContext,
+    "AccelerationEstimator", legacy=("dt",))
 SENSORS = Registry(
-    "sensor", "hybrid_impedance.sensors", "type", "standard",
-    "factory(spec, n: int, dt: float) -> Sensor")
+    "sensor", "hybrid_impedance.sensors", "type", "standard", SensorContext, "Sensor",
+    legacy=("n", "dt"))
 SCENARIOS = Registry(
-    "scenario", "hybrid_impedance.scenarios", "name", "paper",
-    "factory(spec, arm: ArmFacts) -> list[Variant]")
+    "scenario", "hybrid_impedance.scenarios", "name", "paper", ScenarioContext,
+    "list[Variant]", legacy=("arm",))
+CONTACT_LAWS = Registry(
+    "contact law", "hybrid_impedance.contact_laws", "law", "mills_lockhorst",
+    ContactLawContext, "ContactLaw")

@@ -205,6 +205,12 @@ class _Imports(ast.NodeVisitor):
             self.visit(rest)
 
     def visit_Constant(self, node):
+        # an entry point's value, "module:attribute", imports its module too
+        if isinstance(node.value, str) and node.value.count(":") == 1:
+            module = node.value.split(":")[0]
+            if module in MODULES and module.startswith("hybrid_impedance."):
+                self._add(module, node, "entry point as a string")
+                return
         # the package's own name is also its distribution's (versions, metadata)
         if (isinstance(node.value, str) and node.value in MODULES
                 and node.value != "hybrid_impedance"
@@ -335,14 +341,16 @@ def test_the_edge_reader_sees_every_kind_of_import(tmp_path):
            "if TYPE_CHECKING:\n    from .model import RobotModel\n"
            "def f():\n    from ..kernels import plant\n"
            "    return importlib.import_module('hybrid_impedance.spec.case')\n"
-           "BUILTINS = 'hybrid_impedance.bench.scenarios'\n")
+           "BUILTINS = 'hybrid_impedance.bench.scenarios'\n"
+           "ENTRY = 'hybrid_impedance.control.estimators:IDEAL_ENTRY'\n")
     v = _Imports("hybrid_impedance.robot.urdf")
     v.visit(ast.parse(src))
     assert {t: e.how for t, e in v.edges.items()} == {
         "hybrid_impedance.robot.model": "TYPE_CHECKING import",
         "hybrid_impedance.kernels.plant": "import",
         "hybrid_impedance.spec.case": "import_module",
-        "hybrid_impedance.bench.scenarios": "module name as a string"}
+        "hybrid_impedance.bench.scenarios": "module name as a string",
+        "hybrid_impedance.control.estimators": "entry point as a string"}
     assert v.edges["hybrid_impedance.spec.case"].line == 7
     # what only looks like a module: the distribution's name, a logger's
     v = _Imports("hybrid_impedance.io.run_folder")
@@ -426,7 +434,8 @@ def test_control_code_never_imports_the_plant_or_the_wall():
             assert bad == [], mod
 
 
-REGISTRIES = ("COMPENSATORS", "ENVIRONMENTS", "PLANTS", "ESTIMATORS", "SENSORS", "SCENARIOS")
+REGISTRIES = ("COMPENSATORS", "ENVIRONMENTS", "PLANTS", "ESTIMATORS", "SENSORS", "SCENARIOS",
+              "CONTACT_LAWS")
 
 
 def test_the_registry_core_imports_nothing_above_it():

@@ -26,7 +26,7 @@ from hybrid_impedance.errors import ConfigError, ParameterError
 from hybrid_impedance.experiment.build import build_scenario
 from hybrid_impedance.io.config import merge, parse_config
 from hybrid_impedance.kernels import passivity as kp
-from hybrid_impedance.registry import SENSORS
+from hybrid_impedance.registry import SENSORS, SensorContext
 from hybrid_impedance.simulation.loop import simulate
 
 from .conftest import PAPER, PUMA
@@ -201,7 +201,8 @@ def _run(over: dict):
     sc = build_scenario(case)
     ctl = sc.controller(NoCompensator(sc.task.m))
     r = simulate(sc.plant, ctl, sc.reference, sc.q0, limits=sc.limits,
-                 sensors=SENSORS.build(sc.sensors, sc.robot.n, sc.dt), payload=sc.payload)
+                 sensors=SENSORS.build(sc.sensors, SensorContext(sc.robot.n, sc.dt)),
+                 payload=sc.payload)
     return sc, ctl, r
 
 

@@ -20,7 +20,7 @@ from hybrid_impedance.control.passivity import python_layers, python_layers_forc
 from hybrid_impedance.experiment.build import build_scenario
 from hybrid_impedance.experiment.run import build_compensator
 from hybrid_impedance.io.config import parse_config
-from hybrid_impedance.registry import SENSORS
+from hybrid_impedance.registry import SENSORS, SensorContext
 from hybrid_impedance.simulation.loop import simulate
 
 #: The cells: arm, scenario (each scenario's last variant, the quick grid's 1 s runs).
@@ -46,7 +46,8 @@ def _run(case):
                              sc.compensator_acceleration())
     ctl = sc.controller(comp)
     r = simulate(sc.plant, ctl, sc.reference, sc.q0, limits=sc.limits,
-                 sensors=SENSORS.build(sc.sensors, sc.robot.n, sc.dt), payload=sc.payload)
+                 sensors=SENSORS.build(sc.sensors, SensorContext(sc.robot.n, sc.dt)),
+                 payload=sc.payload)
     return ctl, r
 
 

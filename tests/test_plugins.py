@@ -11,6 +11,7 @@ recipes of CONTRIBUTING.md, exercised.
 from __future__ import annotations
 
 import csv
+import importlib
 import json
 import os
 import re
@@ -37,6 +38,7 @@ RECIPES = {
     "hic_eps_integral.py": ("hybrid_impedance.compensators", "eps_integral"),
     "hic_leaky_integral.py": ("hybrid_impedance.compensators", "leaky_integral"),
     "hic_hunt_crossley.py": ("hybrid_impedance.environments", "hunt_crossley"),
+    "hic_hunt_crossley_law.py": ("hybrid_impedance.contact_laws", "hunt_crossley"),
     "hic_torque_gain.py": ("hybrid_impedance.plants", "torque_gain"),
     "hic_ema.py": ("hybrid_impedance.estimators", "ema"),
     "hic_ft_scale.py": ("hybrid_impedance.sensors", "ft_scale"),
@@ -326,7 +328,7 @@ def test_entry_points_are_loaded_once_on_first_use(tmp_path, monkeypatch):
 
     monkeypatch.setattr(metadata, "entry_points", counting)
     reg = Registry("compensator", "hybrid_impedance.compensators", "type", "none",
-                   "factory(spec, ctx)")
+                   registry.CompensatorContext)
     assert calls == []                       # nothing at construction
     reg.names(), reg.spec_types(), reg.names()
     assert calls == [{"group": "hybrid_impedance.compensators"}]
@@ -350,18 +352,23 @@ def test_the_choice_lists_are_the_registries_names():
     assert get_args(hi.Simulation.model_fields["integrator"].annotation) == INTEGRATOR_NAMES
     assert AccelerationSpec().estimator in ESTIMATORS
     # the built-in sensors are the loop's Sensor protocol
-    assert isinstance(registry.SENSORS.build(hi.SensorSpec(), 2, 1e-3), hi.Sensor)
+    assert isinstance(registry.SENSORS.build(hi.SensorSpec(), registry.SensorContext(2, 1e-3)),
+                      hi.Sensor)
 
 
 def test_each_contributing_recipe_names_a_tested_file_and_test():
     """CONTRIBUTING.md's recipes point at docs/api.md's files, which the tests above run."""
     text = (ROOT / "CONTRIBUTING.md").read_text()
     recipes = re.findall(r"^#### (Add .*?)\n(.*?)(?=^#{2,4} )", text, re.S | re.M)
-    assert [r[0] for r in recipes] == ["Add a compensator", "Add an environment", "Add a plant",
+    assert [r[0] for r in recipes] == ["Add a compensator", "Add an environment",
+                                       "Add a contact law", "Add a plant",
                                        "Add an estimator or sensor", "Add a benchmark scenario"]
     module = sys.modules[__name__]
     for title, body in recipes:
         files = re.findall(r"`(hic_\w+\.py)`", body)
-        tests = re.findall(r"tests/test_plugins\.py::(\w+)", body)
+        tests = re.findall(r"tests/(test_\w+)\.py::(\w+)", body)
         assert files and set(files) <= set(RECIPES), title
-        assert tests and all(callable(getattr(module, t, None)) for t in tests), title
+        assert tests, title
+        for mod, name in tests:
+            owner = module if mod == "test_plugins" else importlib.import_module(f"tests.{mod}")
+            assert callable(getattr(owner, name, None)), (title, mod, name)

@@ -35,7 +35,8 @@ from ..kernels import control as _kc
 from .filters import SOSFilter, lowpass_sos
 
 __all__ = ["AccelerationEstimator", "AccelerationSpec", "EstimatorName", "ESTIMATORS",
-           "FILTER_METHODS", "FilteredDifference", "FilterMethod", "FiniteDifference",
+           "FILTERED_ENTRY", "FILTER_METHODS", "FINITE_DIFFERENCE_ENTRY", "IDEAL_ENTRY",
+           "KALMAN_ENTRY", "FilteredDifference", "FilterMethod", "FiniteDifference",
            "IdealAcceleration", "KinematicKalman", "TaskSample"]
 
 
@@ -283,9 +284,14 @@ class AccelerationSpec:
         return KinematicKalman(dt, self.jerk_psd, self.position_noise, self.velocity_noise)
 
 
-def _build(spec: AccelerationSpec, dt: float) -> AccelerationEstimator:
-    return spec.build(dt)
+def build(spec: AccelerationSpec, ctx: registry.EstimatorContext) -> AccelerationEstimator:
+    """The registry's factory of the built-in estimators: ``spec.build(ctx.dt)``."""
+    return spec.build(ctx.dt)
 
 
-for _name in ESTIMATORS:
-    registry.ESTIMATORS.register(registry.Entry(_name, AccelerationSpec, _build))
+# the package's entry points (group hybrid_impedance.estimators), one per name; registered
+# from hybrid_impedance.entry_points as a plug-in's ENTRY is
+IDEAL_ENTRY = registry.Entry("ideal", AccelerationSpec, build)
+FINITE_DIFFERENCE_ENTRY = registry.Entry("finite_difference", AccelerationSpec, build)
+FILTERED_ENTRY = registry.Entry("filtered", AccelerationSpec, build)
+KALMAN_ENTRY = registry.Entry("kalman", AccelerationSpec, build)

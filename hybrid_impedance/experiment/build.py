@@ -29,7 +29,16 @@ from ..errors import ConfigError, ParameterError, ReachabilityError, TaskError
 from ..plants import Plant, check_integration_step
 from ..plants.actuation import ActuationSpec
 from ..plants.environments import Environment
-from ..registry import ENVIRONMENTS, ESTIMATORS, PLANTS, SENSORS, PlantContext
+from ..registry import (
+    ENVIRONMENTS,
+    ESTIMATORS,
+    PLANTS,
+    SENSORS,
+    EnvironmentContext,
+    EstimatorContext,
+    PlantContext,
+    SensorContext,
+)
 from ..robot.model import Friction, RobotModel
 from ..simulation.events import Event
 from ..simulation.limits import JointLimits
@@ -89,7 +98,7 @@ class Scenario:
         non-ideal sensor unless asked for), else its ``acceleration``, built by
         its registered factory (:data:`~hybrid_impedance.registry.ESTIMATORS`).
         """
-        return ESTIMATORS.build(self.estimator_spec(), self.dt)
+        return ESTIMATORS.build(self.estimator_spec(), EstimatorContext(self.dt))
 
     def estimator_spec(self) -> Any:
         """The section of the acceleration estimator the sensors choose (see :meth:`controller`)."""
@@ -115,7 +124,7 @@ class Scenario:
         The sensors are built from :attr:`sensors` by their registered factory
         (:data:`~hybrid_impedance.registry.SENSORS`).
         """
-        sensors = SENSORS.build(self.sensors, self.robot.n, self.dt)
+        sensors = SENSORS.build(self.sensors, SensorContext(self.robot.n, self.dt))
         controller = self.controller(compensator)
         result = simulate(self.plant, controller, self.reference, self.q0,
                           limits=self.limits, sensors=sensors, payload=self.payload)
@@ -345,7 +354,7 @@ def _environment(case: Case) -> Environment:
     if isinstance(case.wall, Environment):
         return case.wall
     try:
-        wall = ENVIRONMENTS.build(case.wall)
+        wall = ENVIRONMENTS.build(case.wall, EnvironmentContext())
     except ParameterError as exc:
         raise ConfigError(f"wall.{exc.key}" if exc.key else "wall", exc.message) from None
     if not isinstance(wall, Environment):
@@ -368,10 +377,10 @@ def _sensors(case: Case, n: int) -> Any:
         if hasattr(sp, "check"):
             sp.check(dt)
         else:
-            SENSORS.build(sp, n, dt)
+            SENSORS.build(sp, SensorContext(n, dt))
             if acceleration is not None:  # a plug-in's section with the estimator's choice
                 try:
-                    ESTIMATORS.build(acceleration, dt)
+                    ESTIMATORS.build(acceleration, EstimatorContext(dt))
                 except ParameterError as exc:
                     raise ParameterError(f"acceleration.{exc.key}", exc.message) from None
     except ParameterError as exc:
@@ -387,7 +396,7 @@ _PLANT_KEYS = {"engine": "plant.engine", "integrator": "simulation.integrator",
                "substeps": "simulation.integration_step", "friction": "wall.friction",
                "timestep": "plant.mujoco.timestep", "environment": "wall.model",
                "robot": "plant.engine", "urdf": "robot.urdf",
-               "locked_joints": "robot.locked_joints"}
+               "locked_joints": "robot.locked_joints", "law": "wall.law"}
 
 
 def _plant(case: Case, robot: RobotModel, friction: Friction, wall: Environment) -> Plant:

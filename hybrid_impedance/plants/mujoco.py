@@ -31,6 +31,7 @@ from ..robot.model import Friction, RobotModel
 from ..robot.urdf import UrdfSource, example_robot_data_dir
 from .actuation import ActuationSpec, Actuator
 from .base import Measurement, Plant, PlantStep, checked_payload
+from .contact import ContactLaw, LawWall
 from .environments import Environment, FreeSpace, KelvinVoigtWall
 from .options import MujocoOptions
 from .surfaces import CylinderWall, SteppedWall
@@ -142,6 +143,10 @@ def _contact_law(env: Environment) -> KelvinVoigtWall | None:
 def _check_mujoco_contact(env: Environment) -> None:
     """Refuse, by name, a surface MuJoCo's native contact cannot model."""
     name = type(env).__name__
+    law = env.law if isinstance(env, LawWall) else getattr(env, "contact", None)
+    if isinstance(law, ContactLaw):  # a contact law written in Python (a plug-in's)
+        raise ParameterError("law", f"the contact law {type(law).__name__} is not a MuJoCo "
+                             f"contact: {law.mujoco_refusal}")
     if isinstance(env, CylinderWall | SteppedWall):
         if not isinstance(env.contact, KelvinVoigtWall):
             raise ParameterError("environment", f"{name} with a "

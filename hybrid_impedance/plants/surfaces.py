@@ -2,14 +2,16 @@
 
 The contact law is a plane wall's, given as a template: the paper's
 Mills–Lockhorst model (eq 8–9, :class:`~.environments.MillsLockhorstWall`) or a
-spring-damper (:class:`~.environments.KelvinVoigtWall`); only the geometry
-changes. At every evaluation the surface is replaced by its tangent plane at
-the point of the surface nearest to the tool, and that plane's force is the
-compiled wall's (:func:`~hybrid_impedance.kernels.plant.wall_force`): one
-implementation of each contact law for every shape. The template's own
-``point`` and ``normal`` are not used. These environments are written in Python,
-so a plant calls them from every integrator stage (its Python path: the same
-physics, slower).
+spring-damper (:class:`~.environments.KelvinVoigtWall`), or any
+:class:`~.contact.ContactLaw` (a plug-in's, of
+:data:`~hybrid_impedance.registry.CONTACT_LAWS`); only the geometry changes. At
+every evaluation the surface is replaced by its tangent plane at the point of
+the surface nearest to the tool, and that plane's force is the compiled wall's
+(:func:`~hybrid_impedance.kernels.plant.wall_force`), or the law's own
+(:func:`~.contact.law_force`): one implementation of each contact law for every
+shape. The template's own ``point`` and ``normal`` are not used. These
+environments are written in Python, so a plant calls them from every integrator
+stage (its Python path: the same physics, slower).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ParameterError
+from .contact import ContactLaw, law_force
 from .environments import (
     Environment,
     KelvinVoigtWall,
@@ -27,8 +30,8 @@ from .environments import (
     unit_vector,
 )
 
-PlaneContact = MillsLockhorstWall | KelvinVoigtWall
-"""A plane wall whose contact law a curved or stepped surface uses."""
+PlaneContact = MillsLockhorstWall | KelvinVoigtWall | ContactLaw
+"""A plane wall whose contact law a curved or stepped surface uses, or a contact law."""
 
 
 class _TangentPlaneSurface(Environment):
@@ -37,11 +40,16 @@ class _TangentPlaneSurface(Environment):
     contact: PlaneContact
 
     def _init_contact(self) -> None:
-        if not isinstance(self.contact, MillsLockhorstWall | KelvinVoigtWall):
-            raise ParameterError("contact", "must be a MillsLockhorstWall or a "
-                                 f"KelvinVoigtWall, got {type(self.contact).__name__}")
+        if not isinstance(self.contact, MillsLockhorstWall | KelvinVoigtWall | ContactLaw):
+            raise ParameterError("contact", "must be a MillsLockhorstWall, a "
+                                 "KelvinVoigtWall or a ContactLaw, got "
+                                 f"{type(self.contact).__name__}")
         self.n_states = self.contact.n_states
         self.uses_velocity = self.contact.uses_velocity  # type: ignore[misc]
+
+    def initial_state(self) -> np.ndarray:
+        """The contact law's initial inner state."""
+        return np.asarray(self.contact.initial_state(), dtype=float)
 
     def tangent_plane(self, p_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(a point of the surface's tangent plane under p, world, m; its outward unit normal)."""
@@ -55,6 +63,8 @@ class _TangentPlaneSurface(Environment):
     def force_and_rate(self, p_world, v_world, s):
         """The template's contact law on the tangent plane under the tool."""
         point, normal = self.tangent_plane(p_world)
+        if isinstance(self.contact, ContactLaw):
+            return law_force(self.contact, normal, float(normal @ point), p_world, v_world, s)
         env = np.array(self.contact.kernel_params(), dtype=float)  # a plane wall's: never None
         env[1:4], env[4] = normal, float(normal @ point)
         return compiled_force(env, p_world, v_world, s, self.n_states)

@@ -54,9 +54,9 @@ from ..control.estimators import AccelerationSpec
 from ..control.filters import SOSFilter, lowpass_sos
 from ..errors import ParameterError
 
-__all__ = ["CAUSAL_DEFAULT", "EncoderSpec", "FORCE_FILTERS", "ForceFilter", "ForceSensorSpec",
-           "Sensor", "SensorReading", "Sensors", "SensorSpec", "true_task", "TrueTask",
-           "VELOCITY_SOURCES", "VelocitySource"]
+__all__ = ["CAUSAL_DEFAULT", "ENTRY", "EncoderSpec", "FORCE_FILTERS", "ForceFilter",
+           "ForceSensorSpec", "Sensor", "SensorReading", "Sensors", "SensorSpec", "true_task",
+           "TrueTask", "VELOCITY_SOURCES", "VelocitySource"]
 
 
 VelocitySource = Literal["direct", "finite_difference"]
@@ -223,7 +223,7 @@ class SensorSpec:
                                  f"Nyquist frequency {nyquist:g} Hz of the {dt:g} s control "
                                  "period")
         try:
-            registry.ESTIMATORS.build(self.estimator, dt)
+            registry.ESTIMATORS.build(self.estimator, registry.EstimatorContext(dt))
         except ParameterError as exc:
             raise ParameterError(f"acceleration.{exc.key}", exc.message) from None
 
@@ -374,4 +374,11 @@ def true_task(model, task, q: np.ndarray, dq: np.ndarray, w_e: np.ndarray, refer
                     task.project(reference.v[k]) - dx, task.project(w_e))
 
 
-registry.SENSORS.register(registry.Entry("standard", SensorSpec, Sensors))
+def build(spec: SensorSpec, ctx: registry.SensorContext) -> Sensors:
+    """The registry's factory of the built-in sensors: ``Sensors(spec, ctx.n, ctx.dt)``."""
+    return Sensors(spec, ctx.n, ctx.dt)
+
+
+#: the package's entry point (group hybrid_impedance.sensors); registered from
+#: hybrid_impedance.entry_points as a plug-in's ENTRY is
+ENTRY = registry.Entry("standard", SensorSpec, build)

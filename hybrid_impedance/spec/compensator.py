@@ -1,8 +1,10 @@
 """The compensator's section: none, the network, or a baseline (observers, TDE, adaptive, ...).
 
-Every built-in registers here in :data:`~hybrid_impedance.registry.COMPENSATORS`
-with its section type and factory (the compensators themselves are one file each
-in :mod:`hybrid_impedance.control.compensators`); another package's compensator is a
+Every built-in's entry of :data:`~hybrid_impedance.registry.COMPENSATORS` is
+here, beside its section type and factory (``NONE_ENTRY``, ..., ``ESO_ENTRY``: the
+package's entry points, registered from ``hybrid_impedance.entry_points``; the
+compensators themselves are one file each in
+:mod:`hybrid_impedance.control.compensators`); another package's compensator is a
 section type of its own (``compensator.type: <its name>``), chosen from the registry.
 """
 
@@ -33,8 +35,9 @@ from ..errors import ConfigError, ParameterError
 from ..registry import COMPENSATORS, CompensatorContext, Entry
 from .base import Int, KeyedValueError, Num, PosFloat, Seed, Spec, omit_defaults
 
-__all__ = ["AdaptiveSpec", "CompensatorSpec", "DisturbanceObserverSpec", "ESOSpec",
-           "ForceIntegralSpec", "IdentifiedSpec", "MomentumObserverSpec", "NetworkInit",
+# the entries (*_ENTRY) are the package's entry points, not the schema's names
+__all__ = ["AdaptiveSpec", "CompensatorSpec", "DisturbanceObserverSpec",
+           "ESOSpec", "ForceIntegralSpec", "IdentifiedSpec", "MomentumObserverSpec", "NetworkInit",
            "NeuralNetwork", "NoCompensation", "RBFSpec", "TimeDelaySpec"]
 
 
@@ -312,22 +315,57 @@ def _network(spec: NeuralNetwork, ctx: CompensatorContext) -> Compensator:
     return nn
 
 
-COMPENSATORS.register(Entry("none", NoCompensation, lambda spec, ctx: NoCompensator(ctx.m)))
-COMPENSATORS.register(Entry("nn", NeuralNetwork, _network))
-COMPENSATORS.register(Entry("momentum_observer", MomentumObserverSpec,
-                            lambda spec, ctx: MomentumObserverCompensator(spec.gain)))
-COMPENSATORS.register(Entry("disturbance_observer", DisturbanceObserverSpec,
-                            lambda spec, ctx: DisturbanceObserver(spec.bandwidth)))
-# q̈(t − L) through the case's estimator, ε's (issue 26: one estimate of the acceleration)
-COMPENSATORS.register(Entry("time_delay", TimeDelaySpec, lambda spec, ctx: TimeDelayEstimation(
-    ctx.acceleration() if ctx.acceleration is not None else None)))
-COMPENSATORS.register(Entry("adaptive", AdaptiveSpec, lambda spec, ctx: AdaptiveInverseDynamics(
-    spec.gamma, spec.friction, spec.smoothing_velocity, spec.gamma_f)))
-COMPENSATORS.register(Entry("rbf", RBFSpec, lambda spec, ctx: RBFCompensator(
-    spec.per_axis, spec.half_width, spec.phi_max, spec.rate, output=spec.output)))
-COMPENSATORS.register(Entry("identified", IdentifiedSpec, lambda spec, ctx: IdentifiedModel(
-    spec.friction, spec.smoothing_velocity, spec.rank_tolerance, spec.ridge, spec.cutoff)))
-COMPENSATORS.register(Entry("force_integral", ForceIntegralSpec, lambda spec, ctx: ForceIntegral(
-    spec.fraction, spec.gain, spec.limit)))
-COMPENSATORS.register(Entry("eso", ESOSpec, lambda spec, ctx: ExtendedStateObserver(
-    spec.bandwidth)))
+def _none(spec: NoCompensation, ctx: CompensatorContext) -> Compensator:
+    return NoCompensator(ctx.m)
+
+
+def _momentum_observer(spec: MomentumObserverSpec, ctx: CompensatorContext) -> Compensator:
+    return MomentumObserverCompensator(spec.gain)
+
+
+def _disturbance_observer(spec: DisturbanceObserverSpec, ctx: CompensatorContext) -> Compensator:
+    return DisturbanceObserver(spec.bandwidth)
+
+
+def _time_delay(spec: TimeDelaySpec, ctx: CompensatorContext) -> Compensator:
+    # q̈(t − L) through the case's estimator, ε's (issue 26: one estimate of the acceleration)
+    return TimeDelayEstimation(ctx.acceleration() if ctx.acceleration is not None else None)
+
+
+def _adaptive(spec: AdaptiveSpec, ctx: CompensatorContext) -> Compensator:
+    return AdaptiveInverseDynamics(spec.gamma, spec.friction, spec.smoothing_velocity,
+                                   spec.gamma_f)
+
+
+def _rbf(spec: RBFSpec, ctx: CompensatorContext) -> Compensator:
+    return RBFCompensator(spec.per_axis, spec.half_width, spec.phi_max, spec.rate,
+                          output=spec.output)
+
+
+def _identified(spec: IdentifiedSpec, ctx: CompensatorContext) -> Compensator:
+    return IdentifiedModel(spec.friction, spec.smoothing_velocity, spec.rank_tolerance,
+                           spec.ridge, spec.cutoff)
+
+
+def _force_integral(spec: ForceIntegralSpec, ctx: CompensatorContext) -> Compensator:
+    return ForceIntegral(spec.fraction, spec.gain, spec.limit)
+
+
+def _eso(spec: ESOSpec, ctx: CompensatorContext) -> Compensator:
+    return ExtendedStateObserver(spec.bandwidth)
+
+
+# The package's entry points (group hybrid_impedance.compensators), each beside its section
+# type and factory; registered from hybrid_impedance.entry_points, in this order, as a
+# plug-in's ENTRY is.
+NONE_ENTRY = Entry("none", NoCompensation, _none)
+NN_ENTRY = Entry("nn", NeuralNetwork, _network)
+MOMENTUM_OBSERVER_ENTRY = Entry("momentum_observer", MomentumObserverSpec, _momentum_observer)
+DISTURBANCE_OBSERVER_ENTRY = Entry("disturbance_observer", DisturbanceObserverSpec,
+                                   _disturbance_observer)
+TIME_DELAY_ENTRY = Entry("time_delay", TimeDelaySpec, _time_delay)
+ADAPTIVE_ENTRY = Entry("adaptive", AdaptiveSpec, _adaptive)
+RBF_ENTRY = Entry("rbf", RBFSpec, _rbf)
+IDENTIFIED_ENTRY = Entry("identified", IdentifiedSpec, _identified)
+FORCE_INTEGRAL_ENTRY = Entry("force_integral", ForceIntegralSpec, _force_integral)
+ESO_ENTRY = Entry("eso", ESOSpec, _eso)

@@ -1,30 +1,32 @@
 """The plant's sections: the arm (``robot``), its estimate (``estimate``), the wall, the engine.
 
-The built-in walls and engines register here, in
+The built-in plane walls' and engines' entries are here, beside their sections
+(``MILLS_LOCKHORST_ENTRY``, ..., ``FRANKA_ENTRY``: the package's entry points of
 :data:`~hybrid_impedance.registry.ENVIRONMENTS` and
-:data:`~hybrid_impedance.registry.PLANTS` (the ``cylinder`` and ``stepped``
-surfaces in :mod:`.surfaces`, imported here).
+:data:`~hybrid_impedance.registry.PLANTS`, registered from ``hybrid_impedance.entry_points``;
+the ``cylinder`` and ``stepped`` surfaces' in :mod:`.surfaces`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Annotated, Any, ClassVar, Literal, get_args
+from typing import Annotated, Any, ClassVar, Literal
 
 import numpy as np
 from pydantic import Field, PrivateAttr, model_serializer, model_validator
 
-from ..plants import ENGINES, PlantEngine, make_plant
+from ..plants import PlantEngine, make_plant
 from ..plants.actuation import ActuationSpec
 from ..plants.base import Plant
 from ..plants.environments import KelvinVoigtWall, MillsLockhorstWall
 from ..plants.franka_options import FrankaOptions
 from ..plants.options import MujocoOptions
-from ..registry import ENVIRONMENTS, PLANTS, Entry, PlantContext
+from ..registry import Entry, EnvironmentContext, PlantContext
 from ..robot.model import Friction, RobotModel
 from .base import Finite, KeyedValueError, NonNegFloat, PosFloat, Spec, Vec3, omit_defaults
-from .surfaces import CylinderSurface, PlaneModel, SteppedSurface, build_law, check_law
+from .surfaces import PlaneModel, build_law, check_law
 
+# the entries (*_ENTRY, build_wall) are the package's entry points, not the schema's names
 __all__ = ["FrankaPlantChoice", "Payload", "Perturbation", "PlantChoice", "Robot", "Scale", "Wall"]
 
 
@@ -242,10 +244,15 @@ def _franka_plant(spec: FrankaPlantChoice, ctx: PlantContext) -> Plant:
     return FrankaPlant(ctx.robot, ctx.environment, spec.franka, ctx.control_period)
 
 
-for _name in get_args(PlaneModel):
-    ENVIRONMENTS.register(Entry(_name, Wall, Wall.build))
-for _surface in (CylinderSurface, SteppedSurface):  # after the planes: the default stays first
-    ENVIRONMENTS.register(Entry(_surface.model_fields["model"].default, _surface, _surface.build))
-for _name in ENGINES:
-    PLANTS.register(Entry(_name, PlantChoice, _builtin_plant))
-PLANTS.register(Entry("franka", FrankaPlantChoice, _franka_plant))
+def build_wall(spec: Wall, ctx: EnvironmentContext) -> MillsLockhorstWall | KelvinVoigtWall:
+    """The registry's factory of a plane wall: ``spec.build()``."""
+    return spec.build()
+
+
+# the package's entry points (hybrid_impedance.environments, hybrid_impedance.plants),
+# registered from hybrid_impedance.entry_points as a plug-in's ENTRY is
+MILLS_LOCKHORST_ENTRY = Entry("mills_lockhorst", Wall, build_wall)
+KELVIN_VOIGT_ENTRY = Entry("kelvin_voigt", Wall, build_wall)
+PINOCCHIO_ENTRY = Entry("pinocchio", PlantChoice, _builtin_plant)
+MUJOCO_ENTRY = Entry("mujoco", PlantChoice, _builtin_plant)
+FRANKA_ENTRY = Entry("franka", FrankaPlantChoice, _franka_plant)

@@ -45,4 +45,5 @@ def actuator(spec: ActuatorScenario, arm: ArmFacts) -> list[Variant]:
                     {"bandwidth": float(f)}) for f in spec.values]
 
 
-ENTRY = Entry("actuator", ActuatorScenario, actuator)
+#: the registry entry: factory(spec, ctx: ScenarioContext) -> actuator(spec, ctx.arm)
+ENTRY = Entry("actuator", ActuatorScenario, lambda spec, ctx: actuator(spec, ctx.arm))

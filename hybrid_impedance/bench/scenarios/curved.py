@@ -64,4 +64,5 @@ def curved(spec: CurvedScenario, arm: ArmFacts) -> list[Variant]:
                     {"radius": R, "turn_deg": float(spec.turn_deg)})]
 
 
-ENTRY = Entry("curved", CurvedScenario, curved)
+#: the registry entry: factory(spec, ctx: ScenarioContext) -> curved(spec, ctx.arm)
+ENTRY = Entry("curved", CurvedScenario, lambda spec, ctx: curved(spec, ctx.arm))

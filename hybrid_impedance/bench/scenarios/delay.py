@@ -63,4 +63,5 @@ def delay(spec: DelayScenario, arm: ArmFacts) -> list[Variant]:
     return out
 
 
-ENTRY = Entry("delay", DelayScenario, delay)
+#: the registry entry: factory(spec, ctx: ScenarioContext) -> delay(spec, ctx.arm)
+ENTRY = Entry("delay", DelayScenario, lambda spec, ctx: delay(spec, ctx.arm))

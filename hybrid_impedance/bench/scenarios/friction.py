@@ -69,4 +69,5 @@ def friction(spec: FrictionScenario, arm: ArmFacts) -> list[Variant]:
     return out
 
 
-ENTRY = Entry("friction", FrictionScenario, friction)
+#: the registry entry: factory(spec, ctx: ScenarioContext) -> friction(spec, ctx.arm)
+ENTRY = Entry("friction", FrictionScenario, lambda spec, ctx: friction(spec, ctx.arm))

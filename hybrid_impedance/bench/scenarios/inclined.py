@@ -56,4 +56,5 @@ def inclined(spec: InclinedScenario, arm: ArmFacts) -> list[Variant]:
     return [Variant("", merge(over, arm.frame()), {"angle_deg": float(spec.angle_deg)})]
 
 
-ENTRY = Entry("inclined", InclinedScenario, inclined)
+#: the registry entry: factory(spec, ctx: ScenarioContext) -> inclined(spec, ctx.arm)
+ENTRY = Entry("inclined", InclinedScenario, lambda spec, ctx: inclined(spec, ctx.arm))

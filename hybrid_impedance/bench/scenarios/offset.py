@@ -44,4 +44,5 @@ def offset(spec: OffsetScenario, arm: ArmFacts) -> list[Variant]:
     return [Variant("", merge(over, arm.frame()), {"offset": d})]
 
 
-ENTRY = Entry("offset", OffsetScenario, offset)
+#: the registry entry: factory(spec, ctx: ScenarioContext) -> offset(spec, ctx.arm)
+ENTRY = Entry("offset", OffsetScenario, lambda spec, ctx: offset(spec, ctx.arm))

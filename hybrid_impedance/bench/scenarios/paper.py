@@ -22,4 +22,5 @@ def paper(spec: PaperScenario, arm: ArmFacts) -> list[Variant]:
     return [Variant("", {})]
 
 
-ENTRY = Entry("paper", PaperScenario, paper)
+#: the registry entry: factory(spec, ctx: ScenarioContext) -> paper(spec, ctx.arm)
+ENTRY = Entry("paper", PaperScenario, lambda spec, ctx: paper(spec, ctx.arm))

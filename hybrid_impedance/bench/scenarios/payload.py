@@ -40,4 +40,5 @@ def payload(spec: PayloadScenario, arm: ArmFacts) -> list[Variant]:
     return [Variant("", {"payload": {"mass": m, "at": t}}, {"mass": m, "at": t})]
 
 
-ENTRY = Entry("payload", PayloadScenario, payload)
+#: the registry entry: factory(spec, ctx: ScenarioContext) -> payload(spec, ctx.arm)
+ENTRY = Entry("payload", PayloadScenario, lambda spec, ctx: payload(spec, ctx.arm))

@@ -66,4 +66,5 @@ def rate(spec: RateScenario, arm: ArmFacts) -> list[Variant]:
     return out
 
 
-ENTRY = Entry("rate", RateScenario, rate)
+#: the registry entry: factory(spec, ctx: ScenarioContext) -> rate(spec, ctx.arm)
+ENTRY = Entry("rate", RateScenario, lambda spec, ctx: rate(spec, ctx.arm))

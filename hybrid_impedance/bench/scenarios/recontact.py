@@ -49,4 +49,5 @@ def recontact(spec: RecontactScenario, arm: ArmFacts) -> list[Variant]:
     return [Variant("", merge(over, arm.frame()), {"depth": depth, "at": at})]
 
 
-ENTRY = Entry("recontact", RecontactScenario, recontact)
+#: the registry entry: factory(spec, ctx: ScenarioContext) -> recontact(spec, ctx.arm)
+ENTRY = Entry("recontact", RecontactScenario, lambda spec, ctx: recontact(spec, ctx.arm))

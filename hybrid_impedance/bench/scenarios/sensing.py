@@ -49,4 +49,5 @@ def sensing(spec: SensingScenario, arm: ArmFacts) -> list[Variant]:
                                "counts_per_rev": float(spec.counts_per_rev)})]
 
 
-ENTRY = Entry("sensing", SensingScenario, sensing)
+#: the registry entry: factory(spec, ctx: ScenarioContext) -> sensing(spec, ctx.arm)
+ENTRY = Entry("sensing", SensingScenario, lambda spec, ctx: sensing(spec, ctx.arm))

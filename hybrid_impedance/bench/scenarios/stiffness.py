@@ -77,4 +77,5 @@ def stiffness(spec: StiffnessScenario, arm: ArmFacts) -> list[Variant]:
     return out
 
 
-ENTRY = Entry("stiffness", StiffnessScenario, stiffness)
+#: the registry entry: factory(spec, ctx: ScenarioContext) -> stiffness(spec, ctx.arm)
+ENTRY = Entry("stiffness", StiffnessScenario, lambda spec, ctx: stiffness(spec, ctx.arm))

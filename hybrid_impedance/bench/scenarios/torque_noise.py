@@ -45,4 +45,5 @@ def torque_noise(spec: TorqueNoiseScenario, arm: ArmFacts) -> list[Variant]:
                     {"torque_noise": float(s)}) for s in spec.values]
 
 
-ENTRY = Entry("torque_noise", TorqueNoiseScenario, torque_noise)
+#: the registry entry: factory(spec, ctx: ScenarioContext) -> torque_noise(spec, ctx.arm)
+ENTRY = Entry("torque_noise", TorqueNoiseScenario, lambda spec, ctx: torque_noise(spec, ctx.arm))
