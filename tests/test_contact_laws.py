@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from typing import Literal
 
 import numpy as np
 import pytest
@@ -249,3 +250,81 @@ def test_a_bad_law_section_is_one_line_at_its_key(wall, message):
     with pytest.raises(ConfigError) as err:
         parse_config(raw, PAPER.parent)
     assert str(err.value).startswith(message) and "\n" not in str(err.value), str(err.value)
+
+
+def _paper_case(wall, plant=None, frame=False):
+    import yaml
+
+    from hybrid_impedance.io.config import parse_config
+
+    raw = yaml.safe_load(PAPER.read_text())
+    raw.pop("cases"), raw.pop("compare")
+    raw["wall"] = wall
+    raw["simulation"]["duration"] = 0.05
+    if frame:
+        raw["task"]["frame"] = FRAME
+    if plant:
+        raw["plant"] = plant
+    return parse_config(raw, PAPER.parent).base
+
+
+MUJOCO = {"engine": "mujoco", "mujoco": {"timestep": 0.00025}}
+
+
+@pytest.mark.parametrize("flat, section", [
+    ({"model": "kelvin_voigt", **PLANE, "K": 1e4, "B": 100.0},
+     {"model": "plane", **PLANE, "law": {"law": "kelvin_voigt", "K": 1e4, "B": 100.0}}),
+    ({**CYL, "law": "kelvin_voigt", "K": 1e4, "B": 100.0},
+     {**CYL, "law": {"law": "kelvin_voigt", "K": 1e4, "B": 100.0}}),
+], ids=["plane", "cylinder"])
+def test_the_spring_damper_as_a_section_runs_on_mujoco_as_the_flat_keys_do(flat, section):
+    from hybrid_impedance.control.compensators import NoCompensator
+    from hybrid_impedance.experiment.build import build_scenario
+
+    frame = flat["model"] == "cylinder"
+    a, b = (build_scenario(_paper_case(w, MUJOCO, frame)) for w in (flat, section))
+    ra, rb = (sc.run(NoCompensator(sc.task.m)) for sc in (a, b))
+    assert ra.completed and rb.completed
+    for key in ("q", "tau", "f_e"):
+        np.testing.assert_array_equal(getattr(ra, key), getattr(rb, key), err_msg=key)
+
+
+def test_a_plugin_law_that_is_a_spring_damper_runs_on_mujoco():
+    # a law MuJoCo can express hands over its compiled wall: it then runs compiled, and on
+    # MuJoCo, as the built-in spring-damper does
+    from hybrid_impedance import registry
+    from hybrid_impedance.control.compensators import NoCompensator
+    from hybrid_impedance.experiment.build import build_scenario
+    from hybrid_impedance.plants.contact import ContactLaw
+    from hybrid_impedance.spec.base import PosFloat, Spec
+
+    class Stiff(Spec):
+        law: Literal["stiff"] = "stiff"
+        K: PosFloat
+
+    class StiffLaw(ContactLaw):
+        def __init__(self, K):
+            self.K = K
+
+        def normal_force(self, depth, rate, s):
+            return self.K * depth, np.zeros(0)
+
+        def plane_wall(self, point, normal):
+            return KelvinVoigtWall(point, normal, self.K, 0.0)
+
+    registry.CONTACT_LAWS.register(registry.Entry("stiff", Stiff, lambda spec, ctx:
+                                                  StiffLaw(spec.K)))
+    try:
+        law = {"model": "plane", **PLANE, "law": {"law": "stiff", "K": 1e4}}
+        sc = build_scenario(_paper_case(law, MUJOCO))
+        ref = build_scenario(_paper_case({"model": "kelvin_voigt", **PLANE, "K": 1e4, "B": 0.0},
+                                         MUJOCO))
+        r, q = (s.run(NoCompensator(s.task.m)) for s in (sc, ref))
+        np.testing.assert_array_equal(r.f_e, q.f_e)
+        # the paper's law as a section is its compiled wall, which MuJoCo refuses as before
+        with pytest.raises(ConfigError, match=r"^wall.model: CylinderWall with a "
+                                              "MillsLockhorstWall contact is not a MuJoCo"):
+            build_scenario(_paper_case({**CYL, "law": {"law": "mills_lockhorst", **MLS}},
+                                       MUJOCO, frame=True))
+    finally:
+        registry.CONTACT_LAWS.unregister("stiff")

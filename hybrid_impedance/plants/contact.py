@@ -15,7 +15,10 @@ their sections are these frozen dataclasses, used by the schema as they are (as
 hands the plane walls their compiled form (:meth:`ContactLaw.plane_wall`). A
 plug-in law is written in Python: a plant calls it from every integrator stage
 (the same loop, slower), and MuJoCo, whose contact is a spring-damper, refuses
-it with the law's :attr:`ContactLaw.mujoco_refusal`.
+it with the law's :attr:`ContactLaw.mujoco_refusal`; a plug-in law that is a
+spring-damper hands over a :class:`~.environments.KelvinVoigtWall` from
+:meth:`ContactLaw.plane_wall` and then runs compiled, and on MuJoCo, as the
+built-in one does.
 
 The law sees only the depth and its rate along the normal (the surface gives the
 normal and the plane); it has no tangential force: a frictionless contact, as
@@ -175,8 +178,6 @@ class MillsLockhorstLaw(ContactLaw):
     __pydantic_config__: ClassVar[dict[str, str]] = {"extra": "forbid"}
     n_states: ClassVar[int] = 1  # type: ignore[misc]
     uses_velocity: ClassVar[bool] = False
-    mujoco_refusal: ClassVar[str] = ("the Mills–Lockhorst law has an inner state, and "
-                                     "MuJoCo's contact is a spring-damper (law: kelvin_voigt)")
 
     def __post_init__(self):
         _positive(self, "Ke1", "Ke2", "Be")
@@ -209,7 +210,6 @@ class KelvinVoigtLaw(ContactLaw):
     friction: float = 0.0
     law: Literal["kelvin_voigt"] = "kelvin_voigt"
     __pydantic_config__: ClassVar[dict[str, str]] = {"extra": "forbid"}  # as above
-    mujoco_refusal: ClassVar[str] = ""
 
     def __post_init__(self):
         _positive(self, "K")
