@@ -354,15 +354,26 @@ class Registry:
         name = getattr(spec, self.tag, self.default)
         return self.entry(name if isinstance(name, str) else self.default)
 
-    def build(self, spec: Any, ctx: Any) -> Any:
+    def build(self, spec: Any, *args: Any) -> Any:
         """The runtime object of a validated section: its entry's ``factory(spec, ctx)``.
 
+        ``build(spec, ctx)``; the earlier calls ``build(spec, *legacy)`` (``ENVIRONMENTS.
+        build(spec)``, ``SENSORS.build(spec, n, dt)``, ...) make the context from their
+        arguments, with a ``FutureWarning``.
+
         Raises:
-            TypeError: ``ctx`` is not this registry's context record.
+            TypeError: neither a context record of this registry nor its earlier arguments.
         """
-        if not isinstance(ctx, self.context):
-            raise TypeError(f"{self.kind} factories take a {self.context.__name__}, "
-                            f"got {type(ctx).__name__}")
+        if len(args) == 1 and isinstance(args[0], self.context):
+            ctx = args[0]
+        elif self.legacy is not None and len(args) == len(self.legacy):
+            warnings.warn(f"{self.kind}s: build(spec, {', '.join(self.legacy)}) is the call of "
+                          f"hybrid-impedance 0.x; pass a {self.context.__name__}",
+                          FutureWarning, stacklevel=2)
+            ctx = self.context(*args)
+        else:
+            raise TypeError(f"{self.kind} factories take a {self.context.__name__}, got "
+                            f"{', '.join(type(a).__name__ for a in args) or 'nothing'}")
         entry = self.entry_of(spec)
         return self._calls[entry.name](spec, ctx)
 

@@ -132,8 +132,12 @@ def test_a_factory_of_the_new_signature_gets_the_context_and_no_warning():
         registry.ESTIMATORS.build(New(), ctx)
         assert seen == [ctx]
         with pytest.raises(TypeError, match="estimator factories take a EstimatorContext, "
-                                            "got float"):
-            registry.ESTIMATORS.build(New(), 1e-3)
+                                            "got float, float"):
+            registry.ESTIMATORS.build(New(), 1e-3, 1e-3)
+        # the earlier call, build(spec, dt): the context from its arguments, with a warning
+        with pytest.warns(FutureWarning, match=r"build\(spec, dt\) is the call of"):
+            registry.ESTIMATORS.build(New(), 2e-3)
+        assert seen[-1] == registry.EstimatorContext(2e-3)
     finally:
         registry.ESTIMATORS.unregister("new")
     with pytest.raises(PluginError, match="needs a field estimator"):
