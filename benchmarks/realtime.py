@@ -114,82 +114,77 @@ def controller_step(name: str, steps: int) -> dict:
             gc.enable()
             gc.unfreeze()
         out[mode] = _stats(ns)
-    if name == "fr3":
-        out["cycle"] = _whole_cycle(sc, ctl, log, ref, R, steps)
     out["n_joints"] = int(est.n)
     return out
 
 
-def _whole_cycle(sc, ctl, log, ref, R, steps: int) -> dict:
-    """The FR3's sense → advance computation (module docstring), paced at 1 kHz, frozen gc.
+def fr3_recording(seconds: float):
+    """The states of configs/fr3_wall.yaml's with-NN case on our own plant, as a robot sends them.
 
-    The observer and the checks are the Franka plant's own pieces (its
-    MomentumObserver, gravity and limits) on the states of the closed-loop
-    run; τ_J is the torque the controller computed at that sample (the
-    values do not change the cost).
+    q and q̇ per 1 ms sample; τ_J, the link-side torque a joint sensor reads, is
+    the torque the controller applied over the interval that ended at the
+    sample less the joint friction then (zero at the first sample: the arm's
+    gravity, with τ = ĝ... as the controller's first command): so the plant's
+    observer sees the contact, as on franky-sim. The references hold their end
+    values after 3 s.
     """
-    import pinocchio as pin
+    from hybrid_impedance.plants.franka.replay import Recording
 
-    from hybrid_impedance.plants.franka_options import (
-        FR3_DQ_MAX,
-        FR3_Q_MAX,
-        FR3_Q_MIN,
-        FR3_TAU_MAX,
-        FrankaOptions,
-    )
-    from hybrid_impedance.robot.momentum import MomentumObserver
+    case = _case("fr3")
+    case = case.model_copy(update={"simulation": case.simulation.model_copy(
+        update={"duration": seconds})})
+    sc = build_scenario(case)
+    comp, _, _ = make_compensator(case.compensator, sc.task.m,
+                                  lambda: sc.run(NoCompensator(sc.task.m)), case.seed)
+    log = sc.run(comp)
+    tau_J = np.empty_like(log.tau)
+    tau_J[0] = log.tau[0]
+    tau_J[1:] = log.tau[:-1] - log.tau_friction[:-1]
+    return Recording(log.q, log.dq, tau_J)
 
-    o = FrankaOptions()
-    nominal = sc.robot
-    obs = MomentumObserver(nominal, o.observer_gain, 1e-3)
-    est = ctl.model
-    tau_max = np.asarray(FR3_TAU_MAX) * o.tau_margin
-    dq_max = np.asarray(FR3_DQ_MAX) * o.dq_max_scale
-    q_lo, q_hi = np.asarray(FR3_Q_MIN) + o.q_margin, np.asarray(FR3_Q_MAX) - o.q_margin
-    normal = np.asarray(sc.environment.normal, float)  # type: ignore[attr-defined]
-    N = len(log)
-    rec = np.empty(ctl.record_size)
-    tau_j = np.zeros(7)
-    obs.reset(log.q[0], log.dq[0])
-    ns = np.empty(steps, dtype=np.int64)
-    clock = time.perf_counter_ns
+
+def whole_cycle(steps: int, case_name: str = "with_nn", cycle: str = "compiled") -> dict:
+    """The FrankaPlant's own sense() → controller → advance() on replayed states, paced at 1 kHz.
+
+    configs/fr3_wall.yaml's case runs through ``experiment.franka.run_case`` (what runs
+    on the robot: the plant, the loop's Python path, the controller, the collector
+    frozen) against :class:`~hybrid_impedance.plants.franka.replay.ReplayDriver`,
+    pylibfranka's stand-in whose readOnce returns the states of
+    :func:`fr3_recording` one per millisecond and whose writeOnce keeps the command.
+    ``whole``: readOnce returning → writeOnce called, per run cycle; its parts from
+    the plant's own record: ``sense`` (readOnce returning → sense() returning),
+    ``controller`` (sense() returning → advance() called, the loop's checks
+    included), ``advance`` (advance() called → writeOnce called).
+    """
+    from hybrid_impedance.experiment.franka import load_case, run_case
+    from hybrid_impedance.plants.franka.replay import ReplayDriver
+
+    rec = fr3_recording(steps * 1e-3 + 0.01)
     gc.collect()
-    gc.freeze()
-    gc.disable()
-    try:
-        tick = clock()
-        for i in range(steps):
-            j = i % N
-            if j == 0:
-                ctl.reset(est.state(log.q[0], log.dq[0]))
-            tick += 1_000_000
-            while clock() < tick - 50_000:
-                time.sleep(2e-5)
-            while clock() < tick:
-                pass
-            t0 = clock()
-            q, dq = log.q[j], log.dq[j]
-            # sense(): observer, Jacobian, wrench, gravity, the normal force
-            r = obs.update(q, dq, tau_j)
-            J = nominal.tool_jacobian(q)
-            w = -obs.wrench_on_tool(J, r)
-            g = pin.computeGeneralizedGravity(nominal.model, nominal.data, q).copy()
-            f_n = float(w[:3] @ -normal)
-            # the controller
-            ctl.step_into(rec, est.state(q, dq, copy=False), ref[j], R[j], w)
-            tau = rec[:7]
-            # advance(): the command and its checks
-            sent = tau - g
-            bad = (not (np.all(np.isfinite(sent)) and np.all(np.isfinite(q)))
-                   or bool((np.abs(sent) > tau_max).any()) or bool((np.abs(dq) > dq_max).any())
-                   or bool(((q < q_lo) | (q > q_hi)).any()))
-            ns[i] = clock() - t0
-            tau_j[:] = tau
-            del bad, f_n
-    finally:
-        gc.enable()
-        gc.unfreeze()
-    return _stats(ns)
+    case, options = load_case(ROOT / "configs" / "fr3_wall.yaml", case_name, {"cycle": cycle})
+    case = case.model_copy(update={"simulation": case.simulation.model_copy(
+        update={"duration": (steps + 1) * 1e-3})})
+    lead = 1 + 1000 + int(round(options.tare_time * 1000))  # the move (1 s at rest) and tare
+    driver = ReplayDriver(rec.held(lead), pace=True, capacity=steps + lead + 1000)
+    load0 = os.getloadavg()
+    run, plant = run_case(case, options, driver=driver)
+    record = plant.record()
+    K = len(record["t"])
+    r0 = 1 + int(np.ceil(plant.move_time * 1000)) + int(round(options.tare_time * 1000))
+    # the run's cycles but its first (the loop's set-up) and its last (sensed, not commanded)
+    run_ = slice(1, K - 1)
+    whole = (driver.write_ns[r0:r0 + K] - driver.read_ns[r0:r0 + K])[run_]
+    parts = {name: record[key][run_] * 1e9 for name, key in
+             (("sense", "sense_time"), ("controller", "compute"), ("advance", "advance_time"))}
+    out = {"whole": _stats(whole), **{k: _stats(v) for k, v in parts.items()},
+           "first_cycle_ms": float((driver.write_ns[r0] - driver.read_ns[r0]) * 1e-6),
+           "completed": bool(run.result.completed), "samples": K,
+           "cycle": options.cycle,
+           "slowest": [{"cycle": int(i) + 1, "whole": float(whole[i] * 1e-6),
+                        **{k: float(v[i] * 1e-6) for k, v in parts.items()}}
+                       for i in np.argsort(whole)[-5:][::-1]],
+           "load_before": load0, "load_after": os.getloadavg()}
+    return out
 
 
 class _TimedControl:
@@ -293,11 +288,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--robot", action="store_true", help="also the loop against franky-sim")
     parser.add_argument("--seconds", type=float, default=30.0)
     parser.add_argument("--arms", nargs="*", default=["paper", "panda_wall", "fr3"])
+    parser.add_argument("--cycle-cases", nargs="*", default=["with_nn", "momentum_observer"],
+                        help="configs/fr3_wall.yaml's cases whose whole cycle is timed")
+    parser.add_argument("--cycle", nargs="*", default=["compiled", "python"],
+                        help="the plant's cycle (plant.franka.cycle) to time")
     args = parser.parse_args(argv)
     res: dict = {"load_before": os.getloadavg(), "cpus": os.cpu_count()}
     for arm in args.arms:
         res[arm] = controller_step(arm, args.steps)
         res[arm]["load_after"] = os.getloadavg()
+        if arm == "fr3":
+            res[arm]["cycle"] = {f"{c}/{cy}": whole_cycle(args.steps, c, cy)
+                                 for c in args.cycle_cases for cy in args.cycle}
     if args.robot:
         res["franky_sim"] = robot_loop(args.seconds)
     print(json.dumps(res, indent=1))

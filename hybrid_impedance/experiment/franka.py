@@ -98,7 +98,7 @@ def warm_up(case, duration: float = 0.05) -> None:
                                       "compensator": comp}))
 
 
-def run_case(case, options: FrankaOptions, *, baseline=None):
+def run_case(case, options: FrankaOptions, *, baseline=None, driver=None):
     """Run one case on the robot; the plant is closed whatever happens.
 
     Args:
@@ -109,6 +109,8 @@ def run_case(case, options: FrankaOptions, *, baseline=None):
             returns it instead of running again. The network never trains on
             it: its off-line fit comes from our own plant with the nominal
             model (:func:`hybrid_impedance.experiment.run.run_case`).
+        driver: pylibfranka's stand-in for the plant (None: pylibfranka itself; e.g. a
+            :class:`~hybrid_impedance.plants.franka.replay.ReplayDriver`).
 
     Returns:
         (the ``CaseRun``, the :class:`FrankaPlant` of the run: its
@@ -124,7 +126,7 @@ def run_case(case, options: FrankaOptions, *, baseline=None):
     made: list[FrankaPlant] = []
 
     def factory(robot, friction, wall, dt):
-        made.append(FrankaPlant(robot, wall, options, dt))
+        made.append(FrankaPlant(robot, wall, options, dt, driver=driver))
         return made[-1]
 
     warm_up(case)

@@ -17,6 +17,9 @@ GRAVITY_MODELS = ("auto", "nominal", "libfranka")
 #: ``torque``: the controller drives the arm; ``shadow``: libfranka's joint impedance holds it
 #: and the controller's torques are recorded, never sent.
 MODES = ("torque", "shadow")
+#: ``compiled``: the plant's per-cycle work in numba kernels (:mod:`hybrid_impedance.kernels.
+#: franka`); ``python``: the same equations in numpy, the reference.
+CYCLES = ("compiled", "python")
 
 # Franka's documented FR3 limits (Franka's "Robot and interface specifications").
 FR3_TAU_MAX = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)          # N·m
@@ -134,6 +137,11 @@ class FrankaOptions:
             exceeds it missed at least one 1 ms tick.
         freeze_gc: freeze and disable Python's collector while the arm is
             commanded (restored after).
+        cycle: ``compiled`` (default: the observer, the wrench, the envelope,
+            the shaping and the limits of each cycle in two numba kernels,
+            docs/robots.md "The cycle's budget") or ``python`` (the same
+            equations in numpy: the reference the compiled cycle is tested
+            against). ``wrench: robot`` and shadow mode always take the Python path.
     """
 
     host: str = "127.0.0.1"
@@ -169,6 +177,7 @@ class FrankaOptions:
     max_missed: int = 20
     deadline: float = 1.5e-3
     freeze_gc: bool = True
+    cycle: str = "compiled"
 
     def __post_init__(self):
         if not isinstance(self.host, str) or not self.host:
@@ -187,6 +196,9 @@ class FrankaOptions:
             if not all(x > 0 for x in v):
                 raise ParameterError(name, f"must be > 0, got {list(v)}")
             object.__setattr__(self, name, v)
+        if self.cycle not in CYCLES:
+            raise ParameterError("cycle", f"unknown cycle '{self.cycle}'; valid: "
+                                 f"{', '.join(CYCLES)}")
         if self.mode not in MODES:
             raise ParameterError("mode", f"unknown mode '{self.mode}'; valid: "
                                  f"{', '.join(MODES)}")

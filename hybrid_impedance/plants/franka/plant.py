@@ -21,6 +21,7 @@ from ..franka_options import FR3_DQ_MAX, FR3_Q_MAX, FR3_Q_MIN, FR3_TAU_MAX, Fran
 from ..franka_shaping import TorqueShaper
 from . import connection
 from .connection import import_pylibfranka, libfranka_errors, realtime_capable
+from .cycle import CompiledCycle
 from .envelope import task_envelope
 from .frames import pose_matrix, wrench_at_tool
 from .record import CycleRecord
@@ -49,6 +50,10 @@ class FrankaPlant(Plant):
         options: the robot's address, real-time mode, wrench source, limits.
         control_period: s; must be Franka's 1 ms.
         capacity: control samples the per-cycle record can hold.
+        driver: a module (or object) with pylibfranka's API, in place of pylibfranka
+            (None: pylibfranka itself); one with a ``probe(host, timeout,
+            interrupted)`` is asked instead of the child-process probe, e.g.
+            :class:`~hybrid_impedance.plants.franka.replay.ReplayDriver`.
 
     Raises:
         ParameterError: on ``control_period`` (not 1 ms) or ``robot`` (not 7 joints).
@@ -60,13 +65,14 @@ class FrankaPlant(Plant):
 
     def __init__(self, robot: RobotModel, environment: Environment | None = None,
                  options: FrankaOptions | None = None, control_period: float = 1e-3,
-                 capacity: int = 120_000):
+                 capacity: int = 120_000, driver: Any = None):
         if abs(control_period - 1e-3) > 1e-9:
             raise ParameterError("control_period", f"Franka's torque interface runs at "
                                  f"1 kHz (0.001 s), got {control_period:g} s")
         if robot.n != 7:
             raise ParameterError("robot", f"an FR3 has 7 joints, the model has {robot.n}")
         self.options = options or FrankaOptions()
+        self._driver = driver
         self.nominal = RobotModel(robot.model, robot.tool_frame, source=robot.source)
         self.n = 7
         self.joint_names = tuple(robot.joint_names)
@@ -75,6 +81,8 @@ class FrankaPlant(Plant):
         self._normal = None if normal is None else np.asarray(normal, float)
         self._environment = environment
         self.observer = MomentumObserver(self.nominal, self.options.observer_gain, 1e-3)
+        #: the compiled cycle of the run (None: the Python path), made at each reset
+        self.cycle: CompiledCycle | None = None
         o = self.options
         self._tau_max = np.asarray(FR3_TAU_MAX) * o.tau_margin
         self._dq_max = np.asarray(FR3_DQ_MAX) * o.dq_max_scale
@@ -97,11 +105,15 @@ class FrankaPlant(Plant):
         self._state_period = 1e-3   # libfranka's last readOnce period, s
         self._g = np.zeros(7)
         self._tau_J = np.zeros(7)
+        self._q = self._dq = np.zeros(7)  # the last sample's state (the compiled advance's)
+        self._last = np.zeros(7)     # the compiled cycle's copy of the shaper's last command
         self._wrench = np.zeros(6)
         self._hold = np.zeros(7)     # rad, the posture the hold (and shadow mode) keeps
         self._t0 = 0.0               # robot time at the run's first sample, s
+        self._t_state = 0            # perf_counter_ns when readOnce returned
         self._t_read = 0             # perf_counter_ns when sense() returned
         self._t_prev_read = 0
+        self._t_write = 0            # perf_counter_ns when writeOnce was called
         self._missed_run = 0
         self._signal: int | None = None
         self._old_handlers: dict[int, Any] = {}
@@ -177,10 +189,11 @@ class FrankaPlant(Plant):
             if not ok:
                 raise ParameterError("realtime", f"enforce needs real-time scheduling and "
                                      f"{why}; use realtime: ignore on this machine")
-        pf = self._pf = import_pylibfranka()
+        pf = self._pf = import_pylibfranka() if self._driver is None else self._driver
         self._errors = libfranka_errors(pf)
         _log.info("connecting to the robot at %s (at most %g s)", o.host, o.connect_timeout)
-        answer = connection.probe(o.host, o.connect_timeout, self._check_signal)
+        probe = getattr(self._driver, "probe", None) or connection.probe
+        answer = probe(o.host, o.connect_timeout, self._check_signal)
         if answer.mode not in ("Idle", "Move"):
             raise SimulationFault("robot_reflex", 0.0, f"the robot at {o.host} is in mode "
                                   f"{answer.mode}; clear it (Desk, or "
@@ -295,7 +308,11 @@ class FrankaPlant(Plant):
         n_move, n_hold = int(np.ceil(T * 1000)), int(round(o.tare_time * 1000))
         q = qs
         dq = np.array(state.dq)
-        self.observer.reset(q, dq)
+        cy = self.cycle = self._make_cycle()
+        if cy is None:
+            self.observer.reset(q, dq)
+        else:
+            cy.reset(q, dq)
         self.shaper.reset(np.zeros(7))
         _log.info("moving to the start posture: %.2f s (max %.3f rad)", T, dist)
         r_sum, r_n = np.zeros(7), 0
@@ -314,7 +331,8 @@ class FrankaPlant(Plant):
                 self._write(self.shaper(tau), q, dq, float(k) * 1e-3)
             state = self._read(float(k) * 1e-3)
             q, dq = np.array(state.q), np.array(state.dq)
-            r = self.observer.update(q, dq, np.asarray(state.tau_J))
+            tau_J = np.asarray(state.tau_J, float)
+            r = self.observer.update(q, dq, tau_J) if cy is None else cy.observe(q, dq, tau_J)
             if k >= n_move + n_hold // 2:
                 r_sum += r
                 r_n += 1
@@ -324,6 +342,8 @@ class FrankaPlant(Plant):
         J = self.nominal.tool_jacobian(q)
         self._tare = -self.observer.wrench_on_tool(J, r_tare)  # w_e of the tare
         self._tare_r = r_tare
+        if cy is not None:
+            cy.tare(r_tare)
         # the run starts at the next readOnce (in sense()): one tick after this write
         self._hold = q0.copy()
         if self.shadow:
@@ -347,7 +367,9 @@ class FrankaPlant(Plant):
         """
         t = float(self._k) * 1e-3
         state = self._read(t)
-        now = time.perf_counter_ns()
+        if self.cycle is not None:
+            return self._sense_compiled(self.cycle, state, t)
+        now = self._t_state
         q, dq = np.array(state.q), np.array(state.dq)
         self._tau_J[:] = state.tau_J
         o = self.options
@@ -376,6 +398,49 @@ class FrankaPlant(Plant):
             if self._k < self._rec.capacity else 0.0
         self._wrench = w
         return Measurement(q, dq, w, r, f_c, np.nan, _NO_STATE)
+
+    def _sense_compiled(self, cy: CompiledCycle, state, t: float) -> Measurement:
+        """:meth:`sense` after readOnce through the compiled cycle (the same equations)."""
+        now = self._t_state
+        q, dq = np.array(state.q), np.array(state.dq)
+        tau_J = self._tau_J
+        tau_J[:] = state.tau_J
+        code = cy.sense(q, dq, tau_J)
+        w, r = cy.w.copy(), cy.r.copy()
+        f_n = cy.f_n
+        self._g = cy.g if self.gravity_source == "nominal" else self._gravity(q, state)
+        period = (now - self._t_prev_read) * 1e-9 if self._t_prev_read else np.nan
+        self._t_prev_read = now
+        self._rec.sensed(self._k, state, q, dq, w, f_n, period, self._state_period)
+        self._state = state
+        self._q, self._dq = q, dq
+        if code:  # the envelope: the Python check names what was crossed and stops the arm
+            self._touched = cy.touched
+            self._check_envelope(t, q, dq, f_n)
+        self._t_read = time.perf_counter_ns()
+        self._rec.sense_time[self._k] = (self._t_read - now) * 1e-9 \
+            if self._k < self._rec.capacity else 0.0
+        self._wrench = w
+        return Measurement(q, dq, w, r, cy.f_c, np.nan, _NO_STATE)
+
+    def _make_cycle(self) -> CompiledCycle | None:
+        """The run's compiled cycle from the options and the envelope, or None (Python path)."""
+        o, e = self.options, self.envelope
+        if o.cycle != "compiled" or o.wrench != "observer" or self.shadow:
+            return None
+        has_normal = self._normal is not None
+        sense = {"normal": self._normal if has_normal else np.zeros(3),
+                 "has_normal": float(has_normal), "box_min": e.box_min, "box_max": e.box_max,
+                 "contact_threshold": o.contact_threshold,
+                 "max_contact_force": e.max_contact_force,
+                 "approach_speed": e.approach_speed, "rcond": 1e-6}
+        sh = self.shaper
+        command = {"tau_max": self._tau_max, "dq_max": self._dq_max, "q_lo": self._q_lo,
+                   "q_hi": self._q_hi, "rate_max": sh.rate_max, "kp": self._kp, "kd": self._kd,
+                   "rate_limit": float(sh.rate_limit),
+                   "cutoff": 0.0 if sh.cutoff is None else sh.cutoff, "handover": sh.handover}
+        self._last = np.zeros(7)
+        return CompiledCycle(self.nominal, o.observer_gain, sense, command)
 
     def _check_envelope(self, t: float, q: np.ndarray, dq: np.ndarray, f_n: float) -> None:
         e = self.envelope
@@ -412,6 +477,8 @@ class FrankaPlant(Plant):
         t_adv = time.perf_counter_ns()
         k = self._k
         t = k * 1e-3
+        if self.cycle is not None:
+            return self._advance_compiled(self.cycle, tau, k, t, t_adv)
         state = self._state
         q, dq = np.asarray(state.q), np.asarray(state.dq)
         tau = np.asarray(tau, float)
@@ -439,6 +506,39 @@ class FrankaPlant(Plant):
             self._write(sent, q, dq, t)
             if k < self._rec.capacity:
                 self._rec.written[k] = True
+        if k < self._rec.capacity:
+            self._rec.advance_time[k] = (self._t_write - t_adv) * 1e-9
+        return PlantStep(_NAN7, _NAN7)
+
+    def _advance_compiled(self, cy: CompiledCycle, tau: np.ndarray, k: int, t: float,
+                          t_adv: int) -> PlantStep:
+        """:meth:`advance` through the compiled cycle (torque mode: the same equations)."""
+        sh = self.shaper
+        q, dq = self._q, self._dq
+        last = sh.last
+        if last is not self._last:  # the kernel updates it in place
+            self._last[:] = last
+            sh.last = self._last
+        code = cy.command(np.asarray(tau, float), self._g, q, dq, self._hold, t, self._last)
+        sent = cy.sent
+        sh.limited = cy.limited
+        self._rec.command(k, (t_adv - self._t_read) * 1e-9, tau, cy.cmd, sent, sh.limited)
+        self._k = k + 1
+        missed = self._state_period > self.options.deadline + 1e-9
+        self._missed_run = self._missed_run + 1 if missed else 0
+        if self._missed_run >= self.options.max_missed:
+            self._fault("deadline_missed", t, f"{self._missed_run} consecutive control cycles "
+                        f"missed the {self.options.deadline * 1e3:g} ms deadline (last period "
+                        f"{self._state_period * 1e3:.2f} ms on the robot's clock); is the "
+                        "machine loaded, or not real-time?")
+        if code:  # a limit: the Python check names it; the command is not sent
+            self._fault(*self._limit(sent, q, dq, t))
+        cmd = self._pf.Torques(sent.tolist())
+        cmd.motion_finished = False
+        self._send(cmd, t)
+        if k < self._rec.capacity:
+            self._rec.written[k] = True
+            self._rec.advance_time[k] = (self._t_write - t_adv) * 1e-9
         return PlantStep(_NAN7, _NAN7)
 
     # ------------------------------------------------------------ the record
@@ -574,6 +674,7 @@ class FrankaPlant(Plant):
                         {"signal": name})
         try:
             state, period = self._ctl.readOnce()
+            self._t_state = time.perf_counter_ns()
         except pf.NetworkException as exc:
             self._fault("connection_lost", t, f"the connection to the robot at "
                         f"{self.options.host} was lost: {exc}")
@@ -605,6 +706,7 @@ class FrankaPlant(Plant):
         self._send(cmd, t)
 
     def _send(self, cmd, t: float) -> None:
+        self._t_write = time.perf_counter_ns()
         try:
             self._ctl.writeOnce(cmd)
         except self._pf.NetworkException as exc:

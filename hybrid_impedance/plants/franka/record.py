@@ -20,6 +20,7 @@ class CycleRecord:
         self.period = f(capacity, np.nan)
         self.robot_period = f(capacity, np.nan)
         self.compute = f(capacity, np.nan)
+        self.advance_time = f(capacity, np.nan)
         self.sense_time = f(capacity + 1, np.nan)
         self.success_rate = f(capacity, np.nan)
         self.q = f((capacity, 7), np.nan)
@@ -67,9 +68,9 @@ class CycleRecord:
         # the samples sensed: one more than commanded when the run ended in sense()
         k = min(k + (1 if k < self.capacity and np.isfinite(self.t[k]) else 0), self.capacity)
         out = {name: getattr(self, name)[:k].copy() for name in
-               ("t", "period", "robot_period", "compute", "sense_time", "success_rate", "q",
-                "dq", "tau_J", "tau", "tau_cmd", "tau_sent", "rate_limited", "over", "wrench",
-                "f_n", "written")}
+               ("t", "period", "robot_period", "compute", "advance_time", "sense_time",
+                "success_rate", "q", "dq", "tau_J", "tau", "tau_cmd", "tau_sent", "rate_limited",
+                "over", "wrench", "f_n", "written")}
         out["missed"] = out["robot_period"] > self.deadline + 1e-9
         out["robot_t0"] = np.array(np.nan if self.t0 is None else self.t0)
         return out
