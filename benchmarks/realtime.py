@@ -7,13 +7,18 @@ does) replays the states of its own closed-loop run; each step
 (``est.state`` + ``step_into``, what the Franka plant's loop computes
 between ``sense()`` and ``advance()``) is timed at a 1 kHz pace (the next
 step starts on the next millisecond), with Python's collector running as
-usual and with it frozen and disabled (as the Franka plant runs). For the
-FR3 the whole cycle's computation is also timed (``cycle``): what
-``FrankaPlant.sense()`` computes after ``readOnce`` returns (the momentum
-observer's update on q, q̇ and τ_J, the tool Jacobian, the wrench through
-(Jᵀ)⁺, the nominal gravity g(q)), the controller step, and what
-``advance()`` computes before ``writeOnce`` (τ − g and the torque, velocity
-and position checks); the libfranka calls themselves are not in it.
+usual and with it frozen and disabled (as the Franka plant runs).
+
+For the FR3 the WHOLE cycle is also timed (``fr3.cycle``, :func:`whole_cycle`):
+configs/fr3_wall.yaml's cases (``--cycle-cases``, default with_nn and
+momentum_observer) run through ``experiment.franka.run_case`` (the plant, the
+loop, the controller: exactly what runs on the robot) against
+``plants.franka.replay.ReplayDriver``, a stand-in for pylibfranka whose
+readOnce returns recorded states at a 1 kHz pace (the with-NN case's own run on
+our plant) and whose writeOnce keeps the command: readOnce returning →
+writeOnce called, p50 / p99 / p99.9 / max, and its parts from the plant's own
+record (sense, controller, advance), for the compiled cycle and the Python one
+(``--cycle``; ``plant.franka.cycle``).
 
 Part 2 (``--robot``): franky-sim is started with the table
 (``python -m hybrid_impedance.plants.franka_sim``) and configs/fr3_wall.yaml's
@@ -25,11 +30,11 @@ observer, the controller, the checks, building and sending the command),
 timed around pylibfranka's own calls (``whole_cycle``, the run's samples
 only, not the approach move).
 
-    PYTHONPATH=. python benchmarks/realtime.py [--steps 10000] [--robot] [--seconds 30]
+    PYTHONPATH=. python benchmarks/realtime.py [--steps 10000] [--arms fr3] [--robot]
 
 Prints a JSON summary (times in ms) with the machine's load (``os.getloadavg``).
-The target of issue 27 (sense → advance p99.9 ≤ 0.3 ms with the observer)
-needs the compiled compensators; what is measured here is the code as it is.
+The target of issue 27 is sense → advance p99.9 ≤ 0.3 ms with the observer
+(``fr3.cycle["with_nn/compiled"].whole``; docs/robots.md, "The cycle's budget").
 """
 
 from __future__ import annotations
@@ -55,12 +60,12 @@ from hybrid_impedance.experiment.run import build_scenario, make_compensator  # 
 from hybrid_impedance.io.config import parse_config  # noqa: E402
 
 
-def _case(name: str):
+def _case(name: str, case_name: str = "with_nn"):
     if name == "fr3":
         from hybrid_impedance.experiment.franka import load_case
         from hybrid_impedance.spec import PlantChoice
 
-        case = load_case(ROOT / "configs" / "fr3_wall.yaml", "with_nn")[0]
+        case = load_case(ROOT / "configs" / "fr3_wall.yaml", case_name)[0]
         return case.model_copy(update={"plant": PlantChoice()})  # the FR3 on our own plant
     path = ROOT / "configs" / f"{name}.yaml"
     return parse_config(yaml.safe_load(path.read_text()), path.parent).cases["with_nn"]
@@ -118,32 +123,37 @@ def controller_step(name: str, steps: int) -> dict:
     return out
 
 
-def fr3_recording(seconds: float):
-    """The states of configs/fr3_wall.yaml's with-NN case on our own plant, as a robot sends them.
+def fr3_recording(seconds: float, case_name: str = "with_nn"):
+    """The states of a configs/fr3_wall.yaml case on our own plant, as a robot sends them.
 
     q and q̇ per 1 ms sample; τ_J, the link-side torque a joint sensor reads, is
     the torque the controller applied over the interval that ended at the
     sample less the joint friction then (zero at the first sample: the arm's
     gravity, with τ = ĝ... as the controller's first command): so the plant's
     observer sees the contact, as on franky-sim. The references hold their end
-    values after 3 s.
+    values after 3 s. Each case replays its own closed-loop run: the replayed arm does
+    not answer the commands, and a compensator that integrates what the model does not
+    explain (``momentum_observer``) runs away on another controller's states.
     """
     from hybrid_impedance.plants.franka.replay import Recording
 
-    case = _case("fr3")
+    case = _case("fr3", case_name)
     case = case.model_copy(update={"simulation": case.simulation.model_copy(
         update={"duration": seconds})})
     sc = build_scenario(case)
     comp, _, _ = make_compensator(case.compensator, sc.task.m,
                                   lambda: sc.run(NoCompensator(sc.task.m)), case.seed)
     log = sc.run(comp)
+    if not log.completed:
+        raise RuntimeError(f"fr3 {case_name} on our plant: {log.fault}")
     tau_J = np.empty_like(log.tau)
     tau_J[0] = log.tau[0]
     tau_J[1:] = log.tau[:-1] - log.tau_friction[:-1]
     return Recording(log.q, log.dq, tau_J)
 
 
-def whole_cycle(steps: int, case_name: str = "with_nn", cycle: str = "compiled") -> dict:
+def whole_cycle(steps: int, case_name: str = "with_nn", cycle: str = "compiled",
+                fifo: int = 0) -> dict:
     """The FrankaPlant's own sense() → controller → advance() on replayed states, paced at 1 kHz.
 
     configs/fr3_wall.yaml's case runs through ``experiment.franka.run_case`` (what runs
@@ -154,20 +164,30 @@ def whole_cycle(steps: int, case_name: str = "with_nn", cycle: str = "compiled")
     ``whole``: readOnce returning → writeOnce called, per run cycle; its parts from
     the plant's own record: ``sense`` (readOnce returning → sense() returning),
     ``controller`` (sense() returning → advance() called, the loop's checks
-    included), ``advance`` (advance() called → writeOnce called).
+    included), ``advance`` (advance() called → writeOnce called). ``fifo``: a
+    SCHED_FIFO priority the motion runs at (libfranka's kEnforce does so on a robot),
+    0: the ordinary scheduler.
     """
+    from hybrid_impedance.errors import SimulationFault
     from hybrid_impedance.experiment.franka import load_case, run_case
     from hybrid_impedance.plants.franka.replay import ReplayDriver
 
-    rec = fr3_recording(steps * 1e-3 + 0.01)
+    rec = fr3_recording(steps * 1e-3 + 0.01, case_name)
     gc.collect()
     case, options = load_case(ROOT / "configs" / "fr3_wall.yaml", case_name, {"cycle": cycle})
     case = case.model_copy(update={"simulation": case.simulation.model_copy(
         update={"duration": (steps + 1) * 1e-3})})
     lead = 1 + 1000 + int(round(options.tare_time * 1000))  # the move (1 s at rest) and tare
-    driver = ReplayDriver(rec.held(lead), pace=True, capacity=steps + lead + 1000)
+    driver = ReplayDriver(rec.held(lead), pace=True, fifo=fifo, capacity=steps + lead + 1000)
     load0 = os.getloadavg()
-    run, plant = run_case(case, options, driver=driver)
+    fault = None
+    try:
+        run, plant = run_case(case, options, driver=driver)
+    except SimulationFault as exc:  # the samples before it are timed all the same
+        fault, plant = str(exc), exc.plant  # type: ignore[attr-defined]
+    finally:
+        if fifo:  # the driver restores it at the motion's end; this is for a fault before
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
     record = plant.record()
     K = len(record["t"])
     r0 = 1 + int(np.ceil(plant.move_time * 1000)) + int(round(options.tare_time * 1000))
@@ -178,8 +198,8 @@ def whole_cycle(steps: int, case_name: str = "with_nn", cycle: str = "compiled")
              (("sense", "sense_time"), ("controller", "compute"), ("advance", "advance_time"))}
     out = {"whole": _stats(whole), **{k: _stats(v) for k, v in parts.items()},
            "first_cycle_ms": float((driver.write_ns[r0] - driver.read_ns[r0]) * 1e-6),
-           "completed": bool(run.result.completed), "samples": K,
-           "cycle": options.cycle,
+           "fault": fault, "samples": K,
+           "cycle": options.cycle, "fifo": fifo,
            "slowest": [{"cycle": int(i) + 1, "whole": float(whole[i] * 1e-6),
                         **{k: float(v[i] * 1e-6) for k, v in parts.items()}}
                        for i in np.argsort(whole)[-5:][::-1]],
@@ -292,14 +312,19 @@ def main(argv: list[str] | None = None) -> int:
                         help="configs/fr3_wall.yaml's cases whose whole cycle is timed")
     parser.add_argument("--cycle", nargs="*", default=["compiled", "python"],
                         help="the plant's cycle (plant.franka.cycle) to time")
+    parser.add_argument("--fifo", type=int, default=0,
+                        help="also time the cycle at this SCHED_FIFO priority, as libfranka's "
+                        "kEnforce runs its control loop (needs the right to)")
     args = parser.parse_args(argv)
     res: dict = {"load_before": os.getloadavg(), "cpus": os.cpu_count()}
     for arm in args.arms:
         res[arm] = controller_step(arm, args.steps)
         res[arm]["load_after"] = os.getloadavg()
         if arm == "fr3":
-            res[arm]["cycle"] = {f"{c}/{cy}": whole_cycle(args.steps, c, cy)
-                                 for c in args.cycle_cases for cy in args.cycle}
+            res[arm]["cycle"] = {f"{c}/{cy}" + (f"/fifo{f}" if f else ""):
+                                 whole_cycle(args.steps, c, cy, f)
+                                 for c in args.cycle_cases for cy in args.cycle
+                                 for f in sorted({0, args.fifo})}
     if args.robot:
         res["franky_sim"] = robot_loop(args.seconds)
     print(json.dumps(res, indent=1))

@@ -24,6 +24,7 @@ pylibfranka's pybind11 properties do (measured: ``state.q`` 0.3 µs).
 from __future__ import annotations
 
 import enum
+import os
 import time
 from dataclasses import dataclass
 
@@ -193,6 +194,9 @@ class _ActiveControl:
 
     def __init__(self, driver: ReplayDriver):
         self.driver = driver
+        if driver.fifo:  # libfranka's kEnforce: the control thread at a SCHED_FIFO priority
+            driver._policy = (os.sched_getscheduler(0), os.sched_getparam(0))
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(driver.fifo))
 
     def readOnce(self):  # noqa: N802 (libfranka's name)
         """(the next state, 1 ms), paced to the next millisecond when the driver paces."""
@@ -220,6 +224,9 @@ class _ActiveControl:
             d.write_ns[d.writes] = time.perf_counter_ns()
         d.writes += 1
         d.last_command = cmd
+        if cmd.motion_finished and d._policy is not None:  # the motion's end: as before
+            os.sched_setscheduler(0, *d._policy)
+            d._policy = None
 
 
 class ReplayDriver:
@@ -228,6 +235,9 @@ class ReplayDriver:
     Args:
         recording: the states, one per readOnce.
         pace: pace readOnce at 1 kHz (sleep, then spin to each millisecond).
+        fifo: 0, or a SCHED_FIFO priority (1–99) the calling thread runs at from the
+            start of a motion to its ``motion_finished`` command, as libfranka's
+            ``RealtimeConfig.kEnforce`` runs its control loop (needs the right to, e.g. root).
         capacity: readOnce and writeOnce times kept (``read_ns``, ``write_ns``).
 
     Attributes:
@@ -250,9 +260,12 @@ class ReplayDriver:
     JointPositions = JointPositions
     Duration = Duration
 
-    def __init__(self, recording: Recording, pace: bool = False, capacity: int = 200_000):
+    def __init__(self, recording: Recording, pace: bool = False, fifo: int = 0,
+                 capacity: int = 200_000):
         self.recording = recording
         self.pace = pace
+        self.fifo = int(fifo)
+        self._policy: tuple | None = None
         self.reads = self.writes = 0
         self.read_ns = np.zeros(capacity, dtype=np.int64)
         self.write_ns = np.zeros(capacity, dtype=np.int64)
