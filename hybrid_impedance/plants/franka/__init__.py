@@ -44,6 +44,13 @@ the tool through the tool Jacobian. ``wrench: robot`` returns Franka's own
 ``O_F_ext_hat_K`` moved from the stiffness frame K's origin to the tool point
 (:func:`wrench_at_tool`; zero on franky-sim).
 
+The cycle: with ``cycle: compiled`` (default) the observer, the wrench, the
+envelope's checks, the shaping and Franka's limits run in two numba kernels
+(:mod:`hybrid_impedance.kernels.franka`, driven by :class:`.cycle.CompiledCycle`);
+``cycle: python`` is the numpy reference. :class:`.replay.ReplayDriver` stands in
+for pylibfranka and replays recorded states (``FrankaPlant(..., driver=...)``):
+the cycle without a robot (``benchmarks/realtime.py``, ``tests/test_franka_cycle.py``).
+
 Faults (a lost or refused connection, a reflex, a crossed limit, SIGINT or
 SIGTERM, the watchdog) stop the arm (zero torque with ``motion_finished``) and
 raise :class:`~hybrid_impedance.errors.SimulationFault` (exit code 3) naming

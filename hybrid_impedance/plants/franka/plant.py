@@ -80,6 +80,8 @@ class FrankaPlant(Plant):
         normal = getattr(environment, "normal", None)
         self._normal = None if normal is None else np.asarray(normal, float)
         self._environment = environment
+        #: the Python path's observer (``cycle: python``, the reference); the compiled
+        #: cycle runs its own, on the same equations
         self.observer = MomentumObserver(self.nominal, self.options.observer_gain, 1e-3)
         #: the compiled cycle of the run (None: the Python path), made at each reset
         self.cycle: CompiledCycle | None = None
