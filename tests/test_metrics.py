@@ -72,3 +72,37 @@ def test_compute_metrics_includes_them():
                 "rms_torque", "contact_losses"):
         assert key in m
     assert m["force_settling_time"] == 0.0
+
+
+def test_contact_losses_after_the_first_settling():
+    """Bounces of the first impact (0.1–0.2 s) are before the first settling; the force is
+    then in the band and in contact from 0.25 s, so two later losses (0.6, 0.8 s) count."""
+    dt, N = 1e-3, 1000
+    t = np.arange(N) * dt
+    f_d = np.full(N, 10.0)
+    f_e = np.where(t >= 0.25, 10.0, np.where(np.sin(2 * np.pi * 50 * t) > 0, 15.0, 0.0))
+    f_e[(t >= 0.6) & (t < 0.61)] = 0.0  # two short losses after settling, 10 ms each
+    f_e[(t >= 0.8) & (t < 0.81)] = 0.0
+    f_e[t < 0.1] = 0.0
+    edges = np.flatnonzero(np.diff((f_e > 0).astype(int)) == -1) + 1
+    events = [Event(float(t[k]), "contact_lost", {}) for k in edges]
+    assert len(events) == 7 + 2  # 7 bounces in 0.1–0.25 s at 50 Hz (0.11, 0.13, … 0.23 s)
+    m = force_tracking_metrics(_run(f_e, f_d, np.zeros(N), np.ones((N, 2)), events=events))
+    assert m["first_settling_time"] == pytest.approx(0.25, abs=dt)
+    assert m["contact_losses"] == 9 and m["contact_losses_after_settling"] == 2
+    # a dwell longer than the longest settled stretch (0.61–0.8 s is 0.19 s, 0.81–1 s
+    # is 0.19 s, 0.25–0.6 s is 0.35 s): no settling, no count
+    m = force_tracking_metrics(_run(f_e, f_d, np.zeros(N), np.ones((N, 2)), events=events),
+                               dwell=0.36)
+    assert m["first_settling_time"] is None and m["contact_losses_after_settling"] is None
+
+
+def test_a_small_force_reference_in_the_air_is_not_settled():
+    """During a ramp's first samples |f_d| is inside the band; off the wall that is no
+    settling (contact is required): the settling starts when contact does."""
+    dt, N = 1e-3, 600
+    t = np.arange(N) * dt
+    f_d = 10.0 * t / t[-1]
+    f_e = np.where(t >= 0.3, f_d, 0.0)
+    m = force_tracking_metrics(_run(f_e, f_d, np.zeros(N), np.ones((N, 2))))
+    assert m["first_settling_time"] == pytest.approx(0.3, abs=dt)

@@ -119,7 +119,7 @@ def compute_metrics(r: SimulationResult, eps_tolerance: float = 0.1) -> dict:
 
 
 def force_tracking_metrics(r: SimulationResult, band: float = 0.05,
-                           tail: float = 0.1) -> dict:
+                           tail: float = 0.1, dwell: float = 0.1) -> dict:
     """The figures force-control papers report for a contact task.
 
     "Contact" starts at the first sample with a positive contact force
@@ -138,6 +138,19 @@ def force_tracking_metrics(r: SimulationResult, band: float = 0.05,
             controlled translational axes, m (None without such axes).
         rms_torque: RMS of the applied joint torque over samples and joints, N·m.
         contact_losses: how many times contact was lost (``contact_lost`` events).
+        first_settling_time: the first time t_s after first contact from which, for
+            ``dwell`` s, the tool stays in contact (``f_contact > 0``) and |f_e − f_d| ≤
+            ``band`` · max |f_d| on every force axis, s (None when that never happens).
+            Unlike ``force_settling_time`` the force may leave the band later: this is
+            the *first* settling, after the impact's transient.
+        contact_losses_after_settling: ``contact_lost`` events at or after t_s (None when
+            the force never settles): the bounces of a settled contact, not those of
+            the first impact.
+
+    ``dwell`` (0.1 s) is longer than a period of the bounces seen on the stiff walls
+    (47–125 Hz, 8–21 ms) and than the oscillation guard's 64 ms window, so a bounce's
+    brief crossing of the band is not a settling; contact is required too, because
+    during a force ramp's first samples |f_d| is inside the band with the tool in the air.
     """
     force = r.force_mask
     linear = np.array([not a.startswith("r") for a in r.axes], dtype=bool)
@@ -162,7 +175,32 @@ def force_tracking_metrics(r: SimulationResult, band: float = 0.05,
     with np.errstate(over="ignore"):  # a run that blew up has an infinite RMS torque
         out["rms_torque"] = float(np.sqrt(np.mean(r.tau ** 2))) if n else None
     out["contact_losses"] = sum(e.kind == "contact_lost" for e in r.events)
+    out["first_settling_time"] = _first_settling(r, err, touching, band, dwell)
+    t_s = out["first_settling_time"]
+    out["contact_losses_after_settling"] = None if t_s is None else sum(
+        e.kind == "contact_lost" and e.t >= t_s for e in r.events)
     return out
+
+
+def _first_settling(r: SimulationResult, err: np.ndarray, touching: np.ndarray,
+                    band: float, dwell: float) -> float | None:
+    """The start of the first ``dwell``-long run of samples in contact and within the band, s.
+
+    Args:
+        err: (N, f) f_e − f_d on the force axes, N; touching: samples with contact.
+        band: the fraction of max |f_d| allowed; dwell: s.
+    """
+    n = len(r)
+    if not err.size or not touching.size or n < 2:
+        return None
+    w = max(1, round(dwell / float(r.t[1] - r.t[0])))
+    level = band * float(np.max(np.abs(r.f_d[:, r.force_mask])))
+    ok = np.all(np.abs(err) <= level, axis=1) & (r.f_contact > 0)
+    ok[:int(touching[0])] = False
+    # runs of w consecutive ok samples: a window sum of w
+    run = np.convolve(ok.astype(np.int64), np.ones(w, dtype=np.int64), mode="valid")
+    starts = np.flatnonzero(run == w)
+    return float(r.t[starts[0]]) if starts.size else None
 
 
 def _growth(f: np.ndarray, floor: float = 1e-3) -> float | None:
