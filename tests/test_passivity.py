@@ -20,7 +20,9 @@ from hybrid_impedance.control.passivity import (
     EnergyTank,
     OscillationGuard,
     PassivityLayers,
+    TaskEnergy,
     python_layers,
+    task_energy,
 )
 from hybrid_impedance.errors import ConfigError, ParameterError
 from hybrid_impedance.experiment.build import build_scenario
@@ -294,6 +296,60 @@ def test_settings_refuse_their_domain():
         OscillationGuard(band=(10.0, 200.0)).bins(DT)
 
 
+# ----------------------------------------------------------------- the tank's bound from the task
+
+
+def test_task_energy_is_its_closed_form():
+    """E = Σ_i ½ K_d,i max|x_d,i − x_d,i(0)|² + Σ_f max f_d,f² / K_d,f, on a random reference."""
+    rng = np.random.default_rng(3)
+    N, force = 50, np.array([True, False, False, True])
+    Kd = np.array([300.0, 250.0, 10.0, 80.0])
+    x_d, f_d = rng.normal(size=(N, 4)), rng.normal(size=(N, 4)) * 5
+    e = task_energy(force, Kd, x_d, f_d)
+    spring = sum(0.5 * Kd[i] * max(abs(x_d[k, i] - x_d[0, i]) for k in range(N)) ** 2
+                 for i in (1, 2))
+    work = sum(max(f_d[k, f] ** 2 for k in range(N)) / Kd[f] for f in (0, 3))
+    assert math.isclose(e.spring, spring, rel_tol=1e-12)
+    assert math.isclose(e.force, work, rel_tol=1e-12)
+    assert e.total == e.spring + e.force
+    # the force rows' positions and the impedance rows' forces are not read
+    x2, f2 = x_d.copy(), f_d.copy()
+    x2[:, force] += 7.0 * rng.normal(size=(N, 2))
+    f2[:, ~force] = 1e3
+    assert task_energy(force, Kd, x2, f2) == e
+
+
+def test_default_bound_is_the_paper_task_s_energy():
+    """The paper's task: the tool slides 0.432 m along the wall against K_d = 250 N/m and
+    presses 10 N with K_d = 250 N/m on the normal: ½·250·0.432² + 10²/250 = 23.728 J; the
+    gate's top is a quarter of it; an explicit bound overrides the task's."""
+    sc = build_scenario(_paper({"controller": {"passivity": {"type": "energy_tank"}}}))
+    tank = sc.layers.passivity
+    assert math.isclose(tank.bound, 0.5 * 250 * 0.432 ** 2 + 10.0 ** 2 / 250, rel_tol=1e-9)
+    assert tank.high == 0.25 * tank.bound and tank.T0 == tank.bound
+    ctl = sc.controller(NoCompensator(sc.task.m))
+    assert ctl.layers.T == tank.bound
+    given = build_scenario(_paper({"controller": TANK})).layers.passivity
+    assert (given.bound, given.high) == (0.2, 0.1)
+    assert EnergyTank(bound=2.0).resolved(TaskEnergy(50.0, 1.0)).bound == 2.0
+    assert EnergyTank().resolved(TaskEnergy(3.0, 1.0)) == EnergyTank(bound=4.0, high=1.0)
+
+
+def test_default_bound_refuses_a_task_without_energy_and_initial_above_it():
+    """No excursion and no target force: the task's energy is 0 J, a bound must be given;
+    an ``initial`` above the task's energy is refused at its key."""
+    still = {"task": {"motion": None, "force": None},
+             "controller": {"passivity": {"type": "energy_tank"}}}
+    with pytest.raises(ConfigError, match="controller.passivity.bound: the task's energy "
+                                          "is 0 J"):
+        build_scenario(_paper(still))
+    with pytest.raises(ConfigError, match="controller.passivity.initial"):
+        build_scenario(_paper({"controller": {"passivity": {"type": "energy_tank",
+                                                            "initial": 100.0}}}))
+    with pytest.raises(ParameterError, match="resolve"):
+        _ = EnergyTank().T0
+
+
 def test_bench_controller_option_adds_each_compensator_with_its_layers():
     """``--controller-option passivity both``: every compensator again as +tank, +tank+guard."""
     from hybrid_impedance.bench.grid import build_grid
@@ -373,3 +429,74 @@ def test_fused_step_is_the_composition_of_its_kernels():
         assert layers.apply(got[0], got[1], got[2], dx, de, e, f_e, f_d, dq) == alpha
         assert all(np.array_equal(a, b) for a, b in zip(got, ref)) and layers.T == T
     assert engaged >= 1 and layers.log().alpha.min() < 1.0
+
+
+# ----------------------------------------------------------------- the benchmark's books
+
+
+def test_layered_case_names_map_to_their_compensator():
+    from hybrid_impedance.bench.layers import layer_suffix, plain_compensator
+
+    assert [layer_suffix(c) for c in ("nn", "nn+tank", "nn+guard", "nn+tank+guard")] == \
+        [None, "tank", "guard", "tank+guard"]
+    assert plain_compensator("time_delay+tank+guard") == "time_delay"
+    assert plain_compensator("nn") == "nn" and plain_compensator("+tank") == "+tank"
+
+
+def test_a_layered_case_inherits_its_compensator_s_expected_faults():
+    from hybrid_impedance.bench.expected import expected_reason, unexpected
+
+    plain = expected_reason("time_delay", "delay", "paper", "torque_divergence")
+    assert plain is not None
+    for suffix in ("tank", "guard", "tank+guard"):
+        assert expected_reason(f"time_delay+{suffix}", "delay", "paper",
+                               "torque_divergence") == plain
+    # another kind, or a cell without an entry for the plain compensator: not expected
+    assert expected_reason("time_delay+tank", "delay", "paper", "velocity_limit") is None
+    assert expected_reason("none+tank", "delay", "paper", "torque_divergence") is None
+    row = {"compensator": "none+tank+guard", "scenario": "stiffness", "arm": "paper",
+           "status": "fault", "fault": {"kind": "torque_divergence"}}
+    assert unexpected([row]) == [row]
+
+
+def _row(comp: str, seed: int, sse: float, status: str = "ok", **metrics) -> dict:
+    return {"arm": "paper", "scenario": "stiffness", "variant": "1e6", "seed": seed,
+            "compensator": comp, "status": status, "sse_fe": sse, **metrics}
+
+
+def test_the_leaderboard_compares_a_layered_case_with_itself_without_layers():
+    """nn+guard's ratio is to nn at the same seed (not to none); a layered fault is +∞ and
+    counted; the overshoot and the losses after settling read plain → layered."""
+    from hybrid_impedance.bench.leaderboard import (
+        layered_markdown,
+        layered_stats,
+        leaderboard_markdown,
+    )
+
+    rows = []
+    for s in range(3):
+        rows += [_row("none", s, 1000.0 * (s + 1)),
+                 _row("nn", s, 100.0 * (s + 1), impact_overshoot=40.0,
+                      contact_losses_after_settling=170, first_settling_time=0.5),
+                 _row("nn+guard", s, 0.5 * (s + 1), impact_overshoot=4.0,
+                      contact_losses_after_settling=s, first_settling_time=0.4)]
+    rows.append(_row("nn+tank", 0, 50.0, impact_overshoot=4.0))
+    rows.append(_row("nn+tank", 1, float("nan"), status="fault"))
+    rows.append(_row("nn+tank", 2, 150.0, first_settling_time=None,
+                     contact_losses_after_settling=None))
+    stats = layered_stats(rows)[("paper", "stiffness", "1e6")]
+    by = {r["layers"]: r for r in stats}
+    assert set(by) == {"guard", "tank"} and all(r["compensator"] == "nn" for r in stats)
+    g = by["guard"]
+    assert g["ratio"].median == pytest.approx(0.005) and g["ratio"].n == 3
+    assert g["plain_score"] == 200.0 and g["faults"] == 0
+    assert g["impact_overshoot"] == (40.0, 4.0)
+    assert g["contact_losses_after_settling"] == (170, 1)
+    t = by["tank"]
+    assert t["faults"] == 1 and t["ratio"].median == pytest.approx(0.5)  # 0.5, +∞, 0.5
+    assert t["unsettled"] == (0, 1)
+    md = layered_markdown(rows)
+    assert "| stiffness 1e6 | nn | guard | 200 | 0.005 | 40 → 4 | 170 → 1 | 0, 0 |" in md
+    assert "(0 → 1 unsettled)" in md
+    assert md in leaderboard_markdown(rows)
+    assert layered_markdown([r for r in rows if "+" not in r["compensator"]]) == ""

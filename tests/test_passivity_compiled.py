@@ -30,12 +30,19 @@ LAYERS = ("passivity", "guard", "both")
 COMPENSATORS = ["none", "time_delay"]
 #: s: long enough for the arms to reach the wall and bounce on it
 DURATION = 3.0
+#: J: a tank far below the tasks' energy (their default bound), so that it runs low and
+#: scales (α < 1) and the comparison covers the tank acting, not only its books
+SMALL_TANK = {"bound": 0.2, "high": 0.1}
 
 
 def _cases(arm: str, scenario: str) -> dict:
     grid = build_grid([arm], [scenario], COMPENSATORS, 1, quick=True, duration=DURATION,
                       layers=list(LAYERS), validate=False)
     point = grid.points[-1]  # the last variant: stiffness's 10⁶ N/m
+    for over in point.config["cases"].values():
+        tank = over.get("controller", {}).get("passivity")
+        if tank is not None:
+            tank.update(SMALL_TANK)
     cases = parse_config(point.config, point.base_dir).cases
     return {name: c for name, c in cases.items() if "+" in name}
 

@@ -5,11 +5,21 @@ scenario on that arm, not a regression: ``hic-bench`` exits 0 when every fault i
 is listed (3 otherwise), and the acceptance test (``tests/test_hic_bench.py``) accepts
 it. Keys are (compensator, scenario, arm) and the value names the fault's kind, all
 exactly: no wildcard, so a fault on an arm nobody measured is reported, not excused.
+
+A layered case of ``hic-bench --controller-option`` (``nn+tank``, ``time_delay+tank+guard``:
+:mod:`.layers`) has a key of its own when one is listed, and otherwise inherits its
+compensator's entry: the layers act on the same compensator at the same points, so a
+fault the plain compensator is expected to have there is that compensator's known limit,
+not the layer's (docs/passivity.md measures that the layers do not extend the ``delay``
+envelope). A fault of a layered case in a cell where the plain one has no entry is
+reported.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+
+from .layers import plain_compensator
 
 __all__ = ["EXPECTED_FAULTS", "expected_reason", "unexpected"]
 
@@ -94,8 +104,13 @@ EXPECTED_FAULTS.update({
 
 
 def expected_reason(compensator: str, scenario: str, arm: str, kind: str | None) -> str | None:
-    """Why a fault of ``kind`` is expected in this cell, or None if it is not."""
-    entry = EXPECTED_FAULTS.get((compensator, scenario, arm))
+    """Why a fault of ``kind`` is expected in this cell, or None if it is not.
+
+    ``compensator`` is a case name: a layered case's own key first, else its plain
+    compensator's (:func:`.layers.plain_compensator`).
+    """
+    entry = EXPECTED_FAULTS.get((compensator, scenario, arm)) or \
+        EXPECTED_FAULTS.get((plain_compensator(compensator), scenario, arm))
     if entry is None:
         return None
     kinds = (entry[0],) if isinstance(entry[0], str) else entry[0]

@@ -13,7 +13,7 @@ import copy
 
 from ..errors import ConfigError
 
-__all__ = ["LAYER_OPTIONS", "with_layers"]
+__all__ = ["LAYER_OPTIONS", "layer_suffix", "plain_compensator", "with_layers"]
 
 _TANK = {"type": "energy_tank"}
 _GUARD = {"type": "oscillation"}
@@ -41,3 +41,21 @@ def with_layers(cases: dict[str, dict], options: list[str] | None) -> dict[str, 
         for name, over in cases.items():
             out[f"{name}+{suffix}"] = dict(copy.deepcopy(over), controller=copy.deepcopy(section))
     return out
+
+
+def layer_suffix(case: str) -> str | None:
+    """The layers' suffix of a case name (``tank``, ``guard``, ``tank+guard``), or None.
+
+    The longest suffix of :data:`LAYER_OPTIONS` that ``case`` ends in after a ``+``
+    (``nn+tank+guard`` is ``nn`` with ``tank+guard``, not ``nn+tank`` with ``guard``).
+    """
+    for suffix in sorted((s for s, _ in LAYER_OPTIONS.values()), key=len, reverse=True):
+        if case.endswith("+" + suffix) and len(case) > len(suffix) + 1:
+            return suffix
+    return None
+
+
+def plain_compensator(case: str) -> str:
+    """The compensator of a case name without its layers: ``nn+tank+guard`` → ``nn``."""
+    suffix = layer_suffix(case)
+    return case if suffix is None else case[:-len(suffix) - 1]

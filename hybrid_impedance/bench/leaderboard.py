@@ -22,6 +22,12 @@ compensators (every compensator runs every seed of the point). Per cell:
 
 The other metrics' columns are quartiles over the runs that ended ``ok`` (a
 faulted run's metrics cover fewer samples), with the faults counted beside them.
+
+**Layered cases** (``hic-bench --controller-option``: ``nn+tank``, ...) are ranked in
+their cells like any compensator, and compared with *their own* compensator without
+the layers (:func:`layered_stats`, :func:`layered_markdown`): per seed, the layered
+SSE(f_e) over the plain one's, with the impact overshoot and the contact lost after
+the first settling beside it, plain → layered (issue 28's targets are stated so).
 """
 
 from __future__ import annotations
@@ -34,9 +40,12 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ALPHA", "BOOTSTRAP_RESAMPLES", "KEY_METRICS", "CellVerdict", "RatioCI", "Stats",
-           "group_stats", "holm", "leaderboard_markdown", "quartiles", "ratio_ci", "scores",
-           "summary_markdown", "verdict"]
+from .layers import layer_suffix, plain_compensator
+
+__all__ = ["ALPHA", "BOOTSTRAP_RESAMPLES", "KEY_METRICS", "LAYERED_METRICS", "CellVerdict",
+           "RatioCI", "Stats", "group_stats", "holm", "layered_markdown", "layered_stats",
+           "leaderboard_markdown", "quartiles", "ratio_ci", "scores", "summary_markdown",
+           "verdict"]
 
 #: (column, heading) of the leaderboard's metrics, the ranking's first.
 KEY_METRICS = [("sse_fe", "SSE(f_e) N²"), ("rms_fe_error", "RMS f err N"),
@@ -44,6 +53,9 @@ KEY_METRICS = [("sse_fe", "SSE(f_e) N²"), ("rms_fe_error", "RMS f err N"),
                ("fe_steady_error", "steady err N"), ("rms_pos_error", "RMS pos err m"),
                ("rms_torque", "RMS τ N·m"), ("contact_losses", "contact losses"),
                ("cost_us", "cost µs")]
+#: (column, heading) of the layered comparison's plain → layered metrics (medians, ok runs).
+LAYERED_METRICS = [("impact_overshoot", "overshoot N"),
+                   ("contact_losses_after_settling", "losses after settling")]
 #: The family-wise significance level of a cell's "best".
 ALPHA = 0.05
 #: Bootstrap resamples of a ratio's confidence interval.
@@ -306,6 +318,100 @@ def summary_markdown(rows: Sequence[dict], compensators: Sequence[str] | None = 
     return "\n".join(lines)
 
 
+def layered_stats(rows: Sequence[dict]) -> dict[tuple[str, str, str], list[dict]]:
+    """(arm, scenario, variant) → one record per layered case whose plain compensator ran.
+
+    A record: ``compensator`` (the plain one), ``layers`` (the suffix), ``runs``,
+    ``faults`` and ``plain_faults`` (faults or errors of the layered and the plain
+    case), ``plain_score`` (the plain case's median SSE(f_e), faults +∞), ``ratio``
+    (:class:`RatioCI` of the layered SSE(f_e) over the plain one's at the same seed,
+    the layered fault +∞, over the seeds where the plain one ran ok), and per
+    :data:`LAYERED_METRICS` key ``(plain median, layered median)`` over each case's ok
+    runs (None where no ok run has the value; ``contact_losses_after_settling`` is
+    None for a run that never settled), and ``unsettled``: (plain, layered) counts of
+    ok runs that never settled.
+    """
+    groups: dict[tuple[str, str, str], dict[str, list[dict]]] = {}
+    for r in rows:
+        g = groups.setdefault((r["arm"], r["scenario"], r["variant"]), {})
+        g.setdefault(r["compensator"], []).append(r)
+    out: dict[tuple[str, str, str], list[dict]] = {}
+    for key, by_case in groups.items():
+        seeds = sorted({r["seed"] for rs in by_case.values() for r in rs})
+        recs = []
+        for case, rs in by_case.items():
+            suffix, plain = layer_suffix(case), plain_compensator(case)
+            if suffix is None or plain not in by_case:
+                continue
+            base = by_case[plain]
+            x, ref = scores(rs, seeds), scores(base, seeds)
+            rec: dict[str, Any] = {
+                "compensator": plain, "layers": suffix, "runs": len(rs),
+                "faults": sum(r["status"] != "ok" for r in rs),
+                "plain_faults": sum(r["status"] != "ok" for r in base),
+                "plain_score": float(np.median(ref)), "ratio": ratio_ci(x, ref)}
+            for m, _ in LAYERED_METRICS:
+                rec[m] = tuple(_median([r.get(m) for r in side if r["status"] == "ok"])
+                               for side in (base, rs))
+            rec["unsettled"] = tuple(sum(r["status"] == "ok" and r.get(
+                "first_settling_time", 0.0) is None for r in side) for side in (base, rs))
+            recs.append(rec)
+        if recs:
+            out[key] = recs
+    return out
+
+
+def _median(values: Sequence[Any]) -> float | None:
+    q = quartiles(values)
+    return None if q is None else q[1]
+
+
+def _arrow(pair: tuple[float | None, float | None]) -> str:
+    return " → ".join("—" if v is None else f"{v:.3g}" for v in pair)
+
+
+def layered_markdown(rows: Sequence[dict]) -> str:
+    """Each compensator with the layers against itself without them, per arm and cell.
+
+    Empty when the rows hold no layered case. A row reads the plain case's median
+    SSE(f_e), the layered one's over it per seed (median and bootstrap 95 % CI, the
+    layered fault +∞; below 0.2 meets issue 28's "5× below its own value"), then the
+    medians plain → layered of the impact overshoot and of the contact lost after the
+    first settling (``(u unsettled)``: ok runs that never settled, left out of that
+    median), and the faults.
+    """
+    stats = layered_stats(rows)
+    if not stats:
+        return ""
+    lines = ["## The passivity layers: each compensator against itself", "",
+             "Per cell, each compensator with the layers (`+tank`, `+guard`, `+tank+guard`) "
+             "against the same compensator without them at the same seeds: the plain median "
+             "SSE(f_e), the median over seeds of layered / plain with its bootstrap 95 % CI "
+             "(a layered fault +∞), and the medians plain → layered of the impact overshoot "
+             "and of the contacts lost after the first settling (the first 0.1 s in contact "
+             "with the force within 5 % of its largest target; `(u unsettled)`: ok runs that "
+             "never settled). Faults: plain, layered.", ""]
+    head = ["cell", "compensator", "layers", "plain SSE(f_e) N²", "layered / plain [95 % CI]"] \
+        + [f"{h} plain → layered" for _, h in LAYERED_METRICS] + ["faults"]
+    for arm in dict.fromkeys(a for a, _, _ in stats):
+        lines += [f"### {arm}", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        for (a, scenario, variant), recs in stats.items():
+            if a != arm:
+                continue
+            cell = scenario + (f" {variant}" if variant else "")
+            for rec in recs:
+                losses = _arrow(rec["contact_losses_after_settling"])
+                if any(rec["unsettled"]):
+                    losses += " ({} → {} unsettled)".format(*rec["unsettled"])
+                cells = [cell, rec["compensator"], rec["layers"], f"{rec['plain_score']:.3g}",
+                         rec["ratio"].text() if rec["ratio"] else "—",
+                         _arrow(rec["impact_overshoot"]), losses,
+                         f"{rec['plain_faults']}, {rec['faults']}"]
+                lines.append("| " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
 def leaderboard_markdown(rows: Sequence[dict], compensators: Sequence[str] | None = None,
                          envelope: str | None = None, stats: Stats | None = None) -> str:
     """The leaderboard as Markdown: a summary per arm, the envelope, one table per cell.
@@ -326,6 +432,9 @@ def leaderboard_markdown(rows: Sequence[dict], compensators: Sequence[str] | Non
              "other compensator, Holm-corrected across the cell, separates it at α = 0.05; "
              "otherwise `tie:` and the compensators it is not separated from.", "",
              summary_markdown(rows, compensators, stats), ""]
+    layered = layered_markdown(rows)
+    if layered:
+        lines += [layered, ""]
     if envelope:
         lines += [envelope, ""]
     lines += ["## Per cell", "",

@@ -40,7 +40,7 @@ import contextlib
 import math
 import os
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
@@ -49,7 +49,7 @@ from ..errors import ParameterError
 from ..kernels import passivity as _kp
 
 __all__ = ["EnergyTank", "LayerEvent", "LayerLog", "OscillationGuard", "PassivityLayers",
-           "python_layers", "python_layers_forced"]
+           "TaskEnergy", "python_layers", "python_layers_forced", "task_energy"]
 
 #: The environment variable that, set to ``python``, runs the layers from Python.
 LAYERS_PATH_VARIABLE = "HIC_LAYERS_PATH"
@@ -83,39 +83,141 @@ def python_layers_forced() -> bool:
 
 
 @dataclass(frozen=True)
+class TaskEnergy:
+    """The energy scale of a task, J: the tank's default bound (:func:`task_energy`).
+
+    Attributes:
+        spring: Σ_i ½ K_d,i Δ_i² over the impedance rows, J (Δ_i the reference's
+            largest excursion on row i from its start, m or rad).
+        force: Σ_f f_d,max,f² / K_d,f over the force rows, J (the work of the largest
+            target force over the stroke at which the row's own stiffness would balance it).
+    """
+
+    spring: float
+    force: float
+
+    @property
+    def total(self) -> float:
+        """The two terms together, J."""
+        return self.spring + self.force
+
+
+def task_energy(force_mask: np.ndarray, Kd: np.ndarray, x_d: np.ndarray,
+                f_d: np.ndarray) -> TaskEnergy:
+    """The energy a task's own impedance exchanges over its reference: the tank's scale.
+
+    The tank pays the active terms (f_d, Φ, τ_c) and is refilled by the impedance
+    rows' damping; Ferraguti, Secchi & Fantuzzi (ICRA 2013) and Schindlbeck &
+    Haddadin (ICRA 2015) leave its bound a design parameter, to be chosen from the
+    energy the task needs. This is that energy, read from the task alone (the
+    controller knows neither the surface nor the true arm):
+
+        E = Σ_i ½ K_d,i max_t (x_d,i(t) − x_d,i(0))²  +  Σ_f max_t f_d,f(t)² / K_d,f
+
+    the first term the energy the impedance rows' spring (eq 12) stores when the
+    reference has run to its largest excursion with the tool held at its start, the
+    most the passive impedance law can itself release into the environment; the
+    second the work of the force rows' largest target force over the stroke
+    f_d,max / K_d,f (the target impedance's stiffness on that axis; the force law,
+    eq 10–11, has no spring of its own). A tank of this size lets a compensator
+    inject as much energy as the plain impedance law could deliver through its own
+    spring, no more; it scales with the arm's task (the shipped tasks: the paper's arm
+    23.7 J, the UR5 8.7 J, the Panda 12.8 J) where a bound fixed in joules does not
+    (docs/passivity.md).
+
+    Args:
+        force_mask: (m,) True on force rows.
+        Kd: (m,) the target stiffness, N/m (N·m/rad on rotational rows).
+        x_d: (N, m) the reference's task coordinates, m (rad).
+        f_d: (N, m) the desired force, N (N·m); force rows only are read.
+
+    Returns:
+        The two terms.
+    """
+    force = np.asarray(force_mask, dtype=bool)
+    Kd = np.asarray(Kd, dtype=float)
+    x_d, f_d = np.atleast_2d(np.asarray(x_d, float)), np.atleast_2d(np.asarray(f_d, float))
+    reach = np.max(np.abs(x_d - x_d[:1]), axis=0) if x_d.size else np.zeros(Kd.size)
+    f_max = np.max(np.abs(f_d), axis=0) if f_d.size else np.zeros(Kd.size)
+    spring = float(np.sum(0.5 * Kd[~force] * reach[~force] ** 2))
+    work = float(np.sum(np.where(Kd[force] > 0, f_max[force] ** 2
+                                 / np.where(Kd[force] > 0, Kd[force], 1.0), 0.0)))
+    return TaskEnergy(spring, work)
+
+
+@dataclass(frozen=True)
 class EnergyTank:
     """The energy tank's settings (``controller.passivity``).
 
     Attributes:
         type: ``energy_tank``.
-        bound: T_max, J: the most the tank holds (harvest beyond it is dissipated).
+        bound: T_max, J: the most the tank holds (harvest beyond it is dissipated);
+            None (the default): the task's energy (:func:`task_energy`), resolved by
+            the builder with :meth:`resolved`.
         initial: T(0), J (None: ``bound``).
         low: J, the energy at and below which the active terms are off (α = 0).
-        high: J, the energy at and above which they act in full (α = 1).
+        high: J, the energy at and above which they act in full (α = 1); None (the
+            default): ``bound`` / 4 (the terms act in full while a quarter of the
+            tank is left).
         harvest: ``impedance`` (the impedance rows' B_d ė², as the issue says) or
             ``all`` (the force rows' damping (κ_b/κ_f) B_d ẋ² too).
     """
 
     type: Literal["energy_tank"] = "energy_tank"
-    bound: float = 0.2
+    bound: float | None = None
     initial: float | None = None
     low: float = 0.0
-    high: float = 0.1
+    high: float | None = None
     harvest: Literal["impedance", "all"] = "impedance"
 
     def __post_init__(self):
-        if not (math.isfinite(self.bound) and self.bound > 0):
+        if self.bound is not None and not (math.isfinite(self.bound) and self.bound > 0):
             raise ParameterError("bound", f"must be a positive energy in J, got {self.bound}")
-        if self.initial is not None and not 0 <= self.initial <= self.bound:
-            raise ParameterError("initial", f"must be within [0, bound = {self.bound:g}] J, "
+        for name in ("initial", "low", "high"):
+            v = getattr(self, name)
+            if v is not None and not (math.isfinite(v) and v >= 0):
+                raise ParameterError(name, f"must be a non-negative energy in J, got {v}")
+        if self.bound is not None:
+            self._check(self.bound)
+
+    def _check(self, bound: float) -> None:
+        """The energies against a bound (given, or the task's)."""
+        if self.initial is not None and not self.initial <= bound:
+            raise ParameterError("initial", f"must be within [0, bound = {bound:g}] J, "
                                  f"got {self.initial}")
-        if not 0 <= self.low <= self.high <= self.bound:
+        high = 0.25 * bound if self.high is None else self.high
+        if not self.low <= high <= bound:
             raise ParameterError("low", f"need 0 ≤ low ≤ high ≤ bound, got low {self.low:g}, "
-                                 f"high {self.high:g}, bound {self.bound:g} J")
+                                 f"high {high:g}, bound {bound:g} J")
+
+    def resolved(self, energy: TaskEnergy | float) -> EnergyTank:
+        """These settings with ``bound`` (if None: the task's energy) and ``high`` filled in.
+
+        Args:
+            energy: the task's energy (:func:`task_energy`), J; read only when
+                ``bound`` is None.
+
+        Raises:
+            ParameterError: at ``bound`` when the task's energy is not positive (no
+                excursion and no target force: give a bound), or at ``initial``/``low``
+                when they do not fit under the task's bound.
+        """
+        bound = self.bound
+        if bound is None:
+            bound = energy.total if isinstance(energy, TaskEnergy) else float(energy)
+            if not (math.isfinite(bound) and bound > 0):
+                raise ParameterError("bound", f"the task's energy is {bound:g} J (its reference "
+                                     "has no excursion and no target force): give a bound in J")
+            self._check(bound)
+        high = 0.25 * bound if self.high is None else self.high
+        return replace(self, bound=float(bound), high=float(high))
 
     @property
     def T0(self) -> float:
-        """The tank's initial energy, J."""
+        """The tank's initial energy, J (a resolved tank's: :meth:`resolved`)."""
+        if self.bound is None:
+            raise ParameterError("bound", "the tank's bound is the task's energy: resolve it "
+                                 "first (EnergyTank.resolved)")
         return self.bound if self.initial is None else float(self.initial)
 
 
@@ -228,7 +330,8 @@ class PassivityLayers:
     """The tank and/or the guard of one controller, acting on its steps.
 
     Args:
-        tank: the tank's settings, or None; guard: the guard's, or None.
+        tank: the tank's settings, resolved (a bound in J: :meth:`EnergyTank.resolved`),
+            or None; guard: the guard's, or None.
         force_mask: (m,) True on force rows; Md, Bd, Kd: (m,) the impedance gains.
         dt: control period, s.
     """
@@ -246,6 +349,10 @@ class PassivityLayers:
         self._twiddle, self._weight = np.zeros(1, dtype=complex), np.zeros(1)
         self._scale = 0.0
         if tank is not None:
+            if tank.bound is None:
+                raise ParameterError("bound", "the tank's bound is the task's energy: give "
+                                     "PassivityLayers a resolved tank (EnergyTank.resolved)")
+            self.tank = tank = tank.resolved(tank.bound)  # ``high``'s default filled in
             self._tp = np.array([tank.bound, tank.low, tank.high,
                                  1.0 if tank.harvest == "all" else 0.0, self.dt])
         if guard is not None:

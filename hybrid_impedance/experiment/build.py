@@ -23,7 +23,7 @@ from ..control.controller import (
 )
 from ..control.estimators import AccelerationEstimator, AccelerationSpec
 from ..control.ik import check_path_reachable, solve_ik
-from ..control.passivity import PassivityLayers
+from ..control.passivity import PassivityLayers, task_energy
 from ..control.task import SampledReference, TaskSpace, frame_from_normal
 from ..errors import ConfigError, ParameterError, ReachabilityError, TaskError
 from ..plants import Plant, check_integration_step
@@ -131,12 +131,15 @@ class Scenario:
         :func:`~hybrid_impedance.simulation.metrics.compute_metrics`, plus, when the task
         leaves joint-space freedom (m < n), the null-space posture drift of
         :func:`~hybrid_impedance.simulation.metrics.posture_metrics` relative to the
-        posture impedance's posture (or the start posture without one).
+        posture impedance's posture (or the start posture without one); with the
+        energy tank on, ``tank_bound``: its bound, J (the task's energy unless given).
         """
         out = compute_metrics(result, self.eps_tolerance)
         if self.task.m < self.robot.n:
             posture = self.nullspace.q_posture if self.nullspace is not None else self.q0
             out.update(posture_metrics(result, self.robot, self.task, posture))
+        if self.layers.passivity is not None:
+            out["tank_bound"] = self.layers.passivity.bound
         return out
 
 
@@ -309,18 +312,34 @@ def build_scenario(case: Case) -> Scenario:
     return Scenario(robot, estimate, plant, wall, task, gains, reference,
                     q0, float(sim.control_period), nullspace, tk.singularity, sim.substeps,
                     sim.integrator, _limits(case, robot), float(sim.eps_tolerance),
-                    _sensors(case, n), _payload(case, plant), _layers(case))
+                    _sensors(case, n), _payload(case, plant),
+                    _layers(case, task, gains, reference))
 
 
-def _layers(case: Case) -> ControllerSpec:
-    """The ``controller`` section, its guard's band checked against the control period."""
-    guard = case.controller.guard
+def _layers(case: Case, task: TaskSpace, gains: ImpedanceGains,
+            reference: SampledReference) -> ControllerSpec:
+    """The ``controller`` section, checked and resolved for this task.
+
+    The guard's band is checked against the control period; the tank's bound,
+    when not given, is the task's energy (:func:`~hybrid_impedance.control.
+    passivity.task_energy` of the reference in task coordinates and K_d).
+    """
+    ly = case.controller
+    guard, tank = ly.guard, ly.passivity
     if guard is not None:
         try:
             guard.bins(float(case.simulation.control_period))
         except ParameterError as exc:
             raise ConfigError(f"controller.guard.{exc.key}", exc.message) from None
-    return case.controller
+    if tank is None:
+        return ly
+    try:
+        energy = 0.0 if tank.bound is not None else task_energy(
+            task.force_mask, gains.Kd, task.coordinates_batch(reference.p, reference.R),
+            reference.f_d)
+        return ly.model_copy(update={"passivity": tank.resolved(energy)})
+    except ParameterError as exc:
+        raise ConfigError(f"controller.passivity.{exc.key}", exc.message) from None
 
 
 def _payload(case: Case, plant: Plant) -> ScheduledPayload | None:
