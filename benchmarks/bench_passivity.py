@@ -11,7 +11,7 @@ difference (the median of the per-repetition differences) and each one's ratio t
 the floor.
 
 Three numbers per task size (m axes, n joints; the guard's default 64-sample
-window and 40–500 Hz band, 30 bins): the layers' kernels alone, called in a
+window and 40–500 Hz band at 1 kHz, 30 bins): the layers' kernels alone, called in a
 compiled loop (what a fused compiled step would pay: no Python call overhead);
 the same kernels called one by one from Python; and
 ``PassivityLayers.apply``, the Python path's hook as the controller calls it.

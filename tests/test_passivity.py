@@ -500,3 +500,16 @@ def test_the_leaderboard_compares_a_layered_case_with_itself_without_layers():
     assert "(0 → 1 unsettled)" in md
     assert md in leaderboard_markdown(rows)
     assert layered_markdown([r for r in rows if "+" not in r["compensator"]]) == ""
+
+
+@pytest.mark.parametrize("period,nyquist", [(1e-3, 500.0), (2e-3, 250.0), (5e-4, 1000.0)])
+def test_the_default_band_ends_at_the_control_period_s_nyquist_rate(period, nyquist):
+    """The default band is [40 Hz, 1/(2 dt)]: at 1 kHz the old 40–500 Hz, and a 500 Hz or
+    2 kHz loop builds (a band fixed at 500 Hz was refused at 500 Hz)."""
+    sim = {"simulation": {"control_period": period, "integration_step": min(period, 1e-3),
+                          "duration": 0.1}}
+    sc = build_scenario(_paper(merge(sim, {"controller": {"guard": {"type": "oscillation"}}})))
+    assert sc.layers.guard.band == (40.0, nyquist)
+    N, k0, k1 = sc.layers.guard.bins(period)
+    assert k1 == N // 2 and k0 == 3  # 40 Hz over bins of 1/(N dt) = 15.6 Hz: the third
+    assert OscillationGuard().band_at(period) == (40.0, nyquist)

@@ -221,6 +221,12 @@ class EnergyTank:
         return self.bound if self.initial is None else float(self.initial)
 
 
+#: Hz, the default band's lower edge: far above the force loops' bandwidth (the paper's
+#: force follows a 3 s ramp, well under 1 Hz) and clear of DC by two bins of the
+#: default 64 ms window (31 Hz); the 10⁶ N/m wall's bounce shows at 47–125 Hz.
+BAND_LOW = 40.0
+
+
 @dataclass(frozen=True)
 class OscillationGuard:
     """The oscillation guard's settings (``controller.guard``).
@@ -229,7 +235,9 @@ class OscillationGuard:
         type: ``oscillation``.
         band: [f_lo, f_hi], Hz: the band watched (above the force loop's bandwidth; at
             most the Nyquist rate 1/(2 dt); f_lo at least two bins, 2/window, above DC,
-            where the Hann window's leakage of the mean force ends).
+            where the Hann window's leakage of the mean force ends). None (the
+            default): [:data:`BAND_LOW` Hz, the Nyquist rate of the control period]
+            (:meth:`band_at`), so a faster or slower loop watches all it can see.
         window: s, the sliding DFT's length (bins 1/window Hz apart).
         threshold: N, the band's RMS force that engages the guard.
         release: the fraction of ``threshold`` below which it releases (< 1: hysteresis).
@@ -241,7 +249,7 @@ class OscillationGuard:
     """
 
     type: Literal["oscillation"] = "oscillation"
-    band: tuple[float, float] = (40.0, 500.0)
+    band: tuple[float, float] | None = None
     window: float = 0.064
     threshold: float = 1.0
     release: float = 0.5
@@ -252,8 +260,7 @@ class OscillationGuard:
     ramp: float = 0.02
 
     def __post_init__(self):
-        lo, hi = self.band
-        if not 0 < lo < hi:
+        if self.band is not None and not 0 < self.band[0] < self.band[1]:
             raise ParameterError("band", f"need 0 < f_lo < f_hi, got {list(self.band)} Hz")
         for name in ("window", "threshold", "ramp"):
             if not getattr(self, name) > 0:
@@ -269,8 +276,19 @@ class OscillationGuard:
         if not self.damping_max >= 1:
             raise ParameterError("damping_max", f"must be at least 1, got {self.damping_max}")
 
+    def band_at(self, dt: float) -> tuple[float, float]:
+        """The band watched at control period dt, Hz: ``band``, or [BAND_LOW, 1/(2 dt)]."""
+        return (BAND_LOW, 0.5 / float(dt)) if self.band is None else \
+            (float(self.band[0]), float(self.band[1]))
+
+    def resolved(self, dt: float) -> OscillationGuard:
+        """These settings with the band at period dt filled in (:meth:`band_at`)."""
+        return replace(self, band=self.band_at(dt))
+
     def bins(self, dt: float) -> tuple[int, int, int]:
         """(N, k0, k1): the window's samples and the band's first and last bins at period dt.
+
+        The band is :meth:`band_at` dt's.
 
         Raises:
             ParameterError: ``band`` above the Nyquist rate of dt, or not clear of DC,
@@ -278,7 +296,7 @@ class OscillationGuard:
         """
         N = max(4, round(self.window / dt))
         nyquist = 0.5 / dt
-        lo, hi = self.band
+        lo, hi = self.band_at(dt)
         if hi > nyquist * (1 + 1e-9):
             raise ParameterError("band", f"f_hi {hi:g} Hz is above the Nyquist rate "
                                  f"{nyquist:g} Hz of the control period {dt:g} s")
@@ -288,7 +306,7 @@ class OscillationGuard:
             raise ParameterError("band", f"f_lo {lo:g} Hz is within two bins ({2 * df:g} Hz) "
                                  f"of DC for a window of {N} samples: raise f_lo or window")
         if k1 < k0:
-            raise ParameterError("band", f"{list(self.band)} Hz holds no bin of a "
+            raise ParameterError("band", f"{[lo, hi]} Hz holds no bin of a "
                                  f"{N}-sample window ({df:g} Hz apart)")
         return N, k0, k1
 

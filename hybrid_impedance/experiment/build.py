@@ -320,17 +320,20 @@ def _layers(case: Case, task: TaskSpace, gains: ImpedanceGains,
             reference: SampledReference) -> ControllerSpec:
     """The ``controller`` section, checked and resolved for this task.
 
-    The guard's band is checked against the control period; the tank's bound,
+    The guard's band is checked against the control period (and, when not given,
+    set to [40 Hz, its Nyquist rate]); the tank's bound,
     when not given, is the task's energy (:func:`~hybrid_impedance.control.
     passivity.task_energy` of the reference in task coordinates and K_d).
     """
     ly = case.controller
     guard, tank = ly.guard, ly.passivity
     if guard is not None:
+        dt = float(case.simulation.control_period)
         try:
-            guard.bins(float(case.simulation.control_period))
+            guard.bins(dt)
         except ParameterError as exc:
             raise ConfigError(f"controller.guard.{exc.key}", exc.message) from None
+        ly = ly.model_copy(update={"guard": guard.resolved(dt)})
     if tank is None:
         return ly
     try:
