@@ -61,7 +61,8 @@ def _measure(m: int, n: int, nf: int, rng: np.random.Generator) -> None:
     """Time the layers on m task axes (nf force rows) and n joints; print one line."""
     force = np.r_[np.zeros(m - nf), np.ones(nf)]
     Md, Bd, Kd = np.full(m, 2.5), np.full(m, 50.0), np.full(m, 250.0)
-    layers = PassivityLayers(EnergyTank(bound=0.2), OscillationGuard(), force.astype(bool), Md, Bd,
+    layers = PassivityLayers(EnergyTank(bound=0.2), OscillationGuard(threshold=1.0),
+                             force.astype(bool), Md, Bd,
                              Kd, DT)
     v = [rng.normal(0, 0.01, m) for _ in range(5)]
     dx, de, e, f_d, phi = v

@@ -154,7 +154,7 @@ def test_guard_finds_the_frequency_within_one_bin(f0):
 
 def test_guard_does_nothing_on_a_clean_force():
     """The paper's cycloidal 0 → 10 N ramp, a 2 Hz sway and a 1 mN noise: never engaged."""
-    g = OscillationGuard()
+    g = OscillationGuard(threshold=1.0)
     layers = PassivityLayers(None, g, np.array([True, False]), [2.5] * 2, [50.0] * 2,
                              [250.0] * 2, DT)
     rng = np.random.default_rng(0)
@@ -402,7 +402,8 @@ def test_fused_step_is_the_composition_of_its_kernels():
     m, n = 3, 4
     force = np.array([0.0, 1.0, 1.0])
     Md, Bd, Kd = np.full(m, 2.5), np.full(m, 50.0), np.full(m, 250.0)
-    layers = PassivityLayers(EnergyTank(bound=0.05, high=0.02), OscillationGuard(persist=0.0),
+    layers = PassivityLayers(EnergyTank(bound=0.05, high=0.02),
+                             OscillationGuard(threshold=1.0, persist=0.0),
                              force.astype(bool), Md, Bd, Kd, DT)
     rows = np.flatnonzero(force)
     ring, D = np.zeros((layers.N, 2)), np.zeros((layers.k1 - layers.k0 + 3, 2), dtype=complex)
@@ -513,3 +514,20 @@ def test_the_default_band_ends_at_the_control_period_s_nyquist_rate(period, nyqu
     N, k0, k1 = sc.layers.guard.bins(period)
     assert k1 == N // 2 and k0 == 3  # 40 Hz over bins of 1/(N dt) = 15.6 Hz: the third
     assert OscillationGuard().band_at(period) == (40.0, nyquist)
+
+
+def test_the_default_threshold_is_a_tenth_of_the_largest_target_force():
+    """The paper's 10 N target: 1 N RMS, the value the guard was measured with; a 25 N
+    target: 2.5 N; no force target: refused at the key; a given threshold is kept."""
+    guard = {"controller": {"guard": {"type": "oscillation"}}}
+    # the sampled cycloid ends at 9.9999999998 N (its last sample is 1 ms short of 3 s)
+    assert build_scenario(_paper(guard)).layers.guard.threshold == pytest.approx(1.0, rel=1e-9)
+    harder = merge(guard, {"task": {"force": {"end": 25.0}}})
+    assert build_scenario(_paper(harder)).layers.guard.threshold == pytest.approx(2.5, rel=1e-9)
+    given = merge(harder, {"controller": {"guard": {"threshold": 0.3}}})
+    assert build_scenario(_paper(given)).layers.guard.threshold == 0.3
+    with pytest.raises(ConfigError, match="controller.guard.threshold: the task's largest "
+                                          "target force is 0 N"):
+        build_scenario(_paper(merge(guard, {"task": {"force": None}})))
+    with pytest.raises(ParameterError, match="resolved"):
+        PassivityLayers(None, OscillationGuard(), np.array([True]), [1.0], [1.0], [1.0], DT)

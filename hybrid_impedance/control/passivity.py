@@ -225,6 +225,10 @@ class EnergyTank:
 #: force follows a 3 s ramp, well under 1 Hz) and clear of DC by two bins of the
 #: default 64 ms window (31 Hz); the 10⁶ N/m wall's bounce shows at 47–125 Hz.
 BAND_LOW = 40.0
+#: The default threshold's fraction of the task's largest target force: an oscillation of
+#: a tenth of what the task asks for, RMS, is one a force controller should not keep (the
+#: 1 N of the 10 N tasks the guard was first measured on).
+THRESHOLD_FRACTION = 0.1
 
 
 @dataclass(frozen=True)
@@ -239,7 +243,9 @@ class OscillationGuard:
             default): [:data:`BAND_LOW` Hz, the Nyquist rate of the control period]
             (:meth:`band_at`), so a faster or slower loop watches all it can see.
         window: s, the sliding DFT's length (bins 1/window Hz apart).
-        threshold: N, the band's RMS force that engages the guard.
+        threshold: N, the band's RMS force that engages the guard; None (the default):
+            :data:`THRESHOLD_FRACTION` of the task's largest target force (1 N on the
+            shipped 10 N tasks), resolved by the builder (:meth:`resolved`).
         release: the fraction of ``threshold`` below which it releases (< 1: hysteresis).
         persist: s above the threshold before it engages.
         hold: s below the release level before it restores the gains.
@@ -251,7 +257,7 @@ class OscillationGuard:
     type: Literal["oscillation"] = "oscillation"
     band: tuple[float, float] | None = None
     window: float = 0.064
-    threshold: float = 1.0
+    threshold: float | None = None
     release: float = 0.5
     persist: float = 0.01
     hold: float = 0.2
@@ -263,6 +269,8 @@ class OscillationGuard:
         if self.band is not None and not 0 < self.band[0] < self.band[1]:
             raise ParameterError("band", f"need 0 < f_lo < f_hi, got {list(self.band)} Hz")
         for name in ("window", "threshold", "ramp"):
+            if name == "threshold" and self.threshold is None:
+                continue
             if not getattr(self, name) > 0:
                 raise ParameterError(name, f"must be positive, got {getattr(self, name)}")
         for name in ("persist", "hold"):
@@ -281,9 +289,25 @@ class OscillationGuard:
         return (BAND_LOW, 0.5 / float(dt)) if self.band is None else \
             (float(self.band[0]), float(self.band[1]))
 
-    def resolved(self, dt: float) -> OscillationGuard:
-        """These settings with the band at period dt filled in (:meth:`band_at`)."""
-        return replace(self, band=self.band_at(dt))
+    def resolved(self, dt: float, f_max: float) -> OscillationGuard:
+        """These settings with the band at period dt (:meth:`band_at`) and the threshold filled in.
+
+        Args:
+            dt: the control period, s.
+            f_max: the task's largest target force on the force rows, N (read only
+                when ``threshold`` is None).
+
+        Raises:
+            ParameterError: at ``threshold`` when it is None and the task asks for no
+                force (nothing to scale it by: give one in N).
+        """
+        threshold = self.threshold
+        if threshold is None:
+            threshold = THRESHOLD_FRACTION * float(f_max)
+            if not (math.isfinite(threshold) and threshold > 0):
+                raise ParameterError("threshold", f"the task's largest target force is "
+                                     f"{f_max:g} N: give the band's RMS threshold in N")
+        return replace(self, band=self.band_at(dt), threshold=float(threshold))
 
     def bins(self, dt: float) -> tuple[int, int, int]:
         """(N, k0, k1): the window's samples and the band's first and last bins at period dt.
@@ -374,6 +398,10 @@ class PassivityLayers:
             self._tp = np.array([tank.bound, tank.low, tank.high,
                                  1.0 if tank.harvest == "all" else 0.0, self.dt])
         if guard is not None:
+            if guard.threshold is None:
+                raise ParameterError("threshold", "the guard's threshold is a fraction of the "
+                                     "task's target force: give PassivityLayers a resolved "
+                                     "guard (OscillationGuard.resolved)")
             N, k0, k1 = guard.bins(self.dt)
             self.N, self.k0, self.k1 = N, k0, k1
             ks = np.arange(k0 - 1, k1 + 2)

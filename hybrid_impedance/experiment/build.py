@@ -321,7 +321,8 @@ def _layers(case: Case, task: TaskSpace, gains: ImpedanceGains,
     """The ``controller`` section, checked and resolved for this task.
 
     The guard's band is checked against the control period (and, when not given,
-    set to [40 Hz, its Nyquist rate]); the tank's bound,
+    set to [40 Hz, its Nyquist rate]), its threshold, when not given, is a tenth of
+    the largest target force; the tank's bound,
     when not given, is the task's energy (:func:`~hybrid_impedance.control.
     passivity.task_energy` of the reference in task coordinates and K_d).
     """
@@ -333,7 +334,11 @@ def _layers(case: Case, task: TaskSpace, gains: ImpedanceGains,
             guard.bins(dt)
         except ParameterError as exc:
             raise ConfigError(f"controller.guard.{exc.key}", exc.message) from None
-        ly = ly.model_copy(update={"guard": guard.resolved(dt)})
+        f_max = float(np.max(np.abs(reference.f_d[:, task.force_mask]), initial=0.0))
+        try:
+            ly = ly.model_copy(update={"guard": guard.resolved(dt, f_max)})
+        except ParameterError as exc:
+            raise ConfigError(f"controller.guard.{exc.key}", exc.message) from None
     if tank is None:
         return ly
     try:
