@@ -455,6 +455,10 @@ def test_a_layered_case_inherits_its_compensator_s_expected_faults():
     # another kind, or a cell without an entry for the plain compensator: not expected
     assert expected_reason("time_delay+tank", "delay", "paper", "velocity_limit") is None
     assert expected_reason("none+tank", "delay", "paper", "torque_divergence") is None
+    # a layered case's own entry (the guard's fault under delay, where plain nn has none)
+    own = expected_reason("nn+tank+guard", "delay", "paper", "velocity_limit")
+    assert own is not None and "guard" in own
+    assert expected_reason("nn", "delay", "paper", "velocity_limit") is None
     row = {"compensator": "none+tank+guard", "scenario": "stiffness", "arm": "paper",
            "status": "fault", "fault": {"kind": "torque_divergence"}}
     assert unexpected([row]) == [row]

@@ -103,6 +103,20 @@ EXPECTED_FAULTS.update({
 })
 
 
+# ---- layered cases (hic-bench --controller-option). Every other layered cell inherits its
+# compensator's entry (above); this fault is the layers' own, measured 2026-12-24 with
+# `--scenarios delay --seeds 1 --controller-option both` (full-length runs; docs/passivity.md).
+_GUARD_DELAY = (
+    "the guard engages on the delayed loop's ringing and raises the force rows' damping "
+    "(up to damping_max 4 x B_d); with measurement and actuation 3 samples late each the "
+    "raised damping feeds back a 6-sample-old velocity and joint2 passes its velocity limit "
+    "at 1.46 s, where plain nn completes; with damping_max: 1 the run completes")
+EXPECTED_FAULTS.update({
+    ("nn+guard", "delay", "paper"): (_VELOCITY, _GUARD_DELAY),
+    ("nn+tank+guard", "delay", "paper"): (_VELOCITY, _GUARD_DELAY),
+})
+
+
 def expected_reason(compensator: str, scenario: str, arm: str, kind: str | None) -> str | None:
     """Why a fault of ``kind`` is expected in this cell, or None if it is not.
 
