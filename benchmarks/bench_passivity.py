@@ -11,7 +11,7 @@ difference (the median of the per-repetition differences) and each one's ratio t
 the floor.
 
 Three numbers per task size (m axes, n joints; the guard's default 64-sample
-window and 40–500 Hz band, 30 bins): the layers' kernels alone, called in a
+window and 40–500 Hz band at 1 kHz, 30 bins): the layers' kernels alone, called in a
 compiled loop (what a fused compiled step would pay: no Python call overhead);
 the same kernels called one by one from Python; and
 ``PassivityLayers.apply``, the Python path's hook as the controller calls it.
@@ -61,7 +61,8 @@ def _measure(m: int, n: int, nf: int, rng: np.random.Generator) -> None:
     """Time the layers on m task axes (nf force rows) and n joints; print one line."""
     force = np.r_[np.zeros(m - nf), np.ones(nf)]
     Md, Bd, Kd = np.full(m, 2.5), np.full(m, 50.0), np.full(m, 250.0)
-    layers = PassivityLayers(EnergyTank(), OscillationGuard(), force.astype(bool), Md, Bd,
+    layers = PassivityLayers(EnergyTank(bound=0.2), OscillationGuard(threshold=1.0),
+                             force.astype(bool), Md, Bd,
                              Kd, DT)
     v = [rng.normal(0, 0.01, m) for _ in range(5)]
     dx, de, e, f_d, phi = v
