@@ -30,15 +30,22 @@ from ..registry import COMPENSATORS, SCENARIOS
 from .layers import with_layers
 from .scenarios import ArmFacts, arm_facts, scenario_spec, variants
 
-__all__ = ["DEFAULT_ARMS", "DEFAULT_SEEDS", "ENGINES", "GAINS_FILE", "MAX_SEEDS", "QUICK_DURATION",
-           "TUNING_KEY", "Arm", "Grid", "ModelError", "Point", "SeedStreams", "build_grid",
-           "draw_model_error", "gains_section", "load_arm", "load_gains", "load_tuning",
-           "perturbation", "perturbed_config", "seed_streams"]
+__all__ = ["DEFAULT_ARMS", "DEFAULT_REHEARSAL", "DEFAULT_SEEDS", "ENGINES", "GAINS_FILE",
+           "MAX_SEEDS", "QUICK_DURATION", "REHEARSAL_MODES", "TUNING_KEY", "Arm", "Grid",
+           "ModelError", "Point", "SeedStreams", "build_grid", "draw_model_error",
+           "gains_section", "load_arm", "load_gains", "load_tuning", "perturbation",
+           "perturbed_config", "seed_streams"]
 
 #: The shipped arm configs the benchmark runs by default.
 DEFAULT_ARMS = ("paper", "ur5_wall", "panda_wall")
 #: The plant engines that simulate an arm (``--engine``).
 ENGINES = ("pinocchio", "mujoco")
+#: The modes ``--rehearsal`` accepts (:class:`~hybrid_impedance.spec.rehearsal.Rehearsal`).
+REHEARSAL_MODES = ("fair", "paper")
+#: The benchmark's rehearsal (issue 26 item 3): ``fair``, another reference and seed on the
+#: same plant, shared by every compensator that learns or identifies off-line and never the
+#: scored run. ``paper`` (``--rehearsal paper``) is the paper's procedure (configs/paper.yaml's).
+DEFAULT_REHEARSAL = "fair"
 #: The frozen gains: per compensator name, its ``compensator`` section.
 GAINS_FILE = Path(__file__).with_name("gains.yaml")
 #: ``--quick``: the runs' length, s (a smoke test, not a measurement).
@@ -304,13 +311,14 @@ class Grid:
     gains: dict[str, dict]
     points: list[Point] = field(default_factory=list)
     first_seed: int = 0
+    rehearsal: str = DEFAULT_REHEARSAL
 
     def description(self) -> dict:
         """Plain data that identifies the grid (the journal's header)."""
         return {"arms": {a.label: {"path": str(a.path), "config": a.data} for a in self.arms},
                 "scenarios": self.scenarios, "compensators": self.compensators,
                 "seeds": self.seeds, "first_seed": self.first_seed, "error": self.error,
-                "engine": self.engine,
+                "engine": self.engine, "rehearsal": self.rehearsal,
                 "quick": self.quick, "duration": self.duration,
                 "gains": {c: gains_section(c, self.gains) for c in self.compensators},
                 "points": [p.key for p in self.points]}
@@ -413,7 +421,7 @@ def build_grid(arms: list[str] | None = None, scenarios: list[str] | None = None
                error: float = 0.2, engine: str | None = None, quick: bool = False,
                duration: float | None = None, gains: dict[str, dict] | None = None,
                validate: bool = True, first_seed: int = 0,
-               layers: list[str] | None = None) -> Grid:
+               layers: list[str] | None = None, rehearsal: str = DEFAULT_REHEARSAL) -> Grid:
     """Every point of the benchmark, validated.
 
     Args:
@@ -433,6 +441,10 @@ def build_grid(arms: list[str] | None = None, scenarios: list[str] | None = None
             (:mod:`.tune`), so the two never share a seed.
         layers: ``--controller-option`` values (:mod:`.layers`): every compensator
             again as ``<name>+<suffix>`` with those passivity layers on.
+        rehearsal: ``rehearsal.mode`` of every point (``--rehearsal``): ``fair`` (the
+            default, :data:`DEFAULT_REHEARSAL`) or ``paper``; it replaces an arm
+            config's own mode (its other rehearsal keys stay) and is part of the
+            grid's description and hash, so a resumed run cannot mix the two.
 
     Raises:
         UnknownChoiceError: an unknown compensator or scenario (lists the names).
@@ -450,6 +462,9 @@ def build_grid(arms: list[str] | None = None, scenarios: list[str] | None = None
                           "tuning's at or above it")
     if not 0 < error < 1:
         raise ConfigError("--error", f"must be in (0, 1), got {error}")
+    if rehearsal not in REHEARSAL_MODES:
+        raise ConfigError("--rehearsal", f"unknown mode '{rehearsal}'; valid: "
+                          f"{', '.join(REHEARSAL_MODES)}")
     comps = list(compensators) if compensators else list(COMPENSATORS.names())
     for c in comps:
         COMPENSATORS.entry(c)
@@ -468,14 +483,14 @@ def build_grid(arms: list[str] | None = None, scenarios: list[str] | None = None
         raise ConfigError("--arms", f"two arms have the same name: {', '.join(labels)}")
     cases = with_layers({c: {"compensator": gains_section(c, gains)} for c in comps}, layers)
     grid = Grid(arm_list, names, list(cases), seeds, error, engine, quick, length, gains,
-                first_seed=first_seed)
+                first_seed=first_seed, rehearsal=rehearsal)
     for arm in arm_list:
         for s in names:
             vs = variants(specs[s], arm.facts)
             if quick and len(vs) > 2:
                 vs = [vs[0], vs[-1]]
             for v in vs:
-                data = merge(arm.data, v.overrides)
+                data = merge(merge(arm.data, v.overrides), {"rehearsal": {"mode": rehearsal}})
                 if length is not None:
                     sim = dict(data.get("simulation") or {})
                     sim["duration"] = min(length, float(sim.get("duration", length)))

@@ -41,6 +41,11 @@ def _parser() -> argparse.ArgumentParser:
                    help="also run every compensator with these passivity layers on: "
                         "passivity (energy tank), guard (oscillation guard), both; "
                         "cases <name>+tank, +guard, +tank+guard (docs/passivity.md)")
+    p.add_argument("--rehearsal", choices=("fair", "paper"), default="fair",
+                   help="what a compensator that learns or identifies off-line (nn, "
+                        "identified) rehearses on: fair (default: another reference and "
+                        "seed on the same plant, never the scored run) or paper (the "
+                        "scored point's own uncompensated run, the paper's procedure)")
     p.add_argument("--quick", action="store_true",
                    help="the smoke grid: 1 seed, each scenario's first and last variant, "
                         "1 s runs")
@@ -94,7 +99,7 @@ def run(argv: list[str] | None = None) -> int:
     seeds = DEFAULT_SEEDS if args.seeds is None else args.seeds
     grid = build_grid(args.arms, args.scenarios, args.compensators, seeds,
                       error=args.error, engine=args.engine, quick=args.quick,
-                      layers=args.layers)
+                      layers=args.layers, rehearsal=args.rehearsal)
     if args.dry_run:
         print(grid.summary())
         return 0
