@@ -204,10 +204,14 @@ def posture_metrics(r: SimulationResult, robot: RobotModel, task: TaskSpace,
     err = r.q - robot.angles(robot.configuration(q_posture))
     for i in robot.continuous_dofs:  # the shorter way round
         err[:, i] = np.angle(np.exp(1j * err[:, i]))
+    J_t = np.array([task.project(robot.tool_jacobian(robot.configuration(r.q[k])))
+                    for k in range(n)])  # (N, m, n)
+    # One stacked pseudo-inverse (numpy's SVD gufunc: per matrix the same LAPACK call, so
+    # bit for bit the per-sample pinv; a third of the time on a 7-DOF run's 3000 samples).
+    J_pinv = np.linalg.pinv(J_t)  # (N, n, m)
     e_null = np.empty(n)
     for k in range(n):
-        J_t = task.project(robot.tool_jacobian(robot.configuration(r.q[k])))
-        e_null[k] = np.linalg.norm(err[k] - np.linalg.pinv(J_t) @ (J_t @ err[k]))
+        e_null[k] = np.linalg.norm(err[k] - J_pinv[k] @ (J_t[k] @ err[k]))
     return {
         "max_posture_error": float(np.max(np.abs(err))),
         "max_nullspace_posture_error": float(np.max(e_null)),

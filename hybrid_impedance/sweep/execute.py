@@ -56,7 +56,8 @@ def run_point(payload: dict) -> list[dict]:
 
 
 def case_rows(payload: dict, cases: dict, cache: dict,
-              extra: Callable[[CaseRun | None], dict] | None = None) -> list[dict]:
+              extra: Callable[[CaseRun | None], dict] | None = None, *,
+              share_scenarios: bool = False) -> list[dict]:
     """Run ``payload["cases"]`` of a parsed point's ``cases``; one row per case.
 
     A case that raises is an ``error`` row with the error's type and message,
@@ -66,16 +67,32 @@ def case_rows(payload: dict, cases: dict, cache: dict,
     off-line training data). ``extra(run)``, given the case's
     :class:`~hybrid_impedance.experiment.run.CaseRun` (None when the case
     raised), adds columns to its row; ``wall_s`` is each case's own time.
+
+    ``share_scenarios``: build one scenario per uncompensated run (cases that
+    differ only in their compensator, name or rehearsal share it, as a case's
+    compensated run already shares its own baseline's): the arm's model, the
+    plant, the sampled reference and the integration-step check are made once
+    per point instead of once per case. A scenario holds no state of a run
+    (each run resets the plant and builds its controller and sensors afresh),
+    so the rows are those of building each case alone (tests/test_bench_speed.py).
     """
+    from ..experiment.build import build_scenario
     from ..experiment.run import run_case
 
+    scenarios: dict[str, Any] = {}
     rows = []
     for name in payload["cases"]:
         t = time.perf_counter()
         row: dict[str, Any] = {"point": payload["point"], "case": name}
         run = None
         try:
-            run = run_case(cases[name], cache=cache)
+            scenario = None
+            if share_scenarios:
+                key = cases[name].uncompensated_key()
+                if key not in scenarios:
+                    scenarios[key] = build_scenario(cases[name])
+                scenario = scenarios[key]
+            run = run_case(cases[name], cache=cache, scenario=scenario)
         except Exception as exc:
             row.update(error_fields(exc))
         else:
