@@ -42,9 +42,9 @@ from hybrid_impedance.kernels.compensators import KIND_PLUGIN
 
 from .conftest import PAPER, ROOT, short_case
 
-#: The built-ins with a compiled form: all seven.
+#: The built-ins with a compiled form: all but identified (its regressor runs from Python).
 COMPILED = ["none", "nn", "momentum_observer", "disturbance_observer", "time_delay", "rbf",
-            "adaptive"]
+            "adaptive", "force_integral", "eso"]
 #: Those whose kernels are not bit-identical to their reference (module docstring): the
 #: disturbance observer's Jacobi eigenvectors; rbf's exponentials (numpy's vectorised exp
 #: and numba's scalar one differ in the last bit for 4.6 % of arguments, measured); the

@@ -34,6 +34,7 @@ inverse-dynamics kernels.
 from __future__ import annotations
 
 from . import adaptive as _adaptive
+from . import integral as _integral
 from . import kernel
 from . import network as _net
 from . import observers as _obs
@@ -41,14 +42,16 @@ from . import rbf as _rbf
 from .layout import offsets, part
 from .records import STEP_F, STEP_SPEC
 
-__all__ = ["KIND_ADAPTIVE", "KIND_DISTURBANCE", "KIND_MOMENTUM", "KIND_NETWORK", "KIND_NONE",
-           "KIND_PLUGIN", "KIND_RBF", "KIND_TIME_DELAY", "compensator_step", "network_step"]
+__all__ = ["KIND_ADAPTIVE", "KIND_DISTURBANCE", "KIND_ESO", "KIND_FORCE_INTEGRAL", "KIND_MOMENTUM",
+           "KIND_NETWORK", "KIND_NONE", "KIND_PLUGIN", "KIND_RBF", "KIND_TIME_DELAY",
+           "compensator_step", "network_step"]
 
 
 #: Kinds of the compiled built-ins (dispatched by :func:`compensator_step`), and of a
 #: plug-in's form that brings its own kernel.
 KIND_NONE, KIND_NETWORK, KIND_MOMENTUM, KIND_DISTURBANCE, KIND_TIME_DELAY = range(5)
 KIND_RBF, KIND_ADAPTIVE = 5, 6
+KIND_FORCE_INTEGRAL, KIND_ESO = 7, 8
 KIND_PLUGIN = -1
 
 
@@ -91,4 +94,9 @@ def compensator_step(kind, S, hp, aux, k, dt, q, dq, M, h, J, w_e, ci, rec, phi,
     if kind == KIND_ADAPTIVE:
         return _adaptive.adaptive_step(S, hp, aux, k, dt, q, dq, M, h, J, w_e, ci, rec, phi,
                                        tau)
+    if kind == KIND_FORCE_INTEGRAL:
+        return _integral.force_integral_step(S, hp, aux, k, dt, q, dq, M, h, J, w_e, ci, rec,
+                                             phi, tau)
+    if kind == KIND_ESO:
+        return _integral.eso_step(S, hp, aux, k, dt, q, dq, M, h, J, w_e, ci, rec, phi, tau)
     return 1

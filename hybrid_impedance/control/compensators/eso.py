@@ -35,7 +35,9 @@ from typing import ClassVar
 import numpy as np
 
 from ...errors import ParameterError
-from .base import CompensatorInput, CompensatorOutput, StepCompensator
+from ...kernels import integral as _ki
+from ...kernels.compensators import KIND_ESO
+from .base import CompensatorInput, CompensatorOutput, CompileContext, CompiledForm, StepCompensator
 
 __all__ = ["ExtendedStateObserver"]
 
@@ -56,6 +58,18 @@ class ExtendedStateObserver(StepCompensator):
         self.z1 = self.z2 = self._u = np.zeros(0)
         self._t = -np.inf
 
+    def observer_gains(self, dt: float) -> tuple[float, float]:
+        """(L_1, L_2) = (1 − p², (1 − p)²/Δ), p = e^{−ω_o Δ}: both eigenvalues of A at p."""
+        p = np.exp(-self.bandwidth * dt)
+        return 1.0 - p * p, (1.0 - p) ** 2 / dt
+
+    def compiled(self, ctx: CompileContext) -> CompiledForm | None:
+        """:func:`~hybrid_impedance.kernels.integral.eso_step` (the gains computed here)."""
+        params = np.zeros(_ki.ESO_PARAMS.size(0, ctx.m))
+        p = _ki.ESO_PARAMS.views(params, 0, ctx.m)
+        p["L1"][:], p["L2"][:] = self.observer_gains(ctx.dt)
+        return CompiledForm(KIND_ESO, np.zeros(_ki.ESO.size(0, ctx.m)), params)
+
     def start(self, inp: CompensatorInput) -> None:
         """ẑ_1 = the measured ẋ, ẑ_2 = 0 (no disturbance known yet)."""
         self.z1 = np.asarray(inp.dx, float).copy()
@@ -69,11 +83,11 @@ class ExtendedStateObserver(StepCompensator):
             self.start(inp)
         if inp.t - self._t >= 0.5 * inp.dt:  # a new sample: the last interval's update
             dt = inp.dt
-            p = np.exp(-self.bandwidth * dt)
+            L1, L2 = self.observer_gains(dt)
             pred = self.z1 + dt * (self.z2 + self._u)
             nu = np.asarray(inp.dx, float) - pred
-            self.z1 = pred + (1.0 - p * p) * nu
-            self.z2 = self.z2 + (1.0 - p) ** 2 / dt * nu
+            self.z1 = pred + L1 * nu
+            self.z2 = self.z2 + L2 * nu
             self._t = inp.t
         phi = -self.z2
         self._u = np.asarray(inp.xdd_t, float) + phi  # the command this sample holds

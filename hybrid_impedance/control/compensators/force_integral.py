@@ -37,7 +37,9 @@ from typing import ClassVar
 import numpy as np
 
 from ...errors import ParameterError
-from .base import CompensatorInput, CompensatorOutput, StepCompensator
+from ...kernels import integral as _ki
+from ...kernels.compensators import KIND_FORCE_INTEGRAL
+from .base import CompensatorInput, CompensatorOutput, CompileContext, CompiledForm, StepCompensator
 
 __all__ = ["ForceIntegral"]
 
@@ -68,9 +70,32 @@ class ForceIntegral(StepCompensator):
 
     def gains(self, inp: CompensatorInput) -> np.ndarray:
         """K_I (m,), 1/s: the rule's on force axes (or ``gain``), 0 on impedance axes."""
-        k = np.full(len(inp.Md), float(self.gain)) if self.gain is not None \
-            else self.fraction * np.asarray(inp.Bd, float) / np.asarray(inp.Md, float)
-        return np.where(inp.force_mask, k, 0.0)
+        return self._gains(inp.Md, inp.Bd, inp.force_mask)
+
+    def _gains(self, Md, Bd, force_mask) -> np.ndarray:
+        k = np.full(len(Md), float(self.gain)) if self.gain is not None \
+            else self.fraction * np.asarray(Bd, float) / np.asarray(Md, float)
+        return np.where(force_mask, k, 0.0)
+
+    def _bound(self, KI: np.ndarray) -> np.ndarray:
+        """L / K_I per axis (0 where K_I = 0), N·s: the clamp of the integral."""
+        return np.divide(self.limit, KI, out=np.zeros_like(KI), where=KI > 0)
+
+    def compiled(self, ctx: CompileContext) -> CompiledForm | None:
+        """:func:`~hybrid_impedance.kernels.integral.force_integral_step`, I = 0.
+
+        Parameters (:data:`~hybrid_impedance.kernels.integral.FORCE_INTEGRAL_PARAMS`):
+        K_I, L / K_I and M_d, computed here by the Python step's own expressions. None
+        (the Python step, which refuses it) when a force axis has K_I = 0.
+        """
+        KI = self._gains(ctx.Md, ctx.Bd, ctx.force_mask)
+        if np.any(np.asarray(ctx.force_mask, bool) & ~(KI > 0)):
+            return None
+        params = np.zeros(_ki.FORCE_INTEGRAL_PARAMS.size(0, ctx.m))
+        p = _ki.FORCE_INTEGRAL_PARAMS.views(params, 0, ctx.m)
+        p["KI"][:], p["bound"][:], p["Md"][:] = KI, self._bound(KI), np.asarray(ctx.Md, float)
+        return CompiledForm(KIND_FORCE_INTEGRAL, np.zeros(_ki.FORCE_INTEGRAL.size(0, ctx.m)),
+                            params)
 
     def start(self, inp: CompensatorInput) -> None:
         """I = 0 at the first sample."""
@@ -87,8 +112,7 @@ class ForceIntegral(StepCompensator):
             self.start(inp)
         if inp.t - self._t >= 0.5 * inp.dt:  # once per sample
             err = np.where(inp.force_mask, np.asarray(inp.f_d, float) - inp.f_e, 0.0)
-            bound = np.divide(self.limit, self._KI, out=np.zeros_like(self._KI),
-                              where=self._KI > 0)
+            bound = self._bound(self._KI)
             self.integral = np.clip(self.integral + inp.dt * err, -bound, bound)
             self._t = inp.t
         return CompensatorOutput(phi=self._KI * self.integral / np.asarray(inp.Md, float))
