@@ -93,6 +93,15 @@ EXPECTED_FAULTS.update({
 })
 
 
+# Re-checked under the fair rehearsal, the benchmark's default since issue 26 item 3
+# (`hic-bench --quick`, seed 0, 1 s runs, 2026-12-24): every entry above fires as
+# listed except five, which end ok there: nn/sensing/panda_wall, nn/delay/panda_wall,
+# identified/sensing/panda_wall, identified/delay/ur5_wall and identified/actuator/ur5_wall
+# (measured with the paper's rehearsal; `--rehearsal paper` still runs it, and the
+# 20-seed, 3 s runs of the 6-D arms have not been re-measured under the fair one). No
+# fault outside this table occurred.
+
+
 def expected_reason(compensator: str, scenario: str, arm: str, kind: str | None) -> str | None:
     """Why a fault of ``kind`` is expected in this cell, or None if it is not."""
     entry = EXPECTED_FAULTS.get((compensator, scenario, arm))
