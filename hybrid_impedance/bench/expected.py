@@ -75,13 +75,15 @@ EXPECTED_FAULTS.update({
     ("identified", "actuator", "ur5_wall"): (
         _VELOCITY, "with a 20 Hz actuator lag the identified inner loop drives wrist_1 just "
         "past its URDF velocity limit (0.49 s); 200 Hz completes"),
-    ("time_delay", "delay", "paper"): (_TORQUE, _DELAY),
+    ("time_delay", "delay", "paper"): ((_TORQUE, _VELOCITY), _DELAY),
     ("time_delay", "delay", "ur5_wall"): (_TORQUE, _DELAY),
     ("time_delay", "delay", "panda_wall"): (_TORQUE, _DELAY),
-    ("momentum_observer", "delay", "paper"): (_TORQUE, _DELAY + "; at 3 samples"),
+    ("momentum_observer", "delay", "paper"): ((_TORQUE, _VELOCITY),
+                                              _DELAY + "; at 2 and 3 samples"),
     ("momentum_observer", "delay", "ur5_wall"): (_TORQUE, _DELAY + "; at 3 samples"),
     ("momentum_observer", "delay", "panda_wall"): (_TORQUE, _DELAY + "; at 3 samples"),
-    ("disturbance_observer", "delay", "paper"): (_VELOCITY, _DELAY + "; at 3 samples"),
+    ("disturbance_observer", "delay", "paper"): ((_TORQUE, _VELOCITY),
+                                                 _DELAY + "; at 2 and 3 samples"),
     ("disturbance_observer", "delay", "ur5_wall"): ((_TORQUE, _VELOCITY), _DELAY),
     ("disturbance_observer", "delay", "panda_wall"): (_VELOCITY, _DELAY),
     ("nn", "delay", "ur5_wall"): (
@@ -99,7 +101,10 @@ EXPECTED_FAULTS.update({
 # identified/sensing/panda_wall, identified/delay/ur5_wall and identified/actuator/ur5_wall
 # (measured with the paper's rehearsal; `--rehearsal paper` still runs it, and the
 # 20-seed, 3 s runs of the 6-D arms have not been re-measured under the fair one). No
-# fault outside this table occurred.
+# fault outside this table occurred. The 20-seed default run of the paper arm's `delay`
+# scenario (fair rehearsal, 3 s) ends the observers and time-delay estimation in either
+# kind from run to run, at 2 samples too (docs/benchmark.md): the paper arm's three
+# `delay` entries name both kinds.
 
 
 def expected_reason(compensator: str, scenario: str, arm: str, kind: str | None) -> str | None:
