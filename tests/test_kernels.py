@@ -60,6 +60,78 @@ def test_jacobi_svd_matches_lapack(rng):
         assert np.allclose(Vt[big] @ Vt[big].T, np.eye(int(big.sum())), atol=1e-12)
 
 
+def _textbook_row_svd(A):
+    """The one-sided Jacobi SVD as it was written before the row-norm cache (plain Python)."""
+    m, n = A.shape
+    W, U = [list(map(float, r)) for r in A], [[float(i == j) for j in range(m)] for i in range(m)]
+    for _ in range(60):
+        rotated = False
+        for a in range(m - 1):
+            for b in range(a + 1, m):
+                al = be = ga = 0.0
+                for k in range(n):
+                    al += W[a][k] * W[a][k]
+                    be += W[b][k] * W[b][k]
+                    ga += W[a][k] * W[b][k]
+                if abs(ga) <= 1e-15 * np.sqrt(al * be) or ga == 0.0:
+                    continue
+                rotated = True
+                zeta = (be - al) / (2.0 * ga)
+                t = (1.0 if zeta >= 0.0 else -1.0) / (abs(zeta) + np.sqrt(1.0 + zeta * zeta))
+                c = 1.0 / np.sqrt(1.0 + t * t)
+                sn = c * t
+                for k in range(n):
+                    wa, wb = W[a][k], W[b][k]
+                    W[a][k], W[b][k] = c * wa - sn * wb, sn * wa + c * wb
+                for k in range(m):
+                    ua, ub = U[k][a], U[k][b]
+                    U[k][a], U[k][b] = c * ua - sn * ub, sn * ua + c * ub
+        if not rotated:
+            break
+    norms = []
+    for i in range(m):
+        acc = 0.0
+        for k in range(n):
+            acc += W[i][k] * W[i][k]
+        norms.append(float(np.sqrt(acc)))
+    order = sorted(range(m), key=lambda i: (-norms[i], i))
+    s = np.array([norms[i] for i in order])
+    Uo = np.array([[U[k][i] for i in order] for k in range(m)])
+    Vt = np.array([[W[i][k] / norms[i] if norms[i] > 0.0 else 0.0 for k in range(n)]
+                   for i in order])
+    return Uo, s, Vt
+
+
+def test_jacobi_svd_is_the_textbook_rotation_sequence_bit_for_bit(rng):
+    # the row-norm cache and the values-only form (the control step's) change no bit
+    for trial in range(60):
+        m = int(rng.integers(1, 7))
+        n = int(rng.integers(m, 9))
+        A = rng.normal(size=(m, n))
+        if trial % 3 == 0 and m > 1:
+            A[-1] = 2.0 * A[0] + 1e-10 * rng.normal(size=n)
+        U, s, Vt = np.empty((m, m)), np.empty(m), np.empty((m, n))
+        kl.row_svd(A, U, s, Vt)
+        U_ref, s_ref, Vt_ref = _textbook_row_svd(A)
+        assert np.array_equal(s, s_ref) and np.array_equal(U, U_ref)
+        assert np.array_equal(Vt, Vt_ref)
+        s_only = np.full(m, np.nan)
+        kl.row_svd_into(A, np.empty((m, m)), s_only, np.empty((m, n)), np.empty((m, n)),
+                        np.empty(m), np.empty((m, m)), False)
+        assert np.array_equal(s_only, s)
+
+
+def test_field_is_part_of_the_offsets(rng):
+    from hybrid_impedance.kernels.control import CONTROL
+    from hybrid_impedance.kernels.layout import field, part, start
+    for n, m in ((2, 2), (7, 6), (12, 3)):
+        a = rng.normal(size=CONTROL.size(n, m))
+        o = CONTROL.offsets(n, m)
+        for i in range(len(CONTROL.names)):
+            assert start(CONTROL.spec, i, n, m) == o[i]
+            assert np.array_equal(field(a, CONTROL.spec, i, n, m), part(a, o, i))
+
+
 def test_cholesky_and_its_solve_match_numpy(rng):
     for n in (1, 2, 5, 12):
         B = rng.normal(size=(n, n))

@@ -356,7 +356,7 @@ class HybridImpedanceController:
         #: the compensators' input record (kernels.records.INPUT), views into W
         self._input = INPUT.views(W[o.input:o.rot], n, m)
         self._rot = W[o.rot:o.R_task]
-        W[o.R_task:o.end] = task.R_world_task.ravel()
+        W[o.R_task:o.scratch] = task.R_world_task.ravel()
         self._has_rot = any(a.startswith("r") for a in task.axes)
         self._needs_prepare = self._has_rot or nullspace is not None
         self._out = STEP.starts(n, m)

@@ -38,7 +38,7 @@ from . import kernel
 from . import network as _net
 from . import observers as _obs
 from . import rbf as _rbf
-from .layout import offsets, part
+from .layout import field
 from .records import STEP_F, STEP_SPEC
 
 __all__ = ["KIND_ADAPTIVE", "KIND_DISTURBANCE", "KIND_MOMENTUM", "KIND_NETWORK", "KIND_NONE",
@@ -56,13 +56,12 @@ KIND_PLUGIN = -1
 def network_step(S, hp, aux, k, dt, q, dq, M, h, J, w_e, ci, rec, phi,
                  tau):  # pragma: no cover - compiled
     """The paper's network (eq 16–26): learn from ε of the last interval, then Φ for x_t."""
-    m = phi.size
-    o = offsets(STEP_SPEC, dq.size, m)
+    m, n = phi.size, dq.size
     if k > 0:
-        _net.update(S, hp, part(rec, o, STEP_F.eps))     # eq 22–26
-    _net.output(S, hp, part(rec, o, STEP_F.x_t))         # eq 16–21
-    on = offsets(_net.NETWORK_SPEC, 0, m, 0, int(hp[_net.HP_H]))
-    phi[:] = part(S, on, _net.NETWORK_F.phi)            # Φ, the network's output
+        _net.update(S, hp, field(rec, STEP_SPEC, STEP_F.eps, n, m))     # eq 22–26
+    _net.output(S, hp, field(rec, STEP_SPEC, STEP_F.x_t, n, m))         # eq 16–21
+    phi[:] = field(S, _net.NETWORK_SPEC, _net.NETWORK_F.phi, 0, m, 0,
+                   int(hp[_net.HP_H]))                   # Φ, the network's output
     return 0
 
 

@@ -19,21 +19,35 @@ from . import kernel
 from .codes import COMPENSATOR_FAULT, OK, SINGULAR
 from .compensators import compensator_step
 from .layout import Layout, part
-from .linalg import cholesky, cholesky_solve, row_svd
+from .linalg import cholesky, cholesky_solve, row_svd_into
 from .memory import array_at, int_array_at
 from .passivity import L_HAS_GUARD, L_HAS_TANK, layers_compiled
 from .records import INPUT, INPUT_F, REFERENCE, REFERENCE_F, STEP, STEP_F
+
+#: The control step's scratch, written before it is read in every step (no kernel of the
+#: step allocates: an allocation inside numba costs about as much as the 2-DOF task
+#: inverse's arithmetic): the factors L_M (n × n), M̂⁻¹ J_tᵀ (n × m), L_A (m × m) and A
+#: (m × m) of :func:`task_inverse`, the Jacobi SVD's U (m × m), s (m), Vt, W (m × n each),
+#: row norms (m) and U0 (m × m); y (n), eq 15's right-hand side F (m), τ_0 (n), b (m), the
+#: compensator's torque τ_c (n) and the finite difference of ẋ (m).
+SCRATCH = Layout("scratch", ("LM", "n*n"), ("MJt", "n*m"), ("LA", "m*m"), ("A", "m*m"),
+                 ("U", "m*m"), ("s", "m"), ("Vt", "n*m"), ("W", "n*m"), ("norms", "m"),
+                 ("U0", "m*m"), ("y", "n"), ("F", "m"), ("tau0", "n"), ("b", "m"),
+                 ("tau_c", "n"), ("acc", "m"))
+SCRATCH_SPEC, SCRATCH_F = SCRATCH.spec, SCRATCH.fields
 
 #: The controller's float64 workspace: the period dt (s), the singularity threshold σ and
 #: damping λ_max; P (m × 6), G (6 × m: [1/M_d, F, M_d I, B_d I, K_d I, B_d]), p_task (3);
 #: the posture impedance K_ns, B_ns and q_posture ⊖ q (n each); the state x_t, ẋ_t,
 #: ẍ_t(prev), ẋ(prev), ε (m each); the compensators' input record (:data:`.records.INPUT`,
 #: J_t inside it); the rotations' logs ``rot`` = [log(R_taskᵀ R); log(R_ref Rᵀ)] (6,
-#: written by Python, Pinocchio's log3, on a task with rotational axes) and R_task (3 × 3).
+#: written by Python, Pinocchio's log3, on a task with rotational axes), R_task (3 × 3) and
+#: the step's scratch (:data:`SCRATCH`).
 CONTROL = Layout("control", ("dt", 1), ("sigma", 1), ("lambda_max", 1), ("P", "6*m"),
                  ("G", "6*m"), ("p_task", 3), ("K_ns", "n"), ("B_ns", "n"), ("dq_ns", "n"),
                  ("x_t", "m"), ("dx_t", "m"), ("xdd_prev", "m"), ("dx_prev", "m"),
-                 ("eps", "m"), ("input", INPUT), ("rot", 6), ("R_task", 9))
+                 ("eps", "m"), ("input", INPUT), ("rot", 6), ("R_task", 9),
+                 ("scratch", SCRATCH))
 CONTROL_SPEC, CONTROL_F = CONTROL.spec, CONTROL.fields
 
 #: The controller's int64 header: joints n, task axes m, 1 with a posture impedance, 1 when
@@ -45,7 +59,8 @@ COUNTS = Layout("counts", ("n", 1), ("m", 1), ("nullspace", 1), ("estimate", 1),
                 # the run's offsets of the records below, written once (Python: fill_offsets)
                 ("step_offsets", len(STEP.names) + 1), ("control_offsets", len(CONTROL.names) + 1),
                 ("input_offsets", len(INPUT.names) + 1),
-                ("reference_offsets", len(REFERENCE.names) + 1))
+                ("reference_offsets", len(REFERENCE.names) + 1),
+                ("scratch_offsets", len(SCRATCH.names) + 1))
 COUNTS_F = COUNTS.fields
 _CO = COUNTS.slices()
 #: Where the header keeps each record's offsets (constants of the declaration).
@@ -53,6 +68,7 @@ STEP_AT, STEP_TO = _CO["step_offsets"].start, _CO["step_offsets"].stop
 CONTROL_AT, CONTROL_TO = _CO["control_offsets"].start, _CO["control_offsets"].stop
 INPUT_AT, INPUT_TO = _CO["input_offsets"].start, _CO["input_offsets"].stop
 REFERENCE_AT, REFERENCE_TO = _CO["reference_offsets"].start, _CO["reference_offsets"].stop
+SCRATCH_AT, SCRATCH_TO = _CO["scratch_offsets"].start, _CO["scratch_offsets"].stop
 
 #: The addresses (then the sizes) of a controller's arrays for :func:`control_step_at`:
 #: its workspace, its header, the compensator's state, parameters and terms, the passivity
@@ -67,6 +83,7 @@ def fill_offsets(Ic: np.ndarray, n: int, m: int) -> None:
     Ic[CONTROL_AT:CONTROL_TO] = CONTROL.offsets(n, m)
     Ic[INPUT_AT:INPUT_TO] = INPUT.offsets(n, m)
     Ic[REFERENCE_AT:REFERENCE_TO] = REFERENCE.offsets(n, m)
+    Ic[SCRATCH_AT:SCRATCH_TO] = SCRATCH.offsets(n, m)
 
 
 @kernel
@@ -83,7 +100,8 @@ def task_inverse(Jt, M, threshold, max_damping, LM, MJt, LA):  # pragma: no cove
     """The damped, dynamically consistent task inverse of J_t (m, n) under M (n, n).
 
     A = J_t M⁻¹ J_tᵀ + Σ λ_i² c_i u_i u_iᵀ (the singular directions below the
-    threshold, c_i = v_iᵀ M⁻¹ v_i), Λ̂ = A⁻¹ kept as its Cholesky factor.
+    threshold, c_i = v_iᵀ M⁻¹ v_i), Λ̂ = A⁻¹ kept as its Cholesky factor
+    (:func:`task_inverse_into` on scratch of its own).
 
     Args:
         LM: (n, n) out, Cholesky factor of M; MJt: (n, m) out, M⁻¹ J_tᵀ;
@@ -93,14 +111,29 @@ def task_inverse(Jt, M, threshold, max_damping, LM, MJt, LA):  # pragma: no cove
         (σ_min of J_t, λ² of its direction, True unless A is singular).
     """
     m, n = Jt.shape
+    return task_inverse_into(Jt, M, threshold, max_damping, LM, MJt, LA, np.empty((m, m)),
+                             np.empty((m, m)), np.empty(m), np.empty((m, n)),
+                             np.empty((m, n)), np.empty(m), np.empty((m, m)), np.empty(n))
+
+
+@kernel
+def task_inverse_into(Jt, M, threshold, max_damping, LM, MJt, LA, A, U, s, Vt, W, norms, U0,
+                      y):  # pragma: no cover - compiled
+    """:func:`task_inverse` on the caller's scratch (:data:`SCRATCH`'s fields).
+
+    The SVD's vectors are computed only when a direction is damped (λ² > 0):
+    its singular values are the same bits either way (:func:`.linalg.row_svd_into`).
+
+    Args:
+        A, U: (m, m); s: (m,); Vt, W: (m, n); norms: (m,); U0: (m, m); y: (n,): scratch.
+    """
+    m, n = Jt.shape
     if not cholesky(M, LM):
         return 0.0, 0.0, False
     for j in range(m):
-        cholesky_solve(LM, Jt[j].copy(), MJt[:, j])
-    U, s, Vt = np.empty((m, m)), np.empty(m), np.empty((m, n))
-    row_svd(Jt, U, s, Vt)
+        cholesky_solve(LM, Jt[j], MJt[:, j])  # (reads Jt[j], writes only the column)
+    row_svd_into(Jt, U, s, Vt, W, norms, U0, False)
     sigma = s[m - 1]
-    A = np.empty((m, m))
     for i in range(m):
         for j in range(m):
             acc = 0.0
@@ -109,10 +142,10 @@ def task_inverse(Jt, M, threshold, max_damping, LM, MJt, LA):  # pragma: no cove
             A[i, j] = acc
     lam2 = lambda2(sigma, threshold, max_damping)
     if lam2 > 0.0:  # rare: damp the directions below the threshold
-        y = np.empty(n)
+        row_svd_into(Jt, U, s, Vt, W, norms, U0, True)
         for i in range(m):
             if s[i] < threshold:
-                cholesky_solve(LM, Vt[i].copy(), y)
+                cholesky_solve(LM, Vt[i], y)
                 c = 0.0
                 for p in range(n):
                     c += Vt[i, p] * y[p]
@@ -130,22 +163,31 @@ def task_inverse(Jt, M, threshold, max_damping, LM, MJt, LA):  # pragma: no cove
 def task_rows(P, lin, ang, out):  # pragma: no cover - compiled
     """Out (m,) = P_lin lin + P_rot ang: a world 6-vector [lin; ang] on the task's rows."""
     for i in range(P.shape[0]):
-        a = 0.0
-        for r in range(3):
-            a += P[i, r] * lin[r]
-        for r in range(3):
-            a += P[i, 3 + r] * ang[r]
-        out[i] = a
+        out[i] = _row(P, i, lin[0], lin[1], lin[2], ang[0], ang[1], ang[2])
+
+
+@kernel
+def _row(P, i, l0, l1, l2, a0, a1, a2):  # pragma: no cover - compiled
+    """Row i of P times the 6-vector [l; a] (summed in the order of :func:`task_rows`)."""
+    a = 0.0
+    a += P[i, 0] * l0
+    a += P[i, 1] * l1
+    a += P[i, 2] * l2
+    a += P[i, 3] * a0
+    a += P[i, 4] * a1
+    a += P[i, 5] * a2
+    return a
 
 
 @kernel
 def task_coordinates(P, p_task, R_task, p, rot, x):  # pragma: no cover - compiled
     """Task coordinates x (m,): P_lin (p − p_task) + P_rot R_task rot, rot = log(R_taskᵀ R)."""
-    d, w = np.empty(3), np.empty(3)
-    for r in range(3):
-        d[r] = p[r] - p_task[r]
-        w[r] = R_task[r, 0] * rot[0] + R_task[r, 1] * rot[1] + R_task[r, 2] * rot[2]
-    task_rows(P, d, w, x)
+    d0, d1, d2 = p[0] - p_task[0], p[1] - p_task[1], p[2] - p_task[2]
+    w0 = R_task[0, 0] * rot[0] + R_task[0, 1] * rot[1] + R_task[0, 2] * rot[2]
+    w1 = R_task[1, 0] * rot[0] + R_task[1, 1] * rot[1] + R_task[1, 2] * rot[2]
+    w2 = R_task[2, 0] * rot[0] + R_task[2, 1] * rot[1] + R_task[2, 2] * rot[2]
+    for i in range(P.shape[0]):  # task_rows on scalars (no temporaries: the hot path)
+        x[i] = _row(P, i, d0, d1, d2, w0, w1, w2)
 
 
 @kernel
@@ -167,10 +209,9 @@ def rotation_pair(R_task, R, R_ref, A, B):  # pragma: no cover - compiled
 @kernel
 def task_error(P, p_ref, p, rot, e):  # pragma: no cover - compiled
     """E = x_d − x (m,): P_lin (p_ref − p) + P_rot rot (rot: log(R_ref Rᵀ), eq 12)."""
-    d = np.empty(3)
-    for r in range(3):
-        d[r] = p_ref[r] - p[r]
-    task_rows(P, d, rot, e)
+    d0, d1, d2 = p_ref[0] - p[0], p_ref[1] - p[1], p_ref[2] - p[2]
+    for i in range(P.shape[0]):
+        e[i] = _row(P, i, d0, d1, d2, rot[0], rot[1], rot[2])
 
 
 @kernel
@@ -239,7 +280,8 @@ def outer_law(Wc, Ic, J, dq, p, ref, w_e, out):  # pragma: no cover - compiled
     eps = part(Wc, o, CONTROL_F.eps)
     if Ic[COUNTS_F.sample] > 0:
         if Ic[COUNTS_F.estimate] == 1:  # ε = ẍ_t(prev) − (ẋ − ẋ_prev)/dt (eq 18, 21)
-            a = np.empty(m)
+            a = part(part(Wc, o, CONTROL_F.scratch), Ic[SCRATCH_AT:SCRATCH_TO],
+                     SCRATCH_F.acc)
             finite_difference(dx, dx_prev, dt, a)
             for i in range(m):
                 eps[i] = xdd_prev[i] - a[i]
@@ -302,16 +344,23 @@ def inverse_dynamics(Wc, Ic, M, h, J, jdq, dq, w_e, out):  # pragma: no cover - 
     P = part(Wc, o, CONTROL_F.P).reshape((m, 6))
     Jt = part(part(Wc, o, CONTROL_F.input), Ic[INPUT_AT:INPUT_TO],
               INPUT_F.Jt).reshape((m, n))
-    LM, MJt, LA = np.empty((n, n)), np.empty((n, m)), np.empty((m, m))
-    sigma, lam2, ok = task_inverse(Jt, M, Wc[o[CONTROL_F.sigma]], Wc[o[CONTROL_F.lambda_max]],
-                                   LM, MJt, LA)
+    sc, osc = part(Wc, o, CONTROL_F.scratch), Ic[SCRATCH_AT:SCRATCH_TO]
+    LM, MJt = part(sc, osc, SCRATCH_F.LM).reshape((n, n)), \
+        part(sc, osc, SCRATCH_F.MJt).reshape((n, m))
+    LA = part(sc, osc, SCRATCH_F.LA).reshape((m, m))
+    sigma, lam2, ok = task_inverse_into(
+        Jt, M, Wc[o[CONTROL_F.sigma]], Wc[o[CONTROL_F.lambda_max]], LM, MJt, LA,
+        part(sc, osc, SCRATCH_F.A).reshape((m, m)), part(sc, osc, SCRATCH_F.U).reshape((m, m)),
+        part(sc, osc, SCRATCH_F.s), part(sc, osc, SCRATCH_F.Vt).reshape((m, n)),
+        part(sc, osc, SCRATCH_F.W).reshape((m, n)), part(sc, osc, SCRATCH_F.norms),
+        part(sc, osc, SCRATCH_F.U0).reshape((m, m)), part(sc, osc, SCRATCH_F.y))
     out[rs[STEP_F.sigma_min]] = sigma
     out[rs[STEP_F.damping]] = lam2
     if not ok:
         return False
     xdd, phi = part(out, rs, STEP_F.xdd_t), part(out, rs, STEP_F.phi)
     xdd_prev = part(Wc, o, CONTROL_F.xdd_prev)
-    F = np.empty(m)
+    F = part(sc, osc, SCRATCH_F.F)
     for i in range(m):
         a = 0.0
         for r in range(6):
@@ -331,10 +380,10 @@ def inverse_dynamics(Wc, Ic, M, h, J, jdq, dq, w_e, out):  # pragma: no cover - 
     if Ic[COUNTS_F.nullspace] != 0:
         Kn, Bn = part(Wc, o, CONTROL_F.K_ns), part(Wc, o, CONTROL_F.B_ns)
         dqn = part(Wc, o, CONTROL_F.dq_ns)
-        tau0 = np.empty(n)
+        tau0 = part(sc, osc, SCRATCH_F.tau0)
         for j in range(n):
             tau0[j] = Kn[j] * dqn[j] - Bn[j] * dq[j]
-        b = np.empty(m)
+        b = part(sc, osc, SCRATCH_F.b)
         for i in range(m):
             a = 0.0
             for j in range(n):
@@ -421,14 +470,15 @@ def control_step(Wc, Ic, S, hp, aux, Wl, Llog, q, J, jdq, M, h, p, dq, ref, w_e,
     Returns:
         OK, SINGULAR or COMPENSATOR_FAULT (:mod:`.codes`).
     """
-    n = Ic[COUNTS_F.n]
     k = Ic[COUNTS_F.sample]
     outer_law(Wc, Ic, J, dq, p, ref, w_e, out)
     ci = compensator_input(Wc, Ic, jdq, ref)
     phi = part(out, Ic[STEP_AT:STEP_TO], STEP_F.phi)
     phi[:] = 0.0
-    tau_c = np.zeros(n)
-    dt = Wc[Ic[CONTROL_AT + CONTROL_F.dt]]
+    oc = Ic[CONTROL_AT:CONTROL_TO]
+    tau_c = part(part(Wc, oc, CONTROL_F.scratch), Ic[SCRATCH_AT:SCRATCH_TO], SCRATCH_F.tau_c)
+    tau_c[:] = 0.0
+    dt = Wc[oc[CONTROL_F.dt]]
     code = compensator_step(Ic[COUNTS_F.kind], S, hp, aux, k, dt, q, dq, M, h, J, w_e, ci,
                             out, phi, tau_c)
     code = compiled_code(code, phi, tau_c)

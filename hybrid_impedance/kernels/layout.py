@@ -28,7 +28,7 @@ import numpy as np
 
 from . import kernel
 
-__all__ = ["DIMS", "Layout", "offsets", "part"]
+__all__ = ["DIMS", "Layout", "field", "offsets", "part", "start"]
 
 
 #: The dimensions a size may use, in the order of a spec row's coefficients: a
@@ -132,3 +132,29 @@ def offsets(spec, n, m, s=0, h=0):  # pragma: no cover - compiled
 def part(a, o, i):  # pragma: no cover - compiled
     """Field i of record a (1-D) under offsets o: a[o[i]:o[i + 1]]."""
     return a[o[i]:o[i + 1]]
+
+
+@kernel
+def start(spec, i, n, m, s=0, h=0):  # pragma: no cover - compiled
+    """The start offset of field i (``offsets(spec, …)[i]``, without allocating an array)."""
+    dims = (1, n, m, n * m, n * n, m * m, s, h, h * m)
+    o = 0
+    for f in range(i):
+        for d in range(9):
+            o += spec[f, d] * dims[d]
+    return o
+
+
+@kernel
+def field(a, spec, i, n, m, s=0, h=0):  # pragma: no cover - compiled
+    """Field i of record a (1-D) under the layout spec: ``part(a, offsets(spec, …), i)``.
+
+    For a kernel that reads a few fields of a record whose offsets it does not keep:
+    an array of offsets is an allocation, which costs more than these sums.
+    """
+    dims = (1, n, m, n * m, n * n, m * m, s, h, h * m)
+    o = start(spec, i, n, m, s, h)
+    size = 0
+    for d in range(9):
+        size += spec[i, d] * dims[d]
+    return a[o:o + size]

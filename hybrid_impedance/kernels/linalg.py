@@ -62,27 +62,63 @@ def row_svd(A, U, s, Vt):  # pragma: no cover - compiled
     singular values are the final rows' norms, in descending order, and Vt's
     rows their directions (zero rows for zero singular values). Jacobi has high
     relative accuracy, and on these tiny matrices it needs no LAPACK workspace.
+    (:func:`row_svd_into` on scratch of its own.)
 
     Args:
         A: (m, n) in; U: (m, m), s: (m,), Vt: (m, n) out.
     """
     m, n = A.shape
-    W = A.copy()
+    row_svd_into(A, U, s, Vt, np.empty((m, n)), np.empty(m), np.empty((m, m)), True)
+
+
+@kernel
+def row_svd_into(A, U, s, Vt, W, norms, U0, vectors):  # pragma: no cover - compiled
+    """:func:`row_svd` on the caller's scratch, and without U and Vt unless ``vectors``.
+
+    The rotations of the rows (W) do not depend on U, so s is bit for bit the
+    same with and without the vectors: a caller that needs only s (the control
+    step away from a singularity) skips U's updates and Vt. A row's squared norm
+    is kept between pairs until a rotation changes the row (the same sum, in
+    the same order, as recomputing it).
+
+    Args:
+        A: (m, n) in, m ≤ 6 (… ≤ 62: the rows' cache is one int's bits).
+        U: (m, m), s: (m,), Vt: (m, n) out (U and Vt written only with ``vectors``).
+        W: (m, n), norms: (m,), U0: (m, m) scratch.
+        vectors: False: s only.
+    """
+    m, n = A.shape
     for i in range(m):
-        for j in range(m):
-            U[i, j] = 1.0 if i == j else 0.0
+        for k in range(n):
+            W[i, k] = A[i, k]
+    if vectors:
+        for i in range(m):
+            for j in range(m):
+                U[i, j] = 1.0 if i == j else 0.0
+    clean = 0  # bit i: norms[i] holds row i's squared norm (row i not rotated since)
     for _ in range(60):
         rotated = False
         for a in range(m - 1):
             for b in range(a + 1, m):
-                al, be, ga = 0.0, 0.0, 0.0
+                if not clean & (1 << a):
+                    acc = 0.0
+                    for k in range(n):
+                        acc += W[a, k] * W[a, k]
+                    norms[a] = acc
+                    clean |= 1 << a
+                if not clean & (1 << b):
+                    acc = 0.0
+                    for k in range(n):
+                        acc += W[b, k] * W[b, k]
+                    norms[b] = acc
+                    clean |= 1 << b
+                al, be, ga = norms[a], norms[b], 0.0
                 for k in range(n):
-                    al += W[a, k] * W[a, k]
-                    be += W[b, k] * W[b, k]
                     ga += W[a, k] * W[b, k]
                 if abs(ga) <= 1e-15 * np.sqrt(al * be) or ga == 0.0:
                     continue
                 rotated = True
+                clean &= ~((1 << a) | (1 << b))
                 zeta = (be - al) / (2.0 * ga)
                 t = (1.0 if zeta >= 0.0 else -1.0) / (abs(zeta) + np.sqrt(1.0 + zeta * zeta))
                 c = 1.0 / np.sqrt(1.0 + t * t)
@@ -91,34 +127,37 @@ def row_svd(A, U, s, Vt):  # pragma: no cover - compiled
                     wa, wb = W[a, k], W[b, k]
                     W[a, k] = c * wa - sn * wb
                     W[b, k] = sn * wa + c * wb
-                for k in range(m):
-                    ua, ub = U[k, a], U[k, b]
-                    U[k, a] = c * ua - sn * ub
-                    U[k, b] = sn * ua + c * ub
+                if vectors:
+                    for k in range(m):
+                        ua, ub = U[k, a], U[k, b]
+                        U[k, a] = c * ua - sn * ub
+                        U[k, b] = sn * ua + c * ub
         if not rotated:
             break
-    norms = np.empty(m)
     for i in range(m):
-        acc = 0.0
-        for k in range(n):
-            acc += W[i, k] * W[i, k]
-        norms[i] = np.sqrt(acc)
-    U0 = U.copy()
-    taken = np.zeros(m, dtype=np.bool_)
+        if not clean & (1 << i):
+            acc = 0.0
+            for k in range(n):
+                acc += W[i, k] * W[i, k]
+            norms[i] = acc
+        norms[i] = np.sqrt(norms[i])
+    if vectors:
+        for i in range(m):
+            for k in range(m):
+                U0[i, k] = U[i, k]
+    taken = 0  # bit j: column j already placed
     for r in range(m):  # descending order by selection (m ≤ 6)
         i = -1
         for j in range(m):
-            if not taken[j] and (i < 0 or norms[j] > norms[i]):
+            if not taken & (1 << j) and (i < 0 or norms[j] > norms[i]):
                 i = j
-        taken[i] = True
+        taken |= 1 << i
         s[r] = norms[i]
-        for k in range(m):
-            U[k, r] = U0[k, i]
-        for k in range(n):
-            Vt[r, k] = W[i, k] / norms[i] if norms[i] > 0.0 else 0.0
-
-
-
+        if vectors:
+            for k in range(m):
+                U[k, r] = U0[k, i]
+            for k in range(n):
+                Vt[r, k] = W[i, k] / norms[i] if norms[i] > 0.0 else 0.0
 
 
 @kernel

@@ -19,8 +19,8 @@ from __future__ import annotations
 
 from . import kernel
 from .codes import COMPENSATOR_FAULT, OK, SATURATED, SINGULAR, STATE_FAULT, TORQUE_FAULT
-from .control import COUNTS_F, control_step
-from .layout import Layout, offsets, part
+from .control import control_step
+from .layout import Layout, part
 from .limits import state_within, torque_within
 from .memory import array_at, int_array_at
 from .plant import (
@@ -54,7 +54,6 @@ T_SIZES = T_ARRAYS
 #: Scalar slots after the sizes: the record's rows and row width, the integrator's stages
 #: per step (4 RK4, 1 Euler) and per control period (times the substeps).
 T_ROWS, T_WIDTH, T_STAGES, T_PERIOD_STAGES = range(2 * T_ARRAYS, 2 * T_ARRAYS + 4)
-T_SIZE = 2 * T_ARRAYS + 4
 
 #: A record row for n joints, s environment states, m task axes: the reference
 #: (:data:`.records.REFERENCE`), the plant's reading (q, q̇, s, the wrench (6), Jᵀ F (n),
@@ -65,6 +64,12 @@ RECORD = Layout("record", ("ref", REFERENCE), ("q", "n"), ("dq", "n"), ("s", "s"
                 ("wrench", 6), ("tau_contact", "n"), ("f_contact", 1), ("penetration", 1),
                 ("ctrl", STEP), ("tau", "n"), ("ddq", "n"), ("friction", "n"), ("p_tool", 3))
 RECORD_SPEC, RECORD_F = RECORD.spec, RECORD.fields
+
+#: Then the run's record row offsets (:data:`RECORD`'s, for its n, m, s: written once by
+#: Python, so that no period's kernel builds them), and the table's end.
+T_ROW_AT = 2 * T_ARRAYS + 4
+T_ROW_TO = T_ROW_AT + len(RECORD.names) + 1
+T_SIZE = T_ROW_TO
 
 
 @kernel
@@ -108,9 +113,9 @@ def _after_stage(Wp, i, stages):  # pragma: no cover - compiled
 
 
 @kernel
-def _row_offsets(Wp, Ic):  # pragma: no cover - compiled
-    """A record row's offsets (:data:`RECORD`) for this run's plant and controller."""
-    return offsets(RECORD_SPEC, int(Wp[P_N]), Ic[COUNTS_F.m], int(Wp[P_NS]))
+def _row_offsets(T):  # pragma: no cover - compiled
+    """A record row's offsets (:data:`RECORD`) for this run's plant and controller (T's)."""
+    return T[T_ROW_AT:T_ROW_TO]
 
 
 @kernel
@@ -127,7 +132,7 @@ def run_sense(T, J, k):  # pragma: no cover - compiled
         True when the state is finite and within its bounds.
     """
     Wp, Wc, Ic, S, hp, aux, bounds, rec, p, ddq, M, h, pe, Wl, Llog = _arrays(T)
-    r = _row_offsets(Wp, Ic)
+    r = _row_offsets(T)
     if Wp[P_PENDING] != 0.0:
         if T[T_PERIOD_STAGES] == 1:
             _first_stage(Wp, ddq, rec[k - 1], r)
@@ -158,7 +163,7 @@ def run_control(T, J, jdq, J_plant, k):  # pragma: no cover - compiled
     """
     Wp, Wc, Ic, S, hp, aux, bounds, rec, p, ddq, M, h, pe, Wl, Llog = _arrays(T)
     n, ns = int(Wp[P_N]), int(Wp[P_NS])
-    r = _row_offsets(Wp, Ic)
+    r = _row_offsets(T)
     row = rec[k]
     out = part(row, r, RECORD_F.ctrl)
     code = control_step(Wc, Ic, S, hp, aux, Wl, Llog, part(row, r, RECORD_F.q), J, jdq, M,
@@ -202,7 +207,7 @@ def run_stage(T, J, j, k):  # pragma: no cover - compiled
     stages = int(T[T_STAGES])
     i = j % stages
     if j == 1:
-        _first_stage(Wp, ddq, rec[k], _row_offsets(Wp, Ic))
+        _first_stage(Wp, ddq, rec[k], _row_offsets(T))
     if i == 0:  # a new substep (scheme as set: RK4 or Euler)
         plant_close(Wp, ddq, stages - 1)
         actuate_step(Wp)  # the actuators' torque over this substep (no-op without)

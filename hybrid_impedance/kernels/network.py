@@ -16,8 +16,9 @@ from __future__ import annotations
 import numpy as np
 
 from . import kernel
-from .layout import Layout, part
+from .layout import Layout, field, part
 from .layout import offsets as layout_offsets
+from .layout import start as layout_start
 
 #: Slots of hp: hidden units H, outputs m, the rule's code, momentum α, rate η, σ of
 #: σ-modification, ν of e-modification, radius R of the projection.
@@ -47,8 +48,9 @@ def layout(m: int, H: int) -> dict[str, slice]:
 @kernel
 def offsets(H, m):  # pragma: no cover - compiled
     """(inputs 3m, start of B1, of W2, of B2, P) in θ for H hidden units and m outputs."""
-    o = layout_offsets(THETA_SPEC, 0, m, 0, H)
-    return 3 * m, o[THETA_F.B1], o[THETA_F.W2], o[THETA_F.B2], o[THETA_F.B2 + 1]
+    b2 = layout_start(THETA_SPEC, THETA_F.B2, 0, m, 0, H)
+    return (3 * m, layout_start(THETA_SPEC, THETA_F.B1, 0, m, 0, H),
+            layout_start(THETA_SPEC, THETA_F.W2, 0, m, 0, H), b2, b2 + m)
 
 
 @kernel
@@ -79,10 +81,12 @@ def update(S, hp, eps):  # pragma: no cover - compiled
     H, m = int(hp[HP_H]), int(hp[HP_M])
     rule, alpha, eta = hp[HP_RULE], hp[HP_ALPHA], hp[HP_ETA]
     n_in, b1, w2, b2, P = offsets(H, m)
-    o = layout_offsets(NETWORK_SPEC, 0, m, 0, H)
-    theta, dtheta = part(S, o, NETWORK_F.theta), part(S, o, NETWORK_F.dtheta)
-    g, theta0 = part(S, o, NETWORK_F.grad), part(S, o, NETWORK_F.theta0)
-    X, A1 = part(S, o, NETWORK_F.X), part(S, o, NETWORK_F.A1)
+    theta = field(S, NETWORK_SPEC, NETWORK_F.theta, 0, m, 0, H)
+    dtheta = field(S, NETWORK_SPEC, NETWORK_F.dtheta, 0, m, 0, H)
+    g = field(S, NETWORK_SPEC, NETWORK_F.grad, 0, m, 0, H)
+    theta0 = field(S, NETWORK_SPEC, NETWORK_F.theta0, 0, m, 0, H)
+    X = field(S, NETWORK_SPEC, NETWORK_F.X, 0, m, 0, H)
+    A1 = field(S, NETWORK_SPEC, NETWORK_F.A1, 0, m, 0, H)
     for j in range(H):
         back = 0.0
         for i in range(m):
@@ -130,14 +134,14 @@ def update(S, hp, eps):  # pragma: no cover - compiled
 def output(S, hp, x_t):  # pragma: no cover - compiled
     """Shift x_t (m,) into the delay line and run the network: Φ in S's phi (§4.2)."""
     H, m = int(hp[HP_H]), int(hp[HP_M])
-    o = layout_offsets(NETWORK_SPEC, 0, m, 0, H)
-    X = part(S, o, NETWORK_F.X)
+    X = field(S, NETWORK_SPEC, NETWORK_F.X, 0, m, 0, H)
     for i in range(m):  # t−1 -> t−2, t -> t−1, then the new x_t
         X[2 * m + i] = X[m + i]
         X[m + i] = X[i]
         X[i] = x_t[i]
-    forward(part(S, o, NETWORK_F.theta), H, m, X, part(S, o, NETWORK_F.A1),
-            part(S, o, NETWORK_F.phi))
+    forward(field(S, NETWORK_SPEC, NETWORK_F.theta, 0, m, 0, H), H, m, X,
+            field(S, NETWORK_SPEC, NETWORK_F.A1, 0, m, 0, H),
+            field(S, NETWORK_SPEC, NETWORK_F.phi, 0, m, 0, H))
 
 
 @kernel

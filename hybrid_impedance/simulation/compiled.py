@@ -25,7 +25,7 @@ from ..errors import CompensatorError, SimulationFault
 from ..kernels import loop as _kloop
 from ..kernels.control import COUNTS_F
 from ..kernels.memory import address
-from ..kernels.plant import P_NS
+from ..kernels.plant import P_N, P_NS
 from ..kernels.records import STEP
 from ..plants.base import CompiledPlant
 from ..robot.model import KinematicState
@@ -79,6 +79,9 @@ class CompiledPeriod:
             T[i], T[_kloop.T_SIZES + i] = address(a), a.size
         T[_kloop.T_ROWS], T[_kloop.T_WIDTH] = record.shape
         T[_kloop.T_STAGES], T[_kloop.T_PERIOD_STAGES] = plant.stages, plant.period_stages
+        T[_kloop.T_ROW_AT:_kloop.T_ROW_TO] = _kloop.RECORD.offsets(
+            int(plant.workspace[P_N]), int(controller.counts[COUNTS_F.m]),
+            int(plant.workspace[P_NS]))
         self.plant, self.controller, self.record, self.R_ref = plant, controller, record, R_ref
         n, m = len(plant.q), int(controller.counts[COUNTS_F.m])
         self.slots = _kloop.RECORD.starts(n, m, int(plant.workspace[P_NS]))
