@@ -188,7 +188,8 @@ def task_inverse(J_t: np.ndarray, M: np.ndarray, damping: SingularityDamping) ->
     return TaskInverse(LA, MJt, sigma, lam2)
 
 
-_control_step_at = _kc.control_step_at  # bound once: step_into calls it every step
+# bound once: step_into calls one of them every step
+_control_step_at, _control_step_live = _kc.control_step_at, _kc.control_step_live
 _ESTIMATE, _SAMPLE, _KIND = _kc.COUNTS_F.estimate, _kc.COUNTS_F.sample, _kc.COUNTS_F.kind
 #: The header's kind when the compensator has no compiled form (it runs from Python).
 _PYTHON = -2
@@ -366,6 +367,9 @@ class HybridImpedanceController:
         #: the addresses of the arrays of the fused step (kernels.control.control_step_at)
         self._table = np.zeros(2 * _kc.A_ARRAYS, dtype=np.int64)
         self._fused: CompiledForm | None = None
+        self._fast = self._has_terms = False
+        #: the live views (M̂, ĥ, p) whose addresses the table holds (control_step_live)
+        self._live: tuple[np.ndarray, ...] = ()
         # the fused step's layers' workspace and log when no layer is on (flags 0), and
         # while step_into runs the layers from Python (they log through PassivityLayers)
         self._no_layers, self._no_log = np.zeros(_kpass.LAYERS.size(0, m)), np.zeros(1)
@@ -394,6 +398,16 @@ class HybridImpedanceController:
                             (_kc.A_AUX, fused.aux), (_kc.A_LAYERS, self._no_layers),
                             (_kc.A_LAYER_LOG, self._no_log)):
                 T[slot], T[_kc.A_ARRAYS + slot] = address(a), a.size
+            # the model's live views (fixed while its pin.Data lives; taken again at every
+            # reset, so that a copy of the controller in another process has its own)
+            M, h, p, _ = self.model.live_views()
+            if M.flags.f_contiguous:  # (kernels.control.control_step_live transposes it)
+                for slot, a in ((_kc.A_MASS, M), (_kc.A_BIAS, h), (_kc.A_TOOL, p)):
+                    T[slot], T[_kc.A_ARRAYS + slot] = address(a), a.size
+                self._live = (M, h, p)
+        # the step takes the fused kernel when no layer runs between its parts (from Python)
+        self._fast = fused is not None and self.layers is None
+        self._has_terms = form is not None and form.terms is not None
         return form
 
     def reset(self, state: KinematicState) -> None:
@@ -489,18 +503,22 @@ class HybridImpedanceController:
             TaskError: the task Jacobian is singular and the damping is off.
             CompensatorError: the compensator failed (its run's fault).
         """
-        C = self._C
         # where ε's ẍ comes from (see _inputs), inline: this is the hot path of a step
         kernel = self._kernel_fd or (self._oracle and dx_true is None)
-        C[_ESTIMATE] = 1 if kernel else 0
+        self._C[_ESTIMATE] = 1 if kernel else 0
         if self._needs_prepare:
             self.prepare(state.q, state.R_world_tool, R_ref)
-        form = self._form
-        if form is not None and form.terms is not None:
-            self._terms(form, state.q, state.dq)
-        if kernel and self._fused is not None and self.layers is None:
-            code = _control_step_at(self._table, state.q, state.J, state.Jdot_dq, state.M,
-                                    state.h, state.p_world_tool, state.dq, ref, w_e, out)
+        if self._has_terms:
+            self._terms(self._form, state.q, state.dq)  # type: ignore[arg-type]
+        if kernel and self._fast:
+            live = self._live
+            if live and state.M is live[0] and state.h is live[1] and \
+                    state.p_world_tool is live[2]:  # the model's live views: in the table
+                code = _control_step_live(self._table, state.q, state.J, state.Jdot_dq,
+                                          state.dq, ref, w_e, out)
+            else:
+                code = _control_step_at(self._table, state.q, state.J, state.Jdot_dq, state.M,
+                                        state.h, state.p_world_tool, state.dq, ref, w_e, out)
         else:
             code = self._python_step(out, state, ref, w_e, dx_true)
         if code:

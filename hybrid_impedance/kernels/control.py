@@ -72,9 +72,12 @@ SCRATCH_AT, SCRATCH_TO = _CO["scratch_offsets"].start, _CO["scratch_offsets"].st
 
 #: The addresses (then the sizes) of a controller's arrays for :func:`control_step_at`:
 #: its workspace, its header, the compensator's state, parameters and terms, the passivity
-#: layers' workspace and their log (:mod:`.passivity`).
-(A_CONTROL, A_COUNTS, A_STATE, A_PARAMS, A_AUX, A_LAYERS, A_LAYER_LOG) = range(7)
-A_ARRAYS = 7
+#: layers' workspace and their log (:mod:`.passivity`); then, for :func:`control_step_live`,
+#: the controller's model's live views of Pinocchio's data: M̂ (column-major storage), ĥ
+#: and the tool position.
+(A_CONTROL, A_COUNTS, A_STATE, A_PARAMS, A_AUX, A_LAYERS, A_LAYER_LOG, A_MASS, A_BIAS,
+ A_TOOL) = range(10)
+A_ARRAYS = 10
 
 
 def fill_offsets(Ic: np.ndarray, n: int, m: int) -> None:
@@ -494,6 +497,34 @@ def control_step(Wc, Ic, S, hp, aux, Wl, Llog, q, J, jdq, M, h, p, dq, ref, w_e,
 
 
 @kernel
+def _table_arrays(T):  # pragma: no cover - compiled
+    """The controller's arrays at the addresses of T (the ``A_*`` slots up to A_LAYER_LOG)."""
+    return (array_at(T[A_CONTROL], T[A_ARRAYS + A_CONTROL]),
+            int_array_at(T[A_COUNTS], T[A_ARRAYS + A_COUNTS]),
+            array_at(T[A_STATE], T[A_ARRAYS + A_STATE]),
+            array_at(T[A_PARAMS], T[A_ARRAYS + A_PARAMS]),
+            array_at(T[A_AUX], T[A_ARRAYS + A_AUX]),
+            array_at(T[A_LAYERS], T[A_ARRAYS + A_LAYERS]),
+            array_at(T[A_LAYER_LOG], T[A_ARRAYS + A_LAYER_LOG]))
+
+
+@kernel
+def control_step_live(T, q, J, jdq, dq, ref, w_e, out):  # pragma: no cover - compiled
+    """:func:`control_step_at` with M̂, ĥ and the tool position read from T too.
+
+    They are the controller's model's live views of Pinocchio's ``data``
+    (:meth:`~hybrid_impedance.robot.model.RobotModel.live_views`), at addresses fixed for
+    the life of ``data``: three array arguments fewer than :func:`control_step_at`
+    (numba's dispatch is per argument). M̂'s storage is column-major, hence the transpose.
+    """
+    Wc, Ic, S, hp, aux, Wl, Llog = _table_arrays(T)
+    n = Ic[COUNTS_F.n]
+    M = array_at(T[A_MASS], (n, n)).T
+    h, p = array_at(T[A_BIAS], n), array_at(T[A_TOOL], 3)
+    return control_step(Wc, Ic, S, hp, aux, Wl, Llog, q, J, jdq, M, h, p, dq, ref, w_e, out)
+
+
+@kernel
 def control_step_at(T, q, J, jdq, M, h, p, dq, ref, w_e, out):  # pragma: no cover
     """:func:`control_step` on the controller's arrays at the addresses of T (the ``A_*`` slots).
 
@@ -501,11 +532,5 @@ def control_step_at(T, q, J, jdq, M, h, p, dq, ref, w_e, out):  # pragma: no cov
     0.2 µs per array argument, a tenth of the 2-DOF step (:mod:`.memory`). The
     caller keeps the arrays alive and unmoved while T is in use.
     """
-    Wc = array_at(T[A_CONTROL], T[A_ARRAYS + A_CONTROL])
-    Ic = int_array_at(T[A_COUNTS], T[A_ARRAYS + A_COUNTS])
-    S = array_at(T[A_STATE], T[A_ARRAYS + A_STATE])
-    hp = array_at(T[A_PARAMS], T[A_ARRAYS + A_PARAMS])
-    aux = array_at(T[A_AUX], T[A_ARRAYS + A_AUX])
-    Wl = array_at(T[A_LAYERS], T[A_ARRAYS + A_LAYERS])
-    Llog = array_at(T[A_LAYER_LOG], T[A_ARRAYS + A_LAYER_LOG])
+    Wc, Ic, S, hp, aux, Wl, Llog = _table_arrays(T)
     return control_step(Wc, Ic, S, hp, aux, Wl, Llog, q, J, jdq, M, h, p, dq, ref, w_e, out)

@@ -34,6 +34,9 @@ __all__ = ["Friction", "KinematicState", "RobotModel", "UrdfSource", "check_iner
            "frame_id"]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+# bound once: RobotModel.state calls them every control period (module lookups count there)
+_all_terms, _frame_placement = pin.computeAllTerms, pin.updateFramePlacement
+_frame_jacobian, _frame_acceleration = pin.getFrameJacobian, pin.getFrameClassicalAcceleration
 
 
 @dataclass(frozen=True)
@@ -296,14 +299,17 @@ class RobotModel:
                 control loop that uses the state at once.
         """
         model, data, fid = self.model, self.data, self.tool_id
-        pin.computeAllTerms(model, data, q, dq)
-        pin.updateFramePlacement(model, data, fid)
-        J = pin.getFrameJacobian(model, data, fid, _LWA)
+        _all_terms(model, data, q, dq)
+        _frame_placement(model, data, fid)
+        J = _frame_jacobian(model, data, fid, _LWA)
         # computeAllTerms runs forward kinematics with q̈ = 0, so the classical
         # acceleration of the frame is exactly J̇ q̇.
         # (a copy: the vector is a view into a temporary Motion)
-        a = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector.copy()
-        M, h, p, R = self.live_views()
+        a = _frame_acceleration(model, data, fid, _LWA).vector.copy()
+        try:
+            M, h, p, R = self._views
+        except AttributeError:  # the first call (or after unpickling): fetch them
+            M, h, p, R = self.live_views()
         if copy:
             return KinematicState(q.copy(), dq.copy(), M.copy(), h.copy(), J, a,
                                   p.copy(), R.copy())
