@@ -36,6 +36,9 @@ In one process, side by side:
 ``floor_ratio_range``, ``controller_floor_ratio_range``, ``setup_s`` {case: s}
 and ``cold_start_s`` {empty_cache, warm_cache, warm_cache_no_figures}.
 ``--quick`` runs a few iterations only (a smoke test, not a measurement).
+``--parts controller,paper`` runs only those parts (of ``controller``, ``paper``,
+``plants``, ``cold``; default all): the ratios to the floor need only the first two,
+and the cold start compiles every kernel anew (minutes on a loaded machine).
 ``--profile FILE`` profiles one with-NN run with pyinstrument and writes the
 functions with the most own time. Targets are printed beside
 the figures; nothing here asserts them.
@@ -86,9 +89,13 @@ from hybrid_impedance.simulation.loop import simulate  # noqa: E402
 PAPER = ROOT / "configs" / "paper.yaml"
 PAPER_MUJOCO = ROOT / "configs" / "paper_mujoco.yaml"
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-#: Issue 9's targets (ratios to the Pinocchio floor, and times of whole processes).
-TARGETS = {"floor_ratio_with_nn": 2.0, "controller_floor_ratio": 2.0, "setup_with_nn_s": 0.1,
-           "hic_run_warm_s": 6.0, "hic_run_warm_no_figures_s": 3.0}
+#: The parts of the benchmark (``--parts``).
+PARTS = ("controller", "paper", "plants", "cold")
+#: The targets: ratios to the Pinocchio floor (issue 25 item 7: the controller step per arm,
+#: the full step with the network) and times of whole processes (issue 9).
+TARGETS = {"floor_ratio_with_nn": 1.8, "controller_floor_ratio": {"paper_2dof": 2.5,
+                                                                   "panda": 3.0},
+           "setup_with_nn_s": 0.1, "hic_run_warm_s": 6.0, "hic_run_warm_no_figures_s": 3.0}
 
 
 def percentiles(samples_ns: np.ndarray) -> dict:
@@ -431,7 +438,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, help="write the figures to this JSON file")
     ap.add_argument("--quick", action="store_true", help="a few iterations (smoke test)")
     ap.add_argument("--profile", type=Path, help="profile a with-NN run into this text file")
+    ap.add_argument("--parts", default=",".join(PARTS),
+                    help=f"comma-separated parts to run, of {', '.join(PARTS)} (default: all)")
     args = ap.parse_args(argv)
+    parts = {p.strip() for p in args.parts.split(",") if p.strip()}
+    if not parts or parts - set(PARTS):
+        ap.error(f"--parts: {args.parts!r}: choose among {', '.join(PARTS)}")
 
     iters = 300 if args.quick else 20000
     duration = 0.2 if args.quick else None
@@ -439,7 +451,8 @@ def main(argv: list[str] | None = None) -> int:
     rng = np.random.default_rng(0)
     load0 = os.getloadavg()
 
-    benches = [paper_bench(duration), panda_bench(rng, 0.3 if args.quick else 1.0)]
+    benches = [paper_bench(duration), panda_bench(rng, 0.3 if args.quick else 1.0)] \
+        if "controller" in parts else []
     step, floor, ctrl_ratio = {}, {}, {}
     gc.collect()
     reps, block = (3, 100) if args.quick else (10, iters // 10)
@@ -451,9 +464,9 @@ def main(argv: list[str] | None = None) -> int:
         step[b.name]["cpu_share"] = (time.process_time() - ca) / (time.perf_counter() - ta)
         floor[b.name] = {k: percentiles(v) for k, v in f_ns.items()}
         ctrl_ratio[b.name] = ratios
-    cases = paper_cases(duration, repeats)
-    plants = plant_periods(duration, repeats)
-    starts = cold_start(args.quick)
+    cases = paper_cases(duration, repeats) if "paper" in parts else {}
+    plants = plant_periods(duration, repeats) if "plants" in parts else {}
+    starts = cold_start(args.quick) if "cold" in parts else {}
     load1 = os.getloadavg()
 
     print(f"hybrid-impedance benchmark ({'quick, not a measurement' if args.quick else 'full'})"
@@ -464,8 +477,8 @@ def main(argv: list[str] | None = None) -> int:
           "update, µs")
     print(f"{'arm':<12}{'n':>3}{'m':>3}{'median':>9}{'p99':>9}{'floor':>9}{'ratio':>8}"
           f"{'range':>13}{'target':>8}  met{'cpu/wall':>10}")
-    tgt = TARGETS["controller_floor_ratio"]
     for b in benches:
+        tgt = TARGETS["controller_floor_ratio"][b.name]  # type: ignore[index]
         s, fl, r = step[b.name], floor[b.name]["control"]["median"], ctrl_ratio[b.name]
         med = float(np.median(r))
         print(f"{b.name:<12}{b.robot.n:>3}{b.controller.task.m:>3}{s['median']:>9.1f}"
@@ -483,7 +496,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{b.name:<12}{f['control']['median']:>9.1f}{f['rk4']['median']:>9.1f}"
               f"{f['step']['median']:>9.1f}")
     print()
-    sim = next(iter(cases.values()))["simulated_s"]
+    sim = next(iter(cases.values()))["simulated_s"] if cases else 0.0
     print(f"paper experiment (configs/paper.yaml, {sim:g} s simulated, best of {repeats}; "
           "closed loop with logging, no figures)")
     print(f"{'case':<12}{'loop s':>8}{'cpu/wall':>9}{'realtime':>10}{'step µs':>9}"
