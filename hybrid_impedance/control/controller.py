@@ -566,7 +566,10 @@ class HybridImpedanceController:
         if self._has_rot:
             self.task.rotations(R_world_tool, R_ref, self._rot)
         if self.nullspace is not None:
-            self._dq_ns[:] = self.model.difference(q, self.nullspace.q_posture)
+            if self.model.flat:  # difference(q, q_posture) = q_posture − q, written in place
+                np.subtract(self.nullspace.q_posture, q, out=self._dq_ns)
+            else:
+                self._dq_ns[:] = self.model.difference(q, self.nullspace.q_posture)
 
     def _inputs(self, q: np.ndarray, R_world_tool: np.ndarray, R_ref: np.ndarray,
                 dx_true: np.ndarray | None) -> None:
