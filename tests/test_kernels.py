@@ -444,3 +444,28 @@ def test_python_environment_gives_the_compiled_walls_physics(puma, rng):
         assert np.allclose(a, b, rtol=1e-13, atol=1e-15)
         touched += compiled.contact(y[:2], y[2:4], y[4:])[0] is not NO_FORCE
     assert touched  # some states are in contact
+
+
+@pytest.mark.parametrize("path", [PAPER, ROOT / "configs" / "panda_wall.yaml"])
+def test_step_on_live_views_equals_the_step_on_copies(path):
+    # control_step_live (M̂, ĥ, p from the controller's table) and control_step_at (passed)
+    # are the same step: two controllers stepped on the same replayed states, bit for bit
+    from hybrid_impedance.control.compensators import NetworkWeights
+
+    sc = build_scenario(short_case(path, "with_nn", 0.1))
+    log = sc.run(NoCompensator(sc.task.m))
+    rng = np.random.default_rng(3)
+    weights = NetworkWeights.random(sc.task.m, 6, rng)
+    live, copied = (sc.controller(NeuralCompensator(weights, 0.05, 0.8)) for _ in range(2))
+    ref = sc.reference
+    outs = []
+    for ctl in (live, copied):
+        est, rec = ctl.model, np.empty((len(log), ctl.record_size))
+        ctl.reset(est.state(log.q[0], log.dq[0]))
+        for k in range(len(log)):
+            row = np.concatenate([ref.p[k], ref.v[k], ref.a[k], ref.f_d[k]])
+            st = est.state(log.q[k], log.dq[k], copy=ctl is copied)
+            assert (st.M is ctl._live[0]) == (ctl is live)
+            ctl.step_into(rec[k], st, row, ref.R[k], np.zeros(6))
+        outs.append(rec)
+    assert np.array_equal(outs[0], outs[1])
