@@ -76,11 +76,11 @@ from hybrid_impedance.control.task import (  # noqa: E402
     pose_trajectory,
     ramp,
 )
-from hybrid_impedance.experiment.run import build_scenario, make_compensator  # noqa: E402
-from hybrid_impedance.io.config import parse_config  # noqa: E402
+from hybrid_impedance.experiment.run import build_case, make_compensator  # noqa: E402
 from hybrid_impedance.plants import PinocchioPlant  # noqa: E402
 from hybrid_impedance.plants.environments import MillsLockhorstWall  # noqa: E402
 from hybrid_impedance.robot import Friction, example_robot_data_dir, load_urdf  # noqa: E402
+from hybrid_impedance.schema.config import parse_config  # noqa: E402
 from hybrid_impedance.simulation.loop import simulate  # noqa: E402
 
 PAPER = ROOT / "configs" / "paper.yaml"
@@ -225,7 +225,7 @@ def _paper_with_nn(duration: float | None):
     if duration is not None:
         data["simulation"]["duration"] = duration
     cc = parse_config(data, PAPER.parent).cases["with_nn"]
-    sc = build_scenario(cc)
+    sc = build_case(cc)
     nn, _, _ = make_compensator(cc.compensator, sc.task.m,
                                 lambda: sc.run(NoCompensator(sc.task.m)), cc.seed)
     return sc, nn
@@ -276,7 +276,7 @@ def plant_periods(duration: float | None, repeats: int) -> dict:
     if duration is not None:
         data["simulation"]["duration"] = duration
     cc = parse_config(data, PAPER_MUJOCO.parent).cases["without_nn"]
-    sc = build_scenario(cc)
+    sc = build_case(cc)
     log = sc.run(NoCompensator(sc.task.m))
     taus, dt = log.tau, sc.dt
     wall = sc.environment
@@ -326,7 +326,7 @@ def paper_cases(duration: float | None, repeats: int) -> dict:
     out = {}
     for name, cc in cfg.cases.items():
         t0 = time.perf_counter()
-        sc = build_scenario(cc)
+        sc = build_case(cc)
         t1 = time.perf_counter()
         # the network's training data is an uncompensated run (the without_nn case's,
         # which hic-run shares): timed apart from the set-up, which is the fit itself

@@ -16,14 +16,14 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from hybrid_impedance.control.compensators import NoCompensator  # noqa: E402
-from hybrid_impedance.experiment.run import build_scenario  # noqa: E402
-from hybrid_impedance.io.config import load_config  # noqa: E402
+from hybrid_impedance.experiment.run import build_case  # noqa: E402
+from hybrid_impedance.schema.config import load_config  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def main() -> None:
-    sc = build_scenario(load_config(ROOT / "configs" / "paper.yaml").cases["without_nn"])
+    sc = build_case(load_config(ROOT / "configs" / "paper.yaml").cases["without_nn"])
     lim = sc.limits
     q, dq, s, tau = sc.q0, np.zeros(sc.robot.n), np.zeros(1), np.array([50.0, 10.0])
     n = 100_000

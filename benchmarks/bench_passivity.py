@@ -93,8 +93,8 @@ def compiled_period(config: str, duration: float, repeats: int) -> dict:
     from bench import loop_floor  # benchmarks/bench.py (this script's directory)
 
     from hybrid_impedance.control.compensators import NoCompensator
-    from hybrid_impedance.experiment.build import build_scenario
-    from hybrid_impedance.io.config import merge, parse_config
+    from hybrid_impedance.experiment.build import build_case
+    from hybrid_impedance.schema.config import merge, parse_config
 
     path = ROOT / "configs" / f"{config}.yaml"
     raw = yaml.safe_load(path.read_text())
@@ -105,7 +105,7 @@ def compiled_period(config: str, duration: float, repeats: int) -> dict:
     for label, over in (("off", {}), ("both", both)):
         cases = parse_config(merge(raw, over), path.parent).cases
         case = cases["without_nn"] if "without_nn" in cases else next(iter(cases.values()))
-        sc = build_scenario(case)
+        sc = build_case(case)
         ctl = sc.controller(NoCompensator(sc.task.m))
         if ctl.compiled() is None:
             raise SystemExit(f"{config} {label}: the controller offers no compiled pieces")

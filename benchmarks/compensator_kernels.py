@@ -46,7 +46,7 @@ from hybrid_impedance.control.compensators import (  # noqa: E402
 from hybrid_impedance.control.compensators.adaptive import AdaptiveKernels  # noqa: E402
 from hybrid_impedance.control.compensators.rbf import RBFKernels  # noqa: E402
 from hybrid_impedance.experiment.run import run_case  # noqa: E402
-from hybrid_impedance.io.config import parse_config  # noqa: E402
+from hybrid_impedance.schema.config import parse_config  # noqa: E402
 
 ARMS = {"paper (2-DOF)": ROOT / "configs" / "paper.yaml",
         "panda (7 joints)": ROOT / "configs" / "panda_wall.yaml"}
@@ -82,7 +82,7 @@ def period_cost(path: Path, samples: int, repeats: int) -> dict[str, float]:
     The three compensators' runs alternate, ``repeats`` times; each one's least
     time counts (another process's load only ever adds to a run's time).
     """
-    from hybrid_impedance.experiment.build import build_scenario
+    from hybrid_impedance.experiment.build import build_case
     from hybrid_impedance.experiment.run import make_compensator
 
     built = {}
@@ -91,7 +91,7 @@ def period_cost(path: Path, samples: int, repeats: int) -> dict[str, float]:
         raw["compensator"] = {"type": name}
         raw["simulation"]["duration"] = samples * raw["simulation"]["control_period"]
         case = parse_config(raw, path.parent, name=path.stem).cases["without_nn"]
-        built[name] = (case, build_scenario(case))
+        built[name] = (case, build_case(case))
     times: dict[str, list[float]] = {name: [] for name in built}
     for r in range(repeats + 1):  # the first round compiles or loads the kernels
         for name, (case, sc) in built.items():

@@ -26,7 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from hybrid_impedance.experiment.run import run_case  # noqa: E402
-from hybrid_impedance.io.config import parse_config  # noqa: E402
+from hybrid_impedance.schema.config import parse_config  # noqa: E402
 
 CONFIGS = ROOT / "configs"
 

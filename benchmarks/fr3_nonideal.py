@@ -48,12 +48,12 @@ sys.path.insert(0, str(ROOT))
 
 from hybrid_impedance.control.ik import solve_ik  # noqa: E402
 from hybrid_impedance.errors import SimulationFault  # noqa: E402
-from hybrid_impedance.experiment.build import build_scenario, load_robot  # noqa: E402
+from hybrid_impedance.experiment.build import build_case, load_robot  # noqa: E402
 from hybrid_impedance.experiment.franka import load_case, run_case  # noqa: E402
 from hybrid_impedance.plants.franka_options import FR3_Q_MAX, FR3_Q_MIN  # noqa: E402
 from hybrid_impedance.plants.franka_sim import gravity_models, true_force  # noqa: E402
 from hybrid_impedance.robot.momentum import MomentumObserver  # noqa: E402
-from hybrid_impedance.spec import PlantChoice  # noqa: E402
+from hybrid_impedance.schema import PlantChoice  # noqa: E402
 
 CONFIG = ROOT / "configs" / "fr3_wall.yaml"
 TABLE = (0.5, 0.0, 0.44)           # under fr3_wall.yaml's wall (tests/test_franka.py)
@@ -104,7 +104,7 @@ def _variant(path: Path, *, free: bool, end_offset=None, extra: bool = False) ->
 def _path_postures(cfg_path: Path, every: int = 50) -> tuple[np.ndarray, np.ndarray]:
     """(t (K,), q (K, 7)) along the case's reference by IK continuation from its start."""
     case = load_case(cfg_path, "without_nn")[0].model_copy(update={"plant": PlantChoice()})
-    sc = build_scenario(case)
+    sc = build_case(case)
     ref = sc.reference
     q, out, ts = sc.q0, [], []
     for k in range(0, len(ref.p), every):

@@ -67,8 +67,8 @@ def _experiments(args):
     import yaml
 
     import hybrid_impedance as hi
-    from hybrid_impedance.experiment.build import build_scenario
-    from hybrid_impedance.io.config import parse_config
+    from hybrid_impedance.experiment.build import build_case
+    from hybrid_impedance.schema.config import parse_config
 
     raw = yaml.safe_load((ROOT / "configs" / "paper.yaml").read_text())
     raw["seed"] = args.seed
@@ -76,9 +76,9 @@ def _experiments(args):
                       "force": {"noise": args.ft_noise},
                       "acceleration": {"estimator": args.estimator}}
     case = parse_config(raw, ROOT / "configs").cases["with_nn"]
-    paper = build_scenario(case)
+    paper = build_case(case)
     mc = case.task.motion
-    long = build_scenario(case.model_copy(update={
+    long = build_case(case.model_copy(update={
         "name": "long_noisy_run",
         "task": case.task.model_copy(update={
             "motion": BackAndForth(tuple(mc.end.position), mc.duration),

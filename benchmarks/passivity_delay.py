@@ -4,7 +4,7 @@
 
 The arm config (default configs/paper.yaml) with ``sensors: {delay: d,
 acceleration: {estimator: finite_difference}}`` for d = 0 … 3, the benchmark's
-gains (bench/gains.yaml), the config's own estimate and seed; per case one line:
+gains (studies/bench/gains.yaml), the config's own estimate and seed; per case one line:
 SSE(f_e), contact losses, impact overshoot and the fault, if any
 (docs/passivity.md quotes its output).
 """
@@ -14,10 +14,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from hybrid_impedance.bench.grid import gains_section, load_gains  # noqa: E402
 from hybrid_impedance.experiment.run import run_case  # noqa: E402
-from hybrid_impedance.io.config import merge, parse_config  # noqa: E402
-from hybrid_impedance.io.yaml import load_yaml  # noqa: E402
+from hybrid_impedance.schema.config import merge, parse_config  # noqa: E402
+from hybrid_impedance.schema.yaml import load_yaml  # noqa: E402
+from hybrid_impedance.studies.bench.grid import gains_section, load_gains  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 LAYERS = {"": {}, "+tank": {"controller": {"passivity": {"type": "energy_tank"}}},

@@ -20,8 +20,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from hybrid_impedance.control.compensators import NoCompensator  # noqa: E402
-from hybrid_impedance.experiment.run import build_scenario, make_compensator  # noqa: E402
-from hybrid_impedance.io.config import parse_config  # noqa: E402
+from hybrid_impedance.experiment.run import build_case, make_compensator  # noqa: E402
+from hybrid_impedance.schema.config import parse_config  # noqa: E402
 
 
 def closed_loop(sc, nn, repeats: int) -> float:
@@ -36,7 +36,7 @@ def main() -> None:
     paper = ROOT / "configs" / "paper.yaml"
     cfg = parse_config(yaml.safe_load(paper.read_text()), paper.parent)
     cc = cfg.cases["with_nn"]
-    sc = build_scenario(cc)
+    sc = build_case(cc)
     nn, _, _ = make_compensator(cc.compensator, sc.task.m,
                                 lambda: sc.run(NoCompensator(sc.task.m)), cc.seed)
     wall = closed_loop(sc, nn, repeats)

@@ -15,9 +15,9 @@ from pathlib import Path
 
 import yaml
 
-from hybrid_impedance.bench.scenarios import arm_facts, scenario_spec, variants
 from hybrid_impedance.experiment.run import run_case
-from hybrid_impedance.io.config import merge, parse_config
+from hybrid_impedance.schema.config import merge, parse_config
+from hybrid_impedance.studies.bench.scenarios import arm_facts, scenario_spec, variants
 
 PAPER = Path(__file__).resolve().parents[1] / "configs" / "paper.yaml"
 

@@ -51,14 +51,14 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from hybrid_impedance.control.compensators import NoCompensator  # noqa: E402
-from hybrid_impedance.experiment.run import build_scenario, make_compensator  # noqa: E402
-from hybrid_impedance.io.config import parse_config  # noqa: E402
+from hybrid_impedance.experiment.run import build_case, make_compensator  # noqa: E402
+from hybrid_impedance.schema.config import parse_config  # noqa: E402
 
 
 def _case(name: str):
     if name == "fr3":
         from hybrid_impedance.experiment.franka import load_case
-        from hybrid_impedance.spec import PlantChoice
+        from hybrid_impedance.schema import PlantChoice
 
         case = load_case(ROOT / "configs" / "fr3_wall.yaml", "with_nn")[0]
         return case.model_copy(update={"plant": PlantChoice()})  # the FR3 on our own plant
@@ -75,7 +75,7 @@ def _stats(ns: np.ndarray) -> dict:
 def controller_step(name: str, steps: int) -> dict:
     """The with-NN controller step of a config, paced at 1 kHz, collector on and frozen."""
     case = _case(name)
-    sc = build_scenario(case)
+    sc = build_case(case)
     comp, _, _ = make_compensator(case.compensator, sc.task.m,
                                   lambda: sc.run(NoCompensator(sc.task.m)), case.seed)
     log = sc.run(comp)  # the states the controller meets in closed loop

@@ -18,7 +18,7 @@ sys.path.insert(0, str(ROOT))
 
 from hybrid_impedance.control import compensators  # noqa: E402
 from hybrid_impedance.experiment.run import run_case  # noqa: E402
-from hybrid_impedance.io.config import load_config  # noqa: E402
+from hybrid_impedance.schema.config import load_config  # noqa: E402
 
 
 def main() -> int:

@@ -1,4 +1,4 @@
-"""The config reference, generated from the schema (``hybrid_impedance.spec.Case``).
+"""The config reference, generated from the schema (``hybrid_impedance.schema.Case``).
 
 Every key of a ``hic-run`` config, as a dotted path, with its type, its default and
 its unit, read from the schema itself at build time so the page cannot drift from
@@ -35,7 +35,7 @@ from pydantic import BaseModel
 from pydantic.fields import FieldInfo
 from pydantic_core import PydanticUndefined
 
-#: What a config file holds beside the base case's keys (``hybrid_impedance.io.config``
+#: What a config file holds beside the base case's keys (``hybrid_impedance.schema.config``
 #: reads them); the Experiment fields that a file never spells are left out.
 FILE_KEYS = {
     "name": "the experiment's name: its run folder is `runs/<name>/`; each case is "
@@ -339,7 +339,7 @@ def rows() -> list[Row]:
 
     (The docstring of the schema is the source; see the module docstring.)
     """
-    from hybrid_impedance.spec import Case, Experiment
+    from hybrid_impedance.schema import Case, Experiment
 
     out: list[Row] = []
     _walk(Case, "", "", out, ())
@@ -364,7 +364,7 @@ def _cell(text: str) -> str:
 
 def markdown() -> str:
     """The reference page (Markdown)."""
-    from hybrid_impedance.spec import Case
+    from hybrid_impedance.schema import Case
 
     out = [
         "# Config reference (generated)",

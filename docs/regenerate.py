@@ -59,8 +59,8 @@ if str(ROOT) not in sys.path:
 
 # The public places only (the package's core modules are being restructured).
 from hybrid_impedance.experiment import run_experiment  # noqa: E402
-from hybrid_impedance.io.config import load_config, parse_config  # noqa: E402
-from hybrid_impedance.sweep import parse_sweep, run_sweep, table, write_csv  # noqa: E402
+from hybrid_impedance.schema.config import load_config, parse_config  # noqa: E402
+from hybrid_impedance.studies.sweep import parse_sweep, run_sweep, table, write_csv  # noqa: E402
 
 WORKERS = 2
 #: The "seeds" of a rounding sensitivity: estimate.mass_scale × (1 + k·10⁻¹⁵).

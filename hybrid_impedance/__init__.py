@@ -21,11 +21,6 @@ may import are docs/design.md's layer table. The public names are re-exported he
 """
 
 from ._version import __version__ as __version__  # noqa: E402  (the one place it is written)
-
-# the benchmark's scenarios register in registry.SCENARIOS from their own modules, as the
-# other registries' built-ins do from spec/, control/ and simulation/ (imported here too):
-# importing the package registers every built-in before any look-up
-from .bench import scenarios as _bench_scenarios  # noqa: E402, F401
 from .control.compensators import (  # noqa: E402
     Compensator,
     CompensatorInput,
@@ -41,7 +36,7 @@ from .control.controller import SingularityDamping  # noqa: E402
 from .control.estimators import AccelerationEstimator, AccelerationSpec, TaskSample  # noqa: E402
 from .errors import HybridImpedanceError, SimulationFault  # noqa: E402
 from .experiment.api import ContactExperiment  # noqa: E402
-from .experiment.run import CaseRun, ExperimentRun, Scenario, write_run_folder  # noqa: E402
+from .experiment.run import BuiltCase, CaseRun, ExperimentRun, write_run_folder  # noqa: E402
 from .plants import (  # noqa: E402
     Measurement,
     MujocoOptions,
@@ -54,16 +49,7 @@ from .plants.environments import Environment, FreeSpace, KelvinVoigtWall, MillsL
 from .registry import Entry  # noqa: E402
 from .robot.model import Friction, RobotModel  # noqa: E402
 from .robot.urdf import example_robot_data_dir, example_robot_data_path, load_urdf  # noqa: E402
-from .simulation.limits import JointLimits, Limits  # noqa: E402
-from .simulation.sensors import (  # noqa: E402
-    EncoderSpec,
-    ForceSensorSpec,
-    Sensor,
-    SensorReading,
-    Sensors,
-    SensorSpec,
-)
-from .spec import (  # noqa: E402
+from .schema import (
     AdaptiveSpec,
     Case,
     DisturbanceObserverSpec,
@@ -84,7 +70,21 @@ from .spec import (  # noqa: E402
     TimeDelaySpec,
     Wall,
 )
-from .spec.references import ForceReference, Line, Pose, PoseReference, Ramp, Start  # noqa: E402
+from .schema.references import ForceReference, Line, Pose, PoseReference, Ramp, Start  # noqa: E402
+from .simulation.limits import JointLimits, Limits  # noqa: E402
+from .simulation.sensors import (  # noqa: E402
+    EncoderSpec,
+    ForceSensorSpec,
+    Sensor,
+    SensorReading,
+    Sensors,
+    SensorSpec,
+)
+
+# the benchmark's scenarios register in registry.SCENARIOS from their own modules, as the
+# other registries' built-ins do from schema/, control/ and simulation/ (imported here too):
+# importing the package registers every built-in before any look-up
+from .studies.bench import scenarios as _bench_scenarios  # noqa: E402, F401
 
 __all__ = [
     "AccelerationEstimator", "AccelerationSpec", "EncoderSpec", "ForceSensorSpec", "Sensor",
@@ -96,7 +96,7 @@ __all__ = [
     "Measurement", "MillsLockhorstWall", "MujocoOptions", "NetworkInit", "NetworkWeights",
     "NeuralCompensator", "NeuralNetwork", "NoCompensation", "NoCompensator", "Nullspace",
     "Payload", "Perturbation", "PlantChoice", "Pose", "PoseReference", "PinocchioPlant", "Plant",
-    "PlantStep", "Ramp", "Robot", "RobotModel", "Scenario", "Simulation", "SimulationFault",
+    "PlantStep", "Ramp", "Robot", "RobotModel", "BuiltCase", "Simulation", "SimulationFault",
     "SingularityDamping", "Spec", "Start", "StepCompensator", "TargetCompensator", "Task",
     "Wall",
     "AdaptiveSpec", "DisturbanceObserverSpec", "MomentumObserverSpec", "RBFSpec", "TimeDelaySpec",

@@ -14,16 +14,16 @@ registry              entry-point group                  tag key        YAML sec
 ====================  =================================  =============  ==========================
 
 Each :class:`Entry` is a name, its spec type (a
-:class:`~hybrid_impedance.spec.base.Spec` subclass, or a frozen dataclass,
+:class:`~hybrid_impedance.schema.base.Spec` subclass, or a frozen dataclass,
 whose tag field is ``Literal["<name>"]``, with its own validated options) and
 its factory, which turns a spec into the runtime object (the arguments of each
 registry's factory are in its ``signature``). This module imports nothing of the
 package but :mod:`hybrid_impedance.errors`, for typing neither (docs/design.md's
 layer table puts it at the bottom): the built-in entries register themselves
-from their own modules (:mod:`hybrid_impedance.spec.compensator`,
-:mod:`hybrid_impedance.spec.plant`, :mod:`hybrid_impedance.control.estimators`,
+from their own modules (:mod:`hybrid_impedance.schema.compensator`,
+:mod:`hybrid_impedance.schema.plant`, :mod:`hybrid_impedance.control.estimators`,
 :mod:`hybrid_impedance.simulation.sensors`,
-:mod:`hybrid_impedance.bench.scenarios`), which importing the package imports,
+:mod:`hybrid_impedance.studies.bench.scenarios`), which importing the package imports,
 so any import of this module finds them registered. A third-party package
 registers through its entry-point group, named after the entry, whose object is
 the :class:`Entry`::
@@ -294,7 +294,7 @@ class SectionError(ValueError):
     """A chosen section failed its own spec's validation.
 
     A :class:`ValueError`, so pydantic reports it at the section's key; the
-    schema's error formatting (:func:`hybrid_impedance.spec.base.error_parts`)
+    schema's error formatting (:func:`hybrid_impedance.schema.base.error_parts`)
     reads ``error`` against ``spec`` to name the sub-key.
 
     Attributes:

@@ -37,7 +37,7 @@ def expected_files() -> dict[str, Path]:
     for init in PACKAGE.rglob("__init__.py"):  # the packages, wherever they are nested
         for module in init.parent.glob("*.py"):
             files[module.relative_to(ROOT).as_posix()] = module
-    for data in PACKAGE.rglob("*.yaml"):  # package data beside the code (bench/gains.yaml)
+    for data in PACKAGE.rglob("*.yaml"):  # package data beside the code (studies/bench/gains.yaml)
         files[data.relative_to(ROOT).as_posix()] = data
     for folder, pattern in DATA.items():
         for f in (ROOT / folder).glob(pattern):

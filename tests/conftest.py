@@ -3,8 +3,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hybrid_impedance.io.config import load_config
 from hybrid_impedance.robot import load_urdf
+from hybrid_impedance.schema.config import load_config
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "configs" / "paper.yaml"
@@ -59,7 +59,7 @@ def short_case(path, case: str, duration: float | None = None, **overrides):
 
     import yaml
 
-    from hybrid_impedance.io.config import parse_config
+    from hybrid_impedance.schema.config import parse_config
 
     raw = yaml.safe_load(path.read_text())
 

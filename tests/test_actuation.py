@@ -15,13 +15,13 @@ import yaml
 from hybrid_impedance.cli import main
 from hybrid_impedance.control.compensators import NoCompensator
 from hybrid_impedance.errors import ParameterError
-from hybrid_impedance.experiment.build import build_scenario
+from hybrid_impedance.experiment.build import build_case
 from hybrid_impedance.experiment.run import run_case
-from hybrid_impedance.io.config import parse_config
 from hybrid_impedance.plants import PinocchioPlant
 from hybrid_impedance.plants.actuation import ActuationSpec, Actuator, RippleSpec
 from hybrid_impedance.plants.environments import FreeSpace
 from hybrid_impedance.robot.model import Friction
+from hybrid_impedance.schema.config import parse_config
 
 from .conftest import PAPER, short_case
 
@@ -228,12 +228,12 @@ def test_a_run_logs_the_applied_torque_and_seeds_the_noise_from_the_case():
     assert np.array_equal(again.tau_applied, r.tau_applied)
     other = run_case(case.model_copy(update={"seed": 1})).result
     assert not np.array_equal(other.tau_applied, r.tau_applied)
-    sc = build_scenario(case)
+    sc = build_case(case)
     assert sc.plant.actuator.seed == case.seed  # type: ignore[attr-defined]
 
 
 def test_the_applied_torque_is_in_the_runs_csv(tmp_path):
-    from hybrid_impedance.io.run_folder import write_case_csv
+    from hybrid_impedance.experiment.run_folder import write_case_csv
 
     r = run_case(short_case(PAPER, "without_nn", 0.1,
                             plant={"actuation": {"bandwidth": 50.0}})).result
@@ -295,11 +295,11 @@ def test_the_compiled_period_runs_the_same_actuators(actuation, substeps):
 
     case = short_case(PAPER, "without_nn", 0.4, plant={"actuation": actuation},
                       simulation={"integration_step": 0.001 / substeps})
-    sc = build_scenario(case)
+    sc = build_case(case)
     comp = NoCompensator(sc.task.m)
     fast = sc.run(comp)
     assert sc.plant.compiled(sc.dt) is not None and sc.controller(comp).compiled() is not None
-    slow_sc = build_scenario(case)
+    slow_sc = build_case(case)
     slow_sc.plant.compiled = lambda dt: None  # type: ignore[method-assign]  # the protocol
     slow = slow_sc.run(comp)
     assert fast.completed and slow.completed

@@ -48,7 +48,7 @@ def test_the_task_frame_has_a_yaml_form():
     import numpy as np
     import pinocchio as pin
 
-    from hybrid_impedance.io.config import validate_case
+    from hybrid_impedance.schema.config import validate_case
 
     R = pin.exp3(np.array([0.3, 0.2, -0.4]))
     task = _task(frame=(R, [0.1, 0.0, 0.2]))

@@ -290,11 +290,11 @@ def test_compiled_form_runs_fused_and_equals_the_python_path(monkeypatch, run, n
                                                              options):
     """rbf and adaptive on the fused compiled period (KIND_RBF, KIND_ADAPTIVE) give the
     run of their Python steps (``python_reference()``) to 1e-9 relative, sample by sample."""
-    from hybrid_impedance.experiment.build import build_scenario
+    from hybrid_impedance.experiment.build import build_case
 
     path, case, duration = RUNS[run]
     cc = short_case(path, case, duration, compensator={"type": name, **options})
-    sc = build_scenario(cc)
+    sc = build_case(cc)
 
     def build():
         from hybrid_impedance.experiment.run import make_compensator
@@ -327,8 +327,8 @@ def test_compiled_form_runs_fused_and_equals_the_python_path(monkeypatch, run, n
 
 def _bench_cell(arm, scenario, name, variant=""):
     """The case of ``name`` at one point of ``hic-bench --quick``'s grid."""
-    from hybrid_impedance.bench.grid import build_grid
-    from hybrid_impedance.io.config import parse_config
+    from hybrid_impedance.schema.config import parse_config
+    from hybrid_impedance.studies.bench.grid import build_grid
 
     grid = build_grid([arm], [scenario], ["none", name], seeds=1, quick=True)
     point = next(p for p in grid.points if p.variant == variant)

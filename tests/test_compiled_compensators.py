@@ -27,8 +27,6 @@ import math
 import numpy as np
 import pytest
 
-from hybrid_impedance.bench.grid import build_grid
-from hybrid_impedance.bench.runner import DETERMINISTIC_EXCLUDE, run_bench
 from hybrid_impedance.control.compensators import (
     DisturbanceObserver,
     MomentumObserverCompensator,
@@ -37,8 +35,10 @@ from hybrid_impedance.control.compensators import (
     python_reference,
 )
 from hybrid_impedance.errors import CompensatorError
-from hybrid_impedance.experiment.build import build_scenario
+from hybrid_impedance.experiment.build import build_case
 from hybrid_impedance.kernels.compensators import KIND_PLUGIN
+from hybrid_impedance.studies.bench.grid import build_grid
+from hybrid_impedance.studies.bench.runner import DETERMINISTIC_EXCLUDE, run_bench
 
 from .conftest import PAPER, ROOT, short_case
 
@@ -108,15 +108,15 @@ def test_the_disturbance_kernel_equals_its_step_on_the_same_inputs():
     compiled form, on a state of its own, gets the very same input and its torque
     must equal the step's to 1e-9 relative.
     """
-    from hybrid_impedance.bench.grid import build_grid
     from hybrid_impedance.control.compensators import CompileContext
-    from hybrid_impedance.io.config import parse_config
     from hybrid_impedance.kernels import compensators as kc
     from hybrid_impedance.kernels.records import INPUT, STEP
+    from hybrid_impedance.schema.config import parse_config
+    from hybrid_impedance.studies.bench.grid import build_grid
 
     point = build_grid(["paper"], ["sensing"], ["disturbance_observer"], quick=True).points[0]
     cc = parse_config(point.config, point.base_dir, name="x").cases["disturbance_observer"]
-    sc = build_scenario(cc)
+    sc = build_case(cc)
 
     class Shadow(DisturbanceObserver):
         def start(self, inp):
@@ -163,7 +163,7 @@ def test_the_observers_act_on_the_quick_grid(quick_rows):
                                   TimeDelayEstimation])
 def test_compiled_observer_equals_its_python_step_sample_by_sample(path, make):
     """The fused loop's compiled observer and its Python step: the same τ_c at every sample."""
-    sc = build_scenario(short_case(path, "without_nn", 0.3))
+    sc = build_case(short_case(path, "without_nn", 0.3))
     fast = sc.run(make())
     with python_reference():
         slow = sc.run(make())
@@ -227,7 +227,7 @@ class BadCode(MomentumObserverCompensator):
 @pytest.mark.parametrize("cls, k", [(Diverging, 50), (Raising, 20), (BadCode, 10)])
 def test_a_failing_compiled_compensator_is_a_fault_with_its_samples(cls, k):
     """A non-finite output, a raise or a nonzero code: a compensator_fault, samples kept."""
-    sc = build_scenario(short_case(PAPER, "without_nn", 0.2))
+    sc = build_case(short_case(PAPER, "without_nn", 0.2))
     r = sc.run(cls(50.0))
     assert not r.completed and r.fault.kind == "compensator_fault" and len(r) == k
     assert r.fault.time == pytest.approx(k * 1e-3)
@@ -245,7 +245,7 @@ class NaNDecay(MomentumObserverCompensator):
 
 def test_the_fused_step_faults_on_a_non_finite_builtin_output():
     """A built-in's kernel inside the fused period: a NaN torque is its fault, at that sample."""
-    sc = build_scenario(short_case(PAPER, "without_nn", 0.1))
+    sc = build_case(short_case(PAPER, "without_nn", 0.1))
     assert sc.controller(NaNDecay(50.0)).compiled() is not None  # the fused period runs it
     r = sc.run(NaNDecay(50.0))
     assert not r.completed and r.fault.kind == "compensator_fault" and len(r) == 1

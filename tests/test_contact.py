@@ -17,7 +17,7 @@ import pytest
 import yaml
 
 from hybrid_impedance.experiment.run import run_case
-from hybrid_impedance.io.config import parse_config
+from hybrid_impedance.schema.config import parse_config
 
 from .conftest import PAPER, PUMA
 
@@ -98,8 +98,8 @@ def test_standoff_and_limits_survive_the_api_round_trip():
     import yaml
 
     import hybrid_impedance as hi
-    from hybrid_impedance.experiment.run import build_scenario
-    from hybrid_impedance.io.config import dump_resolved
+    from hybrid_impedance.experiment.run import build_case
+    from hybrid_impedance.schema.config import dump_resolved
 
     cfg = standoff_case(True, "without_nn")
     tk, limits = cfg.task, hi.Limits(torque=[150.0, 80.0], velocity_factor=1.5,
@@ -125,7 +125,7 @@ def test_standoff_and_limits_survive_the_api_round_trip():
         == (1.5, None)
     assert back.task.motion.check_reachable is False
     assert back.model_dump() == exp.case.model_copy(update={"name": "c"}).model_dump()
-    a, b = exp.scenario(), build_scenario(back)
+    a, b = exp.built(), build_case(back)
     np.testing.assert_array_equal(a.q0, b.q0)
     np.testing.assert_array_equal(a.limits.tau_limit, [150.0, 80.0])
     np.testing.assert_array_equal(a.limits.dq_max, b.limits.dq_max)

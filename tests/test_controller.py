@@ -6,8 +6,8 @@ import pytest
 from hybrid_impedance.control.compensators import NoCompensator
 from hybrid_impedance.control.controller import HybridImpedanceController, ImpedanceGains
 from hybrid_impedance.control.task import TaskSpace, frame_from_normal
-from hybrid_impedance.experiment.run import build_scenario, run_case
-from hybrid_impedance.io.config import parse_config
+from hybrid_impedance.experiment.run import build_case, run_case
+from hybrid_impedance.schema.config import parse_config
 
 
 def _perfect(paper_cfg):
@@ -40,7 +40,7 @@ def test_perfect_model_follows_target_dynamics(paper_cfg):
     """Without model error and friction, ẍ = ẍ_t at every sample: eq 10 and eq 12 hold."""
     cfg = _perfect(paper_cfg)
     run = run_case(cfg)
-    r, sc = run.result, run.scenario
+    r, sc = run.result, run.built
     robot = sc.robot
     g = sc.gains
     worst_10 = worst_12 = 0.0
@@ -107,4 +107,4 @@ def test_build_rejects_start_off_the_wall(paper_cfg):
     from hybrid_impedance.errors import TaskError
 
     with pytest.raises(TaskError, match="68.000 mm in front of the wall"):
-        build_scenario(cfg)
+        build_case(cfg)

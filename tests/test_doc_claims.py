@@ -84,11 +84,11 @@ IMPORTS = sorted(set(_imports()))
 
 
 def test_the_import_reader_finds_both_forms():
-    text = ("```python\nfrom hybrid_impedance.spec.base import (\n"
+    text = ("```python\nfrom hybrid_impedance.schema.base import (\n"
             "    PosFloat,  # a\n    Spec,\n)\n"
             "import hybrid_impedance.viz\n```\nand `from hybrid_impedance import viz as v`.")
     found = [(m.group(1) or m.group(3), m.group(2)) for m in IMPORT.finditer(text)]
-    assert [f[0] for f in found] == ["hybrid_impedance.spec.base", "hybrid_impedance.viz",
+    assert [f[0] for f in found] == ["hybrid_impedance.schema.base", "hybrid_impedance.viz",
                                      "hybrid_impedance"]
     assert len(IMPORTS) > 20  # docs/api.md's plug-in files alone have more
 
@@ -210,12 +210,12 @@ def test_every_importable_from_claim_holds(where, names, modules, notes):
 #: in it (issue 25, item 5's last clause).
 PLUGIN_MODULES = sorted(
     {m for m in MODULES if m.startswith(("hybrid_impedance.control.compensators",
-                                         "hybrid_impedance.bench.scenarios",
-                                         "hybrid_impedance.spec"))}
+                                         "hybrid_impedance.studies.bench.scenarios",
+                                         "hybrid_impedance.schema"))}
     | {"hybrid_impedance.plants", "hybrid_impedance.plants.base",
        "hybrid_impedance.plants.environments", "hybrid_impedance.registry",
        "hybrid_impedance.errors", "hybrid_impedance.control.estimators",
-       "hybrid_impedance.simulation.sensors", "hybrid_impedance.io.config"}
+       "hybrid_impedance.simulation.sensors", "hybrid_impedance.schema.config"}
     | {module for _where, module, names in IMPORTS if names and module in MODULES})
 
 

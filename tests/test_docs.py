@@ -44,7 +44,7 @@ def _flat(mapping, prefix=""):
 
 
 def _is_sweep(data):
-    from hybrid_impedance.sweep import SweepSpec
+    from hybrid_impedance.studies.sweep import SweepSpec
 
     return "parameters" in data and set(data) <= set(SweepSpec.model_fields)
 
@@ -109,7 +109,7 @@ def test_reference_has_types_defaults_and_units(reference):
 
 def test_reference_follows_the_schema(reference):
     """A field added to a section appears without touching the generator."""
-    from hybrid_impedance.spec import Case
+    from hybrid_impedance.schema import Case
 
     keys = reference.keys()
     assert set(Case.model_fields) <= keys

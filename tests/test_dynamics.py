@@ -101,7 +101,7 @@ def test_log_satisfies_equation_of_motion(paper_cfg):
     from hybrid_impedance.experiment.run import run_case
 
     run = run_case(paper_cfg.cases["without_nn"])
-    r, robot = run.result, run.scenario.robot
+    r, robot = run.result, run.built.robot
     data = robot.model.createData()
     worst = 0.0
     for k in range(0, len(r), 97):

@@ -15,7 +15,6 @@ import yaml
 from hybrid_impedance.cli import main
 from hybrid_impedance.errors import ConfigError, ParameterError, SimulationFault
 from hybrid_impedance.experiment.run import run_case
-from hybrid_impedance.io.config import parse_config
 from hybrid_impedance.plants import (
     Measurement,
     MujocoOptions,
@@ -27,6 +26,7 @@ from hybrid_impedance.plants import (
 from hybrid_impedance.plants.environments import FreeSpace, KelvinVoigtWall
 from hybrid_impedance.plants.mujoco import MujocoPlant
 from hybrid_impedance.robot import Friction, load_urdf
+from hybrid_impedance.schema.config import parse_config
 
 from .conftest import CONFIGS, PANDA_WALL, PUMA, UR5_WALL
 
@@ -148,7 +148,7 @@ def test_mujoco_contact_is_the_kelvin_voigt_law(puma):
 
 
 def test_pinocchio_plant_refuses_surface_friction(puma):
-    from hybrid_impedance.experiment.build import build_scenario
+    from hybrid_impedance.experiment.build import build_case
 
     from .conftest import short_case
 
@@ -161,7 +161,7 @@ def test_pinocchio_plant_refuses_surface_friction(puma):
     case = short_case(PAPER_MUJOCO, "with_nn", 0.01, plant={"engine": "pinocchio"},
                       wall={"friction": 0.3})
     with pytest.raises(ConfigError, match="wall.friction"):
-        build_scenario(case)
+        build_case(case)
 
 
 # ------------------------------------------------------------ the user's own plant
@@ -189,7 +189,7 @@ class Delayed(Plant):
 
 
 def test_a_users_plant_runs_through_the_api():
-    from hybrid_impedance.spec import PlantChoice
+    from hybrid_impedance.schema import PlantChoice
 
     raw = _raw(CONFIGS / "paper.yaml")
     raw["simulation"]["duration"] = 0.3
@@ -229,7 +229,7 @@ class LinkLost(Delayed):
 @pytest.mark.parametrize("where,kind", [("sense", "connection_lost"),
                                         ("advance", "robot_reflex")])
 def test_a_plants_own_fault_ends_the_run_and_keeps_the_samples_before_it(where, kind):
-    from hybrid_impedance.spec import PlantChoice
+    from hybrid_impedance.schema import PlantChoice
 
     raw = _raw(CONFIGS / "paper.yaml")
     raw["simulation"]["duration"] = 0.3
@@ -352,8 +352,8 @@ def test_mills_lockhorst_wall_on_mujoco_is_refused(tmp_path, capsys):
 
 
 def test_mujoco_plant_names_its_own_parameter_and_the_builder_the_config_key(puma):
-    """The core raises ParameterError on its argument; build_scenario says the key."""
-    from hybrid_impedance.experiment.build import build_scenario
+    """The core raises ParameterError on its argument; build_case says the key."""
+    from hybrid_impedance.experiment.build import build_case
     from hybrid_impedance.plants.environments import MillsLockhorstWall
 
     from .conftest import short_case
@@ -366,7 +366,7 @@ def test_mujoco_plant_names_its_own_parameter_and_the_builder_the_config_key(pum
     case = short_case(CONFIGS / "paper.yaml", "with_nn", 0.01, plant={"engine": "mujoco"})
     with pytest.raises(ConfigError, match="^wall.model: MillsLockhorstWall is not a MuJoCo "
                        "contact") as cexc:
-        build_scenario(case)
+        build_case(case)
     assert cexc.value.key == "wall.model"
 
 
@@ -410,8 +410,8 @@ def test_resolved_config_records_the_engine(tmp_path):
 
 
 def test_options_refuse_bad_values_in_the_api():
-    from hybrid_impedance.experiment.build import build_scenario
-    from hybrid_impedance.spec import PlantChoice
+    from hybrid_impedance.experiment.build import build_case
+    from hybrid_impedance.schema import PlantChoice
 
     from .conftest import short_case
 
@@ -427,13 +427,13 @@ def test_options_refuse_bad_values_in_the_api():
     assert exc.value.key == "timestep"
     case = short_case(PAPER_MUJOCO, "with_nn", 0.01, plant={"mujoco": {"timestep": 3e-4}})
     with pytest.raises(ConfigError, match="plant.mujoco.timestep"):
-        build_scenario(case)
+        build_case(case)
     assert MujocoOptions(timestep=2.5e-4).steps_per_period(1e-3) == 4
 
 
 def test_a_mujoco_experiment_round_trips_through_its_config():
     """A run folder's config.resolved.yaml gives back the same engine, options and wall."""
-    from hybrid_impedance.io.config import dump_resolved
+    from hybrid_impedance.schema.config import dump_resolved
 
     path = CONFIGS / "paper_friction.yaml"
     cfg = parse_config(_raw(path), CONFIGS)
@@ -470,7 +470,7 @@ class Recording(Delayed):
 
 def test_a_plants_own_record_goes_into_the_run_folder_and_metrics(tmp_path):
     from hybrid_impedance.experiment.run import run_case, write_run_folder
-    from hybrid_impedance.spec import PlantChoice
+    from hybrid_impedance.schema import PlantChoice
 
     raw = _raw(CONFIGS / "paper.yaml")
     raw["simulation"]["duration"] = 0.2

@@ -14,8 +14,8 @@ from hybrid_impedance.control.compensators import (
     NoCompensator,
     TargetCompensator,
 )
-from hybrid_impedance.experiment.run import build_scenario, run_case
-from hybrid_impedance.io.config import parse_config
+from hybrid_impedance.experiment.run import build_case, run_case
+from hybrid_impedance.schema.config import parse_config
 from hybrid_impedance.simulation.limits import JointLimits
 from hybrid_impedance.simulation.metrics import compute_metrics
 
@@ -41,7 +41,7 @@ def case(cfg: dict, name: str = "without_nn"):
 @pytest.fixture(scope="module")
 def clean():
     """The paper's uncompensated run, unchanged."""
-    return build_scenario(case(paper())).run(NoCompensator(2))
+    return build_case(case(paper())).run(NoCompensator(2))
 
 
 class NaNAfter(TargetCompensator):
@@ -66,7 +66,7 @@ def strict_json(text):
 
 def test_injected_nan_stops_at_that_sample_and_keeps_the_rows_before(clean):
     K = 1234
-    r = build_scenario(case(paper())).run(NaNAfter(2, K))
+    r = build_case(case(paper())).run(NaNAfter(2, K))
     assert not r.completed and r.fault.kind == "non_finite"
     assert r.fault.time == pytest.approx(K * 1e-3) and "non-finite torque" in str(r.fault)
     assert len(r) == K
@@ -191,7 +191,7 @@ class SingularAfter(TargetCompensator):
 
 
 def test_singular_linear_algebra_is_a_numerical_failure():
-    r = build_scenario(case(paper())).run(SingularAfter(2))
+    r = build_case(case(paper())).run(SingularAfter(2))
     assert r.fault.kind == "numerical_failure" and len(r) == 10
     assert "Singular matrix" in str(r.fault) and r.events[-1].kind == "numerical_failure"
 
@@ -245,7 +245,7 @@ def test_saturate_at_the_urdf_efforts_needs_them(tmp_path):
     from hybrid_impedance.errors import ConfigError
 
     with pytest.raises(ConfigError, match="URDF gives no effort for joint2"):
-        build_scenario(case(paper(robot__urdf=str(arm), simulation__torque_limit="saturate")))
+        build_case(case(paper(robot__urdf=str(arm), simulation__torque_limit="saturate")))
     # the paper's limits (200, 100 N·m) never bind
     r = run_case(case(paper(simulation__torque_limit="saturate")))
     assert r.metrics["torque_saturated_samples"] == 0 and r.result.completed
@@ -299,9 +299,9 @@ def test_unbounded_limits_catch_only_non_finite():
 
 
 def test_metrics_are_strict_json_after_a_fault(tmp_path):
-    from hybrid_impedance.io.run_folder import write_metrics
+    from hybrid_impedance.experiment.run_folder import write_metrics
 
-    r = build_scenario(case(paper())).run(NaNAfter(2, 3))
+    r = build_case(case(paper())).run(NaNAfter(2, 3))
     m = compute_metrics(r)
     write_metrics(tmp_path / "m.json", {"c": m}, {"note": float("nan")})
     back = strict_json((tmp_path / "m.json").read_text())

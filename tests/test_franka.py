@@ -656,11 +656,11 @@ def test_franky_sims_zero_gravity_is_detected(press, caplog):
 
 def test_the_envelope_comes_from_the_task():
     _require_stack()
-    from hybrid_impedance.experiment.build import build_scenario
+    from hybrid_impedance.experiment.build import build_case
     from hybrid_impedance.experiment.franka import load_case
 
     case, _ = load_case(CONFIG, "without_nn")
-    sc = build_scenario(case)
+    sc = build_case(case)
     sc.plant.bind_task(sc)
     e = sc.plant.envelope
     assert e.max_contact_force == 1.5 * np.abs(sc.reference.f_d).max() + 5.0
@@ -701,7 +701,7 @@ def test_the_unbounded_learning_rule_is_refused_on_the_robot(tmp_path):
                                                "    wrench: observer\n"
                                                "    allow_unbounded_learning: true"))
     from hybrid_impedance.experiment import prepare_experiment
-    from hybrid_impedance.io.config import load_config
+    from hybrid_impedance.schema.config import load_config
 
     assert set(prepare_experiment(load_config(allowed))) == {"without_nn", "with_nn",
                                                             "momentum_observer"}
@@ -727,9 +727,9 @@ def test_the_network_never_rehearses_on_the_robot():
     """A robot's plant (``real_robot``) runs a network case once; the fit is our own plant's."""
     from hybrid_impedance.experiment.franka import _Offline
     from hybrid_impedance.experiment.run import run_case
-    from hybrid_impedance.io.config import load_config
     from hybrid_impedance.plants import make_plant
-    from hybrid_impedance.spec import PlantChoice
+    from hybrid_impedance.schema import PlantChoice
+    from hybrid_impedance.schema.config import load_config
 
     resets: list[int] = []
 

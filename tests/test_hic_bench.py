@@ -1,7 +1,7 @@
 """hic-bench: the grid, its validation, the resumable journal, the leaderboard, the cost column.
 
 The acceptance test runs ``--quick`` over every (compensator, scenario, arm) cell the
-registries hold and accepts only ``ok`` or a fault listed in bench/expected.py.
+registries hold and accepts only ``ok`` or a fault listed in studies/bench/expected.py.
 """
 
 import json
@@ -10,8 +10,10 @@ from typing import ClassVar, Literal
 import numpy as np
 import pytest
 
-from hybrid_impedance.bench.expected import expected_reason
-from hybrid_impedance.bench.grid import (
+from hybrid_impedance.cli import bench as cli_bench
+from hybrid_impedance.registry import COMPENSATORS, SCENARIOS, Entry
+from hybrid_impedance.studies.bench.expected import expected_reason
+from hybrid_impedance.studies.bench.grid import (
     DEFAULT_ARMS,
     MAX_SEEDS,
     build_grid,
@@ -20,11 +22,14 @@ from hybrid_impedance.bench.grid import (
     perturbation,
     seed_streams,
 )
-from hybrid_impedance.bench.leaderboard import group_stats, holm, leaderboard_markdown, ratio_ci
-from hybrid_impedance.bench.runner import DETERMINISTIC_EXCLUDE, finish_rows, run_bench
-from hybrid_impedance.bench.scenarios import ScenarioSpec, Variant
-from hybrid_impedance.cli import bench as cli_bench
-from hybrid_impedance.registry import COMPENSATORS, SCENARIOS, Entry
+from hybrid_impedance.studies.bench.leaderboard import (
+    group_stats,
+    holm,
+    leaderboard_markdown,
+    ratio_ci,
+)
+from hybrid_impedance.studies.bench.runner import DETERMINISTIC_EXCLUDE, finish_rows, run_bench
+from hybrid_impedance.studies.bench.scenarios import ScenarioSpec, Variant
 
 from .conftest import ROOT
 
@@ -182,8 +187,8 @@ def test_dry_run_and_list(capsys):
     assert cli_bench.main(["--arms", "paper", "--seeds", "2", "--dry-run"]) == 0
     out = capsys.readouterr().out
     n = len(COMPENSATORS.names())
-    from hybrid_impedance.bench.grid import load_arm
-    from hybrid_impedance.bench.scenarios import variants
+    from hybrid_impedance.studies.bench.grid import load_arm
+    from hybrid_impedance.studies.bench.scenarios import variants
 
     facts = load_arm("paper").facts
     points = 2 * sum(len(variants(s, facts)) for s in SCENARIOS.names())
@@ -286,7 +291,7 @@ def test_holm_and_the_bootstrap_interval():
 
 
 def test_cost_column():
-    from hybrid_impedance.bench.grid import Point
+    from hybrid_impedance.studies.bench.grid import Point
 
     p = Point(0, "a", "s", "", {}, 0, {}, ".", 1.0)
     rows = [{"point": 0, "case": "none", "status": "ok", "samples": 1000, "loop_s": 0.5,
@@ -303,8 +308,8 @@ def test_cost_column():
 
 
 def test_no_repeated_column_and_a_mu_zero_control():
-    from hybrid_impedance.bench.grid import load_arm
-    from hybrid_impedance.bench.scenarios import variants
+    from hybrid_impedance.studies.bench.grid import load_arm
+    from hybrid_impedance.studies.bench.scenarios import variants
 
     for arm in DEFAULT_ARMS:
         facts = load_arm(arm).facts
@@ -321,7 +326,7 @@ def test_no_repeated_column_and_a_mu_zero_control():
 
 
 def test_expected_faults_are_named_per_arm_never_by_wildcard():
-    from hybrid_impedance.bench.expected import EXPECTED_FAULTS
+    from hybrid_impedance.studies.bench.expected import EXPECTED_FAULTS
 
     for (c, s, a), (kinds, why) in EXPECTED_FAULTS.items():
         # a cell whose variants end in different faults names each kind, never a wildcard
@@ -346,7 +351,7 @@ def test_the_robustness_envelope_on_a_closed_form():
     Within 2× of the ideal median s0 while 1.5^d ≤ 2 (d ≤ 1.71: largest 1) and
     (100 / f)^2 ≤ 2 (f ≥ 70.7 Hz: lowest tested 100).
     """
-    from hybrid_impedance.bench.envelope import envelope, envelope_markdown
+    from hybrid_impedance.studies.bench.envelope import envelope, envelope_markdown
 
     rows = []
     for comp, s0 in (("p", 2.0), ("q", 5.0)):
@@ -383,8 +388,8 @@ def test_the_robustness_envelope_on_a_closed_form():
 
 
 def test_the_envelope_figure_is_written(tmp_path):
-    from hybrid_impedance.bench.envelope import Envelope
-    from hybrid_impedance.bench.figures import envelope_figure
+    from hybrid_impedance.studies.bench.envelope import Envelope
+    from hybrid_impedance.studies.bench.figures import envelope_figure
 
     env = [Envelope("a", "p", 2.0, {1.0: True}, {200.0: True}, 1.0, 200.0),
            Envelope("a", "q", 5.0, {1.0: False}, {200.0: False}, 0.0, np.inf)]
@@ -408,7 +413,7 @@ def _bowl(best, failing=()):
 
 
 def test_tuning_grows_its_grid_until_the_optimum_is_interior():
-    from hybrid_impedance.bench.tune import Axis, Candidate, tune
+    from hybrid_impedance.studies.bench.tune import Axis, Candidate, tune
 
     cand = Candidate({"type": "x"}, (Axis("gain", (1.0, 2.0, 4.0), high=64.0, why="Nyquist"),))
     run, calls = _bowl(16.0)
@@ -481,8 +486,8 @@ def test_resume_after_an_interruption_equals_an_uninterrupted_run(tmp_path):
 
 _KILLED_RUN = """
 import sys
-from hybrid_impedance.bench.grid import build_grid
-from hybrid_impedance.bench.runner import run_bench
+from hybrid_impedance.studies.bench.grid import build_grid
+from hybrid_impedance.studies.bench.runner import run_bench
 grid = build_grid(["paper"], ["paper"], ["none", "time_delay"], 6, duration=0.3)
 run_bench(grid, sys.argv[1], workers=1, progress=False)
 """
@@ -517,7 +522,7 @@ def test_a_killed_run_resumes_without_losing_a_row(tmp_path):
     whole = run_bench(grid, tmp_path / "whole", workers=1, progress=False)
     assert len(again.rows) == len(whole.rows) == 2 * len(grid.points)
     assert _deterministic(again.rows) == _deterministic(whole.rows)
-    header, done = __import__("hybrid_impedance.bench.runner", fromlist=["x"]).read_journal(
+    header, done = __import__("hybrid_impedance.studies.bench.runner", fromlist=["x"]).read_journal(
         journal)
     assert sorted(done) == sorted(p.key for p in grid.points)  # each point journaled once
 
@@ -542,7 +547,7 @@ def test_an_interrupt_stops_the_local_workers():
     import multiprocessing
     import time
 
-    from hybrid_impedance.sweep import run_payloads
+    from hybrid_impedance.studies.sweep import run_payloads
 
     def stop(point, rows):
         raise KeyboardInterrupt
@@ -575,7 +580,7 @@ def test_another_grid_in_the_same_folder_is_refused_unless_forced(tmp_path, caps
 
 def test_the_kernel_cache_probe_names_a_kernel_that_exists():
     """The executor runs the first point in the parent only when the kernel cache is empty."""
-    from hybrid_impedance.sweep.execute import KERNEL_PROBE
+    from hybrid_impedance.studies.sweep.execute import KERNEL_PROBE
 
     module, name = KERNEL_PROBE.split(".")
     source = (ROOT / "hybrid_impedance" / "kernels" / f"{module}.py").read_text()
@@ -609,7 +614,7 @@ def test_quick_covers_every_cell_ok_or_an_expected_fault(tmp_path):
 
 
 def test_the_gains_file_records_held_out_tuning_seeds():
-    from hybrid_impedance.bench.grid import DEFAULT_SEEDS, load_tuning
+    from hybrid_impedance.studies.bench.grid import DEFAULT_SEEDS, load_tuning
 
     rec = load_tuning()
     seeds = rec["seeds"]

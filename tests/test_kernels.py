@@ -29,7 +29,7 @@ from hybrid_impedance.control.controller import (
     NullspaceGains,
 )
 from hybrid_impedance.control.task import TaskSpace, frame_from_normal
-from hybrid_impedance.experiment.build import build_scenario
+from hybrid_impedance.experiment.build import build_case
 from hybrid_impedance.kernels import linalg as kl
 from hybrid_impedance.plants import PinocchioPlant, integrate_stacked
 from hybrid_impedance.plants.environments import NO_FORCE, KelvinVoigtWall, MillsLockhorstWall
@@ -233,7 +233,7 @@ def _case_runs(path, case, duration):
     from hybrid_impedance.experiment.run import make_compensator
 
     cc = short_case(path, case, duration)
-    sc = build_scenario(cc)
+    sc = build_case(cc)
     nn, _, _ = make_compensator(cc.compensator, sc.task.m,
                                 lambda: sc.run(NoCompensator(sc.task.m)), cc.seed)
     fast = sc.run(nn)
@@ -259,7 +259,7 @@ def test_compiled_period_with_substeps_equals_the_protocol_period(integrator, su
     from hybrid_impedance.plants import PinocchioPlant as Plant
 
     cc = short_case(PAPER, "with_nn", 0.3)
-    sc = build_scenario(cc)
+    sc = build_case(cc)
     p = sc.plant
     sc.plant = Plant(p.robot, p.friction, p.environment, substeps, integrator)
     nn = NeuralCompensator(NetworkWeights.random(2, 10, np.random.default_rng(3)), 0.08, 0.8)
@@ -278,7 +278,7 @@ def test_compiled_period_faults_like_the_protocol_period(kind):
     from hybrid_impedance.simulation.limits import JointLimits
     from hybrid_impedance.simulation.loop import simulate
 
-    sc = build_scenario(short_case(PAPER, "with_nn", 0.2))
+    sc = build_case(short_case(PAPER, "with_nn", 0.2))
     if kind == "velocity_limit":
         lim = JointLimits("q_1 q_2".split(), ("rad",) * 2, np.full(2, -np.inf),
                           np.full(2, np.inf), np.full(2, 0.02), np.full(2, np.inf),
@@ -324,9 +324,9 @@ import json, sys
 import numpy as np
 sys.path.insert(0, {root!r})
 from tests.conftest import short_case, PAPER
-from hybrid_impedance.experiment.build import build_scenario
+from hybrid_impedance.experiment.build import build_case
 from hybrid_impedance.control.compensators import NetworkWeights, NeuralCompensator
-sc = build_scenario(short_case(PAPER, "with_nn", 0.15))
+sc = build_case(short_case(PAPER, "with_nn", 0.15))
 nn = NeuralCompensator(NetworkWeights.random(2, 10, np.random.default_rng(3)), 0.08, 0.8)
 r = sc.run(nn)
 print(json.dumps({{"q": r.q.tolist(), "tau": r.tau.tolist(), "f_e": r.f_e.tolist()}}))

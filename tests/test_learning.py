@@ -19,7 +19,7 @@ from hybrid_impedance.control.compensators import (
     leakage_gain,
 )
 from hybrid_impedance.errors import ConfigError, ParameterError
-from hybrid_impedance.spec import NeuralNetwork
+from hybrid_impedance.schema import NeuralNetwork
 
 from .conftest import PAPER, PUMA
 
@@ -233,7 +233,7 @@ def test_bad_learning_config_is_one_line_exit_2(tmp_path, capsys, learning, expe
 
 def test_config_learning_reaches_the_compensator(tmp_path):
     from hybrid_impedance.experiment.run import make_compensator
-    from hybrid_impedance.io.config import load_config
+    from hybrid_impedance.schema.config import load_config
 
     cfg = yaml.safe_load(PAPER.read_text())
     cfg["robot"]["urdf"] = str(PUMA)

@@ -16,9 +16,10 @@ import yaml
 
 import hybrid_impedance
 from hybrid_impedance.cli import main
-from hybrid_impedance.io import run_folder as results
-from hybrid_impedance.io.config import load_config
-from hybrid_impedance.io.run_folder import atomic_write, recover_dir, replace_dir
+from hybrid_impedance.experiment import run_folder as results
+from hybrid_impedance.experiment.run_folder import recover_dir, replace_dir
+from hybrid_impedance.files import atomic_write
+from hybrid_impedance.schema.config import load_config
 
 from .conftest import PAPER, PUMA, ROOT
 
@@ -109,7 +110,7 @@ def test_interrupt_before_anything_is_written(tmp_path, monkeypatch, capsys):
     def interrupted(path):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr("hybrid_impedance.io.config.load_config", interrupted)
+    monkeypatch.setattr("hybrid_impedance.schema.config.load_config", interrupted)
     assert main([str(write_config(tmp_path / "c.yaml")), "--out", str(tmp_path / "r")]) == 130
     assert "no run folder was changed" in capsys.readouterr().err
     assert not any(tmp_path.glob("r*"))

@@ -23,10 +23,10 @@ from hybrid_impedance.control.passivity import (
     python_layers,
 )
 from hybrid_impedance.errors import ConfigError, ParameterError
-from hybrid_impedance.experiment.build import build_scenario
-from hybrid_impedance.io.config import merge, parse_config
+from hybrid_impedance.experiment.build import build_case
 from hybrid_impedance.kernels import passivity as kp
 from hybrid_impedance.registry import SENSORS
+from hybrid_impedance.schema.config import merge, parse_config
 from hybrid_impedance.simulation.loop import simulate
 
 from .conftest import PAPER, PUMA
@@ -198,7 +198,7 @@ TANK = {"passivity": {"type": "energy_tank", "bound": 0.2, "low": 0.0, "high": 0
 
 def _run(over: dict):
     case = _paper(over)
-    sc = build_scenario(case)
+    sc = build_case(case)
     ctl = sc.controller(NoCompensator(sc.task.m))
     r = simulate(sc.plant, ctl, sc.reference, sc.q0, limits=sc.limits,
                  sensors=SENSORS.build(sc.sensors, sc.robot.n, sc.dt), payload=sc.payload)
@@ -233,9 +233,9 @@ def test_both_layers_off_are_the_plain_controller():
     """Without a ``controller`` section the case dumps as before and takes the compiled path."""
     case = _paper({})
     assert "controller" not in case.model_dump(mode="json")
-    sc = build_scenario(case)
+    sc = build_case(case)
     assert sc.controller(NoCompensator(sc.task.m)).compiled() is not None
-    on = build_scenario(_paper({"controller": TANK}))
+    on = build_case(_paper({"controller": TANK}))
     # a layer on runs inside the compiled step (tests/test_passivity_compiled.py), unless
     # its Python path is forced
     assert on.controller(NoCompensator(on.task.m)).compiled() is not None
@@ -279,7 +279,7 @@ def test_bad_layer_input_is_one_line_exit_2(tmp_path, capsys, section, expect):
 def test_guard_band_above_nyquist_names_the_period():
     with pytest.raises(ConfigError, match="controller.guard.band: f_hi 800 Hz is above the "
                                           "Nyquist rate 500 Hz"):
-        build_scenario(_paper({"controller": {"guard": {"type": "oscillation",
+        build_case(_paper({"controller": {"guard": {"type": "oscillation",
                                                         "band": [40.0, 800.0]}}}))
 
 
@@ -296,7 +296,7 @@ def test_settings_refuse_their_domain():
 
 def test_bench_controller_option_adds_each_compensator_with_its_layers():
     """``--controller-option passivity both``: every compensator again as +tank, +tank+guard."""
-    from hybrid_impedance.bench.grid import build_grid
+    from hybrid_impedance.studies.bench.grid import build_grid
 
     grid = build_grid(["paper"], ["paper"], ["none", "nn"], 1, layers=["passivity", "both"],
                       validate=False)

@@ -15,13 +15,13 @@ import yaml
 
 from hybrid_impedance.control.compensators import NoCompensator
 from hybrid_impedance.errors import ConfigError, HybridImpedanceError, ParameterError
-from hybrid_impedance.experiment.build import build_scenario
+from hybrid_impedance.experiment.build import build_case
 from hybrid_impedance.plants import MujocoOptions, PinocchioPlant, Plant
 from hybrid_impedance.plants.environments import FreeSpace
 from hybrid_impedance.plants.mujoco import MujocoPlant
 from hybrid_impedance.robot import Friction
+from hybrid_impedance.schema import Case
 from hybrid_impedance.simulation import ScheduledPayload
-from hybrid_impedance.spec import Case
 
 from .conftest import CONFIGS, PAPER, short_case
 
@@ -143,8 +143,8 @@ def _paper(duration=None, **overrides):
 @pytest.fixture(scope="module")
 def paper_runs():
     """The paper's base case on the compiled path, with and without a 2.7 kg payload at 1.5 s."""
-    plain = build_scenario(_paper())
-    loaded = build_scenario(_paper(payload={"mass": 2.7, "at": 1.5}))
+    plain = build_case(_paper())
+    loaded = build_case(_paper(payload={"mass": 2.7, "at": 1.5}))
     return plain, loaded, plain.run(NoCompensator(2)), loaded.run(NoCompensator(2))
 
 
@@ -188,7 +188,7 @@ def test_the_compiled_period_sees_the_payload_as_the_protocol_period_does(paper_
     The two periods are bitwise the same with the payload (measured: 0.0), as without.
     """
     _, loaded, _, r1 = paper_runs
-    scenario = build_scenario(_paper(payload={"mass": 2.7, "at": 1.5}))
+    scenario = build_case(_paper(payload={"mass": 2.7, "at": 1.5}))
     scenario.plant.compiled = lambda dt: None  # the protocol period, from Python
     r = scenario.run(NoCompensator(2))
     assert np.array_equal(r.q, r1.q) and np.array_equal(r.f_e, r1.f_e)
@@ -211,7 +211,7 @@ def test_the_payload_runs_on_mujoco_to_completion_and_raises_the_force_error():
     base = short_case(CONFIGS / "paper_mujoco.yaml", "without_nn")
     loaded = short_case(CONFIGS / "paper_mujoco.yaml", "without_nn",
                         payload={"mass": 2.7, "at": 1.5})
-    sc0, sc1 = build_scenario(base), build_scenario(loaded)
+    sc0, sc1 = build_case(base), build_case(loaded)
     assert isinstance(sc1.plant, MujocoPlant)
     r0, r1 = sc0.run(NoCompensator(2)), sc1.run(NoCompensator(2))
     assert r1.completed
@@ -257,7 +257,7 @@ def test_a_payload_on_the_franka_plant_is_refused_by_the_builder():
     case = short_case(CONFIGS / "fr3_wall.yaml", next(iter(raw["cases"])), 1.0,
                       payload={"mass": 1.0, "at": 0.5})
     with pytest.raises(ConfigError) as info:
-        build_scenario(case)  # builds the plant, connects nothing
+        build_case(case)  # builds the plant, connects nothing
     msg = str(info.value)
     assert "\n" not in msg and msg.startswith("payload:") and "franka" in msg, msg
 

@@ -26,7 +26,7 @@ import hybrid_impedance as hi
 from hybrid_impedance import registry
 from hybrid_impedance.errors import ConfigError, PluginError
 from hybrid_impedance.registry import Entry, Registry
-from hybrid_impedance.spec.base import PosFloat, Spec
+from hybrid_impedance.schema.base import PosFloat, Spec
 
 from .conftest import PUMA, ROOT
 
@@ -167,7 +167,7 @@ def test_a_compiled_plugin_runs_its_kernel_and_equals_its_python_step(site, plug
     instead, and the two runs agree (the same equation, in numba and in numpy).
     """
     from hybrid_impedance.control.compensators import python_reference
-    from hybrid_impedance.experiment.build import build_scenario
+    from hybrid_impedance.experiment.build import build_case
 
     from .conftest import PAPER, short_case
 
@@ -176,7 +176,7 @@ def test_a_compiled_plugin_runs_its_kernel_and_equals_its_python_step(site, plug
         import hic_leaky_integral as mod
     finally:
         sys.path.remove(str(site))
-    sc = build_scenario(short_case(PAPER, "without_nn", 0.4))
+    sc = build_case(short_case(PAPER, "without_nn", 0.4))
     calls: list[int] = []
 
     class Counted(mod.LeakyIntegralCompensator):
@@ -275,7 +275,7 @@ def test_a_plugin_that_fails_to_import_is_one_line(tmp_path):
 def test_an_entry_registered_in_process_is_a_yaml_choice(paper_cfg):
     from typing import Literal
 
-    from hybrid_impedance.io.config import validate_case
+    from hybrid_impedance.schema.config import validate_case
 
     class Halved(Spec):
         type: Literal["halved"] = "halved"

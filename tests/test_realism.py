@@ -9,15 +9,15 @@ import numpy as np
 import pytest
 import yaml
 
-from hybrid_impedance.bench.scenarios import arm_facts, scenario_spec, variants
-from hybrid_impedance.bench.scenarios.rate import divisor_step
 from hybrid_impedance.control.compensators import NoCompensator
 from hybrid_impedance.control.estimators import KinematicKalman
-from hybrid_impedance.experiment.build import build_scenario
+from hybrid_impedance.experiment.build import build_case
 from hybrid_impedance.experiment.run import run_case
-from hybrid_impedance.io.config import merge, parse_config
 from hybrid_impedance.registry import SCENARIOS
+from hybrid_impedance.schema.config import merge, parse_config
 from hybrid_impedance.simulation.metrics import compute_metrics
+from hybrid_impedance.studies.bench.scenarios import arm_facts, scenario_spec, variants
+from hybrid_impedance.studies.bench.scenarios.rate import divisor_step
 
 from .conftest import CONFIGS, PAPER, short_case
 
@@ -85,7 +85,7 @@ def _arm(name):
         raw = yaml.safe_load(path.read_text())
         raw.pop("cases", None), raw.pop("compare", None)
         case = parse_config(raw, path.parent).base
-        _ARMS[name] = raw, arm_facts(case), build_scenario(case)
+        _ARMS[name] = raw, arm_facts(case), build_case(case)
     return _ARMS[name]
 
 
@@ -94,7 +94,7 @@ def _built(arm, name, **options):
     out = []
     for v in variants(scenario_spec({"name": name, **options}), facts):
         case = parse_config(merge(raw, v.overrides), CONFIGS).base
-        out.append((v, case, build_scenario(case)))
+        out.append((v, case, build_case(case)))
     return facts, base, out
 
 
@@ -175,7 +175,7 @@ def test_each_realism_scenario_runs_on_the_papers_arm(name):
     for v in variants(scenario_spec(name), facts)[:1]:
         case = parse_config(merge(merge(raw, v.overrides), {"simulation": {"duration": 1.0}}),
                             CONFIGS).base
-        sc = build_scenario(case)
+        sc = build_case(case)
         res = sc.run(NoCompensator(sc.task.m))
         assert res.completed and np.all(np.isfinite(res.f_e)), res.fault
         assert (res.tau_applied is not None) == (name != "rate")

@@ -55,8 +55,8 @@ def test_paper_mode_rehearses_on_the_scored_points_own_run(tmp_path):
     run = exp.run(comp, name="mine")
     (data,) = comp.seen
     base = exp.baseline()
-    assert data.mode == "paper" and data.dt == exp.scenario().dt
-    assert data.estimate is exp.scenario().estimate
+    assert data.mode == "paper" and data.dt == exp.built().dt
+    assert data.estimate is exp.built().estimate
     for name in ("t", "q", "dq", "tau", "tau_contact", "x_t", "eps"):
         assert np.array_equal(getattr(data, name), getattr(base, name), equal_nan=True), name
     assert run.training_losses == [3.0, 1.0] and run.artifacts == {"note.txt": b"rehearsed"}
@@ -87,7 +87,7 @@ def test_fair_mode_rehearses_on_another_reference_and_seed_of_the_same_plant():
     # the rehearsal is the uncompensated run of that case, simulated apart
     rb = ContactExperiment(reh).baseline()
     assert np.array_equal(data.q, rb.q) and np.array_equal(data.tau, rb.tau)
-    assert data.estimate is exp.scenario().estimate
+    assert data.estimate is exp.built().estimate
     # the scored run is untouched by the rehearsal mode
     paper = ContactExperiment(_case(seed=3)).baseline()
     assert np.array_equal(run.result.f_e, paper.f_e) and np.array_equal(base.q, paper.q)
@@ -97,7 +97,7 @@ def test_one_fair_rehearsal_serves_every_case_that_shares_it():
     cache = {}
     nn = _case(rehearsal={"mode": "fair"},
                compensator={"type": "nn", "init": {"method": "offline", "epochs": 2}})
-    ident = nn.model_copy(update={"compensator": hi.spec.IdentifiedSpec(), "name": "ident"})
+    ident = nn.model_copy(update={"compensator": hi.schema.IdentifiedSpec(), "name": "ident"})
     run_case(nn, cache=cache)
     rkey = rehearsal_case(nn).uncompensated_key()
     first = cache[rkey]
@@ -115,7 +115,7 @@ def test_network_fits_on_the_rehearsal_it_is_given():
     assert not np.array_equal(paper.weights_initial.W1, fair.weights_initial.W1)
     # the paper's procedure by hand: the random draw, then the fit on the baseline's ε
     comp, w0, losses = hi.experiment.make_compensator(
-        hi.spec.NeuralNetwork(**spec), 2, lambda: run_case(_case()).result)
+        hi.schema.NeuralNetwork(**spec), 2, lambda: run_case(_case()).result)
     assert losses == paper.training_losses
     assert np.array_equal(w0.W1, paper.weights_initial.W1)
 
@@ -161,6 +161,6 @@ def test_fair_mode_with_an_unreachable_rehearsal_names_the_rehearsal():
     # the whole 3 s slide reversed and doubled leaves the arm's reach (only built, not run)
     case = short_case(PAPER, "without_nn", rehearsal={"mode": "fair", "motion_scale": -2.0})
     with pytest.raises(hi.errors.ReachabilityError, match=r"^rehearsal \(fair\): ") as exc:
-        hi.experiment.run.prepare_experiment(hi.spec.Experiment(
+        hi.experiment.run.prepare_experiment(hi.schema.Experiment(
             name="x", base=case, cases={"c": case}))
     assert "\n" not in str(exc.value)

@@ -17,7 +17,7 @@ from hybrid_impedance.cli import init as cli_init
 from hybrid_impedance.cli import run as cli_run
 from hybrid_impedance.cli import sweep as cli_sweep
 from hybrid_impedance.errors import ConfigError
-from hybrid_impedance.io.config import resolve_config, shipped_configs, shipped_dir
+from hybrid_impedance.schema.config import resolve_config, shipped_configs, shipped_dir
 
 from . import check_wheel
 from .conftest import ROOT

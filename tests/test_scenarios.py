@@ -7,14 +7,14 @@ import numpy as np
 import pytest
 import yaml
 
-from hybrid_impedance.bench.scenarios import arm_facts, scenario_spec, variants
 from hybrid_impedance.control.compensators import NoCompensator
 from hybrid_impedance.errors import ConfigError
-from hybrid_impedance.experiment.build import build_scenario
-from hybrid_impedance.io.config import merge, parse_config
+from hybrid_impedance.experiment.build import build_case
 from hybrid_impedance.plants.environments import KelvinVoigtWall, MillsLockhorstWall
 from hybrid_impedance.plants.surfaces import CylinderWall, SteppedWall
 from hybrid_impedance.registry import SCENARIOS
+from hybrid_impedance.schema.config import merge, parse_config
+from hybrid_impedance.studies.bench.scenarios import arm_facts, scenario_spec, variants
 
 from .conftest import CONFIGS
 
@@ -31,7 +31,7 @@ def _arm(name):
         raw = yaml.safe_load(path.read_text())
         raw.pop("cases", None), raw.pop("compare", None)
         case = parse_config(raw, path.parent).base
-        _ARMS[name] = raw, arm_facts(case), build_scenario(case)
+        _ARMS[name] = raw, arm_facts(case), build_case(case)
     return _ARMS[name]
 
 
@@ -42,7 +42,7 @@ def _case(arm, overrides, **extra):
 
 def _built(arm, scenario, **options):
     _, facts, base = _arm(arm)
-    out = [(v, build_scenario(_case(arm, v.overrides)))
+    out = [(v, build_case(_case(arm, v.overrides)))
            for v in variants(scenario_spec({"name": scenario, **options}), facts)]
     return facts, base, out
 
@@ -169,7 +169,7 @@ def test_payload_is_10_percent_of_the_moving_links_at_half_the_run(arm):
     [v] = variants("payload", facts)
     assert v.overrides == {"payload": {"mass": pytest.approx(0.1 * links, rel=1e-12),
                                        "at": pytest.approx(0.5 * facts.duration)}}
-    sc = build_scenario(_case(arm, v.overrides))
+    sc = build_case(_case(arm, v.overrides))
     assert sc.payload is not None and sc.payload.mass == pytest.approx(0.1 * links, rel=1e-12)
 
 
@@ -204,7 +204,7 @@ def test_a_scenario_that_cannot_apply_says_why():
 def _run(name, duration=2.2, **options):
     raw, facts, _ = _arm("paper")
     [v, *_] = variants(scenario_spec({"name": name, **options}), facts)
-    sc = build_scenario(_case("paper", v.overrides, simulation={"duration": duration}))
+    sc = build_case(_case("paper", v.overrides, simulation={"duration": duration}))
     return sc.run(NoCompensator(sc.task.m))
 
 

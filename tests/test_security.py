@@ -16,7 +16,7 @@ import yaml
 from hybrid_impedance import viz
 from hybrid_impedance.cli.sweep import main as sweep_main
 from hybrid_impedance.errors import ConfigError
-from hybrid_impedance.sweep import connect, security_from_files
+from hybrid_impedance.studies.sweep import connect, security_from_files
 
 from .conftest import PAPER
 from .test_sweep import _read_csv

@@ -17,7 +17,7 @@ from hybrid_impedance.control.estimators import (
 )
 from hybrid_impedance.control.filters import SOSFilter, lowpass_sos
 from hybrid_impedance.errors import ParameterError
-from hybrid_impedance.io.run_folder import write_case_csv
+from hybrid_impedance.experiment.run_folder import write_case_csv
 from hybrid_impedance.simulation.sensors import (
     EncoderSpec,
     ForceSensorSpec,
@@ -240,7 +240,7 @@ def test_force_sensor_bias_gives_the_predicted_steady_state_error():
     assert r.completed
     # the measured force is the true one plus the bias on task z, exactly
     assert np.allclose(r.f_e_meas[:, 0] - r.f_e[:, 0], b, atol=1e-9)
-    sc = exp.scenario()
+    sc = exp.built()
     st = sc.estimate.state(r.q[-1], np.zeros(2))
     J_t = sc.task.project(st.J)
     A = J_t @ st.M_inv @ J_t.T             # Λ⁻¹, task order (z, x)
@@ -335,7 +335,7 @@ def test_bad_sensor_config_is_one_line_exit_2(tmp_path, capsys, sensors, expect)
 
 
 def test_sensors_round_trip_through_the_config():
-    from hybrid_impedance.io.config import parse_config
+    from hybrid_impedance.schema.config import parse_config
 
     acc = AccelerationSpec("filtered", method="savgol", window=9)
     spec = SensorSpec(EncoderSpec(2**18, "finite_difference"),
@@ -360,12 +360,12 @@ def test_sensors_round_trip_through_the_config():
     ({"acceleration": {"estimator": "finite_difference"}}, FiniteDifference),
 ])
 def test_no_oracle_by_default_with_non_ideal_sensors(sensors, expect):
-    from hybrid_impedance.experiment.build import build_scenario
+    from hybrid_impedance.experiment.build import build_case
 
     from .conftest import short_case
 
     case = short_case(PAPER, "without_nn", 0.1, sensors=sensors)
-    est = build_scenario(case).controller(hi.NoCompensator(2)).acceleration
+    est = build_case(case).controller(hi.NoCompensator(2)).acceleration
     assert type(est) is expect
     assert est.uses_truth == (expect is IdealAcceleration)
 
@@ -389,7 +389,7 @@ def test_time_delay_estimation_estimates_with_the_cases_estimator():
     """q̈(t − L) goes through ε's estimator: the Kalman filter with a delay, the configured
     one, and with ideal sensors its own difference (bit for bit as before)."""
     from hybrid_impedance.control.compensators import TimeDelayEstimation
-    from hybrid_impedance.experiment.build import build_scenario
+    from hybrid_impedance.experiment.build import build_case
     from hybrid_impedance.experiment.run import make_compensator, run_case
 
     from .conftest import short_case
@@ -398,11 +398,11 @@ def test_time_delay_estimation_estimates_with_the_cases_estimator():
                             ({"acceleration": {"estimator": "filtered"}}, FilteredDifference)):
         case = short_case(PAPER, "without_nn", 0.2, sensors=sensors,
                           compensator={"type": "time_delay"})
-        sc = build_scenario(case)
+        sc = build_case(case)
         comp, _, _ = make_compensator(case.compensator, sc.task.m, lambda: None, 0,
                                       sc.compensator_acceleration())
         assert type(comp.acceleration) is expect  # None: its own difference (ε's oracle's)
     case = short_case(PAPER, "without_nn", 0.5, compensator={"type": "time_delay"})
     ours = run_case(case).result
-    plain = build_scenario(case).run(TimeDelayEstimation())  # its own finite difference
+    plain = build_case(case).run(TimeDelayEstimation())  # its own finite difference
     assert np.array_equal(ours.tau, plain.tau) and np.array_equal(ours.f_e, plain.f_e)

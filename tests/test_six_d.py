@@ -19,7 +19,7 @@ def test_perfect_model_follows_target_dynamics_on_all_six_axes():
     five impedance axes, the three rotational ones included (e = log(R_d Rᵀ), ė = ω_d − ω,
     ë = α_d − ω̇), hold at every sample to rounding."""
     run = run_case(short_case(UR5_WALL, "without_nn", 1.0, **PERFECT))
-    r, sc = run.result, run.scenario
+    r, sc = run.result, run.built
     g, task = sc.gains, sc.task
     assert task.axes == ("z", "x", "y", "rx", "ry", "rz")
     worst = np.zeros(6)

@@ -142,7 +142,7 @@ def _sim_point(paper_cfg, Ke, ratio, scale):
     import copy
 
     from hybrid_impedance.experiment.run import run_case
-    from hybrid_impedance.io.config import parse_config
+    from hybrid_impedance.schema.config import parse_config
     from hybrid_impedance.studies.stability import case_stability
 
     from .conftest import PAPER, PUMA

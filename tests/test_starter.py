@@ -13,7 +13,7 @@ import yaml
 
 from hybrid_impedance.cli import main as hic_run
 from hybrid_impedance.cli.init import main as hic_init
-from hybrid_impedance.starter import starter_config
+from hybrid_impedance.experiment.starter import starter_config
 
 from .conftest import PAPER
 
@@ -36,7 +36,7 @@ def test_describe_prints_the_inspection(capsys):
 
 
 def test_approach_axes_of_the_example_arms():
-    from hybrid_impedance.starter import inspect_arm
+    from hybrid_impedance.experiment.starter import inspect_arm
 
     got = {k: inspect_arm(p, t, lock=lk, samples=10)[1].approach for k, (p, t, lk) in
            ARMS.items()}
@@ -71,11 +71,11 @@ def test_hic_init_then_hic_run_at_1_ms(arm, tmp_path, capsys):
 
 
 def test_starter_start_pose_is_on_the_surface_with_the_tool_axis_into_it():
-    from hybrid_impedance.experiment.build import build_scenario
-    from hybrid_impedance.io.config import parse_config
+    from hybrid_impedance.experiment.build import build_case
+    from hybrid_impedance.schema.config import parse_config
 
     sc = starter_config(*ARMS["z1"][:2], "table", lock=ARMS["z1"][2], candidates=1500)
-    scen = build_scenario(parse_config(sc.config, ".", name="z1").base)
+    scen = build_case(parse_config(sc.config, ".", name="z1").base)
     T = scen.robot.tool_pose(scen.q0)
     assert abs(scen.environment.penetration(T.translation)) < 1e-6                # m
     assert T.rotation[:, 0] @ np.array([0, 0, -1.0]) > 1 - 1e-6            # tool x down

@@ -136,7 +136,7 @@ def test_describe_without_a_tool_lists_the_leaf_links_first(write, capsys):
 
 
 def test_describe_without_a_tool_on_the_ur5_puts_its_flange_frames_first(capsys):
-    from hybrid_impedance.starter import tool_candidates
+    from hybrid_impedance.experiment.starter import tool_candidates
 
     frames = tool_candidates("ur_description/urdf/ur5_robot.urdf")
     leaves = [c.name for c in frames.candidates if c.leaf]
@@ -166,7 +166,7 @@ def test_hic_init_then_hic_run_on_the_so_arm100_with_its_gripper_locked(tmp_path
 
 
 def test_a_urdf_given_relative_to_here_is_written_as_an_absolute_path(write, monkeypatch):
-    from hybrid_impedance.starter import starter_config
+    from hybrid_impedance.experiment.starter import starter_config
 
     urdf = write("clash.urdf", clash_urdf())
     monkeypatch.chdir(urdf.parent)   # hic-run resolves a relative path against the config's folder

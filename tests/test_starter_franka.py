@@ -110,7 +110,7 @@ def test_the_home_posture_is_the_installed_franky_sims():
     _require("franky_sim")
     from franky_sim.constants import DEFAULT_INITIAL_JOINT_POS
 
-    from hybrid_impedance.starter.config import FRANKY_SIM_HOME
+    from hybrid_impedance.experiment.starter.config import FRANKY_SIM_HOME
 
     assert tuple(DEFAULT_INITIAL_JOINT_POS) == FRANKY_SIM_HOME
 
@@ -127,8 +127,12 @@ def _fr3_table(tmp_path, capsys, duration: str = "1"):
 def test_hic_init_writes_the_fr3s_franka_config_around_its_home(tmp_path, capsys):
     from hybrid_impedance.experiment.build import load_robot
     from hybrid_impedance.experiment.franka import load_case
+    from hybrid_impedance.experiment.starter.config import (
+        FR3_PAD_BEYOND_TCP,
+        FRANKA_PLANT,
+        FRANKY_SIM_HOME,
+    )
     from hybrid_impedance.plants.franka_options import FrankaOptions
-    from hybrid_impedance.starter.config import FR3_PAD_BEYOND_TCP, FRANKA_PLANT, FRANKY_SIM_HOME
 
     cfg, path, notes = _fr3_table(tmp_path, capsys)
     assert cfg["plant"] == FRANKA_PLANT

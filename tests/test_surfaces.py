@@ -138,7 +138,7 @@ def test_mujoco_refuses_what_it_cannot_model(puma):
 def _paper_with_wall(wall, frame=True, **top):
     import yaml
 
-    from hybrid_impedance.io.config import parse_config
+    from hybrid_impedance.schema.config import parse_config
 
     from .conftest import PAPER
 
@@ -172,12 +172,12 @@ def _same(a, b):
 
 
 def test_yaml_cylinder_and_step_build_what_the_constructors_build():
-    from hybrid_impedance.experiment.build import build_scenario
+    from hybrid_impedance.experiment.build import build_case
 
-    sc = build_scenario(_paper_with_wall(CYL))
+    sc = build_case(_paper_with_wall(CYL))
     _same(sc.environment, CylinderWall(np.array([1.432, 0, 0]), [0, 1, 0], 1.0,
                                        MillsLockhorstWall(np.zeros(3), [0, 0, 1], K1, K2, B)))
-    sc = build_scenario(_paper_with_wall(STEP, frame=False))
+    sc = build_case(_paper_with_wall(STEP, frame=False))
     kv = KelvinVoigtWall(np.zeros(3), [0, 0, 1], 1e4, 100.0, 0.001, 0.3)
     _same(sc.environment, SteppedWall(np.array([0.432, 0, 0]), [-1, 0, 0], [0, 0, 1], 0.2,
                                       0.002, kv))
@@ -190,13 +190,13 @@ def test_yaml_cylinder_and_step_build_what_the_constructors_build():
 @pytest.mark.parametrize("engine", ["pinocchio", "mujoco"])
 def test_yaml_surfaces_run_on_both_engines(wall, engine):
     from hybrid_impedance.control.compensators import NoCompensator
-    from hybrid_impedance.experiment.build import build_scenario
+    from hybrid_impedance.experiment.build import build_case
 
     if engine == "mujoco":  # MuJoCo's contact is the spring-damper
         wall = {k: v for k, v in wall.items() if k not in ("Ke1", "Ke2", "Be")} | \
             {"law": "kelvin_voigt", "K": 1e4, "B": 100.0}
     plant = {"engine": engine, "mujoco": {"timestep": 0.00025}}
-    sc = build_scenario(_paper_with_wall(wall, plant=plant))
+    sc = build_case(_paper_with_wall(wall, plant=plant))
     res = sc.run(NoCompensator(sc.task.m))
     assert res.completed and len(res) == 50
 
@@ -213,21 +213,21 @@ def test_yaml_surfaces_run_on_both_engines(wall, engine):
 ])
 def test_bad_surface_keys_are_one_line_naming_the_key(change, key):
     from hybrid_impedance.errors import ConfigError
-    from hybrid_impedance.experiment.build import build_scenario
+    from hybrid_impedance.experiment.build import build_case
 
     wall = {k: v for k, v in (CYL | change).items() if v is not None}
     with pytest.raises(ConfigError) as err:
-        build_scenario(_paper_with_wall(wall))
+        build_case(_paper_with_wall(wall))
     assert str(err.value).startswith(key) and "\n" not in str(err.value), str(err.value)
 
 
 def test_bad_step_keys_name_the_key():
     from hybrid_impedance.errors import ConfigError
-    from hybrid_impedance.experiment.build import build_scenario
+    from hybrid_impedance.experiment.build import build_case
 
     for change, key in (({"tangent": [-2, 0, 0]}, "wall.tangent:"), ({"at": None}, "wall.at:"),
                         ({"law": "mills_lockhorst"}, "wall.Ke1: required key is missing")):
         wall = {k: v for k, v in (STEP | change).items() if v is not None}
         with pytest.raises(ConfigError) as err:
-            build_scenario(_paper_with_wall(wall))
+            build_case(_paper_with_wall(wall))
         assert str(err.value).startswith(key) and "\n" not in str(err.value), str(err.value)

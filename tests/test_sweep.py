@@ -9,8 +9,8 @@ import yaml
 
 from hybrid_impedance.cli.sweep import main
 from hybrid_impedance.errors import ConfigError
-from hybrid_impedance.io.config import parse_config
-from hybrid_impedance.sweep import apply_assignments, load_sweep, make_points, parse_sweep
+from hybrid_impedance.schema.config import parse_config
+from hybrid_impedance.studies.sweep import apply_assignments, load_sweep, make_points, parse_sweep
 
 from .conftest import PAPER, ROOT
 
@@ -281,7 +281,7 @@ def test_a_diverging_run_is_a_fault_row_with_its_samples():
     """A learning rate far too high blows the network up: the per-cycle limits
     stop the run on a diverging torque command, and the row keeps the metrics
     of the samples it has."""
-    from hybrid_impedance.sweep import run_point
+    from hybrid_impedance.studies.sweep import run_point
 
     s = parse_sweep(_spec(cases=["without_nn", "with_nn"],
                           overrides={"simulation.duration": 0.05,
@@ -296,7 +296,7 @@ def test_a_diverging_run_is_a_fault_row_with_its_samples():
 
 
 def test_error_rows_keep_a_multiline_message_on_one_line():
-    from hybrid_impedance.sweep import failed_rows
+    from hybrid_impedance.studies.sweep import failed_rows
 
     (row,) = failed_rows({"point": 3, "cases": ["c"]},
                          RuntimeError("Error during deserialization.\n\n  This frequently "

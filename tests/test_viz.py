@@ -25,8 +25,8 @@ from hybrid_impedance import viz
 from hybrid_impedance.cli import main
 from hybrid_impedance.errors import URDFError
 from hybrid_impedance.experiment.run import run_experiment
-from hybrid_impedance.io.config import load_config
 from hybrid_impedance.robot import example_robot_data_dir, load_urdf
+from hybrid_impedance.schema.config import load_config
 
 from .conftest import PAPER, PUMA
 

@@ -21,7 +21,7 @@
 # 5. swap the compensator for other ones, including one of your own.
 #
 # It uses only the library's public names (`import hybrid_impedance as hi`,
-# [the API reference](../reference/api.md)) and `hybrid_impedance.starter`. The
+# [the API reference](../reference/api.md)) and `hybrid_impedance.experiment.starter`. The
 # first run in a fresh environment compiles the hot path once (about a minute);
 # after that each 3 s run takes a second or two. The source of this page is
 # `docs/tutorials/your_arm.py`, a plain-text notebook (jupytext `py:percent`):
@@ -38,7 +38,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import hybrid_impedance as hi
-from hybrid_impedance.starter import inspect_arm, starter_config
+from hybrid_impedance.experiment.starter import inspect_arm, starter_config
 
 # %% [markdown]
 # ## 1. The arm

@@ -63,9 +63,9 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _list() -> str:
-    from ..bench.grid import DEFAULT_ARMS
-    from ..io.config import description, shipped_configs
     from ..registry import COMPENSATORS, SCENARIOS
+    from ..schema.config import description, shipped_configs
+    from ..studies.bench.grid import DEFAULT_ARMS
 
     lines = ["scenarios:"]
     for name in SCENARIOS.names():
@@ -89,7 +89,7 @@ def run(argv: list[str] | None = None) -> int:
         return 0
     if args.workers is not None and args.workers < 1:
         raise ConfigError("--workers", f"must be at least 1, got {args.workers}")
-    from ..bench.grid import DEFAULT_SEEDS, build_grid
+    from ..studies.bench.grid import DEFAULT_SEEDS, build_grid
 
     seeds = DEFAULT_SEEDS if args.seeds is None else args.seeds
     grid = build_grid(args.arms, args.scenarios, args.compensators, seeds,
@@ -98,9 +98,10 @@ def run(argv: list[str] | None = None) -> int:
     if args.dry_run:
         print(grid.summary())
         return 0
-    from ..bench.runner import check_out, run_bench, write_outputs
-    from ..io.run_folder import atomic_write, provenance
-    from ..sweep import connect, default_workers
+    from ..experiment.run_folder import provenance
+    from ..files import atomic_write
+    from ..studies.bench.runner import check_out, run_bench, write_outputs
+    from ..studies.sweep import connect, default_workers
 
     out = Path(args.out) if args.out else Path("runs") / "bench"
     check_out(grid, out, args.force)  # before connecting or saying anything
@@ -133,7 +134,7 @@ def run(argv: list[str] | None = None) -> int:
           f"in {res.wall_s:.1f} s; {', '.join(files[:3])} in {out}/")
     bad = [r for r in res.rows if r["status"] != "ok"]
     if bad:
-        from ..bench.expected import unexpected
+        from ..studies.bench.expected import unexpected
 
         worse = unexpected(bad)
         ids = {id(r) for r in worse}

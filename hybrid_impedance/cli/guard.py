@@ -34,7 +34,7 @@ def listed(parser: argparse.ArgumentParser, args: argparse.Namespace, dest: str,
     Without ``--list`` the file argument ``dest`` is required (argparse's usage error).
     """
     if args.list:
-        from ..io.config import shipped_list
+        from ..schema.config import shipped_list
 
         print(shipped_list(kind))
         return True

@@ -1,6 +1,6 @@
 """``hic-init URDF --tool FRAME --surface wall|table [--lock J ...] [--plant franka] --out F``.
 
-Writes a starter config for an arm (:func:`hybrid_impedance.starter.starter_config`)
+Writes a starter config for an arm (:func:`hybrid_impedance.experiment.starter.starter_config`)
 and prints what it chose and why; ``--describe`` prints the inspection alone,
 and without ``--tool`` the links that could be the tool frame.
 """
@@ -42,8 +42,8 @@ def run(argv: list[str] | None = None) -> int:
     add_version(parser)
     args = parser.parse_args(argv)
 
-    from ..io.run_folder import atomic_write
-    from ..starter import inspect_arm, starter_config, tool_candidates
+    from ..experiment.starter import inspect_arm, starter_config, tool_candidates
+    from ..files import atomic_write
 
     if args.describe and args.tool is None:
         print(tool_candidates(args.urdf, lock=args.lock).describe())

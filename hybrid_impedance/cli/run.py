@@ -101,7 +101,8 @@ def _write_case(partial: Path, name: str, run) -> None:
 
     import numpy as np
 
-    from ..io.run_folder import atomic_write, write_case_csv, write_events
+    from ..experiment.run_folder import write_case_csv, write_events
+    from ..files import atomic_write
 
     write_case_csv(partial / f"{name}.csv", run.result)
     if run.result.events:
@@ -121,8 +122,8 @@ def run(argv: list[str] | None = None) -> int:
         return 0
 
     from .. import experiment
-    from ..io.config import load_config, resolve_config
-    from ..io.run_folder import RunFolder, sse_table
+    from ..experiment.run_folder import RunFolder, sse_table
+    from ..schema.config import load_config, resolve_config
 
     cfg = load_config(resolve_config(args.config))
     out = Path(args.out) if args.out else Path("runs") / cfg.name
@@ -130,12 +131,12 @@ def run(argv: list[str] | None = None) -> int:
         raise ConfigError("--out", f"run folder {out} exists; pass --force to replace it")
     # Every case is built (URDF, names, reachability, weights) before anything runs
     # or is written: a mistake in the last case of a sweep is reported at once.
-    scenarios = experiment.prepare_experiment(cfg, args.cases)
-    if any(getattr(sc.plant, "real_robot", False) for sc in scenarios.values()):
+    built = experiment.prepare_experiment(cfg, args.cases)
+    if any(getattr(sc.plant, "real_robot", False) for sc in built.values()):
         _robot_log()
         from ..experiment.franka import warm_up
 
-        for name in scenarios:  # the kernels compile on our own plant, not with the arm waiting
+        for name in built:  # the kernels compile on our own plant, not with the arm waiting
             warm_up(cfg.cases[name])
     live = _start_viz(args, cfg)
     # Everything goes to a partial folder first, swapped into place when complete.
@@ -147,7 +148,7 @@ def run(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     try:
         runs = experiment.run_experiment(
-            cfg, args.cases, scenarios=scenarios,
+            cfg, args.cases, built=built,
             progress=lambda name: print(f"running case {name} ...", flush=True),
             done=lambda name, r: _write_case(folder.partial, name, r))
         elapsed = time.perf_counter() - t0

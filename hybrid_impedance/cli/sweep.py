@@ -52,10 +52,11 @@ def _parser() -> argparse.ArgumentParser:
 def _write_results(sweep, rows: list[dict], partial: Path, args, workers, elapsed: float
                    ) -> tuple[int, bool]:
     """Tables, configs, meta.json and the figure into ``partial``: (rows ok, parquet written)."""
-    from ..io.config import dump_resolved, parse_config
-    from ..io.run_folder import atomic_write, provenance
-    from ..io.yaml import dump_yaml
-    from ..sweep import table, write_csv, write_parquet
+    from ..experiment.run_folder import provenance
+    from ..files import atomic_write
+    from ..schema.config import dump_resolved, parse_config
+    from ..schema.yaml import dump_yaml
+    from ..studies.sweep import table, write_csv, write_parquet
 
     cols, data = table(sweep, rows)
     write_csv(partial / "results.csv", cols, data)
@@ -93,8 +94,8 @@ def _start(args, sweep):
     Returns (out, partial, client): the sweep folder, where it is written
     first, and the Dask client (None for local processes).
     """
-    from ..io.run_folder import atomic_write
-    from ..sweep import connect, security_from_files
+    from ..files import atomic_write
+    from ..studies.sweep import connect, security_from_files
 
     out = Path(args.out) if args.out else Path("runs") / sweep.name
     if out.exists() and not args.force:
@@ -116,7 +117,7 @@ def _start(args, sweep):
 
 def _dry_run(sweep) -> int:
     """``--dry-run``: the points and the count of runs, nothing run; the exit code."""
-    from ..sweep import point_table
+    from ..studies.sweep import point_table
 
     print(point_table(sweep))
     print(f"\n{len(sweep.points)} point(s) × {len(sweep.cases)} case(s) "
@@ -141,18 +142,13 @@ def run(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if listed(parser, args, "sweep", "sweep"):
         return 0
-    from ..io.config import resolve_config
+    from ..schema.config import resolve_config
 
     if args.workers is not None and args.workers < 1:
         raise ConfigError("--workers", f"must be at least 1, got {args.workers}")
 
-    from ..io.run_folder import replace_dir
-    from ..sweep import (
-        default_workers,
-        failure_summary,
-        load_sweep,
-        run_sweep,
-    )
+    from ..experiment.run_folder import replace_dir
+    from ..studies.sweep import default_workers, failure_summary, load_sweep, run_sweep
 
     sweep = load_sweep(resolve_config(args.sweep, "sweep"))
     if args.dry_run:

@@ -1,14 +1,14 @@
-"""An experiment built and run: a :class:`~hybrid_impedance.spec.Case` in, results out.
+"""An experiment built and run: a :class:`~hybrid_impedance.schema.Case` in, results out.
 
-:mod:`.build` turns a case into a :class:`Scenario` (the one builder), :mod:`.run`
+:mod:`.build` turns a case into a :class:`BuiltCase` (the one builder), :mod:`.run`
 runs scenarios and cases (the shared uncompensated baseline, the rehearsal an
 off-line fit or identification is given: :mod:`.rehearsal`), :mod:`.api` is the
 keyword front door for Python (:class:`ContactExperiment`).
 """
 
-from ..spec.compensator import load_weights
+from ..schema.compensator import load_weights
 from .api import ContactExperiment
-from .build import Scenario, build_scenario, load_robot
+from .build import BuiltCase, build_case, load_robot
 from .rehearsal import rehearsal_case, rehearsal_data
 from .run import (
     CaseRun,
@@ -17,13 +17,13 @@ from .run import (
     make_compensator,
     output_writers,
     prepare_experiment,
+    run_built_case,
     run_case,
     run_experiment,
-    run_scenario,
     write_run_folder,
 )
 
-__all__ = ["CaseRun", "ContactExperiment", "ExperimentRun", "Scenario", "build_compensator",
-           "build_scenario", "load_robot", "load_weights", "make_compensator",
+__all__ = ["CaseRun", "ContactExperiment", "ExperimentRun", "BuiltCase", "build_compensator",
+           "build_case", "load_robot", "load_weights", "make_compensator",
            "prepare_experiment", "rehearsal_case", "rehearsal_data", "run_case",
-           "run_experiment", "run_scenario", "output_writers", "write_run_folder"]
+           "run_experiment", "run_built_case", "output_writers", "write_run_folder"]

@@ -1,9 +1,9 @@
-"""The API's experiment: a :class:`~hybrid_impedance.spec.Case` given as Python objects, run.
+"""The API's experiment: a :class:`~hybrid_impedance.schema.Case` given as Python objects, run.
 
 :class:`ContactExperiment` takes the sections of a case as keywords (the
 schema's own types, ``hi.Task(...)``, ``hi.Wall(...)``, ``hi.Simulation(...)``,
 or live objects where a section admits one) and validates them into one
-:class:`~hybrid_impedance.spec.Case`; the builder and the saved config read
+:class:`~hybrid_impedance.schema.Case`; the builder and the saved config read
 only that case. docs/api.md has a complete example.
 """
 
@@ -15,19 +15,19 @@ from typing import Any
 from ..control.compensators import NoCompensator
 from ..errors import ConfigError
 from ..robot.model import RobotModel
+from ..schema import Case, Experiment, NoCompensation, Robot
+from ..schema.base import Spec
 from ..simulation.loop import SimulationResult
-from ..spec import Case, Experiment, NoCompensation, Robot
-from ..spec.base import Spec
 from .build import load_robot
 from .rehearsal import rehearsal_case
-from .run import CaseRun, CompensatorChoice, ExperimentRun, Scenario, build_scenario, run_scenario
+from .run import BuiltCase, CaseRun, CompensatorChoice, ExperimentRun, build_case, run_built_case
 
 
 class ContactExperiment:
     """An arm pressing on a surface under hybrid impedance control: one case and its runs.
 
     ``ContactExperiment(robot=..., wall=..., task=..., simulation=..., ...)``
-    takes the sections of a :class:`~hybrid_impedance.spec.Case` as keywords,
+    takes the sections of a :class:`~hybrid_impedance.schema.Case` as keywords,
     by their config names (``name`` defaults to ``"experiment"``; ``robot``
     may be a loaded :class:`RobotModel`, taken as ``Robot.of(model)``, which
     has no friction); ``ContactExperiment(case)`` takes a case as it is. The
@@ -45,7 +45,7 @@ class ContactExperiment:
         elif sections or not isinstance(case, Case):
             raise TypeError("ContactExperiment takes a Case or its sections as keywords")
         self.case = case
-        self._scenario: Scenario | None = None
+        self._built: BuiltCase | None = None
         self._baseline: SimulationResult | None = None
         self._rehearsal: SimulationResult | None = None
 
@@ -84,7 +84,7 @@ class ContactExperiment:
 
     # ---- building and running
 
-    def scenario(self) -> Scenario:
+    def built(self) -> BuiltCase:
         """The checked scenario (built once, then cached).
 
         Raises:
@@ -92,14 +92,14 @@ class ContactExperiment:
             ReachabilityError: the start pose cannot be reached from the seed.
             TaskError: the start pose is not on the wall.
         """
-        if self._scenario is None:
-            self._scenario = build_scenario(self.case)
-        return self._scenario
+        if self._built is None:
+            self._built = build_case(self.case)
+        return self._built
 
     def baseline(self) -> SimulationResult:
         """The run without compensation (cached; the off-line network trains on it)."""
         if self._baseline is None:
-            self._baseline = self.scenario().run(NoCompensator(self.scenario().task.m))
+            self._baseline = self.built().run(NoCompensator(self.built().task.m))
         return self._baseline
 
     def rehearsal(self) -> SimulationResult:
@@ -111,7 +111,7 @@ class ContactExperiment:
         if not self.case.rehearsal.fair:
             return self.baseline()
         if self._rehearsal is None:
-            sc = build_scenario(rehearsal_case(self.case))
+            sc = build_case(rehearsal_case(self.case))
             self._rehearsal = sc.run(NoCompensator(sc.task.m))
         return self._rehearsal
 
@@ -121,7 +121,7 @@ class ContactExperiment:
 
         Args:
             compensator: a compensator section (:class:`NoCompensation`, the
-                default, :class:`~hybrid_impedance.spec.NeuralNetwork`, a
+                default, :class:`~hybrid_impedance.schema.NeuralNetwork`, a
                 plug-in's) or any :class:`Compensator` instance (reset at the start).
             name: case name.
             baseline: returns the uncompensated run to reuse (default:
@@ -130,7 +130,7 @@ class ContactExperiment:
         spec = NoCompensation() if compensator is None else compensator
         rehearsal = baseline if baseline is not None and not self.case.rehearsal.fair \
             else self.rehearsal
-        return run_scenario(self.scenario(), spec, name, baseline or self.baseline,
+        return run_built_case(self.built(), spec, name, baseline or self.baseline,
                             self.case.seed, rehearsal=rehearsal, mode=self.case.rehearsal.mode)
 
     def run_cases(self, cases: Mapping[str, CompensatorChoice], *,

@@ -1,4 +1,4 @@
-"""The one builder: a :class:`~hybrid_impedance.spec.Case` into a checked :class:`Scenario`.
+"""The one builder: a :class:`~hybrid_impedance.schema.Case` into a checked :class:`BuiltCase`.
 
 IK for the start pose, references on the control grid, the perturbed model,
 the controller pieces, the limits; every size that depends on the arm is
@@ -31,18 +31,18 @@ from ..plants.actuation import ActuationSpec
 from ..plants.environments import Environment
 from ..registry import ENVIRONMENTS, ESTIMATORS, PLANTS, SENSORS, PlantContext
 from ..robot.model import Friction, RobotModel
+from ..schema import Case, ControllerSpec, per_axis
+from ..schema.references import hold
 from ..simulation.events import Event
 from ..simulation.limits import JointLimits
 from ..simulation.loop import SimulationResult, simulate
 from ..simulation.metrics import compute_metrics, posture_metrics
 from ..simulation.payload import ScheduledPayload, check_plant_takes
 from ..simulation.sensors import SensorSpec
-from ..spec import Case, ControllerSpec, per_axis
-from ..spec.references import hold
 
 
 @dataclass
-class Scenario:
+class BuiltCase:
     """Everything one closed-loop run needs, built and checked."""
 
     robot: RobotModel
@@ -147,7 +147,7 @@ _ROBOTS: dict = {}
 
 
 def load_robot(robot) -> RobotModel:
-    """The arm a :class:`~hybrid_impedance.spec.Robot` section names, loaded once.
+    """The arm a :class:`~hybrid_impedance.schema.Robot` section names, loaded once.
 
     One cache per process, keyed by the section without its friction and by
     the URDF's modification time; a section made of a loaded arm
@@ -265,8 +265,8 @@ def _limits(case: Case, robot: RobotModel) -> JointLimits:
         raise ConfigError(f"simulation.limits.{exc.key}", exc.message) from None
 
 
-def build_scenario(case: Case) -> Scenario:
-    """Build a checked :class:`Scenario` from a case (the one builder; the case is its only input).
+def build_case(case: Case) -> BuiltCase:
+    """Build a checked :class:`BuiltCase` from a case (the one builder; the case is its only input).
 
     The arm is :func:`load_robot` of ``case.robot``; the wall, the plant, the
     sensors and the estimator are built by the factories their sections'
@@ -306,7 +306,7 @@ def build_scenario(case: Case) -> Scenario:
         nullspace = NullspaceGains(posture, per_axis(ns.stiffness, n, "task.nullspace.stiffness"),
                                    per_axis(ns.damping, n, "task.nullspace.damping"))
     plant = _plant(case, robot, friction, wall)
-    return Scenario(robot, estimate, plant, wall, task, gains, reference,
+    return BuiltCase(robot, estimate, plant, wall, task, gains, reference,
                     q0, float(sim.control_period), nullspace, tk.singularity, sim.substeps,
                     sim.integrator, _limits(case, robot), float(sim.eps_tolerance),
                     _sensors(case, n), _payload(case, plant), _layers(case))

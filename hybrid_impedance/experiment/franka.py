@@ -43,7 +43,7 @@ def load_case(path: str | os.PathLike, case: str = "without_nn",
         ParameterError: the config's plant is not ``franka``, or an override is
             not one of its options.
     """
-    from ..io.config import load_config
+    from ..schema.config import load_config
 
     path = Path(path)
     c = load_config(path).cases[case]
@@ -84,7 +84,7 @@ def warm_up(case, duration: float = 0.05) -> None:
     warming them up before the robot moves keeps that out of the run.
     """
     from ..plants import make_plant
-    from ..spec import PlantChoice
+    from ..schema import PlantChoice
     from .run import run_case as _run_case
 
     def factory(robot, friction, wall, dt):
@@ -118,7 +118,7 @@ def run_case(case, options: FrankaOptions, *, baseline=None):
         SimulationFault: the run stopped (the plant, with the samples so far,
             is the fault's ``plant`` attribute).
     """
-    from ..spec import PlantChoice
+    from ..schema import PlantChoice
     from .run import run_case as _run_case
 
     made: list[FrankaPlant] = []

@@ -1,7 +1,7 @@
 """The rehearsal a compensator that learns or identifies off-line is given (``rehearsal``).
 
 :func:`rehearsal_case` turns a scored case into the case of its rehearsal
-(:class:`~hybrid_impedance.spec.rehearsal.Rehearsal`: the case itself in
+(:class:`~hybrid_impedance.schema.rehearsal.Rehearsal`: the case itself in
 ``paper`` mode; another reference and seed on the same plant in ``fair``
 mode), uncompensated; :func:`rehearsal_data` turns that run's logs into the
 :class:`~hybrid_impedance.control.compensators.RehearsalData` the
@@ -19,10 +19,10 @@ import numpy as np
 from ..control.compensators import RehearsalData
 from ..errors import ConfigError
 from ..robot.model import RobotModel
+from ..schema import Case
+from ..schema.references import Line, Ramp
+from ..schema.rehearsal import SWAPPED_PROFILE, Rehearsal
 from ..simulation.loop import SimulationResult
-from ..spec import Case
-from ..spec.references import Line, Ramp
-from ..spec.rehearsal import SWAPPED_PROFILE, Rehearsal
 
 __all__ = ["rehearsal_case", "rehearsal_data"]
 
@@ -41,7 +41,7 @@ def rehearsal_case(case: Case) -> Case:
     ``paper``: ``case`` itself (its uncompensated run is shared with a
     ``none`` case of the same point). ``fair``: the same plant settings
     (arm, ``estimate``, wall, plant, sensors, payload, simulation) under the
-    reference of :class:`~hybrid_impedance.spec.rehearsal.Rehearsal` and the
+    reference of :class:`~hybrid_impedance.schema.rehearsal.Rehearsal` and the
     seed ``seed + seed_offset``. A held pose (``motion: null``) stays held and
     an absent force stays absent.
 

@@ -1,12 +1,12 @@
-"""One contact experiment: a :class:`~hybrid_impedance.spec.Case` run and saved.
+"""One contact experiment: a :class:`~hybrid_impedance.schema.Case` run and saved.
 
 ``hic-run`` and the Python API meet here. A YAML case is already a
-:class:`~hybrid_impedance.spec.Case`; :class:`ContactExperiment` (the API's
+:class:`~hybrid_impedance.schema.Case`; :class:`ContactExperiment` (the API's
 keyword form) validates one from the same sections. A compensator section is
 built by its registered factory (:data:`~hybrid_impedance.registry.COMPENSATORS`).
-:func:`~hybrid_impedance.experiment.build.build_scenario` is the one builder, and
+:func:`~hybrid_impedance.experiment.build.build_case` is the one builder, and
 :meth:`ExperimentRun.save` writes the run folder from the
-:class:`~hybrid_impedance.spec.Experiment` it ran, dumped as YAML.
+:class:`~hybrid_impedance.schema.Experiment` it ran, dumped as YAML.
 """
 
 from __future__ import annotations
@@ -38,15 +38,15 @@ from ..errors import (
 )
 from ..plants.base import Plant
 from ..registry import COMPENSATORS, CompensatorContext
+from ..schema import Case, Experiment, NeuralNetwork, NoCompensation
+from ..schema.base import Spec
 from ..simulation.loop import Event, SimulationResult
-from ..spec import Case, Experiment, NeuralNetwork, NoCompensation
-from ..spec.base import Spec
-from .build import Scenario, build_scenario
+from .build import BuiltCase, build_case
 from .rehearsal import rehearsal_case, rehearsal_data
 
 __all__ = ["BASELINE_LOOP_S", "build_compensator", "CaseRun", "CompensatorChoice", "ExperimentRun",
            "make_compensator", "output_writers", "prepare_experiment", "run_case",
-           "run_experiment", "run_scenario", "write_run_folder"]
+           "run_experiment", "run_built_case", "write_run_folder"]
 
 
 #: A case's compensator: a registered section (``NoCompensation()``, ``NeuralNetwork()``,
@@ -62,7 +62,7 @@ class CaseRun:
 
     Attributes:
         name: case name.
-        scenario: what was run.
+        built: what was run.
         result: the logs.
         metrics: scalar figures of merit (``metrics.json``).
         artifacts: the compensator's files for the run folder, suffix → contents
@@ -81,7 +81,7 @@ class CaseRun:
     """
 
     name: str
-    scenario: Scenario
+    built: BuiltCase
     result: SimulationResult
     metrics: dict
     artifacts: dict[str, bytes] = field(default_factory=dict)
@@ -137,7 +137,7 @@ class ExperimentRun:
 
     def table(self) -> str:
         """The SSE table ``hic-run`` prints."""
-        from ..io.run_folder import sse_table
+        from .run_folder import sse_table
 
         return sse_table(self.metrics, self.compare)
 
@@ -159,8 +159,9 @@ def output_writers(runs: Mapping, *, compare: Mapping | None = None, figures: bo
 
     A real-time plant's per-cycle record goes to ``<case>_plant.npz``.
 
-    Each is a callable ``writer(folder)`` for :meth:`~hybrid_impedance.io.run_folder.RunFolder.
-    write`; matplotlib and meshcat are imported only when one runs.
+    Each is a callable ``writer(folder)`` for
+    :meth:`~hybrid_impedance.experiment.run_folder.RunFolder.write`; matplotlib and meshcat
+    are imported only when one runs.
     """
     writers: list[Callable[[Path], object]] = []
     if html:
@@ -171,7 +172,7 @@ def output_writers(runs: Mapping, *, compare: Mapping | None = None, figures: bo
         writers.append(replays)
     if any(getattr(r, "plant_record", None) is not None for r in runs.values()):
         def plant_records(folder: Path) -> None:
-            from ..io.run_folder import atomic_write
+            from ..files import atomic_write
 
             for case, r in runs.items():
                 if r.plant_record is not None:
@@ -201,7 +202,7 @@ def write_run_folder(out: str | os.PathLike, runs: Mapping, *, name: str, spec=N
     Raises:
         RunFolderExistsError: ``out`` exists and ``force`` is False.
     """
-    from ..io.run_folder import RunFolder
+    from .run_folder import RunFolder
 
     folder = RunFolder(out, force=force)
     if folder.restored:
@@ -255,7 +256,7 @@ def build_compensator(spec: CompensatorChoice, m: int, seed: int,
 def make_compensator(spec: CompensatorChoice, m: int, baseline: Callable[[], SimulationResult],
                      seed: int = 0,
                      acceleration: Callable[[], AccelerationEstimator] | None = None, *,
-                     scenario: Scenario | None = None):
+                     built: BuiltCase | None = None):
     """(compensator, the network's initial weights or None, off-line losses), rehearsed.
 
     The scripts' form of :func:`build_compensator` followed by the rehearsal on
@@ -265,16 +266,16 @@ def make_compensator(spec: CompensatorChoice, m: int, baseline: Callable[[], Sim
     ``scenario`` gives the rehearsal record the controller's model (needed by
     ``identified``); without it the record's ``estimate`` is None. A failed
     off-line stage is not raised here (the network's non-finite weights are
-    returned as before; ``identified`` then outputs zero): :func:`run_scenario`
+    returned as before; ``identified`` then outputs zero): :func:`run_built_case`
     turns it into the case's ``training_diverged`` fault.
     """
     comp = build_compensator(spec, m, seed, baseline, acceleration)
     losses: list[float] = []
     if comp.rehearses():
         base = baseline()
-        dt = scenario.dt if scenario is not None else float(base.t[1] - base.t[0])
+        dt = built.dt if built is not None else float(base.t[1] - base.t[0])
         outcome = comp.rehearse(rehearsal_data(
-            base, dt, scenario.estimate if scenario is not None else None, "paper"))
+            base, dt, built.estimate if built is not None else None, "paper"))
         losses = list(outcome.losses)
     w0 = comp.initial_weights.copy() if isinstance(comp, NeuralCompensator) else None
     return comp, w0, losses
@@ -288,7 +289,7 @@ def _diverged(baseline: SimulationResult, outcome: RehearsalOutcome) -> Simulati
                    events=[Event(0.0, fault.kind, fault.values)])
 
 
-def run_scenario(sc: Scenario, spec: CompensatorChoice, name: str,
+def run_built_case(sc: BuiltCase, spec: CompensatorChoice, name: str,
                  baseline: Callable[[], SimulationResult], seed: int = 0, *,
                  rehearsal: Callable[[], SimulationResult] | None = None,
                  mode: str = "paper") -> CaseRun:
@@ -354,7 +355,7 @@ def _plant_record(plant: Plant) -> dict | None:
     return rec if len(rec.get("t", ())) else None
 
 
-def _shared_run(cache: dict, key: str, sc: Scenario) -> SimulationResult:
+def _shared_run(cache: dict, key: str, sc: BuiltCase) -> SimulationResult:
     """The uncompensated run of ``sc`` under ``key``: simulated once, timed once, shared."""
     if key not in cache:
         t0 = time.perf_counter()
@@ -363,18 +364,18 @@ def _shared_run(cache: dict, key: str, sc: Scenario) -> SimulationResult:
     return cache[key]
 
 
-def _rehearsal_scenario(case: Case) -> tuple[Case, Scenario]:
+def _rehearsal_built(case: Case) -> tuple[Case, BuiltCase]:
     """The rehearsal's case and its built scenario (errors prefixed ``rehearsal:``)."""
     reh = rehearsal_case(case)
     try:
-        return reh, build_scenario(reh)
+        return reh, build_case(reh)
     except HybridImpedanceError as exc:
         exc.args = (f"rehearsal ({case.rehearsal.mode}): {exc}",)
         raise
 
 
 def run_case(case: Case, *, cache: dict | None = None,
-             scenario: Scenario | None = None) -> CaseRun:
+             built: BuiltCase | None = None) -> CaseRun:
     """Build (unless given) and run one case.
 
     ``cache`` shares uncompensated runs between cases: the without-NN case
@@ -382,7 +383,7 @@ def run_case(case: Case, *, cache: dict | None = None,
     fair rehearsal serves every case whose rehearsal is the same.
     """
     cache = {} if cache is None else cache
-    sc = build_scenario(case) if scenario is None else scenario
+    sc = build_case(case) if built is None else built
     key = case.uncompensated_key()
     robot = _on_robot(case, sc)
 
@@ -398,10 +399,10 @@ def run_case(case: Case, *, cache: dict | None = None,
             reh = rehearsal_case(case)
             rkey = reh.uncompensated_key()
             if rkey not in cache:
-                cache[rkey] = _rehearsal_scenario(case)[1].run(NoCompensator(sc.task.m))
+                cache[rkey] = _rehearsal_built(case)[1].run(NoCompensator(sc.task.m))
             return cache[rkey]
 
-    run = run_scenario(sc, case.compensator, case.name, baseline, case.seed,
+    run = run_built_case(sc, case.compensator, case.name, baseline, case.seed,
                        rehearsal=rehearsal, mode=case.rehearsal.mode)
     run.config = case
     if isinstance(case.compensator, NoCompensation):
@@ -409,7 +410,7 @@ def run_case(case: Case, *, cache: dict | None = None,
     return run
 
 
-def _on_robot(case: Case, sc: Scenario) -> bool:
+def _on_robot(case: Case, sc: BuiltCase) -> bool:
     """A real arm's checks before it moves; True when the plant is one (``real_robot``).
 
     Its plant derives its safety envelope from the task (``bind_task``), and the
@@ -442,13 +443,13 @@ def _own_plant_baseline(case: Case, cache: dict) -> SimulationResult:
     The case's robot section is the nominal arm, its estimate the controller's,
     its wall and friction the simulated surface and joints; cached like a baseline.
     """
-    from ..spec import PlantChoice
+    from ..schema import PlantChoice
 
     own = case.model_copy(update={"plant": PlantChoice(engine="pinocchio"),
                                   "compensator": NoCompensation()})
     key = ("own_plant", own.uncompensated_key())
     if key not in cache:
-        sc = build_scenario(own)
+        sc = build_case(own)
         cache[key] = sc.run(NoCompensator(sc.task.m))
     return cache[key]
 
@@ -465,7 +466,7 @@ def _deferred() -> SimulationResult:
     raise _Deferred
 
 
-def _prepare(case: Case) -> Scenario:
+def _prepare(case: Case) -> BuiltCase:
     """Build the case's scenario, its rehearsal's (fair mode) and its compensator, to check them.
 
     The compensator is built once here and dropped, so that a section its
@@ -473,18 +474,18 @@ def _prepare(case: Case) -> Scenario:
     before the first case runs; a factory that asks for its rehearsal run in
     itself is checked when the case runs.
     """
-    scenario = build_scenario(case)
-    _on_robot(case, scenario)
+    built = build_case(case)
+    _on_robot(case, built)
     if case.rehearsal.fair:
-        _rehearsal_scenario(case)
+        _rehearsal_built(case)
     try:
-        build_compensator(case.compensator, scenario.task.m, case.seed, _deferred)
+        build_compensator(case.compensator, built.task.m, case.seed, _deferred)
     except _Deferred:
         pass
-    return scenario
+    return built
 
 
-def prepare_experiment(cfg: Experiment, cases: list[str] | None = None) -> dict[str, Scenario]:
+def prepare_experiment(cfg: Experiment, cases: list[str] | None = None) -> dict[str, BuiltCase]:
     """Build every named case's scenario (once) without running it.
 
     All bad input (URDF, names, reachability, limits, weights files) is
@@ -515,7 +516,7 @@ def _error_of(case: Case) -> str | None:
 
 def run_experiment(cfg: Experiment, cases: list[str] | None = None,
                    progress: Callable[[str], None] | None = None,
-                   scenarios: dict[str, Scenario] | None = None,
+                   built: dict[str, BuiltCase] | None = None,
                    done: Callable[[str, CaseRun], None] | None = None) -> dict[str, CaseRun]:
     """Run the named cases (default: all) of an experiment, in order.
 
@@ -526,16 +527,16 @@ def run_experiment(cfg: Experiment, cases: list[str] | None = None,
     (fault ``interrupted``) ends the experiment.
     """
     names = _case_names(cfg, cases)
-    scenarios = prepare_experiment(cfg, names) if scenarios is None else scenarios
+    built = prepare_experiment(cfg, names) if built is None else built
     cache: dict = {}
     out = {}
     for name in names:
         if progress:
             progress(name)
         try:
-            out[name] = run_case(cfg.cases[name], cache=cache, scenario=scenarios[name])
+            out[name] = run_case(cfg.cases[name], cache=cache, built=built[name])
         finally:
-            close = getattr(scenarios[name].plant, "close", None)
+            close = getattr(built[name].plant, "close", None)
             if callable(close):
                 close()
         if done:

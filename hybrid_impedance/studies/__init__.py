@@ -1,7 +1,7 @@
 """Studies: analyses of whole experiments, at the edge.
 
-A study reads what the edges make (a :class:`~hybrid_impedance.spec.Case`
-built by :func:`~hybrid_impedance.experiment.build.build_scenario`, a sweep's run
+A study reads what the edges make (a :class:`~hybrid_impedance.schema.Case`
+built by :func:`~hybrid_impedance.experiment.build.build_case`, a sweep's run
 folder) and turns it into the plain arguments of a core analysis, or into a
 report of one. The core analyses themselves (:mod:`hybrid_impedance.studies.margin`)
 take plain numbers and know no config.

@@ -10,9 +10,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ConfigError
-from ..experiment.build import build_scenario
+from ..experiment.build import build_case
 from ..plants.environments import MillsLockhorstWall
-from ..spec import Case
+from ..schema import Case
 from .margin import (
     ForceAxis,
     ImpedanceAxis,
@@ -36,7 +36,7 @@ def case_axes(case: Case) -> tuple[ForceAxis, ImpedanceAxis | None]:
     Raises:
         ConfigError: the wall is not a Mills–Lockhorst wall, or the task has no force axis.
     """
-    sc = build_scenario(case)
+    sc = build_case(case)
     wall = sc.environment
     if not isinstance(wall, MillsLockhorstWall):
         raise ConfigError("wall", "the stability analysis needs the Mills-Lockhorst wall")

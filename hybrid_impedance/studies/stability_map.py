@@ -55,9 +55,9 @@ def b_critical(Md: float, Ke1: float) -> float:
 
 
 def _read(folder: Path):
-    from ..io.config import parse_config
-    from ..sweep import load_sweep
+    from ..schema.config import parse_config
     from .stability import case_axes
+    from .sweep import load_sweep
 
     sweep = load_sweep(folder / "sweep.yaml")
     with open(folder / "results.csv", newline="") as f:

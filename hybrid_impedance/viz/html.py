@@ -110,7 +110,7 @@ def render_html(view: CaseView, style: Style = Style(), speed: float = 1.0,
 def write_html(view: CaseView, path: str | os.PathLike, style: Style = Style(),
                speed: float = 1.0) -> Path:
     """Write :func:`render_html` to path (atomically); returns the path."""
-    from ..io.run_folder import atomic_write
+    from ..files import atomic_write
 
     path = Path(path)
     atomic_write(path, render_html(view, style, speed))

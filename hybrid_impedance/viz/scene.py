@@ -86,7 +86,7 @@ class CaseView:
         The wall is frictionless, so the force of the tool on it is
         ``f_contact`` along the inward normal.
         """
-        sc, r = run.scenario, run.result
+        sc, r = run.built, run.result
         n = np.asarray(sc.environment.normal, dtype=float)
         # logs hold joint angles; Pinocchio draws configurations (continuous joints)
         q = r.q if sc.robot.flat else np.array([sc.robot.configuration(a) for a in r.q])

@@ -16,7 +16,7 @@
 * :mod:`.eso`: ``eso`` (an extended-state observer per task axis, Gao 2003; no model).
 
 Their equations, sources and gain rules are in each module and in
-``docs/compensators.md``; their config sections in :mod:`hybrid_impedance.spec.compensator`.
+``docs/compensators.md``; their config sections in :mod:`hybrid_impedance.schema.compensator`.
 """
 
 from .adaptive import AdaptiveInverseDynamics
