@@ -10,7 +10,7 @@ start posture, along configs/fr3_wall.yaml's slide and along a 0.15 m lift
 (IK continuation of the references).
 
 Part 2 (``--robot``): franky-sim with the table
-(``python -m hybrid_impedance.plants.franka_sim``) under each ``--conditions``
+(``python -m hybrid_impedance.cli.franka_sim``) under each ``--conditions``
 (``ideal``; ``sensor``: ``--sensor fr3``; ``sensor+gain50``: the same
 with the plant's ``observer_gain`` 50 instead of the config's 200;
 ``sensor+friction``: ``--sensor fr3 --friction 0.5``), and
@@ -166,7 +166,7 @@ class Server:
         env = dict(os.environ, PYTHONPATH=str(ROOT))
         self.log = log
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "hybrid_impedance.plants.franka_sim", "--point",
+            [sys.executable, "-m", "hybrid_impedance.cli.franka_sim", "--point",
              *map(str, point), "--normal", "0", "0", "1", "--log", str(log), *extra],
             stdout=subprocess.PIPE, text=True, env=env, cwd=ROOT)
         cores = sorted(os.sched_getaffinity(0))

@@ -16,7 +16,7 @@ observer's update on q, q̇ and τ_J, the tool Jacobian, the wrench through
 and position checks); the libfranka calls themselves are not in it.
 
 Part 2 (``--robot``): franky-sim is started with the table
-(``python -m hybrid_impedance.plants.franka_sim``) and configs/fr3_wall.yaml's
+(``python -m hybrid_impedance.cli.franka_sim``) and configs/fr3_wall.yaml's
 cases run for ``--seconds`` (default 30 s; the references hold their end
 values after 3 s) through pylibfranka: compute time, loop period, deadline
 misses and the robot's command success rate, and the WHOLE cycle as the
@@ -251,7 +251,7 @@ def robot_loop(seconds: float) -> dict:
     from hybrid_impedance.experiment.franka import load_case, run_case
 
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    srv = subprocess.Popen([sys.executable, "-m", "hybrid_impedance.plants.franka_sim",
+    srv = subprocess.Popen([sys.executable, "-m", "hybrid_impedance.cli.franka_sim",
                             "--point", "0.5", "0", "0.44", "--normal", "0", "0", "1"],
                            stdout=subprocess.PIPE, text=True, env=env, cwd=ROOT)
     try:

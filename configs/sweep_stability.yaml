@@ -6,7 +6,7 @@
 # stable / unstable from its run (docs/stability.md), and compared with the
 # predicted margin of hybrid_impedance.stability:
 #   nice -n 5 hic-sweep configs/sweep_stability.yaml      -> runs/sweep_stability/
-#   python -m hybrid_impedance.studies.stability_map runs/sweep_stability
+#   python -m hybrid_impedance.cli.stability_map runs/sweep_stability
 # Wall stiffness, the wall's damper and B_d vary together (one group): K_e1 = K_e2
 # = Ke as in the paper, and B_e = Ke / 100 s keeps the paper's relaxation time
 # B_e / K_e2 = 10 ms (so the wall's internal state stays as easy to integrate as

@@ -397,7 +397,7 @@ def _margin(m: float) -> str:
 
 
 @generator("stability-map", "stability.md", "hic-sweep configs/sweep_stability.yaml, then "
-           "python -m hybrid_impedance.studies.stability_map")
+           "python -m hybrid_impedance.cli.stability_map")
 def stability_map() -> str:
     """The measured stability map, grouped per wall and model scale into runs of equal verdict."""
     with tempfile.TemporaryDirectory() as tmp:
@@ -405,7 +405,7 @@ def stability_map() -> str:
         python("-m", "hybrid_impedance.cli.sweep", str(CONFIGS / "sweep_stability.yaml"),
                "--out", str(folder), "--workers", str(WORKERS), "--no-progress", "--no-figure",
                ok=(0, 3))
-        out = python("-m", "hybrid_impedance.studies.stability_map", str(folder),
+        out = python("-m", "hybrid_impedance.cli.stability_map", str(folder),
                      "--out", str(Path(tmp) / "map.png")).stdout
     points, agree = [], []
     for line in out.splitlines():

@@ -1,7 +1,7 @@
 """The Franka plant against franky-sim, through libfranka's real protocol (pylibfranka).
 
 franky-sim runs in another process on loopback (``python -m
-hybrid_impedance.plants.franka_sim``), with the experiment's table and its true
+hybrid_impedance.cli.franka_sim``), with the experiment's table and its true
 contact force logged. These tests FAIL (never skip) when pylibfranka or
 franky-sim are missing: ``pip install 'hybrid-impedance[franka]'``.
 
@@ -59,7 +59,7 @@ class Server:
         self.log = log
         extra = [] if q0 is None else ["--q0", *map(str, q0)]
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "hybrid_impedance.plants.franka_sim", "--point",
+            [sys.executable, "-m", "hybrid_impedance.cli.franka_sim", "--point",
              *map(str, TABLE), "--normal", "0", "0", "1", "--log", str(log), *extra],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV, cwd=ROOT)
         # The simulated robot stands in for a separate machine with its own clock: on a
@@ -423,7 +423,7 @@ def _held(host: str):
 
 
 def _franka_route(host: str, rec: Path, *extra: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "hybrid_impedance.experiment.franka",
+    return subprocess.Popen([sys.executable, "-m", "hybrid_impedance.cli.franka",
                              str(CONFIG), "--host", host, "--record", str(rec), *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV,
                             cwd=ROOT)

@@ -2,7 +2,7 @@
 
 The sensor model and the gravity models need franky-sim and MuJoCo (they FAIL,
 never skip, without them: ``pip install 'hybrid-impedance[franka]'``); one
-test starts the simulator (``python -m hybrid_impedance.plants.franka_sim``,
+test starts the simulator (``python -m hybrid_impedance.cli.franka_sim``,
 TCP 1337 as tests/test_franka.py) and reads ``tau_J`` at rest through
 pylibfranka.
 """
@@ -50,7 +50,7 @@ def test_a_torque_sensor_names_the_bad_field():
 def test_the_command_refuses_a_bad_sensor_in_one_line():
     import subprocess
 
-    p = subprocess.run([sys.executable, "-m", "hybrid_impedance.plants.franka_sim", "--point",
+    p = subprocess.run([sys.executable, "-m", "hybrid_impedance.cli.franka_sim", "--point",
                         "0.5", "0", "0.4", "--tau-noise", "0.1", "0.2"], capture_output=True,
                        text=True, env=ENV, cwd=ROOT, timeout=120)
     assert p.returncode == 2
@@ -156,7 +156,7 @@ def test_tau_j_at_rest_is_mujocos_gravity_plus_the_sensors_offset(tmp_path):
     from hybrid_impedance.plants.franka_sim import FR3_SENSOR, gravity_models
 
     proc = subprocess.Popen(
-        [sys.executable, "-m", "hybrid_impedance.plants.franka_sim", "--point", "0.5", "0",
+        [sys.executable, "-m", "hybrid_impedance.cli.franka_sim", "--point", "0.5", "0",
          "0.05", "--sensor", "fr3", "--log", str(tmp_path / "c.npz")],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV, cwd=ROOT)
     try:

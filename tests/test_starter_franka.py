@@ -196,7 +196,7 @@ def test_the_fr3s_generated_config_presses_franky_sims_table(tmp_path, capsys):
     root = Path(__file__).resolve().parents[1]
     env = dict(os.environ, PYTHONPATH=str(root) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     log = tmp_path / "contact.npz"
-    proc = subprocess.Popen([sys.executable, "-m", "hybrid_impedance.plants.franka_sim", *args,
+    proc = subprocess.Popen([sys.executable, "-m", "hybrid_impedance.cli.franka_sim", *args,
                              "--log", str(log)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, env=env, cwd=root)
     try:

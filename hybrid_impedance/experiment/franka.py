@@ -1,6 +1,6 @@
 """Running a config's case on a Franka robot: warm the kernels up, run, close the plant.
 
-``python -m hybrid_impedance.experiment.franka configs/fr3_wall.yaml --case with_nn``
+``python -m hybrid_impedance.cli.franka configs/fr3_wall.yaml --case with_nn``
 (docs/robots.md). The plant is :class:`hybrid_impedance.plants.franka.FrankaPlant`;
 ``hic-run`` runs the same config through the registry (``plant.engine: franka``), and
 this route adds what a robot wants around it: the controller's kernels compiled
@@ -9,17 +9,12 @@ before the arm moves, the plant closed whatever happens, its per-cycle record ke
 
 from __future__ import annotations
 
-import argparse
-import logging
 import os
-import sys
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from ..errors import HybridImpedanceError, ParameterError, SimulationFault
+from ..errors import ParameterError, SimulationFault
 from ..plants.base import Plant
 from ..plants.franka import FrankaPlant
 from ..plants.franka_options import FrankaOptions
@@ -143,43 +138,3 @@ def run_case(case, options: FrankaOptions, *, baseline=None):
         for p in made:
             p.close()
     return run, made[-1] if made else None
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Run a case of a franka config on the robot; write the per-cycle record; exit 3 on a fault."""
-    parser = argparse.ArgumentParser(prog="python -m hybrid_impedance.experiment.franka",
-                                     description="Run a franka config's case on the robot.")
-    parser.add_argument("config")
-    parser.add_argument("--case", default="without_nn")
-    parser.add_argument("--host", help="override plant.franka.host")
-    parser.add_argument("--mode", choices=("torque", "shadow"),
-                        help="override plant.franka.mode (shadow: held, nothing sent)")
-    parser.add_argument("--record", metavar="FILE.npz", help="the per-cycle record")
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, stream=sys.stderr, format="%(message)s")
-    try:
-        case, options = load_case(args.config, args.case)
-        if args.host:
-            options = replace(options, host=args.host)
-        if args.mode:
-            options = replace(options, mode=args.mode)
-        plant = None
-        try:
-            run, plant = run_case(case, options)
-            print(f"completed: {run.result.completed}; " + ", ".join(
-                f"{k} {v:.4g}" for k, v in plant.timing().items()), flush=True)
-            return 0
-        except SimulationFault as exc:
-            plant = getattr(exc, "plant", None)
-            print(f"fault: {exc}", file=sys.stderr, flush=True)
-            return exc.exit_code
-        finally:
-            if args.record and plant is not None:
-                np.savez(args.record, **plant.record())
-    except HybridImpedanceError as exc:
-        print(f"error: {exc}", file=sys.stderr, flush=True)
-        return exc.exit_code
-
-
-if __name__ == "__main__":
-    sys.exit(main())

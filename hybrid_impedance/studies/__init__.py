@@ -8,6 +8,6 @@ take plain numbers and know no config.
 
 * :mod:`.stability` — a case → the linearised axes and the predicted margin
   (:func:`~.stability.case_axes`, :func:`~.stability.case_stability`).
-* :mod:`.stability_map` — ``python -m hybrid_impedance.studies.stability_map
+* :mod:`.stability_map` — ``python -m hybrid_impedance.cli.stability_map
   RUN_DIR``: a stability sweep's measured points against the predicted boundary.
 """

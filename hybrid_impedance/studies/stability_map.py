@@ -1,6 +1,6 @@
 """The stability map: measured points of a sweep against the predicted boundary.
 
-    python -m hybrid_impedance.studies.stability_map runs/sweep_stability [--out FIG.png]
+    python -m hybrid_impedance.cli.stability_map runs/sweep_stability [--out FIG.png]
 
 Reads the folder ``hic-sweep configs/sweep_stability.yaml`` wrote, classifies
 every row (:func:`classify`), computes the predicted margin of each point's
@@ -12,11 +12,10 @@ model-error factor) over the measured points.
 
 from __future__ import annotations
 
-import argparse
 import csv
 import dataclasses
-import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -54,8 +53,9 @@ def b_critical(Md: float, Ke1: float) -> float:
     return 2.0 * np.sqrt(Md * Ke1)
 
 
-def _read(folder: Path):
-    from ..schema.config import parse_config
+def read_map_folder(folder: Path) -> tuple[Any, list[dict], dict]:
+    """(the sweep, its results.csv rows, each point's linearised axes) of a sweep's folder."""
+    from ...schema.config import parse_config
     from .stability import case_axes
     from .sweep import load_sweep
 
@@ -70,16 +70,8 @@ def _read(folder: Path):
     return sweep, rows, axes
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Print the table and draw the map of a stability sweep's folder; the exit code."""
-    ap = argparse.ArgumentParser(prog="python -m hybrid_impedance.studies.stability_map",
-                                 description=__doc__.splitlines()[0])
-    ap.add_argument("folder", type=Path, help="the sweep's run folder")
-    ap.add_argument("--out", type=Path, default=None,
-                    help="figure (default: FOLDER/stability_map.png)")
-    args = ap.parse_args(argv)
-    sweep, rows, axes = _read(args.folder)
-
+def map_records(rows: list[dict], axes: dict) -> list[dict]:
+    """One record per row: its point's wall, B_d / B_crit, κ, predicted margin, measured."""
     recs = []
     for r in rows:
         i = int(r["point"])
@@ -89,17 +81,22 @@ def main(argv: list[str] | None = None) -> int:
         recs.append(dict(point=i, case=r["case"], Ke=w.Ke1, ratio=force.Bd / b_critical(
             force.Md, w.Ke1), scale=float(r["model_scale"]), kappa=force.kappa,
             margin=pred.margin, measured=classify(r), status=r["status"]))
-    print("| Ke N/m | B_d/B_crit | model scale | κ | predicted margin | without NN | with NN |")
-    print("|---:|---:|---:|---:|---:|---|---|")
+    return recs
+
+
+def map_table(recs: list[dict], cases: list[str]) -> list[str]:
+    """The Markdown table of :func:`map_records` and one agreement line per case."""
+    out = ["| Ke N/m | B_d/B_crit | model scale | κ | predicted margin | without NN | with NN |",
+           "|---:|---:|---:|---:|---:|---|---|"]
     by_point: dict[int, dict] = {}
     for rec in recs:
         by_point.setdefault(rec["point"], {})[rec["case"]] = rec
-    agree = {c: [0, 0] for c in sweep.cases}
-    for _i, cases in sorted(by_point.items()):
-        r0 = next(iter(cases.values()))
+    agree = {c: [0, 0] for c in cases}
+    for _i, point in sorted(by_point.items()):
+        r0 = next(iter(point.values()))
         cells = []
-        for c in sweep.cases:
-            got = cases.get(c)
+        for c in cases:
+            got = point.get(c)
             if got is None:
                 cells.append("–")
                 continue
@@ -107,18 +104,15 @@ def main(argv: list[str] | None = None) -> int:
             agree[c][0] += ok
             agree[c][1] += 1
             cells.append(("stable" if got["measured"] else "UNSTABLE") + ("" if ok else " ≠"))
-        print(f"| {r0['Ke']:g} | {r0['ratio']:.3g} | {r0['scale']:g} | {r0['kappa']:.3f} | "
-              f"{r0['margin']:+.4f} | " + " | ".join(cells) + " |")
-    for c, (n_ok, n) in agree.items():
-        print(f"{c}: the prediction's sign agrees with the run at {n_ok} of {n} points")
-
-    out = args.out or args.folder / "stability_map.png"
-    _figure(recs, axes, sweep.cases, out)
-    print(f"figure: {out}")
-    return 0
+        out.append(f"| {r0['Ke']:g} | {r0['ratio']:.3g} | {r0['scale']:g} | {r0['kappa']:.3f} | "
+                   f"{r0['margin']:+.4f} | " + " | ".join(cells) + " |")
+    out += [f"{c}: the prediction's sign agrees with the run at {n_ok} of {n} points"
+            for c, (n_ok, n) in agree.items()]
+    return out
 
 
-def _figure(recs: list[dict], axes: dict, cases: list[str], out: Path) -> None:
+def draw_map(recs: list[dict], axes: dict, cases: list[str], out: Path) -> None:
+    """Draw the predicted boundary over the measured points (:func:`map_records`) to out."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -169,7 +163,3 @@ def _figure(recs: list[dict], axes: dict, cases: list[str], out: Path) -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
     plt.close(fig)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -32,7 +32,7 @@ _NAN7 = np.full(7, np.nan)
 _NAN7.flags.writeable = False
 _NO_STATE = np.zeros(0)
 _NO_STATE.flags.writeable = False
-_RESTART = ("if it is franky-sim, restart it (python -m hybrid_impedance.plants.franka_sim); "
+_RESTART = ("if it is franky-sim, restart it (python -m hybrid_impedance.cli.franka_sim); "
             "on a real arm, move it into range in Desk (guiding mode)")
 
 
