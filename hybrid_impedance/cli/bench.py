@@ -129,25 +129,31 @@ def run(argv: list[str] | None = None) -> int:
             "executor": {"scheduler": args.scheduler, "workers": workers},
             **provenance(grid.hash(), None)}
     atomic_write(out / "meta.json", json.dumps(meta, indent=2, default=str) + "\n")
-    n_ok = sum(r["status"] == "ok" for r in res.rows)
-    print(f"{len(res.rows)} run(s), {n_ok} ok ({res.ran} point(s) run, {res.skipped} resumed) "
-          f"in {res.wall_s:.1f} s; {', '.join(files[:3])} in {out}/")
-    bad = [r for r in res.rows if r["status"] != "ok"]
-    if bad:
-        from ..studies.bench.expected import unexpected
+    return _report(res.rows, res.ran, res.skipped, res.wall_s, files, out)
 
-        worse = unexpected(bad)
-        ids = {id(r) for r in worse}
-        for r in bad[:10]:
-            known = "" if id(r) in ids else " (expected: docs/benchmark.md, Expected faults)"
-            print(f"hic-bench: {r['status']}{known}: {r['arm']}/{r['scenario']}/"
-                  f"{r['variant'] or '-'}/s{r['seed']}/{r['compensator']}: {r['error_type']}: "
-                  f"{r['error']}", file=sys.stderr)
-        if len(bad) > 10:
-            print(f"hic-bench: ... {len(bad) - 10} more not ok ({len(worse)} unexpected in all); "
-                  f"results.csv has every row", file=sys.stderr)
-        return 3 if worse else 0
-    return 0
+
+def _report(rows: list[dict], ran: int, skipped: int, wall_s: float, files: list[str],
+            out: Path) -> int:
+    """Print what ran and the first rows that are not ok; exit 3 if one was unexpected."""
+    n_ok = sum(r["status"] == "ok" for r in rows)
+    print(f"{len(rows)} run(s), {n_ok} ok ({ran} point(s) run, {skipped} resumed) "
+          f"in {wall_s:.1f} s; {', '.join(files[:3])} in {out}/")
+    bad = [r for r in rows if r["status"] != "ok"]
+    if not bad:
+        return 0
+    from ..studies.bench.expected import unexpected
+
+    worse = unexpected(bad)
+    ids = {id(r) for r in worse}
+    for r in bad[:10]:
+        known = "" if id(r) in ids else " (expected: docs/benchmark.md, Expected faults)"
+        print(f"hic-bench: {r['status']}{known}: {r['arm']}/{r['scenario']}/"
+              f"{r['variant'] or '-'}/s{r['seed']}/{r['compensator']}: {r['error_type']}: "
+              f"{r['error']}", file=sys.stderr)
+    if len(bad) > 10:
+        print(f"hic-bench: ... {len(bad) - 10} more not ok ({len(worse)} unexpected in all); "
+              f"results.csv has every row", file=sys.stderr)
+    return 3 if worse else 0
 
 
 def main(argv: list[str] | None = None) -> int:

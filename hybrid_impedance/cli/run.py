@@ -113,6 +113,37 @@ def _write_case(partial: Path, name: str, run) -> None:
         atomic_write(partial / f"{name}_plant.npz", buf.getvalue())
 
 
+def _build(cfg, cases: list[str] | None) -> dict:
+    """Every case of the run, built before anything runs or is written.
+
+    Building checks the URDF, names, reachability and weights, so a mistake in the
+    last case is reported at once; a robot's kernels are warmed up on our own plant,
+    not with the arm waiting.
+    """
+    from .. import experiment
+
+    built = experiment.prepare_experiment(cfg, cases)
+    if any(getattr(sc.plant, "real_robot", False) for sc in built.values()):
+        _robot_log()
+        from ..experiment.franka import warm_up
+
+        for name in built:
+            warm_up(cfg.cases[name])
+    return built
+
+
+def _summary(runs: dict, metrics: dict, compare, elapsed: float, out: Path) -> None:
+    """Print the warnings the runs recorded as events, the SSE table and the timing."""
+    from ..experiment.run_folder import sse_table
+
+    for name, r in runs.items():
+        for ev in r.result.events:
+            if ev.kind == "surface_faces_away":
+                print(f"hic-run: warning: case {name}: {ev.values['message']}", file=sys.stderr)
+    print(sse_table(metrics, compare))
+    print(f"\n{len(runs)} case(s) in {elapsed:.1f} s; results in {out}/")
+
+
 def run(argv: list[str] | None = None) -> int:
     """``hic-run``'s work, given its arguments; returns the exit code."""
     parser = _parser()
@@ -122,22 +153,14 @@ def run(argv: list[str] | None = None) -> int:
         return 0
 
     from .. import experiment
-    from ..experiment.run_folder import RunFolder, sse_table
+    from ..experiment.run_folder import RunFolder
     from ..schema.config import load_config, resolve_config
 
     cfg = load_config(resolve_config(args.config))
     out = Path(args.out) if args.out else Path("runs") / cfg.name
     if out.exists() and not args.force:  # before the (slower) checks below
         raise ConfigError("--out", f"run folder {out} exists; pass --force to replace it")
-    # Every case is built (URDF, names, reachability, weights) before anything runs
-    # or is written: a mistake in the last case of a sweep is reported at once.
-    built = experiment.prepare_experiment(cfg, args.cases)
-    if any(getattr(sc.plant, "real_robot", False) for sc in built.values()):
-        _robot_log()
-        from ..experiment.franka import warm_up
-
-        for name in built:  # the kernels compile on our own plant, not with the arm waiting
-            warm_up(cfg.cases[name])
+    built = _build(cfg, args.cases)
     live = _start_viz(args, cfg)
     # Everything goes to a partial folder first, swapped into place when complete.
     folder = RunFolder(out, force=args.force)
@@ -166,12 +189,7 @@ def run(argv: list[str] | None = None) -> int:
               f"{folder.partial} (marked PARTIAL)", file=sys.stderr)
         return 130
 
-    for name, r in runs.items():  # warnings the runs recorded as events
-        for ev in r.result.events:
-            if ev.kind == "surface_faces_away":
-                print(f"hic-run: warning: case {name}: {ev.values['message']}", file=sys.stderr)
-    print(sse_table(metrics, cfg.compare))
-    print(f"\n{len(runs)} case(s) in {elapsed:.1f} s; results in {out}/")
+    _summary(runs, metrics, cfg.compare, elapsed, out)
     if live is not None:
         from ..viz import play_cases
 

@@ -248,11 +248,15 @@ def layout(view: CaseView, model: pin.Model, style: Style) -> Layout:
     dist = float(np.max(rel @ d + lateral / tan_h)) + 0.05 * radius
     camera = target + d * dist
 
+    scale = _force_scale(view, style, radius)
+    return Layout(target, camera, radius, T, size, scale, 0.06 * radius, 0.012 * radius)
+
+
+def _force_scale(view: CaseView, style: Style, radius: float) -> float:
+    """The force arrows' scale, m/N: the style's, else the largest force at 0.8 × the radius."""
     fmax = float(np.max(np.linalg.norm(view.f_tool, axis=1))) if len(view.f_tool) else 0.0
     if style.force_scale is not None:
-        scale = style.force_scale
-    elif fmax > 0:
-        scale = _nice_scale(0.8 * radius / fmax)
-    else:
-        scale = 0.01
-    return Layout(target, camera, radius, T, size, scale, 0.06 * radius, 0.012 * radius)
+        return style.force_scale
+    if fmax > 0:
+        return _nice_scale(0.8 * radius / fmax)
+    return 0.01

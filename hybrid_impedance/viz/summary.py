@@ -40,6 +40,19 @@ def _sup(e: int) -> str:
     return str(e).translate(str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹"))
 
 
+def _panel_title(key: str, label: str, unit: str, what: str, cases: list[str],
+                 metrics: Mapping[str, dict], compare: Mapping[str, dict]) -> str:
+    """A panel's title: the error, and with two cases the ratio first / second (and the paper's)."""
+    title = f"{label} [{unit}]\n{what}"
+    if len(cases) == 2:
+        a, b = (float(metrics[c].get(key, np.nan)) for c in cases)
+        title += f"\n{cases[0]} / {cases[1]} = {_fmt(a / b) if b else '∞'}"
+        ra, rb = (compare.get(c, {}).get(key) for c in cases)
+        if ra is not None and rb:
+            title += f" (paper {_fmt(ra / rb)})"
+    return title
+
+
 def summary_figure(metrics: Mapping[str, dict], outdir: str | os.PathLike,
                    compare: Mapping[str, dict] | None = None,
                    keys: Sequence[str] | None = None) -> Path:
@@ -81,14 +94,8 @@ def summary_figure(metrics: Mapping[str, dict], outdir: str | os.PathLike,
             if good:
                 ax.set_ylim(min(good) / 8, max(good) * 12)
             ax.set_xticks(range(len(cases)), cases)
-            title = f"{label} [{unit}]\n{what}"
-            if len(cases) == 2:
-                a, b = (float(metrics[c].get(key, np.nan)) for c in cases)
-                title += f"\n{cases[0]} / {cases[1]} = {_fmt(a / b) if b else '∞'}"
-                ra, rb = (compare.get(c, {}).get(key) for c in cases)
-                if ra is not None and rb:
-                    title += f" (paper {_fmt(ra / rb)})"
-            ax.set_title(title, fontsize=8.5)
+            ax.set_title(_panel_title(key, label, unit, what, cases, metrics, compare),
+                         fontsize=8.5)
             ax.grid(axis="x", visible=False)
         if has_ref:
             handles = [plt.Rectangle((0, 0), 1, 1, color="0.4"),

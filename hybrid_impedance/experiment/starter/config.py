@@ -19,6 +19,7 @@ import pinocchio as pin
 from ...control.ik import check_path_reachable, solve_ik
 from ...control.task import TaskSpace, frame_from_normal
 from ...errors import ConfigError, ReachabilityError
+from ...robot.model import RobotModel
 from .inspection import (
     AXES,
     ERD_PREFIX,
@@ -390,29 +391,72 @@ def starter_config(urdf: str, tool_frame: str, surface: Surface, *, lock: Sequen
             right angles; ``plant`` franka on an arm that is not 7-jointed.
     """
     robot, ins = inspect_arm(urdf, tool_frame, lock=lock, seed=seed)
-    n, notes = robot.n, []
-    if plant not in ("own", "franka"):
-        raise ConfigError("--plant", f"must be own or franka, got '{plant}'")
-    if plant == "franka" and n != 7:
-        raise ConfigError("--plant", f"the franka plant drives a Franka FR3 (7 joints); "
-                          f"{ins.path.name} has {n} moving joints"
-                          + (" (lock its fingers: --lock)" if n > 7 else ""))
+    n, notes = robot.n, list[str]()
+    _check_plant(plant, n, ins)
     normal, slides = _surface(surface)
-    n_p = ins.plane_normal
-    planar = n_p is not None
-    if n_p is not None:
+    planar = ins.plane_normal is not None
+    if planar:
         slides = _planar_slides(ins, surface, normal, slides)
     home = np.asarray(FRANKY_SIM_HOME, float)
     best = home if plant == "franka" else \
         _start_posture(robot, ins, surface, -normal, candidates, seed, tool_frame)
+    sl = _plan_slide(robot, ins, surface, normal, slides, best, home, plant == "franka",
+                     planar, duration, notes)
+    fa, ia, d, q0, sig_min, R_start, L = sl.fa, sl.ia, sl.d, sl.q0, sl.sig_min, sl.R_start, sl.L
+    p0 = robot.tool_pose(q0).translation.copy()
+    if plant == "franka":
+        notes += _franka_notes(robot.angles(q0), home, p0, normal, ins)
+    notes.append(f"{surface} through {np.round(p0, 4).tolist()} m, outward normal "
+                 f"{normal.tolist()}; tool {ins.approach} axis into it (the axis from the last "
+                 "joint to the tool origin)")
+    where = "the slide centred on the tool at the home posture" if plant == "franka" else \
+        f"best conditioned of {candidates} random postures"
+    notes.append(f"start {np.linalg.norm(p0 - ins.shoulder):.3g} m from the shoulder (reach "
+                 f"{ins.reach:.3g} m), {where}; slide "
+                 f"{L * 1e3:.0f} mm along {d.tolist()} (0.15 × reach at most) in {duration:g} s")
+    notes.append(_task_note(fa, ia, n, ins.plane_normal))
+    axes, fr, force, thr = _gains(robot, ins, normal, q0, fa, ia, planar, sig_min, notes)
+    config = _mapping(ins, tool_frame, lock, name, surface, duration, fr,
+                      p0, normal, d, L, R_start, robot.angles(q0), axes,
+                      force, thr)
+    if plant == "franka":
+        config["plant"] = {"engine": FRANKA_PLANT["engine"],
+                           "franka": dict(FRANKA_PLANT["franka"])}
+        # the observer-based compensator reads the same joint residual as the wrench
+        config["cases"]["momentum_observer"] = {"compensator": {"type": "momentum_observer"}}
+    return StarterConfig(config, notes, ins, sig_min)
+
+
+@dataclass(frozen=True)
+class _Slide:
+    """The slide a starter config runs: task axes, direction, start posture, its bounds."""
+
+    fa: list[str]  # force axes ("x", "y", "z", "rx", ...)
+    ia: list[str]  # impedance axes
+    d: np.ndarray  # (3,) slide direction, world frame
+    q0: np.ndarray  # start configuration
+    sig_min: float  # smallest σ_min of the task Jacobian along the path
+    R_start: np.ndarray  # (3, 3) tool orientation at the start, world frame
+    L: float  # slide length, m
+
+
+def _plan_slide(robot: RobotModel, ins: ArmInspection, surface: Surface, normal: np.ndarray,
+                slides: np.ndarray, best: np.ndarray, home: np.ndarray, franka: bool, planar: bool,
+                duration: float, notes: list[str]) -> _Slide:
+    """The task's axes and the slide from the start posture (docs/arms.md), with notes.
+
+    A franka plant slides through the home TCP (:func:`_home_slide`); the own plants
+    take the first ranked axes whose slide is reachable (:func:`_slide_any`); the slide
+    is shortened where the joints' peak speed would pass 30 % of their limits.
+    """
     T = robot.tool_pose(robot.configuration(best))
     R0 = _align(T.rotation, ins.approach_local, -normal)
     p0 = T.translation.copy()
     R_wt = frame_from_normal(normal, slides[0])
     J = robot.tool_jacobian(robot.configuration(best))
-    ranked = _task_axes_ranked(n, np.vstack([R_wt.T @ J[:3], R_wt.T @ J[3:]]), planar)
+    ranked = _task_axes_ranked(robot.n, np.vstack([R_wt.T @ J[:3], R_wt.T @ J[3:]]), planar)
     L = 0.15 * ins.reach
-    if plant == "franka":
+    if franka:
         fa, ia = ranked[0]
         d, task, q0, sig_min, R_start = _home_slide(robot, normal, slides, R0, home, (fa, ia),
                                                     duration, L, surface)
@@ -422,50 +466,72 @@ def starter_config(urdf: str, tool_frame: str, surface: Surface, *, lock: Sequen
         if (fa, ia) != ranked[0]:
             notes.append(f"rotations {ia[2:]} controlled: at the start pose aligned with the "
                          f"{surface} the arm cannot hold {ranked[0][1][2:]} (docs/arms.md)")
-    if plant == "franka":  # the start is half a slide from the home TCP (own: p0 is it)
+    if franka:  # the start is half a slide from the home TCP (own: p0 is it)
         p0 = robot.tool_pose(q0).translation.copy()
     shrink = _speed_factor(robot, ins, task, q0, p0, d, R_start, L, duration)
     if shrink < 1.0:
         L *= shrink
         notes.append(f"slide shortened to {L * 1e3:.0f} mm: the joints' peak speed stays "
                      "within 30 % of their URDF velocity limits")
-        if plant == "franka":  # centred on the home TCP again
+        if franka:  # centred on the home TCP again
             p_home = robot.tool_pose(robot.configuration(home)).translation
             q0 = solve_ik(robot, task, p_home - 0.5 * L * d, R_start, home,
                           what="the start pose")
-    p0 = robot.tool_pose(q0).translation.copy()
-    if plant == "franka":
-        q_start = robot.angles(q0)
-        point = p0 - FR3_PAD_BEYOND_TCP * normal
-        far = np.abs(q_start - home)
-        j = int(np.argmax(far))
-        notes.append(f"start posture: IK from the FR3's home {list(FRANKY_SIM_HOME)} rad "
-                     f"(franky-sim's initial posture), at most {far[j]:.3f} rad from it"
-                     + (": the plant's approach move from home is short" if far[j] <= 0.5 else
-                        f" ({ins.joint_names[j]}): the plant's approach move (in joint space, at "
-                        "plant.franka.move_speed) turns the hand; check its path is clear"))
-        notes.append("plant: franka (libfranka on 127.0.0.1, the momentum observer on tau_J at "
-                     "200/s); start franky-sim with this surface first: python -m "
-                     "hybrid_impedance.plants.franka_sim --point "
-                     + " ".join(f"{v:.4g}" for v in point) + " --normal "
-                     + " ".join(f"{v:g}" for v in normal + 0.0)
-                     + f" (the finger pads touch {FR3_PAD_BEYOND_TCP * 1e3:g} mm beyond the TCP)")
-    notes.append(f"{surface} through {np.round(p0, 4).tolist()} m, outward normal "
-                 f"{normal.tolist()}; tool {ins.approach} axis into it (the axis from the last "
-                 "joint to the tool origin)")
-    where = "the slide centred on the tool at the home posture" if plant == "franka" else \
-        f"best conditioned of {candidates} random postures"
-    notes.append(f"start {np.linalg.norm(p0 - ins.shoulder):.3g} m from the shoulder (reach "
-                 f"{ins.reach:.3g} m), {where}; slide "
-                 f"{L * 1e3:.0f} mm along {d.tolist()} (0.15 × reach at most) in {duration:g} s")
+    return _Slide(fa, ia, d, q0, sig_min, R_start, L)
+
+
+def _task_note(fa: list[str], ia: list[str], n: int, n_p: np.ndarray | None) -> str:
+    """The note on the task's axes (a planar arm's plane, the rotations left free)."""
     if n_p is not None:
-        notes.append(f"task: force on {fa}, impedance on {ia} (planar arm, {n} joints: the "
-                     f"tool moves in the plane with normal {np.round(n_p, 3).tolist()}; the "
-                     "slide is in it, the axis out of it and the rotations are left free)")
-    else:
-        notes.append(f"task: force on {fa}, impedance on {ia}" +
-                     ("" if n >= 6 else f" ({n} joints: the rotations left free are not "
-                      "controlled)"))
+        return (f"task: force on {fa}, impedance on {ia} (planar arm, {n} joints: the "
+                f"tool moves in the plane with normal {np.round(n_p, 3).tolist()}; the "
+                "slide is in it, the axis out of it and the rotations are left free)")
+    return (f"task: force on {fa}, impedance on {ia}" +
+            ("" if n >= 6 else f" ({n} joints: the rotations left free are not "
+             "controlled)"))
+
+
+def _check_plant(plant: str, n: int, ins: ArmInspection) -> None:
+    """Refuse a plant other than own/franka, and franka on an arm that is not 7-jointed."""
+    if plant not in ("own", "franka"):
+        raise ConfigError("--plant", f"must be own or franka, got '{plant}'")
+    if plant == "franka" and n != 7:
+        raise ConfigError("--plant", f"the franka plant drives a Franka FR3 (7 joints); "
+                          f"{ins.path.name} has {n} moving joints"
+                          + (" (lock its fingers: --lock)" if n > 7 else ""))
+
+
+def _franka_notes(q_start: np.ndarray, home: np.ndarray, p0: np.ndarray, normal: np.ndarray,
+                  ins: ArmInspection) -> list[str]:
+    """The notes of a franka plant's config: the start posture, how to start franky-sim."""
+    out: list[str] = []
+    point = p0 - FR3_PAD_BEYOND_TCP * normal
+    far = np.abs(q_start - home)
+    j = int(np.argmax(far))
+    out.append(f"start posture: IK from the FR3's home {list(FRANKY_SIM_HOME)} rad "
+                 f"(franky-sim's initial posture), at most {far[j]:.3f} rad from it"
+                 + (": the plant's approach move from home is short" if far[j] <= 0.5 else
+                    f" ({ins.joint_names[j]}): the plant's approach move (in joint space, at "
+                    "plant.franka.move_speed) turns the hand; check its path is clear"))
+    out.append("plant: franka (libfranka on 127.0.0.1, the momentum observer on tau_J at "
+                 "200/s); start franky-sim with this surface first: python -m "
+                 "hybrid_impedance.cli.franka_sim --point "
+                 + " ".join(f"{v:.4g}" for v in point) + " --normal "
+                 + " ".join(f"{v:g}" for v in normal + 0.0)
+                 + f" (the finger pads touch {FR3_PAD_BEYOND_TCP * 1e3:g} mm beyond the TCP)")
+    return out
+
+
+def _gains(robot: RobotModel, ins: ArmInspection, normal: np.ndarray, q0: np.ndarray,
+           fa: list[str], ia: list[str], planar: bool, sig_min: float, notes: list[str]
+           ) -> tuple[dict, np.ndarray, tuple[float, float], float]:
+    """(the task's axes and gains, friction, force ramp, singularity threshold), with notes.
+
+    The paper's 10 rad/s natural frequency on every axis, friction from the efforts, the
+    force the weakest joint can push, and a null-space impedance for a planar arm's
+    joints beyond the task's axes (docs/arms.md); each choice appended to ``notes``.
+    """
+    n = robot.n
     # gains: the paper's 10 rad/s natural frequency on every axis
     Md_t = float(np.clip(0.15 * ins.mass, 0.25, 2.5))
     ell = 0.25 * ins.reach
@@ -497,15 +563,7 @@ def starter_config(urdf: str, tool_frame: str, surface: Surface, *, lock: Sequen
                      f"N·m/rad ({r_ns:g} × the largest friction level: friction holds a "
                      f"posture error of at most {1 / r_ns:g} rad), "
                      f"B = K/5, for the {n - len(fa) - len(ia)} joint(s) beyond the task's axes")
-    config = _mapping(ins, tool_frame, lock, name, surface, duration, fr,
-                      p0, normal, d, L, R_start, robot.angles(q0), axes,
-                      (f_start, f_end), thr)
-    if plant == "franka":
-        config["plant"] = {"engine": FRANKA_PLANT["engine"],
-                           "franka": dict(FRANKA_PLANT["franka"])}
-        # the observer-based compensator reads the same joint residual as the wrench
-        config["cases"]["momentum_observer"] = {"compensator": {"type": "momentum_observer"}}
-    return StarterConfig(config, notes, ins, sig_min)
+    return axes, fr, (f_start, f_end), thr
 
 
 def _mapping(ins: ArmInspection, tool_frame: str, lock: Sequence[str], name: str | None,
