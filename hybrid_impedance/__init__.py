@@ -4,16 +4,18 @@ Data flows one way: a URDF → :mod:`.robot` (``urdf`` reads it, ``model`` compu
 C q̇ + g, J) → the controller's pieces in :mod:`.control` (``task``, ``controller``,
 ``compensators``, ``estimators``, ``filters``, ``ik``, ``passivity``) → :mod:`.simulation`
 (the one loop, which alone couples the controller to a plant of :mod:`.plants` and what it
-touches; sensors, limits, events, ``metrics``) → a run folder (:mod:`.io`) → :mod:`.viz`
-(figures, scene, HTML, live view; opt-in, never imported by the simulation). The
-equations of the hot path are compiled once in :mod:`.kernels`.
+touches; sensors, limits, events, ``metrics``) → a run folder
+(:mod:`.experiment.run_folder`) → :mod:`.viz` (figures, scene, HTML, live view; opt-in,
+never imported by the simulation). The equations of the hot path are compiled once in
+:mod:`.kernels`.
 
-:mod:`.spec` is the one schema of an experiment (YAML and Python alike),
-:mod:`.experiment` builds and runs it (``ContactExperiment`` takes a case's
-sections as keywords), :mod:`.sweep` and :mod:`.bench` run many cases (a sweep; the
-compensator benchmark), :mod:`.studies` analyses them, :mod:`.starter` writes a new
-arm's config and :mod:`.cli` holds the commands. :mod:`.registry` names the choices a
-config can make, built-in and plug-in (see ``docs/api.md``); the rooms and what each
+:mod:`.schema` is the one schema of an experiment (YAML and Python alike, and the files
+it is read from), :mod:`.experiment` builds and runs it (``ContactExperiment`` takes a
+case's sections as keywords; ``experiment.starter`` writes a new arm's config),
+:mod:`.studies` runs many of them and analyses them (``studies.sweep``, the compensator
+benchmark ``studies.bench``, the stability map) and :mod:`.cli` holds every command.
+:mod:`.registry` names the choices a config can make, built-in and plug-in (see
+``docs/api.md``); :mod:`.files` writes every file atomically; the rooms and what each
 may import are docs/design.md's layer table. The public names are re-exported here::
 
     import hybrid_impedance as hi

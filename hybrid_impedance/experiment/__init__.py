@@ -1,9 +1,11 @@
 """An experiment built and run: a :class:`~hybrid_impedance.schema.Case` in, results out.
 
 :mod:`.build` turns a case into a :class:`BuiltCase` (the one builder), :mod:`.run`
-runs scenarios and cases (the shared uncompensated baseline, the rehearsal an
-off-line fit or identification is given: :mod:`.rehearsal`), :mod:`.api` is the
-keyword front door for Python (:class:`ContactExperiment`).
+runs built cases (the shared uncompensated baseline, the rehearsal an off-line fit or
+identification is given: :mod:`.rehearsal`), :mod:`.api` is the keyword front door for
+Python (:class:`ContactExperiment`), :mod:`.run_folder` writes a run's folder,
+:mod:`.franka` runs a case on an FR3 and :mod:`.starter` writes a new arm's config
+(``hic-init``).
 """
 
 from ..schema.compensator import load_weights

@@ -85,7 +85,7 @@ class ContactExperiment:
     # ---- building and running
 
     def built(self) -> BuiltCase:
-        """The checked scenario (built once, then cached).
+        """The checked :class:`BuiltCase` (built once, then cached).
 
         Raises:
             ConfigError: inconsistent sizes or settings (named).

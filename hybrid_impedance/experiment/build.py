@@ -69,7 +69,7 @@ class BuiltCase:
     layers: ControllerSpec = ControllerSpec()
 
     def controller(self, compensator: Compensator) -> HybridImpedanceController:
-        """The hybrid impedance controller of this scenario with Φ = ``compensator``.
+        """The hybrid impedance controller of this built case with Φ = ``compensator``.
 
         Its acceleration estimator is :meth:`acceleration_estimator`'s; its passivity
         layers are the ``controller`` section's (None when both are off).
@@ -126,7 +126,7 @@ class BuiltCase:
         return result
 
     def metrics(self, result: SimulationResult) -> dict:
-        """The metrics of a run of this scenario (``metrics.json``'s per-case record).
+        """The metrics of a run of this built case (``metrics.json``'s per-case record).
 
         :func:`~hybrid_impedance.simulation.metrics.compute_metrics`, plus, when the task
         leaves joint-space freedom (m < n), the null-space posture drift of

@@ -263,7 +263,7 @@ def make_compensator(spec: CompensatorChoice, m: int, baseline: Callable[[], Sim
     ``baseline()``'s run (the paper's procedure): the compensator is returned
     after :meth:`~hybrid_impedance.control.compensators.Compensator.rehearse`.
     ``acceleration`` is as in :func:`build_compensator`.
-    ``scenario`` gives the rehearsal record the controller's model (needed by
+    ``built`` gives the rehearsal record the controller's model (needed by
     ``identified``); without it the record's ``estimate`` is None. A failed
     off-line stage is not raised here (the network's non-finite weights are
     returned as before; ``identified`` then outputs zero): :func:`run_built_case`
@@ -293,7 +293,7 @@ def run_built_case(sc: BuiltCase, spec: CompensatorChoice, name: str,
                  baseline: Callable[[], SimulationResult], seed: int = 0, *,
                  rehearsal: Callable[[], SimulationResult] | None = None,
                  mode: str = "paper") -> CaseRun:
-    """Run one case of a built scenario.
+    """Run one case of a :class:`BuiltCase`.
 
     Args:
         baseline: returns its uncompensated run (the result of ``none``).
@@ -365,7 +365,7 @@ def _shared_run(cache: dict, key: str, sc: BuiltCase) -> SimulationResult:
 
 
 def _rehearsal_built(case: Case) -> tuple[Case, BuiltCase]:
-    """The rehearsal's case and its built scenario (errors prefixed ``rehearsal:``)."""
+    """The rehearsal's case and its built case (errors prefixed ``rehearsal:``)."""
     reh = rehearsal_case(case)
     try:
         return reh, build_case(reh)
@@ -467,7 +467,7 @@ def _deferred() -> SimulationResult:
 
 
 def _prepare(case: Case) -> BuiltCase:
-    """Build the case's scenario, its rehearsal's (fair mode) and its compensator, to check them.
+    """Build the case, its rehearsal's (fair mode) and its compensator, to check them.
 
     The compensator is built once here and dropped, so that a section its
     factory refuses (a missing weights file, a plug-in's bad value) is reported
@@ -486,7 +486,7 @@ def _prepare(case: Case) -> BuiltCase:
 
 
 def prepare_experiment(cfg: Experiment, cases: list[str] | None = None) -> dict[str, BuiltCase]:
-    """Build every named case's scenario (once) without running it.
+    """Build every named case (once) without running it.
 
     All bad input (URDF, names, reachability, limits, weights files) is
     reported before the first case runs, not hours into a sweep.
@@ -520,7 +520,7 @@ def run_experiment(cfg: Experiment, cases: list[str] | None = None,
                    done: Callable[[str, CaseRun], None] | None = None) -> dict[str, CaseRun]:
     """Run the named cases (default: all) of an experiment, in order.
 
-    ``scenarios`` are those :func:`prepare_experiment` built (built here otherwise).
+    ``built`` are the cases :func:`prepare_experiment` built (built here otherwise).
     ``done(name, run)`` is called after each case (``hic-run`` writes it to disk
     there). A plant with a ``close()`` (a robot's: it serves one client) is
     closed after its case, whatever happens; a case interrupted by a signal
