@@ -237,8 +237,9 @@ def test_adaptive_pieces_against_pinocchio(puma):
 def test_rnea_on_parameters_is_pinocchio(arm, request):
     """kernels.rnea against Pinocchio on three arms: placements = liMi, τ(π) = pin.rnea for
     the model's bodies, = Y π for any π (not physical), M(q; π) = crba."""
-    from hybrid_impedance.control.compensators.adaptive import Chain, body_parameters
+    from hybrid_impedance.control.compensators.adaptive import body_parameters
     from hybrid_impedance.kernels import rnea as kr
+    from hybrid_impedance.robot.chain import Chain
 
     robot = request.getfixturevalue(arm)
     model = robot.model.copy()
@@ -272,7 +273,7 @@ def test_rnea_on_parameters_is_pinocchio(arm, request):
 
 def test_chain_refuses_joints_it_cannot_compute():
     """A free-flyer base (nq ≠ nv, S not constant) has no chain: the kernels are not used."""
-    from hybrid_impedance.control.compensators.adaptive import Chain
+    from hybrid_impedance.robot.chain import Chain
 
     model = pin.buildSampleModelHumanoidRandom()
     assert Chain.of(model) is None

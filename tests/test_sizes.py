@@ -39,14 +39,6 @@ ALLOWED: dict[str, str] = {
         "the MuJoCo plant: building the model from the URDF and stepping it share one "
         "model/data pair and its index maps; being edited in parallel (contact laws); split "
         "next"),
-    "hybrid_impedance.control.compensators.adaptive": (
-        "one compensator per file (design.md): the adaptive law's regressor, its update and "
-        "its compiled form share the parameter layout; being edited in parallel (one "
-        "protocol); split next"),
-    "hybrid_impedance.control.compensators.network": (
-        "one compensator per file (design.md): the paper's network, its weights record, its "
-        "off-line fit and its compiled form; being edited in parallel (one protocol); split "
-        "next"),
     "hybrid_impedance.experiment.build": (
         "the one builder (a case into a BuiltCase); its factory call sites are being edited "
         "in parallel (registries); split next"),
@@ -54,8 +46,9 @@ ALLOWED: dict[str, str] = {
         "hic-init's config writer: one rule per section of the config it writes "
         "(docs/arms.md); split next along those sections"),
     "hybrid_impedance.plants.pinocchio": (
-        "the Pinocchio plant and its module-level integrators, which read its workspace; "
-        "being edited in parallel (issue 25 item 4's private reaches); split next"),
+        "the Pinocchio plant and its module-level integrators, which read the plant's "
+        "private workspace: moving them to plants/integrators.py waits for the plant to "
+        "expose it (issue 25 item 4's private reaches); split then"),
     "hybrid_impedance.simulation.loop": (
         "the one loop: simulate() and its two periods share the record's layout; split "
         "next with simulate()"),

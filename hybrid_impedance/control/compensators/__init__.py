@@ -37,15 +37,9 @@ from .disturbance_observer import DisturbanceObserver
 from .eso import ExtendedStateObserver
 from .force_integral import ForceIntegral
 from .identified import IdentifiedModel
+from .learning import LEARNING_RULES, LearningRule, leakage_gain
 from .momentum_observer import MomentumObserver, MomentumObserverCompensator
-from .network import (
-    LEARNING_RULES,
-    LearningRule,
-    NetworkWeights,
-    NeuralCompensator,
-    OfflineFit,
-    leakage_gain,
-)
+from .network import NetworkWeights, NeuralCompensator, OfflineFit
 from .rbf import RBFCompensator
 from .time_delay import TimeDelayEstimation
 
