@@ -66,11 +66,13 @@ ALLOWED: dict[str, str] = {
     "hybrid_impedance.kernels.linalg:row_svd": KERNEL + " (thin SVD by one-sided Jacobi rotations)",
     "hybrid_impedance.kernels.rnea:rnea": KERNEL + " (the recursive Newton–Euler passes)",
     "hybrid_impedance.simulation.loop:simulate": (
-        "one computation read top to bottom: the record, the period, the loop, the last ε, "
-        "the events (design.md); split next"),
+        "one computation read top to bottom (the record, the period, the loop, the last ε, "
+        "the events; design.md) under a 45-line docstring that is the loop's contract; "
+        "split next: the record and the events into helpers"),
     "hybrid_impedance.simulation.metrics:compute_metrics": (
-        "the figures of merit, one equation each, read top to bottom; a split must keep every "
-        "metric bit-identical (checked against the baselines), not done yet"),
+        "the figures of merit, one equation each, read top to bottom; metrics.py is being "
+        "edited in parallel (new keys), and a split must keep every metric bit-identical "
+        "(checked against the baselines); split next"),
 }
 
 
