@@ -21,7 +21,7 @@ record (sense, controller, advance), for the compiled cycle and the Python one
 (``--cycle``; ``plant.franka.cycle``).
 
 Part 2 (``--robot``): franky-sim is started with the table
-(``python -m hybrid_impedance.plants.franka_sim``) and configs/fr3_wall.yaml's
+(``python -m hybrid_impedance.cli.franka_sim``) and configs/fr3_wall.yaml's
 cases run for ``--seconds`` (default 30 s; the references hold their end
 values after 3 s) through pylibfranka: compute time, loop period, deadline
 misses and the robot's command success rate, and the WHOLE cycle as the
@@ -56,14 +56,14 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from hybrid_impedance.control.compensators import NoCompensator  # noqa: E402
-from hybrid_impedance.experiment.run import build_scenario, make_compensator  # noqa: E402
-from hybrid_impedance.io.config import parse_config  # noqa: E402
+from hybrid_impedance.experiment.run import build_case, make_compensator  # noqa: E402
+from hybrid_impedance.schema.config import parse_config  # noqa: E402
 
 
 def _case(name: str, case_name: str = "with_nn"):
     if name == "fr3":
         from hybrid_impedance.experiment.franka import load_case
-        from hybrid_impedance.spec import PlantChoice
+        from hybrid_impedance.schema import PlantChoice
 
         case = load_case(ROOT / "configs" / "fr3_wall.yaml", case_name)[0]
         return case.model_copy(update={"plant": PlantChoice()})  # the FR3 on our own plant
@@ -80,7 +80,7 @@ def _stats(ns: np.ndarray) -> dict:
 def controller_step(name: str, steps: int) -> dict:
     """The with-NN controller step of a config, paced at 1 kHz, collector on and frozen."""
     case = _case(name)
-    sc = build_scenario(case)
+    sc = build_case(case)
     comp, _, _ = make_compensator(case.compensator, sc.task.m,
                                   lambda: sc.run(NoCompensator(sc.task.m)), case.seed)
     log = sc.run(comp)  # the states the controller meets in closed loop
@@ -266,7 +266,7 @@ def robot_loop(seconds: float) -> dict:
     from hybrid_impedance.experiment.franka import load_case, run_case
 
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    srv = subprocess.Popen([sys.executable, "-m", "hybrid_impedance.plants.franka_sim",
+    srv = subprocess.Popen([sys.executable, "-m", "hybrid_impedance.cli.franka_sim",
                             "--point", "0.5", "0", "0.44", "--normal", "0", "0", "1"],
                            stdout=subprocess.PIPE, text=True, env=env, cwd=ROOT)
     try:

@@ -1,7 +1,7 @@
 """The Franka plant against franky-sim, through libfranka's real protocol (pylibfranka).
 
 franky-sim runs in another process on loopback (``python -m
-hybrid_impedance.plants.franka_sim``), with the experiment's table and its true
+hybrid_impedance.cli.franka_sim``), with the experiment's table and its true
 contact force logged. These tests FAIL (never skip) when pylibfranka or
 franky-sim are missing: ``pip install 'hybrid-impedance[franka]'``.
 
@@ -59,7 +59,7 @@ class Server:
         self.log = log
         extra = [] if q0 is None else ["--q0", *map(str, q0)]
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "hybrid_impedance.plants.franka_sim", "--point",
+            [sys.executable, "-m", "hybrid_impedance.cli.franka_sim", "--point",
              *map(str, TABLE), "--normal", "0", "0", "1", "--log", str(log), *extra],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV, cwd=ROOT)
         # The simulated robot stands in for a separate machine with its own clock: on a
@@ -423,7 +423,7 @@ def _held(host: str):
 
 
 def _franka_route(host: str, rec: Path, *extra: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "hybrid_impedance.experiment.franka",
+    return subprocess.Popen([sys.executable, "-m", "hybrid_impedance.cli.franka",
                              str(CONFIG), "--host", host, "--record", str(rec), *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV,
                             cwd=ROOT)
@@ -656,11 +656,11 @@ def test_franky_sims_zero_gravity_is_detected(press, caplog):
 
 def test_the_envelope_comes_from_the_task():
     _require_stack()
-    from hybrid_impedance.experiment.build import build_scenario
+    from hybrid_impedance.experiment.build import build_case
     from hybrid_impedance.experiment.franka import load_case
 
     case, _ = load_case(CONFIG, "without_nn")
-    sc = build_scenario(case)
+    sc = build_case(case)
     sc.plant.bind_task(sc)
     e = sc.plant.envelope
     assert e.max_contact_force == 1.5 * np.abs(sc.reference.f_d).max() + 5.0
@@ -701,7 +701,7 @@ def test_the_unbounded_learning_rule_is_refused_on_the_robot(tmp_path):
                                                "    wrench: observer\n"
                                                "    allow_unbounded_learning: true"))
     from hybrid_impedance.experiment import prepare_experiment
-    from hybrid_impedance.io.config import load_config
+    from hybrid_impedance.schema.config import load_config
 
     assert set(prepare_experiment(load_config(allowed))) == {"without_nn", "with_nn",
                                                             "momentum_observer"}
@@ -727,9 +727,9 @@ def test_the_network_never_rehearses_on_the_robot():
     """A robot's plant (``real_robot``) runs a network case once; the fit is our own plant's."""
     from hybrid_impedance.experiment.franka import _Offline
     from hybrid_impedance.experiment.run import run_case
-    from hybrid_impedance.io.config import load_config
     from hybrid_impedance.plants import make_plant
-    from hybrid_impedance.spec import PlantChoice
+    from hybrid_impedance.schema import PlantChoice
+    from hybrid_impedance.schema.config import load_config
 
     resets: list[int] = []
 

@@ -68,9 +68,9 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _list() -> str:
-    from ..bench.grid import DEFAULT_ARMS
-    from ..io.config import description, shipped_configs
     from ..registry import COMPENSATORS, SCENARIOS
+    from ..schema.config import description, shipped_configs
+    from ..studies.bench.grid import DEFAULT_ARMS
 
     lines = ["scenarios:"]
     for name in SCENARIOS.names():
@@ -94,7 +94,7 @@ def run(argv: list[str] | None = None) -> int:
         return 0
     if args.workers is not None and args.workers < 1:
         raise ConfigError("--workers", f"must be at least 1, got {args.workers}")
-    from ..bench.grid import DEFAULT_SEEDS, build_grid
+    from ..studies.bench.grid import DEFAULT_SEEDS, build_grid
 
     seeds = DEFAULT_SEEDS if args.seeds is None else args.seeds
     grid = build_grid(args.arms, args.scenarios, args.compensators, seeds,
@@ -103,9 +103,10 @@ def run(argv: list[str] | None = None) -> int:
     if args.dry_run:
         print(grid.summary())
         return 0
-    from ..bench.runner import check_out, run_bench, write_outputs
-    from ..io.run_folder import atomic_write, provenance
-    from ..sweep import connect, default_workers
+    from ..experiment.run_folder import provenance
+    from ..files import atomic_write
+    from ..studies.bench.runner import check_out, run_bench, write_outputs
+    from ..studies.sweep import connect, default_workers
 
     out = Path(args.out) if args.out else Path("runs") / "bench"
     check_out(grid, out, args.force)  # before connecting or saying anything
@@ -133,25 +134,31 @@ def run(argv: list[str] | None = None) -> int:
             "executor": {"scheduler": args.scheduler, "workers": workers},
             **provenance(grid.hash(), None)}
     atomic_write(out / "meta.json", json.dumps(meta, indent=2, default=str) + "\n")
-    n_ok = sum(r["status"] == "ok" for r in res.rows)
-    print(f"{len(res.rows)} run(s), {n_ok} ok ({res.ran} point(s) run, {res.skipped} resumed) "
-          f"in {res.wall_s:.1f} s; {', '.join(files[:3])} in {out}/")
-    bad = [r for r in res.rows if r["status"] != "ok"]
-    if bad:
-        from ..bench.expected import unexpected
+    return _report(res.rows, res.ran, res.skipped, res.wall_s, files, out)
 
-        worse = unexpected(bad)
-        ids = {id(r) for r in worse}
-        for r in bad[:10]:
-            known = "" if id(r) in ids else " (expected: docs/benchmark.md, Expected faults)"
-            print(f"hic-bench: {r['status']}{known}: {r['arm']}/{r['scenario']}/"
-                  f"{r['variant'] or '-'}/s{r['seed']}/{r['compensator']}: {r['error_type']}: "
-                  f"{r['error']}", file=sys.stderr)
-        if len(bad) > 10:
-            print(f"hic-bench: ... {len(bad) - 10} more not ok ({len(worse)} unexpected in all); "
-                  f"results.csv has every row", file=sys.stderr)
-        return 3 if worse else 0
-    return 0
+
+def _report(rows: list[dict], ran: int, skipped: int, wall_s: float, files: list[str],
+            out: Path) -> int:
+    """Print what ran and the first rows that are not ok; exit 3 if one was unexpected."""
+    n_ok = sum(r["status"] == "ok" for r in rows)
+    print(f"{len(rows)} run(s), {n_ok} ok ({ran} point(s) run, {skipped} resumed) "
+          f"in {wall_s:.1f} s; {', '.join(files[:3])} in {out}/")
+    bad = [r for r in rows if r["status"] != "ok"]
+    if not bad:
+        return 0
+    from ..studies.bench.expected import unexpected
+
+    worse = unexpected(bad)
+    ids = {id(r) for r in worse}
+    for r in bad[:10]:
+        known = "" if id(r) in ids else " (expected: docs/benchmark.md, Expected faults)"
+        print(f"hic-bench: {r['status']}{known}: {r['arm']}/{r['scenario']}/"
+              f"{r['variant'] or '-'}/s{r['seed']}/{r['compensator']}: {r['error_type']}: "
+              f"{r['error']}", file=sys.stderr)
+    if len(bad) > 10:
+        print(f"hic-bench: ... {len(bad) - 10} more not ok ({len(worse)} unexpected in all); "
+              f"results.csv has every row", file=sys.stderr)
+    return 3 if worse else 0
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -101,7 +101,8 @@ def _write_case(partial: Path, name: str, run) -> None:
 
     import numpy as np
 
-    from ..io.run_folder import atomic_write, write_case_csv, write_events
+    from ..experiment.run_folder import write_case_csv, write_events
+    from ..files import atomic_write
 
     write_case_csv(partial / f"{name}.csv", run.result)
     if run.result.events:
@@ -110,6 +111,37 @@ def _write_case(partial: Path, name: str, run) -> None:
         buf = io.BytesIO()
         np.savez(buf, **run.plant_record)
         atomic_write(partial / f"{name}_plant.npz", buf.getvalue())
+
+
+def _build(cfg, cases: list[str] | None) -> dict:
+    """Every case of the run, built before anything runs or is written.
+
+    Building checks the URDF, names, reachability and weights, so a mistake in the
+    last case is reported at once; a robot's kernels are warmed up on our own plant,
+    not with the arm waiting.
+    """
+    from .. import experiment
+
+    built = experiment.prepare_experiment(cfg, cases)
+    if any(getattr(sc.plant, "real_robot", False) for sc in built.values()):
+        _robot_log()
+        from ..experiment.franka import warm_up
+
+        for name in built:
+            warm_up(cfg.cases[name])
+    return built
+
+
+def _summary(runs: dict, metrics: dict, compare, elapsed: float, out: Path) -> None:
+    """Print the warnings the runs recorded as events, the SSE table and the timing."""
+    from ..experiment.run_folder import sse_table
+
+    for name, r in runs.items():
+        for ev in r.result.events:
+            if ev.kind == "surface_faces_away":
+                print(f"hic-run: warning: case {name}: {ev.values['message']}", file=sys.stderr)
+    print(sse_table(metrics, compare))
+    print(f"\n{len(runs)} case(s) in {elapsed:.1f} s; results in {out}/")
 
 
 def run(argv: list[str] | None = None) -> int:
@@ -121,22 +153,14 @@ def run(argv: list[str] | None = None) -> int:
         return 0
 
     from .. import experiment
-    from ..io.config import load_config, resolve_config
-    from ..io.run_folder import RunFolder, sse_table
+    from ..experiment.run_folder import RunFolder
+    from ..schema.config import load_config, resolve_config
 
     cfg = load_config(resolve_config(args.config))
     out = Path(args.out) if args.out else Path("runs") / cfg.name
     if out.exists() and not args.force:  # before the (slower) checks below
         raise ConfigError("--out", f"run folder {out} exists; pass --force to replace it")
-    # Every case is built (URDF, names, reachability, weights) before anything runs
-    # or is written: a mistake in the last case of a sweep is reported at once.
-    scenarios = experiment.prepare_experiment(cfg, args.cases)
-    if any(getattr(sc.plant, "real_robot", False) for sc in scenarios.values()):
-        _robot_log()
-        from ..experiment.franka import warm_up
-
-        for name in scenarios:  # the kernels compile on our own plant, not with the arm waiting
-            warm_up(cfg.cases[name])
+    built = _build(cfg, args.cases)
     live = _start_viz(args, cfg)
     # Everything goes to a partial folder first, swapped into place when complete.
     folder = RunFolder(out, force=args.force)
@@ -147,7 +171,7 @@ def run(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     try:
         runs = experiment.run_experiment(
-            cfg, args.cases, scenarios=scenarios,
+            cfg, args.cases, built=built,
             progress=lambda name: print(f"running case {name} ...", flush=True),
             done=lambda name, r: _write_case(folder.partial, name, r))
         elapsed = time.perf_counter() - t0
@@ -165,12 +189,7 @@ def run(argv: list[str] | None = None) -> int:
               f"{folder.partial} (marked PARTIAL)", file=sys.stderr)
         return 130
 
-    for name, r in runs.items():  # warnings the runs recorded as events
-        for ev in r.result.events:
-            if ev.kind == "surface_faces_away":
-                print(f"hic-run: warning: case {name}: {ev.values['message']}", file=sys.stderr)
-    print(sse_table(metrics, cfg.compare))
-    print(f"\n{len(runs)} case(s) in {elapsed:.1f} s; results in {out}/")
+    _summary(runs, metrics, cfg.compare, elapsed, out)
     if live is not None:
         from ..viz import play_cases
 

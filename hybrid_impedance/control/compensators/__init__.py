@@ -16,7 +16,7 @@
 * :mod:`.eso`: ``eso`` (an extended-state observer per task axis, Gao 2003; no model).
 
 Their equations, sources and gain rules are in each module and in
-``docs/compensators.md``; their config sections in :mod:`hybrid_impedance.spec.compensator`.
+``docs/compensators.md``; their config sections in :mod:`hybrid_impedance.schema.compensator`.
 """
 
 from .adaptive import AdaptiveInverseDynamics
@@ -37,15 +37,9 @@ from .disturbance_observer import DisturbanceObserver
 from .eso import ExtendedStateObserver
 from .force_integral import ForceIntegral
 from .identified import IdentifiedModel
+from .learning import LEARNING_RULES, LearningRule, leakage_gain
 from .momentum_observer import MomentumObserver, MomentumObserverCompensator
-from .network import (
-    LEARNING_RULES,
-    LearningRule,
-    NetworkWeights,
-    NeuralCompensator,
-    OfflineFit,
-    leakage_gain,
-)
+from .network import NetworkWeights, NeuralCompensator, OfflineFit
 from .rbf import RBFCompensator
 from .time_delay import TimeDelayEstimation
 
