@@ -5,7 +5,7 @@
 
 For each arm, one point of ``hic-bench``'s default grid (the scenario's first variant,
 seed ``--seed``, 3 s runs, the fair rehearsal) is run the way a worker runs it
-(:func:`~hybrid_impedance.bench.runner.run_bench_point`: one parse, one scenario per
+(:func:`~hybrid_impedance.studies.bench.runner.run_bench_point`: one parse, one scenario per
 uncompensated run, one shared rehearsal), after a warm-up point, ``--repeats`` times.
 Printed per compensator, the median over the repeats of:
 
@@ -40,25 +40,25 @@ for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from hybrid_impedance.bench.grid import build_grid  # noqa: E402
-from hybrid_impedance.bench.runner import _warm_up  # noqa: E402
-from hybrid_impedance.experiment.build import build_scenario  # noqa: E402
+from hybrid_impedance.experiment.build import build_case  # noqa: E402
 from hybrid_impedance.experiment.run import run_case  # noqa: E402
-from hybrid_impedance.io.config import parse_config  # noqa: E402
+from hybrid_impedance.schema.config import parse_config  # noqa: E402
+from hybrid_impedance.studies.bench.grid import build_grid  # noqa: E402
+from hybrid_impedance.studies.bench.runner import _warm_up  # noqa: E402
 
 
 def _path(run) -> str:
     """``compiled`` when the case's controller took the fused compiled loop."""
     if run is None:
         return "?"
-    controller = run.scenario.controller(_compensator(run))
+    controller = run.built.controller(_compensator(run))
     return "compiled" if controller.compiled() is not None else "python"
 
 
 def _compensator(run):
     from hybrid_impedance.experiment.run import build_compensator
 
-    return build_compensator(run.config.compensator, run.scenario.task.m, run.config.seed,
+    return build_compensator(run.config.compensator, run.built.task.m, run.config.seed,
                              lambda: None)
 
 
@@ -72,15 +72,15 @@ def time_point(payload: dict, share: bool = True) -> dict:
     cfg = parse_config(payload["config"], payload["base_dir"], name=payload["name"])
     parse_s = time.perf_counter() - w0
     cache: dict = {}
-    scenarios: dict = {}
+    built_cases: dict = {}
     cases = {}
     for name in payload["cases"]:
         case = cfg.cases[name]
         c, w = time.process_time(), time.perf_counter()
         key = case.uncompensated_key() if share else name
-        if key not in scenarios:
-            scenarios[key] = build_scenario(case)
-        run = run_case(case, cache=cache, scenario=scenarios[key])
+        if key not in built_cases:
+            built_cases[key] = build_case(case)
+        run = run_case(case, cache=cache, built=built_cases[key])
         cpu, wall = time.process_time() - c, time.perf_counter() - w
         loop = run.loop_s if run.loop_s is not None else 0.0
         cases[name] = {"cpu_s": cpu, "wall_s": wall, "loop_s": loop, "setup_s": wall - loop,

@@ -140,7 +140,7 @@ def fr3_recording(seconds: float, case_name: str = "with_nn"):
     case = _case("fr3", case_name)
     case = case.model_copy(update={"simulation": case.simulation.model_copy(
         update={"duration": seconds})})
-    sc = build_scenario(case)
+    sc = build_case(case)
     comp, _, _ = make_compensator(case.compensator, sc.task.m,
                                   lambda: sc.run(NoCompensator(sc.task.m)), case.seed)
     log = sc.run(comp)

@@ -18,7 +18,7 @@ registry             group              tag key        YAML section             
 (an entry-point group is ``hybrid_impedance`` followed by its column's suffix).
 
 Each :class:`Entry` is a name, its spec type (a
-:class:`~hybrid_impedance.spec.base.Spec` subclass, or a frozen dataclass,
+:class:`~hybrid_impedance.schema.base.Spec` subclass, or a frozen dataclass,
 whose tag field is ``Literal["<name>"]``, with its own validated options) and
 its factory, which turns a spec and the registry's context into the runtime
 object. This module imports nothing of the package but
@@ -191,7 +191,7 @@ class ScenarioContext:
 
     Attributes:
         arm: the arm the scenario transforms, a
-            :class:`~hybrid_impedance.bench.scenarios.base.ArmFacts` (typed ``Any``:
+            :class:`~hybrid_impedance.studies.bench.scenarios.base.ArmFacts` (typed ``Any``:
             the registry imports nothing above it).
     """
 
@@ -422,7 +422,7 @@ class SectionError(ValueError):
     """A chosen section failed its own spec's validation.
 
     A :class:`ValueError`, so pydantic reports it at the section's key; the
-    schema's error formatting (:func:`hybrid_impedance.spec.base.error_parts`)
+    schema's error formatting (:func:`hybrid_impedance.schema.base.error_parts`)
     reads ``error`` against ``spec`` to name the sub-key.
 
     Attributes:

@@ -1,6 +1,6 @@
 """The benchmark's shortcuts change no number: a point run in a busy worker equals its cases alone.
 
-``hic-bench`` shares work inside a point (one scenario per uncompensated run, one fair
+``hic-bench`` shares work inside a point (one built case per uncompensated run, one fair
 rehearsal for every compensator that rehearses) and across the points a worker runs
 (the arms' models, the compiled kernels). None of it may move a result: every row's
 metrics must be bit for bit those of building and running that case alone, in a fresh
@@ -14,10 +14,10 @@ import json
 import numpy as np
 import pytest
 
-from hybrid_impedance.bench.grid import build_grid
-from hybrid_impedance.bench.runner import DETERMINISTIC_EXCLUDE, run_bench_point
 from hybrid_impedance.experiment.run import run_case
-from hybrid_impedance.io.config import parse_config
+from hybrid_impedance.schema.config import parse_config
+from hybrid_impedance.studies.bench.grid import build_grid
+from hybrid_impedance.studies.bench.runner import DETERMINISTIC_EXCLUDE, run_bench_point
 
 from .conftest import ROOT, short_case
 
@@ -83,7 +83,7 @@ def test_the_stacked_posture_pseudo_inverse_is_the_per_sample_one():
     from hybrid_impedance.simulation.metrics import posture_metrics
 
     run = run_case(short_case(ROOT / "configs" / "panda_wall.yaml", "without_nn", 0.3))
-    sc, r = run.scenario, run.result
+    sc, r = run.built, run.result
     posture = sc.nullspace.q_posture if sc.nullspace is not None else sc.q0
     err = r.q - sc.robot.angles(sc.robot.configuration(np.asarray(posture, float)))
     e_null = np.empty(len(r))

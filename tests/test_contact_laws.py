@@ -34,7 +34,7 @@ import numpy as np
 
 from hybrid_impedance.plants.contact import ContactLaw
 from hybrid_impedance.registry import ContactLawContext, Entry
-from hybrid_impedance.spec.base import PosFloat, Spec
+from hybrid_impedance.schema.base import PosFloat, Spec
 
 
 class MlsAgain(Spec):
@@ -97,8 +97,8 @@ import numpy as np
 import yaml
 from hybrid_impedance.control.compensators import NoCompensator
 from hybrid_impedance.errors import ConfigError
-from hybrid_impedance.experiment.build import build_scenario
-from hybrid_impedance.io.config import parse_config
+from hybrid_impedance.experiment.build import build_case
+from hybrid_impedance.schema.config import parse_config
 
 paper, walls, frame = sys.argv[1], json.loads(sys.argv[2]), json.loads(sys.argv[3])
 out = {}
@@ -114,12 +114,12 @@ def case(wall, needs_frame, plant=None):
         raw["plant"] = plant
     return parse_config(raw, __import__('pathlib').Path(paper).parent).base
 for label, (wall, needs_frame) in walls.items():
-    sc = build_scenario(case(wall, needs_frame))
+    sc = build_case(case(wall, needs_frame))
     r = sc.run(NoCompensator(sc.task.m))
     out[label] = {"env": type(sc.environment).__name__, "completed": r.completed,
                   **{k: getattr(r, k).tolist() for k in ("q", "tau", "f_e")}}
 try:
-    build_scenario(case(walls["flat_plugin"][0], False, {"engine": "mujoco"}))
+    build_case(case(walls["flat_plugin"][0], False, {"engine": "mujoco"}))
     out["mujoco"] = "built"
 except ConfigError as exc:
     out["mujoco"] = str(exc)
@@ -242,7 +242,7 @@ def test_the_builtin_laws_hand_over_their_compiled_walls():
 def test_a_bad_law_section_is_one_line_at_its_key(wall, message):
     import yaml
 
-    from hybrid_impedance.io.config import parse_config
+    from hybrid_impedance.schema.config import parse_config
 
     raw = yaml.safe_load(PAPER.read_text())
     raw.pop("cases"), raw.pop("compare")
@@ -255,7 +255,7 @@ def test_a_bad_law_section_is_one_line_at_its_key(wall, message):
 def _paper_case(wall, plant=None, frame=False):
     import yaml
 
-    from hybrid_impedance.io.config import parse_config
+    from hybrid_impedance.schema.config import parse_config
 
     raw = yaml.safe_load(PAPER.read_text())
     raw.pop("cases"), raw.pop("compare")
@@ -279,10 +279,10 @@ MUJOCO = {"engine": "mujoco", "mujoco": {"timestep": 0.00025}}
 ], ids=["plane", "cylinder"])
 def test_the_spring_damper_as_a_section_runs_on_mujoco_as_the_flat_keys_do(flat, section):
     from hybrid_impedance.control.compensators import NoCompensator
-    from hybrid_impedance.experiment.build import build_scenario
+    from hybrid_impedance.experiment.build import build_case
 
     frame = flat["model"] == "cylinder"
-    a, b = (build_scenario(_paper_case(w, MUJOCO, frame)) for w in (flat, section))
+    a, b = (build_case(_paper_case(w, MUJOCO, frame)) for w in (flat, section))
     ra, rb = (sc.run(NoCompensator(sc.task.m)) for sc in (a, b))
     assert ra.completed and rb.completed
     for key in ("q", "tau", "f_e"):
@@ -294,9 +294,9 @@ def test_a_plugin_law_that_is_a_spring_damper_runs_on_mujoco():
     # MuJoCo, as the built-in spring-damper does
     from hybrid_impedance import registry
     from hybrid_impedance.control.compensators import NoCompensator
-    from hybrid_impedance.experiment.build import build_scenario
+    from hybrid_impedance.experiment.build import build_case
     from hybrid_impedance.plants.contact import ContactLaw
-    from hybrid_impedance.spec.base import PosFloat, Spec
+    from hybrid_impedance.schema.base import PosFloat, Spec
 
     class Stiff(Spec):
         law: Literal["stiff"] = "stiff"
@@ -316,15 +316,15 @@ def test_a_plugin_law_that_is_a_spring_damper_runs_on_mujoco():
                                                   StiffLaw(spec.K)))
     try:
         law = {"model": "plane", **PLANE, "law": {"law": "stiff", "K": 1e4}}
-        sc = build_scenario(_paper_case(law, MUJOCO))
-        ref = build_scenario(_paper_case({"model": "kelvin_voigt", **PLANE, "K": 1e4, "B": 0.0},
+        sc = build_case(_paper_case(law, MUJOCO))
+        ref = build_case(_paper_case({"model": "kelvin_voigt", **PLANE, "K": 1e4, "B": 0.0},
                                          MUJOCO))
         r, q = (s.run(NoCompensator(s.task.m)) for s in (sc, ref))
         np.testing.assert_array_equal(r.f_e, q.f_e)
         # the paper's law as a section is its compiled wall, which MuJoCo refuses as before
         with pytest.raises(ConfigError, match=r"^wall.model: CylinderWall with a "
                                               "MillsLockhorstWall contact is not a MuJoCo"):
-            build_scenario(_paper_case({**CYL, "law": {"law": "mills_lockhorst", **MLS}},
+            build_case(_paper_case({**CYL, "law": {"law": "mills_lockhorst", **MLS}},
                                        MUJOCO, frame=True))
     finally:
         registry.CONTACT_LAWS.unregister("stiff")

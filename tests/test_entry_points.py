@@ -21,7 +21,7 @@ from hybrid_impedance import registry
 from hybrid_impedance.entry_points import BUILTINS, REGISTRIES
 from hybrid_impedance.errors import PluginError
 from hybrid_impedance.registry import Entry, Registry
-from hybrid_impedance.spec.base import PosFloat, Spec
+from hybrid_impedance.schema.base import PosFloat, Spec
 
 from .conftest import ROOT
 from .test_plugins import install
@@ -48,7 +48,7 @@ def test_every_builtin_is_registered_first_in_its_registry_and_is_the_listed_obj
             # each entry is defined in the module that defines its section type's tag
             module = value.split(":")[0]
             assert reg.entry(name).spec.__module__ == module or \
-                value.startswith("hybrid_impedance.bench.scenarios."), value
+                value.startswith("hybrid_impedance.studies.bench.scenarios."), value
 
 
 def test_stale_metadata_of_the_package_itself_is_not_read(tmp_path):
@@ -57,7 +57,7 @@ def test_stale_metadata_of_the_package_itself_is_not_read(tmp_path):
     site = install(tmp_path / "site", {}, "hybrid-impedance-stale")
     info = next(site.glob("*.dist-info"))
     (info / "entry_points.txt").write_text(
-        "[hybrid_impedance.compensators]\nnn = hybrid_impedance.spec.compensator:GONE\n")
+        "[hybrid_impedance.compensators]\nnn = hybrid_impedance.schema.compensator:GONE\n")
     code = ("import hybrid_impedance.registry as r; print(' '.join(r.COMPENSATORS.names()))")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           cwd=ROOT, env={"PYTHONPATH": f"{site}:{ROOT}", "PATH": ""},
@@ -69,7 +69,7 @@ def test_stale_metadata_of_the_package_itself_is_not_read(tmp_path):
 def test_a_plugin_cannot_replace_a_builtin(tmp_path):
     code = ("from typing import Literal\n"
             "from hybrid_impedance.registry import Entry\n"
-            "from hybrid_impedance.spec.base import Spec\n"
+            "from hybrid_impedance.schema.base import Spec\n"
             "class Mine(Spec):\n    type: Literal['nn'] = 'nn'\n"
             "ENTRY = Entry('nn', Mine, lambda spec, ctx: None)\n")
     site = install(tmp_path / "site", {"hic_mine.py": code}, "hic-mine")
@@ -83,7 +83,7 @@ def test_a_plugin_cannot_replace_a_builtin(tmp_path):
     last = proc.stderr.strip().splitlines()[-1]
     assert proc.returncode == 1 and last.startswith("hybrid_impedance.errors.PluginError")
     assert ("plug-in 'nn' (hic_mine:ENTRY) takes the name of the compensator 'nn' already "
-            "registered (hybrid_impedance.spec.compensator.NeuralNetwork)") in last
+            "registered (hybrid_impedance.schema.compensator.NeuralNetwork)") in last
 
 
 class _Old(Spec):

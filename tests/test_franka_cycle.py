@@ -23,15 +23,15 @@ LEAD = 1 + 1000 + 300  # the approach move at rest (1 s) and the tare (0.3 s): s
 @pytest.fixture(scope="module")
 def recording():
     """1 s of the without-NN case on our own plant: q, q̇ and τ_J as a robot would send them."""
-    from hybrid_impedance.experiment.build import build_scenario
+    from hybrid_impedance.experiment.build import build_case
     from hybrid_impedance.experiment.franka import load_case
     from hybrid_impedance.plants.franka.replay import Recording
-    from hybrid_impedance.spec import PlantChoice
+    from hybrid_impedance.schema import PlantChoice
 
     case = load_case(CONFIG, "without_nn")[0]
     case = case.model_copy(update={"plant": PlantChoice(), "simulation":
                                    case.simulation.model_copy(update={"duration": 1.0})})
-    sc = build_scenario(case)
+    sc = build_case(case)
     from hybrid_impedance.control.compensators import NoCompensator
 
     log = sc.run(NoCompensator(sc.task.m))

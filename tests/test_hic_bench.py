@@ -22,14 +22,10 @@ from hybrid_impedance.studies.bench.grid import (
     perturbation,
     seed_streams,
 )
-from hybrid_impedance.studies.bench.leaderboard import (
-    group_stats,
-    holm,
-    leaderboard_markdown,
-    ratio_ci,
-)
+from hybrid_impedance.studies.bench.leaderboard import group_stats, leaderboard_markdown
 from hybrid_impedance.studies.bench.runner import DETERMINISTIC_EXCLUDE, finish_rows, run_bench
 from hybrid_impedance.studies.bench.scenarios import ScenarioSpec, Variant
+from hybrid_impedance.studies.bench.statistics import holm, ratio_ci
 
 from .conftest import ROOT
 

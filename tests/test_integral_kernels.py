@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from hybrid_impedance.control.compensators import python_reference
-from hybrid_impedance.experiment.build import build_scenario
+from hybrid_impedance.experiment.build import build_case
 from hybrid_impedance.experiment.run import make_compensator
 
 from .conftest import PAPER, ROOT, short_case
@@ -30,7 +30,7 @@ def test_the_kernel_runs_fused_and_equals_the_python_step_exactly(monkeypatch, r
     """The compiled run never calls the Python step, and its logs are the reference's."""
     path, case, duration = RUNS[run]
     cc = short_case(path, case, duration, compensator={"type": name, **options})
-    sc = build_scenario(cc)
+    sc = build_case(cc)
 
     def build():
         comp, _, _ = make_compensator(cc.compensator, sc.task.m, lambda: None, cc.seed)

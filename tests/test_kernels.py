@@ -452,7 +452,7 @@ def test_step_on_live_views_equals_the_step_on_copies(path):
     # are the same step: two controllers stepped on the same replayed states, bit for bit
     from hybrid_impedance.control.compensators import NetworkWeights
 
-    sc = build_scenario(short_case(path, "with_nn", 0.1))
+    sc = build_case(short_case(path, "with_nn", 0.1))
     log = sc.run(NoCompensator(sc.task.m))
     rng = np.random.default_rng(3)
     weights = NetworkWeights.random(sc.task.m, 6, rng)

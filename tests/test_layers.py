@@ -340,20 +340,20 @@ def test_the_edge_reader_sees_every_kind_of_import(tmp_path):
     src = ("from typing import TYPE_CHECKING\nimport importlib\n"
            "if TYPE_CHECKING:\n    from .model import RobotModel\n"
            "def f():\n    from ..kernels import plant\n"
-           "    return importlib.import_module('hybrid_impedance.spec.case')\n"
-           "BUILTINS = 'hybrid_impedance.bench.scenarios'\n"
+           "    return importlib.import_module('hybrid_impedance.schema.case')\n"
+           "BUILTINS = 'hybrid_impedance.studies.bench.scenarios'\n"
            "ENTRY = 'hybrid_impedance.control.estimators:IDEAL_ENTRY'\n")
     v = _Imports("hybrid_impedance.robot.urdf")
     v.visit(ast.parse(src))
     assert {t: e.how for t, e in v.edges.items()} == {
         "hybrid_impedance.robot.model": "TYPE_CHECKING import",
         "hybrid_impedance.kernels.plant": "import",
-        "hybrid_impedance.spec.case": "import_module",
-        "hybrid_impedance.bench.scenarios": "module name as a string",
+        "hybrid_impedance.schema.case": "import_module",
+        "hybrid_impedance.studies.bench.scenarios": "module name as a string",
         "hybrid_impedance.control.estimators": "entry point as a string"}
-    assert v.edges["hybrid_impedance.spec.case"].line == 7
+    assert v.edges["hybrid_impedance.schema.case"].line == 7
     # what only looks like a module: the distribution's name, a logger's
-    v = _Imports("hybrid_impedance.io.run_folder")
+    v = _Imports("hybrid_impedance.experiment.run_folder")
     v.visit(ast.parse("import logging\nV = {'hybrid_impedance': 1}\n"
                       "log = logging.getLogger('hybrid_impedance.plants')\n"))
     assert v.edges == {}
@@ -469,7 +469,7 @@ def test_importing_the_registry_registers_every_built_in():
 def test_importing_the_simulation_loads_neither_matplotlib_nor_meshcat():
     # the benchmark's workers import its runner and command: they draw no figure
     code = ("import sys, hybrid_impedance.simulation, hybrid_impedance.experiment, "
-            "hybrid_impedance.bench.runner, hybrid_impedance.cli.bench; "
+            "hybrid_impedance.studies.bench.runner, hybrid_impedance.cli.bench; "
             "print(sorted(m for m in ('matplotlib', 'meshcat') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, cwd=ROOT).stdout.strip()

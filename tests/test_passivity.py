@@ -25,10 +25,10 @@ from hybrid_impedance.control.passivity import (
     task_energy,
 )
 from hybrid_impedance.errors import ConfigError, ParameterError
-from hybrid_impedance.experiment.build import build_scenario
-from hybrid_impedance.io.config import merge, parse_config
+from hybrid_impedance.experiment.build import build_case
 from hybrid_impedance.kernels import passivity as kp
 from hybrid_impedance.registry import SENSORS, SensorContext
+from hybrid_impedance.schema.config import merge, parse_config
 from hybrid_impedance.simulation.loop import simulate
 
 from .conftest import PAPER, PUMA
@@ -200,7 +200,7 @@ TANK = {"passivity": {"type": "energy_tank", "bound": 0.2, "low": 0.0, "high": 0
 
 def _run(over: dict):
     case = _paper(over)
-    sc = build_scenario(case)
+    sc = build_case(case)
     ctl = sc.controller(NoCompensator(sc.task.m))
     r = simulate(sc.plant, ctl, sc.reference, sc.q0, limits=sc.limits,
                  sensors=SENSORS.build(sc.sensors, SensorContext(sc.robot.n, sc.dt)),
@@ -236,9 +236,9 @@ def test_both_layers_off_are_the_plain_controller():
     """Without a ``controller`` section the case dumps as before and takes the compiled path."""
     case = _paper({})
     assert "controller" not in case.model_dump(mode="json")
-    sc = build_scenario(case)
+    sc = build_case(case)
     assert sc.controller(NoCompensator(sc.task.m)).compiled() is not None
-    on = build_scenario(_paper({"controller": TANK}))
+    on = build_case(_paper({"controller": TANK}))
     # a layer on runs inside the compiled step (tests/test_passivity_compiled.py), unless
     # its Python path is forced
     assert on.controller(NoCompensator(on.task.m)).compiled() is not None
@@ -282,7 +282,7 @@ def test_bad_layer_input_is_one_line_exit_2(tmp_path, capsys, section, expect):
 def test_guard_band_above_nyquist_names_the_period():
     with pytest.raises(ConfigError, match="controller.guard.band: f_hi 800 Hz is above the "
                                           "Nyquist rate 500 Hz"):
-        build_scenario(_paper({"controller": {"guard": {"type": "oscillation",
+        build_case(_paper({"controller": {"guard": {"type": "oscillation",
                                                         "band": [40.0, 800.0]}}}))
 
 
@@ -324,13 +324,13 @@ def test_default_bound_is_the_paper_task_s_energy():
     """The paper's task: the tool slides 0.432 m along the wall against K_d = 250 N/m and
     presses 10 N with K_d = 250 N/m on the normal: ½·250·0.432² + 10²/250 = 23.728 J; the
     gate's top is a quarter of it; an explicit bound overrides the task's."""
-    sc = build_scenario(_paper({"controller": {"passivity": {"type": "energy_tank"}}}))
+    sc = build_case(_paper({"controller": {"passivity": {"type": "energy_tank"}}}))
     tank = sc.layers.passivity
     assert math.isclose(tank.bound, 0.5 * 250 * 0.432 ** 2 + 10.0 ** 2 / 250, rel_tol=1e-9)
     assert tank.high == 0.25 * tank.bound and tank.T0 == tank.bound
     ctl = sc.controller(NoCompensator(sc.task.m))
     assert ctl.layers.T == tank.bound
-    given = build_scenario(_paper({"controller": TANK})).layers.passivity
+    given = build_case(_paper({"controller": TANK})).layers.passivity
     assert (given.bound, given.high) == (0.2, 0.1)
     assert EnergyTank(bound=2.0).resolved(TaskEnergy(50.0, 1.0)).bound == 2.0
     assert EnergyTank().resolved(TaskEnergy(3.0, 1.0)) == EnergyTank(bound=4.0, high=1.0)
@@ -343,9 +343,9 @@ def test_default_bound_refuses_a_task_without_energy_and_initial_above_it():
              "controller": {"passivity": {"type": "energy_tank"}}}
     with pytest.raises(ConfigError, match="controller.passivity.bound: the task's energy "
                                           "is 0 J"):
-        build_scenario(_paper(still))
+        build_case(_paper(still))
     with pytest.raises(ConfigError, match="controller.passivity.initial"):
-        build_scenario(_paper({"controller": {"passivity": {"type": "energy_tank",
+        build_case(_paper({"controller": {"passivity": {"type": "energy_tank",
                                                             "initial": 100.0}}}))
     with pytest.raises(ParameterError, match="resolve"):
         _ = EnergyTank().T0
@@ -353,7 +353,7 @@ def test_default_bound_refuses_a_task_without_energy_and_initial_above_it():
 
 def test_bench_controller_option_adds_each_compensator_with_its_layers():
     """``--controller-option passivity both``: every compensator again as +tank, +tank+guard."""
-    from hybrid_impedance.bench.grid import build_grid
+    from hybrid_impedance.studies.bench.grid import build_grid
 
     grid = build_grid(["paper"], ["paper"], ["none", "nn"], 1, layers=["passivity", "both"],
                       validate=False)
@@ -437,7 +437,7 @@ def test_fused_step_is_the_composition_of_its_kernels():
 
 
 def test_layered_case_names_map_to_their_compensator():
-    from hybrid_impedance.bench.layers import layer_suffix, plain_compensator
+    from hybrid_impedance.studies.bench.layers import layer_suffix, plain_compensator
 
     assert [layer_suffix(c) for c in ("nn", "nn+tank", "nn+guard", "nn+tank+guard")] == \
         [None, "tank", "guard", "tank+guard"]
@@ -446,7 +446,7 @@ def test_layered_case_names_map_to_their_compensator():
 
 
 def test_a_layered_case_inherits_its_compensator_s_expected_faults():
-    from hybrid_impedance.bench.expected import expected_reason, unexpected
+    from hybrid_impedance.studies.bench.expected import expected_reason, unexpected
 
     plain = expected_reason("time_delay", "delay", "paper", "torque_divergence")
     assert plain is not None
@@ -473,7 +473,7 @@ def _row(comp: str, seed: int, sse: float, status: str = "ok", **metrics) -> dic
 def test_the_leaderboard_compares_a_layered_case_with_itself_without_layers():
     """nn+guard's ratio is to nn at the same seed (not to none); a layered fault is +∞ and
     counted; the overshoot and the losses after settling read plain → layered."""
-    from hybrid_impedance.bench.leaderboard import (
+    from hybrid_impedance.studies.bench.leaderboard import (
         layered_markdown,
         layered_stats,
         leaderboard_markdown,
@@ -514,7 +514,7 @@ def test_the_default_band_ends_at_the_control_period_s_nyquist_rate(period, nyqu
     2 kHz loop builds (a band fixed at 500 Hz was refused at 500 Hz)."""
     sim = {"simulation": {"control_period": period, "integration_step": min(period, 1e-3),
                           "duration": 0.1}}
-    sc = build_scenario(_paper(merge(sim, {"controller": {"guard": {"type": "oscillation"}}})))
+    sc = build_case(_paper(merge(sim, {"controller": {"guard": {"type": "oscillation"}}})))
     assert sc.layers.guard.band == (40.0, nyquist)
     N, k0, k1 = sc.layers.guard.bins(period)
     assert k1 == N // 2 and k0 == 3  # 40 Hz over bins of 1/(N dt) = 15.6 Hz: the third
@@ -526,13 +526,13 @@ def test_the_default_threshold_is_a_tenth_of_the_largest_target_force():
     target: 2.5 N; no force target: refused at the key; a given threshold is kept."""
     guard = {"controller": {"guard": {"type": "oscillation"}}}
     # the sampled cycloid ends at 9.9999999998 N (its last sample is 1 ms short of 3 s)
-    assert build_scenario(_paper(guard)).layers.guard.threshold == pytest.approx(1.0, rel=1e-9)
+    assert build_case(_paper(guard)).layers.guard.threshold == pytest.approx(1.0, rel=1e-9)
     harder = merge(guard, {"task": {"force": {"end": 25.0}}})
-    assert build_scenario(_paper(harder)).layers.guard.threshold == pytest.approx(2.5, rel=1e-9)
+    assert build_case(_paper(harder)).layers.guard.threshold == pytest.approx(2.5, rel=1e-9)
     given = merge(harder, {"controller": {"guard": {"threshold": 0.3}}})
-    assert build_scenario(_paper(given)).layers.guard.threshold == 0.3
+    assert build_case(_paper(given)).layers.guard.threshold == 0.3
     with pytest.raises(ConfigError, match="controller.guard.threshold: the task's largest "
                                           "target force is 0 N"):
-        build_scenario(_paper(merge(guard, {"task": {"force": None}})))
+        build_case(_paper(merge(guard, {"task": {"force": None}})))
     with pytest.raises(ParameterError, match="resolved"):
         PassivityLayers(None, OscillationGuard(), np.array([True]), [1.0], [1.0], [1.0], DT)

@@ -15,13 +15,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hybrid_impedance.bench.grid import build_grid
 from hybrid_impedance.control.passivity import python_layers, python_layers_forced
-from hybrid_impedance.experiment.build import build_scenario
+from hybrid_impedance.experiment.build import build_case
 from hybrid_impedance.experiment.run import build_compensator
-from hybrid_impedance.io.config import parse_config
 from hybrid_impedance.registry import SENSORS, SensorContext
+from hybrid_impedance.schema.config import parse_config
 from hybrid_impedance.simulation.loop import simulate
+from hybrid_impedance.studies.bench.grid import build_grid
 
 #: The cells: arm, scenario (each scenario's last variant, the quick grid's 1 s runs).
 CELLS = [(arm, s) for arm in ("paper", "panda_wall") for s in ("stiffness", "paper")]
@@ -48,7 +48,7 @@ def _cases(arm: str, scenario: str) -> dict:
 
 
 def _run(case):
-    sc = build_scenario(case)
+    sc = build_case(case)
     comp = build_compensator(case.compensator, sc.task.m, case.seed, lambda: None,
                              sc.compensator_acceleration())
     ctl = sc.controller(comp)
@@ -111,10 +111,10 @@ def test_python_layers_restores_the_switch():
 
 
 def test_the_run_s_events_are_the_same_on_both_paths():
-    """``Scenario.run`` merges the layers' events into the run's (by time): the compiled
+    """``BuiltCase.run`` merges the layers' events into the run's (by time): the compiled
     run's list equals the Python path's, contact events and guard events together."""
     case = _cases("paper", "stiffness")["none+guard"]
-    sc = build_scenario(case)
+    sc = build_case(case)
     fast = sc.run(build_compensator(case.compensator, sc.task.m, case.seed, lambda: None))
     with python_layers():
         slow = sc.run(build_compensator(case.compensator, sc.task.m, case.seed, lambda: None))

@@ -18,10 +18,11 @@ PKG = ROOT / "hybrid_impedance"
 MAX_MODULE_LINES = 400
 MAX_FUNCTION_LINES = 60
 
-PARALLEL = "being edited in parallel this session (issue 25/27/28 branches); split next"
+PARALLEL = ("not split this round: edited by this round's parallel branches (issues 25-28) "
+            "until they merged, and a split must keep every result bit-identical; split next")
 KERNEL = ("a numba kernel kept as one function: numba inlines nothing across calls, so a "
           "split costs a call per sample, and its equation reads as one block; kernels/ is "
-          "being edited in parallel")
+          "was edited in parallel this round")
 
 #: "module" or "module:qualified.function" -> why it stays over the limit.
 ALLOWED: dict[str, str] = {
@@ -35,6 +36,10 @@ ALLOWED: dict[str, str] = {
     "hybrid_impedance.robot.model": PARALLEL,
     "hybrid_impedance.studies.bench.grid": PARALLEL,
     "hybrid_impedance.studies.sweep.points": PARALLEL,
+    "hybrid_impedance.registry": (
+        "the registry core at layer 1 (docs/design.md): Registry, Entry, the per-registry "
+        "context records and the seven registries with their signatures read together, and "
+        "the top level is capped at 8 modules, so it is not split into two top-level ones"),
     "hybrid_impedance.plants.mujoco": (
         "the MuJoCo plant: building the model from the URDF and stepping it share one "
         "model/data pair and its index maps; being edited in parallel (contact laws); split "
@@ -63,7 +68,15 @@ ALLOWED: dict[str, str] = {
         KERNEL + " (one normalised step of Craig's adaptive law)"),
     "hybrid_impedance.kernels.control:outer_law": KERNEL + " (eq 11–14 and ε)",
     "hybrid_impedance.kernels.control:inverse_dynamics": KERNEL + " (eq 15 with the null space)",
-    "hybrid_impedance.kernels.linalg:row_svd": KERNEL + " (thin SVD by one-sided Jacobi rotations)",
+    "hybrid_impedance.kernels.linalg:row_svd_into": (
+        KERNEL + " (thin SVD by one-sided Jacobi rotations, into preallocated scratch)"),
+    "hybrid_impedance.kernels.franka:sense_step": (
+        KERNEL + " (the FR3 cycle's sense: observer, tare, wrench (Jᵀ)⁺r and envelope in one "
+        "call per cycle, which is what keeps the cycle's p99.9 in budget, docs/robots.md)"),
+    "hybrid_impedance.kernels.franka:command_step": (
+        KERNEL + " (the FR3 cycle's advance: τ − g, the blend, low-pass, rate limit and "
+        "limits in one call per cycle)"),
+    "hybrid_impedance.plants.franka.plant:FrankaPlant.__init__": PARALLEL,
     "hybrid_impedance.kernels.rnea:rnea": KERNEL + " (the recursive Newton–Euler passes)",
     "hybrid_impedance.simulation.loop:simulate": (
         "one computation read top to bottom (the record, the period, the loop, the last ε, "

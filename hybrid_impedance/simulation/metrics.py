@@ -147,10 +147,7 @@ def force_tracking_metrics(r: SimulationResult, band: float = 0.05,
             the force never settles): the bounces of a settled contact, not those of
             the first impact.
 
-    ``dwell`` (0.1 s) is longer than a period of the bounces seen on the stiff walls
-    (47–125 Hz, 8–21 ms) and than the oscillation guard's 64 ms window, so a bounce's
-    brief crossing of the band is not a settling; contact is required too, because
-    during a force ramp's first samples |f_d| is inside the band with the tool in the air.
+    ``dwell``: why 0.1 s, in :func:`_first_settling`.
     """
     force = r.force_mask
     linear = np.array([not a.startswith("r") for a in r.axes], dtype=bool)
@@ -175,8 +172,7 @@ def force_tracking_metrics(r: SimulationResult, band: float = 0.05,
     with np.errstate(over="ignore"):  # a run that blew up has an infinite RMS torque
         out["rms_torque"] = float(np.sqrt(np.mean(r.tau ** 2))) if n else None
     out["contact_losses"] = sum(e.kind == "contact_lost" for e in r.events)
-    out["first_settling_time"] = _first_settling(r, err, touching, band, dwell)
-    t_s = out["first_settling_time"]
+    out["first_settling_time"] = t_s = _first_settling(r, err, touching, band, dwell)
     out["contact_losses_after_settling"] = None if t_s is None else sum(
         e.kind == "contact_lost" and e.t >= t_s for e in r.events)
     return out
@@ -189,6 +185,11 @@ def _first_settling(r: SimulationResult, err: np.ndarray, touching: np.ndarray,
     Args:
         err: (N, f) f_e − f_d on the force axes, N; touching: samples with contact.
         band: the fraction of max |f_d| allowed; dwell: s.
+
+    ``dwell`` (0.1 s) is longer than a period of the bounces seen on the stiff walls
+    (47–125 Hz, 8–21 ms) and than the oscillation guard's 64 ms window, so a bounce's
+    brief crossing of the band is not a settling; contact is required too, because
+    during a force ramp's first samples |f_d| is inside the band with the tool in the air.
     """
     n = len(r)
     if not err.size or not touching.size or n < 2:

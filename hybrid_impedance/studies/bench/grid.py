@@ -40,7 +40,7 @@ __all__ = ["DEFAULT_ARMS", "DEFAULT_REHEARSAL", "DEFAULT_SEEDS", "ENGINES", "GAI
 DEFAULT_ARMS = ("paper", "ur5_wall", "panda_wall")
 #: The plant engines that simulate an arm (``--engine``).
 ENGINES = ("pinocchio", "mujoco")
-#: The modes ``--rehearsal`` accepts (:class:`~hybrid_impedance.spec.rehearsal.Rehearsal`).
+#: The modes ``--rehearsal`` accepts (:class:`~hybrid_impedance.schema.rehearsal.Rehearsal`).
 REHEARSAL_MODES = ("fair", "paper")
 #: The benchmark's rehearsal (issue 26 item 3): ``fair``, another reference and seed on the
 #: same plant, shared by every compensator that learns or identifies off-line and never the

@@ -33,19 +33,16 @@ the first settling beside it, plain → layered (issue 28's targets are stated s
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from .layers import layer_suffix, plain_compensator
+from .statistics import quartiles, ratio_ci, scores, verdict
 
-__all__ = ["ALPHA", "BOOTSTRAP_RESAMPLES", "KEY_METRICS", "LAYERED_METRICS", "CellVerdict",
-           "RatioCI", "Stats", "group_stats", "holm", "layered_markdown", "layered_stats",
-           "leaderboard_markdown", "quartiles", "ratio_ci", "scores", "summary_markdown",
-           "verdict"]
+__all__ = ["KEY_METRICS", "LAYERED_METRICS", "Stats", "group_stats", "layered_markdown",
+           "layered_stats", "leaderboard_markdown", "summary_markdown"]
 
 #: (column, heading) of the leaderboard's metrics, the ranking's first.
 KEY_METRICS = [("sse_fe", "SSE(f_e) N²"), ("rms_fe_error", "RMS f err N"),
@@ -56,163 +53,6 @@ KEY_METRICS = [("sse_fe", "SSE(f_e) N²"), ("rms_fe_error", "RMS f err N"),
 #: (column, heading) of the layered comparison's plain → layered metrics (medians, ok runs).
 LAYERED_METRICS = [("impact_overshoot", "overshoot N"),
                    ("contact_losses_after_settling", "losses after settling")]
-#: The family-wise significance level of a cell's "best".
-ALPHA = 0.05
-#: Bootstrap resamples of a ratio's confidence interval.
-BOOTSTRAP_RESAMPLES = 4999
-
-
-def quartiles(values: Sequence[float | None]) -> tuple[float, float, float] | None:
-    """(25th percentile, median, 75th percentile), numpy's linear rule; None if empty."""
-    v = [float(x) for x in values if x is not None and math.isfinite(float(x))]
-    if not v:
-        return None
-    q1, q2, q3 = np.percentile(v, [25, 50, 75])
-    return float(q1), float(q2), float(q3)
-
-
-def scores(rows: Sequence[dict], seeds: Sequence[int]) -> np.ndarray:
-    """(len(seeds),) SSE(f_e), N², of one compensator's rows in seed order; +∞ where not ok.
-
-    A seed with no row, a fault, an error or a non-finite SSE is +∞: it ranks last.
-    """
-    by_seed = {r["seed"]: r for r in rows}
-    out = np.full(len(seeds), np.inf)
-    for i, s in enumerate(seeds):
-        r = by_seed.get(s)
-        v = r.get("sse_fe") if r is not None and r["status"] == "ok" else None
-        if v is not None and math.isfinite(float(v)):
-            out[i] = float(v)
-    return out
-
-
-@dataclass(frozen=True)
-class RatioCI:
-    """A compensator's per-seed SSE(f_e) ratio to a reference: its median and 95 % CI.
-
-    Attributes:
-        median: median over the seeds of SSE(f_e) / the reference's SSE(f_e) (1).
-        low, high: the bootstrap percentile 95 % confidence interval of that median
-            (equal to it with one seed or when every ratio is the same).
-        n: seeds in the sample (where the reference ran ok).
-    """
-
-    median: float
-    low: float
-    high: float
-    n: int
-
-    def text(self) -> str:
-        """``0.12 [0.1, 0.15]`` (3 significant digits, ``inf`` for a majority of faults)."""
-        if self.low == self.high == self.median:
-            return f"{self.median:.3g}"
-        return f"{self.median:.3g} [{self.low:.2g}, {self.high:.2g}]"
-
-
-def ratio_ci(x: np.ndarray, ref: np.ndarray) -> RatioCI | None:
-    """The paired ratio x / ref per seed (x's fault +∞), its median and bootstrap 95 % CI.
-
-    Over the seeds where the reference is finite and positive; None when none is.
-    ``scipy.stats.bootstrap`` (percentile method: with faults at +∞ the BCa
-    interval's jackknife is undefined), :data:`BOOTSTRAP_RESAMPLES` resamples,
-    ``rng`` seeded 0 so the leaderboard is reproducible.
-    """
-    from scipy import stats
-
-    keep = np.isfinite(ref) & (ref > 0)
-    r = x[keep] / ref[keep]
-    if not len(r):
-        return None
-    med = float(np.median(r))
-    if len(r) < 2 or np.all(r == r[0]):
-        return RatioCI(med, med, med, len(r))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # "degenerate" when most resamples are equal
-        res = stats.bootstrap((r,), np.median, n_resamples=BOOTSTRAP_RESAMPLES,
-                              method="percentile", confidence_level=0.95, vectorized=True,
-                              rng=np.random.default_rng(0))
-    lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
-    lo, hi = (med if math.isnan(lo) else lo), (med if math.isnan(hi) else hi)
-    return RatioCI(med, min(lo, med), max(hi, med), len(r))
-
-
-def holm(p: Sequence[float]) -> list[float]:
-    """Holm's step-down adjusted p-values (Holm 1979), in the input's order.
-
-    Sorted ascending, p₍ᵢ₎ becomes max over j ≤ i of min(1, (m − j + 1) p₍ⱼ₎);
-    rejecting where the adjusted p ≤ α controls the family-wise error at α.
-    """
-    m = len(p)
-    order = sorted(range(m), key=lambda i: p[i])
-    out = [1.0] * m
-    run = 0.0
-    for rank, i in enumerate(order):
-        run = max(run, min(1.0, (m - rank) * float(p[i])))
-        out[i] = run
-    return out
-
-
-def _signed_rank_p(x: np.ndarray, y: np.ndarray) -> float:
-    """Two-sided paired Wilcoxon signed-rank p of x against y (+∞ allowed); 1 if all equal.
-
-    +∞ (a fault) is replaced by 3M + 1 with M the largest finite |value|: a
-    fault-vs-ok difference then exceeds every ok-vs-ok one, which is all the
-    test reads of it (ranks of |d| and signs), and two faults tie (d = 0).
-    """
-    from scipy import stats
-
-    both = np.concatenate([x, y])
-    finite = both[np.isfinite(both)]
-    big = 3.0 * (float(np.max(np.abs(finite))) if len(finite) else 1.0) + 1.0
-    xs, ys = np.where(np.isfinite(x), x, big), np.where(np.isfinite(y), y, big)
-    if np.all(xs == ys):
-        return 1.0
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # "sample size too small for normal approximation"
-        return float(stats.wilcoxon(xs, ys).pvalue)
-
-
-@dataclass(frozen=True)
-class CellVerdict:
-    """Which compensator of a cell is best, or which tie.
-
-    Attributes:
-        winner: least median SSE(f_e) (faults +∞), or None (no compensator).
-        separated: True when every Holm-adjusted p of the winner against another
-            compensator is ≤ :data:`ALPHA` (the winner is "best").
-        tied: the winner and every compensator it is not separated from (rank order).
-        p_holm: compensator → Holm-adjusted p against the winner.
-    """
-
-    winner: str | None
-    separated: bool
-    tied: list[str]
-    p_holm: dict[str, float]
-
-    def text(self) -> str:
-        """The winner's name, ``tie: a, b`` or ``—``."""
-        if self.winner is None:
-            return "—"
-        if self.separated:
-            return self.winner
-        return "tie: " + ", ".join(self.tied)
-
-
-def verdict(score: dict[str, np.ndarray], order: Sequence[str]) -> CellVerdict:
-    """The cell's verdict from each compensator's paired scores (ranked ``order``)."""
-    order = [c for c in order if c in score]
-    if not order or not np.isfinite(score[order[0]]).any():
-        return CellVerdict(None, False, [], {})
-    w = order[0]
-    others = order[1:]
-    if not others:
-        return CellVerdict(w, True, [w], {})
-    adj = holm([_signed_rank_p(score[w], score[c]) for c in others])
-    p = dict(zip(others, adj, strict=True))
-    tied = [w] + [c for c in others if p[c] > ALPHA]
-    return CellVerdict(w, len(tied) == 1, tied, p)
-
-
 def group_stats(rows: Sequence[dict], compensators: Sequence[str] | None = None
                 ) -> dict[tuple[str, str, str], list[dict]]:
     """(arm, scenario, variant) → one record per compensator, ranked.
@@ -220,8 +60,8 @@ def group_stats(rows: Sequence[dict], compensators: Sequence[str] | None = None
     A record: ``compensator``, ``runs``, ``ok``, ``faults``, ``errors``, per key
     metric ``(q1, median, q3)`` over the ok runs or None, ``score`` (the median
     SSE(f_e) over every seed, faults +∞), ``vs_none`` and ``vs_nn``
-    (:class:`RatioCI` or None), ``p_holm`` (against the cell's winner; None for
-    the winner) and, on the first record only, ``verdict`` (:class:`CellVerdict`).
+    (:class:`.statistics.RatioCI` or None), ``p_holm`` (against the cell's winner; None for
+    the winner) and, on the first record only, ``verdict`` (:class:`.statistics.CellVerdict`).
     Ranked by ``score``, then by faults.
     """
     groups: dict[tuple[str, str, str], dict[str, list[dict]]] = {}
@@ -324,7 +164,7 @@ def layered_stats(rows: Sequence[dict]) -> dict[tuple[str, str, str], list[dict]
     A record: ``compensator`` (the plain one), ``layers`` (the suffix), ``runs``,
     ``faults`` and ``plain_faults`` (faults or errors of the layered and the plain
     case), ``plain_score`` (the plain case's median SSE(f_e), faults +∞), ``ratio``
-    (:class:`RatioCI` of the layered SSE(f_e) over the plain one's at the same seed,
+    (:class:`.statistics.RatioCI` of the layered SSE(f_e) over the plain one's at the same seed,
     the layered fault +∞, over the seeds where the plain one ran ok), and per
     :data:`LAYERED_METRICS` key ``(plain median, layered median)`` over each case's ok
     runs (None where no ok run has the value; ``contact_losses_after_settling`` is

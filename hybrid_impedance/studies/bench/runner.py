@@ -111,7 +111,7 @@ def run_bench_point(payload: dict) -> list[dict]:
     cache: dict = {}
     rows = case_rows(payload, cfg.cases, cache, extra=lambda run: (
         {"loop_s": None, "trace": None} if run is None
-        else {"loop_s": run.loop_s, "trace": _trace(run.result)}), share_scenarios=True)
+        else {"loop_s": run.loop_s, "trace": _trace(run.result)}), share_built=True)
     base = [(k, v) for k, v in cache.items() if isinstance(k, tuple) and k[0] == BASELINE_LOOP_S]
     b_s = base[0][1] if base else None
     b_n = len(cache[base[0][0][1]].t) if base else None

@@ -10,13 +10,13 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from ..errors import ConfigError
-from ..io.config import parse_config
+from ...errors import ConfigError
+from ...schema.config import parse_config
+from ...schema.sweep import builtin_range
 from .points import Sweep
-from .spec import builtin_range
 
 if TYPE_CHECKING:
-    from ..experiment.run import CaseRun
+    from ...experiment.run import CaseRun
 
 # ---------------------------------------------------------------------------
 # Running a point (in a worker process)
@@ -57,7 +57,7 @@ def run_point(payload: dict) -> list[dict]:
 
 def case_rows(payload: dict, cases: dict, cache: dict,
               extra: Callable[[CaseRun | None], dict] | None = None, *,
-              share_scenarios: bool = False) -> list[dict]:
+              share_built: bool = False) -> list[dict]:
     """Run ``payload["cases"]`` of a parsed point's ``cases``; one row per case.
 
     A case that raises is an ``error`` row with the error's type and message,
@@ -68,31 +68,31 @@ def case_rows(payload: dict, cases: dict, cache: dict,
     :class:`~hybrid_impedance.experiment.run.CaseRun` (None when the case
     raised), adds columns to its row; ``wall_s`` is each case's own time.
 
-    ``share_scenarios``: build one scenario per uncompensated run (cases that
+    ``share_built``: build one ``BuiltCase`` per uncompensated run (cases that
     differ only in their compensator, name or rehearsal share it, as a case's
     compensated run already shares its own baseline's): the arm's model, the
     plant, the sampled reference and the integration-step check are made once
-    per point instead of once per case. A scenario holds no state of a run
+    per point instead of once per case. A built case holds no state of a run
     (each run resets the plant and builds its controller and sensors afresh),
     so the rows are those of building each case alone (tests/test_bench_speed.py).
     """
-    from ..experiment.build import build_scenario
-    from ..experiment.run import run_case
+    from ...experiment.build import build_case
+    from ...experiment.run import run_case
 
-    scenarios: dict[str, Any] = {}
+    built_cases: dict[str, Any] = {}
     rows = []
     for name in payload["cases"]:
         t = time.perf_counter()
         row: dict[str, Any] = {"point": payload["point"], "case": name}
         run = None
         try:
-            scenario = None
-            if share_scenarios:
+            built = None
+            if share_built:
                 key = cases[name].uncompensated_key()
-                if key not in scenarios:
-                    scenarios[key] = build_scenario(cases[name])
-                scenario = scenarios[key]
-            run = run_case(cases[name], cache=cache, scenario=scenario)
+                if key not in built_cases:
+                    built_cases[key] = build_case(cases[name])
+                built = built_cases[key]
+            run = run_case(cases[name], cache=cache, built=built)
         except Exception as exc:
             row.update(error_fields(exc))
         else:
@@ -131,7 +131,7 @@ KERNEL_PROBE = "loop.run_control"
 
 def _kernels_cached() -> bool:
     """True when the compiled loop's kernels are in the on-disk cache already."""
-    from ..cache import kernel_cache_dir  # (without importing numba here)
+    from ...cache import kernel_cache_dir  # (without importing numba here)
 
     return any(Path(kernel_cache_dir()).glob(f"**/{KERNEL_PROBE}-*.nbi"))
 

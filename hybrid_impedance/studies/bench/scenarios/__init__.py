@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from ...registry import SCENARIOS, ScenarioContext
+from ....registry import SCENARIOS, ScenarioContext
 from .base import PAPER_REACH, ArmFacts, ScenarioSpec, Variant, arm_facts
 
 __all__ = ["PAPER_REACH", "ArmFacts", "ScenarioSpec", "Variant", "arm_facts", "scenario_spec",
