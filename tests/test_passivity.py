@@ -454,7 +454,8 @@ def test_a_layered_case_inherits_its_compensator_s_expected_faults():
         assert expected_reason(f"time_delay+{suffix}", "delay", "paper",
                                "torque_divergence") == plain
     # another kind, or a cell without an entry for the plain compensator: not expected
-    assert expected_reason("time_delay+tank", "delay", "paper", "velocity_limit") is None
+    assert expected_reason("time_delay+tank", "delay", "paper", "position_limit") is None
+    assert expected_reason("time_delay+tank", "delay", "ur5_wall", "velocity_limit") is None
     assert expected_reason("none+tank", "delay", "paper", "torque_divergence") is None
     # a layered case's own entry (the guard's fault under delay, where plain nn has none)
     own = expected_reason("nn+tank+guard", "delay", "paper", "velocity_limit")
