@@ -490,13 +490,7 @@ class FrankaPlant(Plant):
         self._rec.command(k, (t_adv - self._t_read) * 1e-9, tau, cmd, sent,
                           self.shaper.limited)
         self._k = k + 1
-        missed = self._state_period > self.options.deadline + 1e-9
-        self._missed_run = self._missed_run + 1 if missed else 0
-        if self._missed_run >= self.options.max_missed:
-            self._fault("deadline_missed", t, f"{self._missed_run} consecutive control cycles "
-                        f"missed the {self.options.deadline * 1e3:g} ms deadline (last period "
-                        f"{self._state_period * 1e3:.2f} ms on the robot's clock); is the "
-                        "machine loaded, or not real-time?")
+        self._watch_deadline(t)
         if self.shadow:
             if k < self._rec.capacity:
                 self._rec.over[k] = bool(np.any(np.abs(sent) > self._tau_max))
@@ -512,6 +506,16 @@ class FrankaPlant(Plant):
             self._rec.advance_time[k] = (self._t_write - t_adv) * 1e-9
         return PlantStep(_NAN7, _NAN7)
 
+    def _watch_deadline(self, t: float) -> None:
+        """Count consecutive cycles over the deadline (robot clock); a fault after max_missed."""
+        missed = self._state_period > self.options.deadline + 1e-9
+        self._missed_run = self._missed_run + 1 if missed else 0
+        if self._missed_run >= self.options.max_missed:
+            self._fault("deadline_missed", t, f"{self._missed_run} consecutive control cycles "
+                        f"missed the {self.options.deadline * 1e3:g} ms deadline (last period "
+                        f"{self._state_period * 1e3:.2f} ms on the robot's clock); is the "
+                        "machine loaded, or not real-time?")
+
     def _advance_compiled(self, cy: CompiledCycle, tau: np.ndarray, k: int, t: float,
                           t_adv: int) -> PlantStep:
         """:meth:`advance` through the compiled cycle (torque mode: the same equations)."""
@@ -526,13 +530,7 @@ class FrankaPlant(Plant):
         sh.limited = cy.limited
         self._rec.command(k, (t_adv - self._t_read) * 1e-9, tau, cy.cmd, sent, sh.limited)
         self._k = k + 1
-        missed = self._state_period > self.options.deadline + 1e-9
-        self._missed_run = self._missed_run + 1 if missed else 0
-        if self._missed_run >= self.options.max_missed:
-            self._fault("deadline_missed", t, f"{self._missed_run} consecutive control cycles "
-                        f"missed the {self.options.deadline * 1e3:g} ms deadline (last period "
-                        f"{self._state_period * 1e3:.2f} ms on the robot's clock); is the "
-                        "machine loaded, or not real-time?")
+        self._watch_deadline(t)
         if code:  # a limit: the Python check names it; the command is not sent
             self._fault(*self._limit(sent, q, dq, t))
         cmd = self._pf.Torques(sent.tolist())
