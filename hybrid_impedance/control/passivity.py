@@ -47,6 +47,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..kernels import passivity as _kp
+from ..process_env import environment
 
 __all__ = ["EnergyTank", "LayerEvent", "LayerLog", "OscillationGuard", "PassivityLayers",
            "TaskEnergy", "python_layers", "python_layers_forced", "task_energy"]
@@ -65,15 +66,8 @@ def python_layers() -> Iterator[None]:
     reference the compiled step's layers are tested against. Sets
     :data:`LAYERS_PATH_VARIABLE` too, so sweep workers started inside follow it.
     """
-    old = os.environ.get(LAYERS_PATH_VARIABLE)
-    os.environ[LAYERS_PATH_VARIABLE] = "python"  # this process and those it starts
-    try:
+    with environment({LAYERS_PATH_VARIABLE: "python"}):  # this process and those it starts
         yield
-    finally:
-        if old is None:
-            os.environ.pop(LAYERS_PATH_VARIABLE, None)
-        else:
-            os.environ[LAYERS_PATH_VARIABLE] = old
 
 
 def python_layers_forced() -> bool:

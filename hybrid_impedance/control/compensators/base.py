@@ -42,6 +42,7 @@ import numpy as np
 
 from ...errors import ParameterError
 from ...kernels import compensators as _kc
+from ...process_env import environment
 
 if TYPE_CHECKING:
     from ...robot import RobotModel
@@ -65,15 +66,8 @@ def python_reference() -> Iterator[None]:
     compiled form) runs the reference. Sets :data:`PATH_VARIABLE` too, so
     sweep workers started inside the block follow it.
     """
-    old = os.environ.get(PATH_VARIABLE)
-    os.environ[PATH_VARIABLE] = "python"  # this process and those it starts
-    try:
+    with environment({PATH_VARIABLE: "python"}):  # this process and those it starts
         yield
-    finally:
-        if old is None:
-            os.environ.pop(PATH_VARIABLE, None)
-        else:
-            os.environ[PATH_VARIABLE] = old
 
 
 def python_path_forced() -> bool:

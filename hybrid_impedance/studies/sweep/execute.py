@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ...errors import ConfigError
+from ...process_env import environment
 from ...schema.config import parse_config
 from ...schema.sweep import builtin_range
 from .points import Sweep
@@ -150,17 +151,8 @@ def _single_threaded_blas() -> Iterator[None]:
     ``identified`` compensator's pivoted QR) spun in ``exec_blas_async_wait`` for
     minutes without progress, so ``hic-bench --quick --workers 2`` never finished.
     """
-    saved = {k: os.environ.get(k) for k in BLAS_THREAD_VARIABLES}
-    for k in BLAS_THREAD_VARIABLES:
-        os.environ.setdefault(k, "1")
-    try:
+    with environment(dict.fromkeys(BLAS_THREAD_VARIABLES, "1"), override=False):
         yield
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
 
 
 def _run_local(payloads: list[dict], workers: int, done: Done,
